@@ -1,0 +1,3 @@
+from footnav.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,55 @@
+"""The ``footnav`` command line.
+
+Each sub-command lives in its own module under :mod:`footnav.commands` with a
+``register(subparsers)`` function that adds its parser and sets ``func``. Errors a
+user can cause (:class:`~footnav.errors.FootnavError`, bad arguments) print one
+line ``footnav: error: ...`` on stderr and exit with status 2; ``--debug`` shows the
+traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from footnav.errors import FootnavError
+
+COMMANDS = ("info", "convert", "run", "compare", "characterize", "bench", "simulate", "align")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line and exit status 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        sys.stderr.write(f"footnav: error: {message}\n")
+        raise SystemExit(2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="footnav", description=__doc__.splitlines()[0])
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for name in COMMANDS:
+        importlib.import_module(f"footnav.commands.{name}").register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    debug = "--debug" in argv
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args.func(args) or 0)
+    except FootnavError as exc:
+        if debug:
+            raise
+        sys.stderr.write(f"footnav: error: {exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("footnav: error: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,12 @@
+"""`footnav simulate`: not implemented yet (placeholder so the CLI lists it)."""
+
+from footnav.errors import FootnavError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("simulate", help="(not implemented yet)")
+    p.set_defaults(func=_run)
+
+
+def _run(args) -> int:
+    raise FootnavError("'footnav simulate' is not implemented yet")

@@ -1,0 +1,84 @@
+"""Readers: every supported file format → :class:`~footnav.data.model.Recording`.
+
+:func:`load_recording` picks the reader by ``format`` or by auto-detection. Each
+reader module registers a :class:`Reader` in :data:`READERS` with a ``sniff``
+function (cheap: looks at the file name and first bytes/lines only) and a ``read``
+function. All unit conversions happen in the readers; their docstrings say which.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from footnav.data.model import Recording
+from footnav.errors import DataError
+
+
+@dataclass(frozen=True)
+class Reader:
+    """A file format: its name, a cheap detector and the reader proper.
+
+    ``sniff(path) -> bool`` must not read more than a few KiB; ``read(path, **opts)``
+    returns a validated :class:`Recording` or raises :class:`DataError`.
+    """
+
+    name: str
+    description: str
+    sniff: Callable[[Path], bool]
+    read: Callable[..., Recording]
+
+
+READERS: dict[str, Reader] = {}
+
+# Reader modules, imported on first use; each calls register() at import time.
+_MODULES = ("footnav.data.readers.native_reader",)
+
+
+def register(reader: Reader) -> Reader:
+    READERS[reader.name] = reader
+    return reader
+
+
+def _load_modules() -> None:
+    for mod in _MODULES:
+        importlib.import_module(mod)
+
+
+def available_formats() -> list[str]:
+    _load_modules()
+    return sorted(READERS)
+
+
+def detect_format(path: str | Path) -> str:
+    """The format name of ``path``; :class:`DataError` if no reader recognises it."""
+    _load_modules()
+    path = Path(path)
+    if not path.exists():
+        raise DataError("no such file", path=path)
+    if path.is_dir():
+        raise DataError("is a folder, not a recording file", path=path)
+    for reader in READERS.values():
+        if reader.sniff(path):
+            return reader.name
+    raise DataError(
+        f"unrecognised file format; pass --format, one of: {', '.join(sorted(READERS))}", path=path
+    )
+
+
+def load_recording(path: str | Path, format: str | None = None, **options) -> Recording:
+    """Read any supported recording file (format auto-detected unless given)."""
+    _load_modules()
+    path = Path(path)
+    if format is None:
+        format = detect_format(path)
+    if format not in READERS:
+        raise DataError(f"unknown format {format!r}; known: {', '.join(sorted(READERS))}", path=path)
+    if not path.exists():
+        raise DataError("no such file", path=path)
+    return READERS[format].read(path, **options)
+
+
+__all__ = ["READERS", "Reader", "available_formats", "detect_format", "load_recording", "register"]

@@ -1,0 +1,56 @@
+"""The one interface every estimator shares.
+
+An estimator is an :class:`~footnav.base.Algorithm` (a dataclass of settings) with
+:meth:`Estimator.estimate`: a :class:`~footnav.data.model.Recording` in, a
+:class:`~footnav.data.model.Trajectory` out (one row per primary-stream sample,
+NED, origin at the first sample). :meth:`Estimator.run` does the same and keeps the
+result in ``trajectory_``.
+
+Class attributes:
+
+* ``name``: registry name (``"pns"``, ``"ekf"``, ``"ekf-rts"``, ``"graph"``).
+* ``presets``: optional mapping of preset name → dict of settings
+  (:meth:`from_preset`).
+* ``supports_arrays``: True if the estimator uses every stream of a multi-IMU
+  recording itself (the graph smoother's per-sensor bias chains); others need the
+  array fused into one virtual IMU first (:mod:`footnav.arrays.fusion`).
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, Mapping
+
+from footnav.base import Algorithm
+from footnav.data.model import Recording, Trajectory
+from footnav.errors import ConfigError
+
+
+class Estimator(Algorithm):
+    name: ClassVar[str] = ""
+    presets: ClassVar[Mapping[str, Mapping[str, Any]]] = {}
+    supports_arrays: ClassVar[bool] = False
+
+    def estimate(self, recording: Recording) -> Trajectory:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def run(self, recording: Recording):
+        """Estimate and keep the result in ``self.trajectory_``; returns ``self``."""
+        self.trajectory_ = self.estimate(recording)
+        return self
+
+    @classmethod
+    def from_preset(cls, preset: str, **overrides: Any):
+        """An estimator configured by a named preset, then ``overrides``."""
+        if preset not in cls.presets:
+            known = ", ".join(sorted(cls.presets)) or "none"
+            raise ConfigError(f"estimator {cls.name!r} has no preset {preset!r}; presets: {known}")
+        est = cls()
+        est.set_params(**dict(cls.presets[preset]))
+        if overrides:
+            est.set_params(**overrides)
+        return est
+
+    def plots(self, recording: Recording, trajectory: Trajectory, outdir) -> list:
+        """Write estimator-specific figures into ``outdir``; returns their paths.
+        Estimators without figures of their own return an empty list."""
+        return []

@@ -1,0 +1,58 @@
+import numpy as np
+import pytest
+
+from footnav.base import Algorithm
+from footnav.cli import main
+from footnav.commands.common import parse_setting
+from footnav.errors import ConfigError
+
+
+def test_unknown_estimator_is_one_line_exit_2(capsys, tmp_path, static_recording):
+    from footnav.data import native
+
+    p = native.write_recording(static_recording, tmp_path / "r.h5")
+    rc = main(["run", str(p), "--estimator", "nope", "--out", str(tmp_path / "o.csv")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.startswith("footnav: error:") and err.count("\n") == 1 and "nope" in err
+
+
+def test_missing_file_is_reported(capsys, tmp_path):
+    rc = main(["run", str(tmp_path / "absent.csv"), "--estimator", "ekf", "--out", str(tmp_path / "o.csv")])
+    assert rc == 2
+    assert "absent.csv: no such file" in capsys.readouterr().err
+
+
+def test_usage_error_is_one_line(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["run"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("footnav: error:") and err.count("\n") == 1
+
+
+def test_parse_setting_never_evaluates():
+    assert parse_setting("k_d=0.01") == ("k_d", 0.01)
+    assert parse_setting("detector.threshold=3e5") == ("detector__threshold", 3e5)
+    assert parse_setting("name=__import__('os')") == ("name", "__import__('os')")
+    with pytest.raises(ConfigError):
+        parse_setting("novalue")
+
+
+def test_set_params_nested_and_unknown():
+    from dataclasses import dataclass, field
+
+    @dataclass
+    class Inner(Algorithm):
+        threshold: float = 1.0
+
+    @dataclass
+    class Outer(Algorithm):
+        gain: float = 0.5
+        detector: Inner = field(default_factory=Inner)
+
+    o = Outer().set_params(gain=2.0, detector__threshold=3.0)
+    assert o.gain == 2.0 and o.detector.threshold == 3.0
+    assert o.get_params()["detector"] == {"name": "Inner", "threshold": 3.0}
+    with pytest.raises(ConfigError, match="no setting 'gainz'"):
+        o.set_params(gainz=1)
