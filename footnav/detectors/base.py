@@ -27,6 +27,12 @@ class ZeroVelocityDetector(Algorithm):
         """(N,) bool, True in stance."""
         raise NotImplementedError
 
+    def prepare(self, recording) -> "ZeroVelocityDetector":
+        """A detector ready for ``recording``'s primary stream. Most detectors need
+        nothing and return ``self``; one that uses the recording's labels (``labels``)
+        returns a copy bound to them. Estimators call this before :meth:`detect`."""
+        return self
+
     def run(self, stream: ImuStream):
         self.metric_ = self.statistic(stream)
         self.stance_ = self.detect(stream)
