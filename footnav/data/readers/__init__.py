@@ -34,7 +34,11 @@ class Reader:
 READERS: dict[str, Reader] = {}
 
 # Reader modules, imported on first use; each calls register() at import time.
-_MODULES = ("footnav.data.readers.native_reader",)
+_MODULES = (
+    "footnav.data.readers.native_reader",
+    "footnav.data.readers.pyshoe",
+    "footnav.data.readers.sensorconnect",
+)
 
 
 def register(reader: Reader) -> Reader:

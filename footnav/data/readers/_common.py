@@ -1,0 +1,63 @@
+"""Helpers shared by the reader modules: loading MATLAB files safely, reading
+small side CSVs, and the final validation every reader runs."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from footnav.data.model import Recording
+from footnav.data.readers._fastcsv import parse_numeric, read_bytes, split_header
+from footnav.data.validation import validate_recording
+from footnav.errors import DataError
+
+G0 = 9.80665
+
+
+def load_mat(path: Path) -> dict:
+    """A MATLAB v5 file's variables (``scipy.io.loadmat``), errors as DataError."""
+    import scipy.io
+
+    try:
+        return scipy.io.loadmat(str(path))
+    except NotImplementedError:
+        raise DataError("MATLAB v7.3 (HDF5) .mat files are not supported; save as v7", path=path) from None
+    except Exception as exc:  # scipy raises ValueError, TypeError, OSError, ... for corrupt files
+        raise DataError(f"not a readable MATLAB file ({type(exc).__name__}: {exc})", path=path) from None
+
+
+def mat_array(m: dict, key: str, path: Path, shape: tuple | None = None) -> np.ndarray:
+    """Numeric variable ``key`` of a loaded .mat; DataError if absent, non-numeric
+    or (when ``shape`` is given, ``None`` = any) of the wrong shape."""
+    if key not in m:
+        raise DataError(f"variable {key!r} missing", path=path, column=key)
+    v = np.asarray(m[key])
+    if v.dtype.kind not in "biuf":
+        raise DataError(f"variable {key!r} is not numeric ({v.dtype})", path=path, column=key)
+    if shape is not None and (v.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, v.shape))):
+        raise DataError(f"variable {key!r} has shape {v.shape}, expected {shape}", path=path, column=key)
+    return v.astype(float)
+
+
+def read_simple_csv(path: Path, expected: list[str] | None = None) -> tuple[list[str], np.ndarray]:
+    """A comma-separated numeric file with one header line: (names, values)."""
+    data = read_bytes(path)
+    (header,), body = split_header(data, 1, path)
+    names = [c.strip() for c in header.split(",")]
+    if expected is not None:
+        for name in expected:
+            if name not in names:
+                raise DataError(f"column {name!r} missing from header {names}", path=path, line=1, column=name)
+    return names, parse_numeric(body, len(names), path=path, first_line=2, columns=names)
+
+
+def finish(rec: Recording, warnings: list[str] | None = None, check_unit: bool = True) -> Recording:
+    """Run :func:`validate_recording` and keep all warnings in the metadata."""
+    meta = dict(rec.metadata)
+    meta["warnings"] = list(warnings or []) + [w for w in meta.get("warnings", []) if w not in (warnings or [])]
+    rec = dataclasses.replace(rec, metadata=meta)
+    all_w = validate_recording(rec, check_unit=check_unit)
+    meta["warnings"] = all_w
+    return dataclasses.replace(rec, metadata=meta)

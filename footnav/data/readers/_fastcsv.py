@@ -1,0 +1,243 @@
+"""Fast parsing of the numeric block of a delimited text file (numba).
+
+:func:`parse_numeric` turns the bytes after a header into an ``(N, ncols)``
+float64 array in one pass, or raises :class:`~footnav.errors.DataError` naming the
+line and column of the first field it cannot read (a truncated last line, a
+missing or extra column, a stray character).
+
+Numbers are read with the exact "fast path" of decimal → binary conversion: a
+mantissa of at most 19 digits times an exact power of ten. When the mantissa is
+below 2**53 and the exponent within ±22 (every sensor file we know) the result is
+correctly rounded, i.e. identical to :func:`float`. Longer mantissas lose at most an
+ulp or two. ``nan``/``inf`` (any case, optional sign) are accepted so that
+validation can name the sample; an empty field is an error.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from footnav.errors import DataError
+
+_POW10 = np.array([10.0**k for k in range(23)])
+
+# status codes returned by the kernel
+_OK, _BAD_CHAR, _FEW_COLS, _MANY_COLS, _EMPTY_FIELD = 0, 1, 2, 3, 4
+
+
+@numba.njit(cache=True, nogil=True)
+def _parse_kernel(buf, pos, ncols, delim, alt_delim, out, pow10):
+    """Parse rows from ``buf[pos:]`` into ``out`` (flat, row-major).
+
+    Returns (n_rows, status, error_row, error_col, error_pos). ``alt_delim`` is a
+    second accepted separator (pass ``delim`` again for none); spaces and tabs
+    around fields are skipped when neither separator is one of them.
+    """
+    n = buf.shape[0]
+    row = 0
+    maxrows = out.shape[0] // ncols
+    while pos < n:
+        # skip blank lines (\n or \r\n)
+        c = buf[pos]
+        if c == 10 or c == 13:
+            pos += 1
+            continue
+        if row >= maxrows:
+            return row, _MANY_COLS, row, 0, pos
+        col = 0
+        while True:
+            # leading blanks
+            while pos < n and (buf[pos] == 32 or buf[pos] == 9) and buf[pos] != delim and buf[pos] != alt_delim:
+                pos += 1
+            neg = False
+            if pos < n and (buf[pos] == 45 or buf[pos] == 43):
+                neg = buf[pos] == 45
+                pos += 1
+            mant = np.int64(0)
+            ndig = 0
+            exp10 = 0
+            extra = 0
+            digits = 0
+            while pos < n and 48 <= buf[pos] <= 57:
+                digits += 1
+                if ndig < 18:
+                    mant = mant * 10 + (buf[pos] - 48)
+                    if mant != 0:
+                        ndig += 1
+                else:
+                    extra += 1
+                pos += 1
+            if pos < n and buf[pos] == 46:
+                pos += 1
+                while pos < n and 48 <= buf[pos] <= 57:
+                    digits += 1
+                    if ndig < 18:
+                        mant = mant * 10 + (buf[pos] - 48)
+                        if mant != 0:
+                            ndig += 1
+                        exp10 -= 1
+                    pos += 1
+            exp10 += extra
+            value = 0.0
+            if digits > 0:
+                if pos < n and (buf[pos] == 101 or buf[pos] == 69):
+                    pos += 1
+                    eneg = False
+                    if pos < n and (buf[pos] == 45 or buf[pos] == 43):
+                        eneg = buf[pos] == 45
+                        pos += 1
+                    e = 0
+                    edig = 0
+                    while pos < n and 48 <= buf[pos] <= 57:
+                        if e < 10000:
+                            e = e * 10 + (buf[pos] - 48)
+                        edig += 1
+                        pos += 1
+                    if edig == 0:
+                        return row, _BAD_CHAR, row, col, pos
+                    exp10 += -e if eneg else e
+                while mant != 0 and mant % 10 == 0 and exp10 < 0:
+                    mant //= 10
+                    exp10 += 1
+                value = float(mant)
+                if exp10 < 0:
+                    k = -exp10
+                    while k > 22:
+                        value /= 1e22
+                        k -= 22
+                    value /= pow10[k]
+                elif exp10 > 0:
+                    k = exp10
+                    while k > 22:
+                        value *= 1e22
+                        k -= 22
+                    value *= pow10[k]
+                if neg:
+                    value = -value
+            else:
+                # nan / inf words
+                p = pos
+                if p + 2 < n and (buf[p] | 32) == 110 and (buf[p + 1] | 32) == 97 and (buf[p + 2] | 32) == 110:
+                    value = np.nan
+                    pos = p + 3
+                elif p + 2 < n and (buf[p] | 32) == 105 and (buf[p + 1] | 32) == 110 and (buf[p + 2] | 32) == 102:
+                    value = -np.inf if neg else np.inf
+                    pos = p + 3
+                    if pos + 4 < n and (buf[pos] | 32) == 105:  # "infinity"
+                        pos += 5
+                else:
+                    if pos >= n or buf[pos] == delim or buf[pos] == alt_delim or buf[pos] == 10 or buf[pos] == 13:
+                        return row, _EMPTY_FIELD, row, col, pos
+                    return row, _BAD_CHAR, row, col, pos
+            # trailing blanks
+            while pos < n and (buf[pos] == 32 or buf[pos] == 9) and buf[pos] != delim and buf[pos] != alt_delim:
+                pos += 1
+            if col < ncols:
+                out[row * ncols + col] = value
+            col += 1
+            if pos >= n or buf[pos] == 10 or buf[pos] == 13:
+                if col < ncols:
+                    return row, _FEW_COLS, row, col, pos
+                if col > ncols:
+                    return row, _MANY_COLS, row, col, pos
+                if pos < n and buf[pos] == 13:
+                    pos += 1
+                if pos < n and buf[pos] == 10:
+                    pos += 1
+                break
+            if buf[pos] == delim or buf[pos] == alt_delim:
+                pos += 1
+                if col >= ncols:
+                    return row, _MANY_COLS, row, col, pos
+                continue
+            return row, _BAD_CHAR, row, col, pos
+        row += 1
+    return row, _OK, -1, -1, pos
+
+
+def parse_numeric(
+    data: bytes,
+    ncols: int,
+    *,
+    delimiter: str = ",",
+    alt_delimiter: str | None = None,
+    path: str | Path | None = None,
+    first_line: int = 1,
+    columns: list[str] | None = None,
+) -> np.ndarray:
+    """Parse a block of numeric text rows into an ``(N, ncols)`` float64 array.
+
+    ``first_line`` is the 1-based file line number of the first byte of ``data``
+    (for error messages); ``columns`` their names (ditto). Blank lines are skipped.
+    Raises :class:`DataError` naming the line and column of the first bad field.
+    """
+    buf = np.frombuffer(data, dtype=np.uint8)
+    if ncols < 1:
+        raise DataError("no columns to read", path=path)
+    nlines = int(np.count_nonzero(buf == 10)) + 1
+    out = np.empty(nlines * ncols, dtype=np.float64)
+    d = ord(delimiter)
+    a = ord(alt_delimiter) if alt_delimiter else d
+    nrows, status, erow, ecol, epos = _parse_kernel(buf, 0, ncols, d, a, out, _POW10)
+    if status != _OK:
+        line = first_line + int(np.count_nonzero(buf[:epos] == 10))
+        # a newline consumed as end of the offending row belongs to that row
+        if epos > 0 and epos <= len(buf) and buf[epos - 1] == 10 and status in (_FEW_COLS, _MANY_COLS):
+            line -= 1
+        name = None
+        if columns is not None and 0 <= ecol < len(columns):
+            name = columns[ecol]
+        elif ecol >= 0:
+            name = f"#{ecol + 1}"
+        last = epos >= len(buf) or not buf[epos:].tobytes().strip()
+        if status == _FEW_COLS:
+            what = f"row has {ecol} of {ncols} columns" + (" (file truncated?)" if last else "")
+            raise DataError(what, path=path, line=line, column=columns[ecol] if columns and ecol < len(columns) else None)
+        if status == _MANY_COLS:
+            raise DataError(f"row has more than the {ncols} columns of the header", path=path, line=line)
+        lo = epos
+        while lo > 0 and buf[lo - 1] not in (10, ord(delimiter)):
+            lo -= 1
+        hi = epos
+        while hi < len(buf) and buf[hi] not in (10, 13, d, a):
+            hi += 1
+        token = buf[lo:hi].tobytes().decode("utf-8", "replace")[:40]
+        if status == _EMPTY_FIELD:
+            raise DataError("empty field where a number was expected", path=path, line=line, column=name)
+        raise DataError(f"not a number: {token!r}", path=path, line=line, column=name)
+    return out[: nrows * ncols].reshape(nrows, ncols)
+
+
+def split_header(data: bytes, n_header_lines: int, path: str | Path | None = None) -> tuple[list[str], bytes]:
+    """The first ``n_header_lines`` decoded lines and the remaining bytes."""
+    pos = 0
+    lines = []
+    for _ in range(n_header_lines):
+        nl = data.find(b"\n", pos)
+        if nl < 0:
+            raise DataError(f"file ends inside its {n_header_lines}-line header", path=path, line=len(lines) + 1)
+        try:
+            lines.append(data[pos:nl].decode("utf-8-sig").rstrip("\r"))
+        except UnicodeDecodeError:
+            raise DataError("header is not text (binary file?)", path=path, line=len(lines) + 1) from None
+        pos = nl + 1
+    return lines, data[pos:]
+
+
+def read_bytes(path: str | Path) -> bytes:
+    try:
+        return Path(path).read_bytes()
+    except OSError as exc:
+        raise DataError(f"cannot read file ({exc.strerror})", path=path) from None
+
+
+def head(path: str | Path, n: int = 4096) -> bytes:
+    """First ``n`` bytes of a file (for sniffing); ``b""`` if unreadable."""
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(n)
+    except OSError:
+        return b""

@@ -1,0 +1,287 @@
+"""Checks shared by the readers: timestamps, finiteness, units, saturation, statics.
+
+Hard problems (a recording that would give a silently wrong answer) raise
+:class:`~footnav.errors.DataError` naming the file and sample; soft ones (gaps,
+rate drops, saturation) are returned as warning strings, which ``footnav info``
+prints and readers keep in ``Recording.metadata["warnings"]``.
+
+Units are checked from physics: at rest the specific force has the magnitude of
+gravity (9.81 m/s² — a median near 1 means the file is in g), and a foot's angular
+rate peaks at a few rad/s (tens of "rad/s" means deg/s).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from footnav.data.model import ImuStream, Recording, intervals
+from footnav.errors import DataError
+
+GRAVITY = 9.80665
+
+#: accelerometer magnitude at rest must be within this fraction of gravity
+UNIT_TOLERANCE = 0.15
+
+
+def check_finite(values: np.ndarray, what: str, path=None, columns: list[str] | None = None) -> None:
+    """Raise :class:`DataError` at the first NaN/inf of ``values`` (N, k)."""
+    values = np.asarray(values)
+    bad = ~np.isfinite(values)
+    if bad.any():
+        flat = np.flatnonzero(bad.reshape(len(values), -1).any(axis=1))
+        i = int(flat[0])
+        col = None
+        if values.ndim == 2:
+            j = int(np.flatnonzero(bad[i])[0])
+            col = columns[j] if columns is not None and j < len(columns) else f"{what}[{j}]"
+        raise DataError(
+            f"{what} is {values[i].tolist() if values.ndim == 1 else values[i][j]} "
+            f"({len(flat)} non-finite samples in all)",
+            path=path,
+            sample=i,
+            column=col,
+        )
+
+
+def check_timestamps(t: np.ndarray, path=None, first_line: int | None = None) -> None:
+    """Timestamps must be finite and strictly increasing; :class:`DataError` names
+    the first offending sample (and its text line when ``first_line`` is given:
+    the file line of sample 0)."""
+    t = np.asarray(t, float)
+    if t.ndim != 1 or len(t) < 2:
+        raise DataError(f"only {len(t)} sample(s); a recording needs at least 2", path=path)
+    check_finite(t, "timestamp", path)
+    dt = np.diff(t)
+    bad = np.flatnonzero(dt <= 0)
+    if len(bad):
+        i = int(bad[0]) + 1
+        kind = "duplicate" if dt[bad[0]] == 0 else "decreasing"
+        n_dup = int(np.count_nonzero(dt == 0))
+        n_dec = int(np.count_nonzero(dt < 0))
+        raise DataError(
+            f"{kind} timestamp {t[i]!r} after {t[i - 1]!r} ({n_dup} duplicate, {n_dec} decreasing in all)",
+            path=path,
+            sample=i,
+            line=None if first_line is None else first_line + i,
+        )
+
+
+def timing_report(t: np.ndarray, nominal_rate_hz: float | None = None) -> dict:
+    """Rate statistics and gaps: ``{median, min, max}`` rate in Hz and the list of
+    gaps (intervals longer than 1.75 nominal periods) as ``{sample, t, dt}``."""
+    t = np.asarray(t, float)
+    dt = np.diff(t)
+    if len(dt) == 0:
+        return {"rate_hz": {"median": float("nan"), "min": float("nan"), "max": float("nan")}, "gaps": []}
+    med = float(np.median(dt))
+    period = 1.0 / nominal_rate_hz if nominal_rate_hz else med
+    gap_idx = np.flatnonzero(dt > 1.75 * max(period, med))
+    gaps = [{"sample": int(i + 1), "t": float(t[i + 1]), "dt": float(dt[i])} for i in gap_idx]
+    pos = dt[dt > 0]
+    return {
+        "rate_hz": {
+            "median": 1.0 / med if med > 0 else float("nan"),
+            "min": float(1.0 / pos.max()) if len(pos) else float("nan"),
+            "max": float(1.0 / pos.min()) if len(pos) else float("nan"),
+        },
+        "gaps": gaps,
+    }
+
+
+def timing_warnings(stream: ImuStream) -> list[str]:
+    """Gaps and a measured rate far from the nominal one."""
+    rep = timing_report(stream.t, stream.nominal_rate_hz)
+    out = []
+    gaps = rep["gaps"]
+    if gaps:
+        worst = max(gaps, key=lambda g: g["dt"])
+        out.append(
+            f"stream {stream.name!r}: {len(gaps)} timestamp gap(s), longest {worst['dt']:.3f} s "
+            f"before sample {worst['sample']} (t={worst['t']:.3f} s); resample_uniform() can regrid"
+        )
+    med = rep["rate_hz"]["median"]
+    if stream.nominal_rate_hz and abs(med - stream.nominal_rate_hz) > 0.05 * stream.nominal_rate_hz:
+        out.append(
+            f"stream {stream.name!r}: measured rate {med:.1f} Hz differs from nominal {stream.nominal_rate_hz:g} Hz"
+        )
+    return out
+
+
+def _moving_mean(x: np.ndarray, w: int) -> np.ndarray:
+    w = max(1, min(int(w), len(x)))
+    c = np.cumsum(np.concatenate([np.zeros((1,) + x.shape[1:]), x]), axis=0)
+    m = (c[w:] - c[:-w]) / w
+    pad_lo = (w - 1) // 2
+    pad_hi = len(x) - len(m) - pad_lo
+    return np.concatenate([np.repeat(m[:1], pad_lo, axis=0), m, np.repeat(m[-1:], pad_hi, axis=0)])
+
+
+def _accel_quiet(stream: ImuStream, window_s: float) -> np.ndarray:
+    """Samples whose accelerometer barely moves (relative to its own magnitude):
+    unit-agnostic, so it also works when the units are wrong."""
+    fs = stream.measured_rate_hz if np.isfinite(stream.measured_rate_hz) else 100.0
+    w = max(3, int(round(window_s * fs)))
+    a = stream.accel
+    mean = _moving_mean(a, w)
+    var = _moving_mean(a * a, w) - mean * mean
+    sd = np.sqrt(np.clip(var.sum(axis=1), 0, None))
+    norm = np.linalg.norm(mean, axis=1)
+    return (sd < 0.025 * norm) & (norm > 0)
+
+
+def find_static_periods(
+    stream: ImuStream,
+    min_duration_s: float = 0.4,
+    window_s: float = 0.2,
+    gyro_threshold: float = 0.2,
+) -> np.ndarray:
+    """(K, 2) [start, stop) sample intervals where the IMU is at rest.
+
+    At rest means: over a ``window_s`` moving window the accelerometer's spread is
+    below 2 % of its typical magnitude and the mean angular-rate norm is below
+    ``gyro_threshold`` rad/s, for at least ``min_duration_s``. Foot stance phases
+    of normal walking (0.3-0.6 s) qualify when long enough.
+    """
+    if stream.n_samples < 3:
+        return np.zeros((0, 2), dtype=np.int64)
+    fs = stream.measured_rate_hz
+    w = max(3, int(round(window_s * fs)))
+    quiet = _accel_quiet(stream, window_s)
+    gyro_norm = _moving_mean(np.linalg.norm(stream.gyro, axis=1)[:, None], w)[:, 0]
+    iv = intervals(quiet & (gyro_norm < gyro_threshold))
+    keep = (iv[:, 1] - iv[:, 0]) >= max(2, min_duration_s * fs)
+    return iv[keep].astype(np.int64)
+
+
+def rest_gravity(stream: ImuStream) -> float | None:
+    """Median accelerometer magnitude over the first static period (``None`` if
+    no quiet period is found)."""
+    iv = _quiet_intervals(stream)
+    if not len(iv):
+        return None
+    a, b = iv[0]
+    return float(np.median(np.linalg.norm(stream.accel[a:b], axis=1)))
+
+
+def _quiet_intervals(stream: ImuStream) -> np.ndarray:
+    fs = stream.measured_rate_hz
+    iv = intervals(_accel_quiet(stream, 0.2))
+    return iv[(iv[:, 1] - iv[:, 0]) >= max(3, 0.3 * fs)]
+
+
+def check_units(stream: ImuStream, path=None) -> None:
+    """:class:`DataError` when the accelerometer is evidently not in m/s² or the
+    gyro evidently not in rad/s, saying which unit was probably meant."""
+    g = rest_gravity(stream)
+    if g is None:
+        g = float(np.median(np.linalg.norm(stream.accel, axis=1)))
+    where = f"stream {stream.name!r}"
+    if abs(g - GRAVITY) > UNIT_TOLERANCE * GRAVITY:
+        if abs(g - 1.0) < 0.15:
+            hint = "this looks like g, not m/s² (multiply by 9.80665)"
+        elif abs(g / 1000.0 - 1.0) < 0.15:
+            hint = "this looks like milli-g (mg)"
+        elif abs(g / 100.0 - GRAVITY) < 0.15 * GRAVITY:
+            hint = "this looks like cm/s²"
+        else:
+            hint = "expected about 9.81 m/s² (wrong scale or unit?)"
+        raise DataError(f"{where}: accelerometer magnitude at rest is {g:.3g}; {hint}", path=path)
+    peak = float(np.percentile(np.linalg.norm(stream.gyro, axis=1), 99.5))
+    if peak > 60.0:
+        raise DataError(
+            f"{where}: angular rate reaches {peak:.0f} rad/s; this looks like deg/s, not rad/s (multiply by π/180)",
+            path=path,
+        )
+
+
+def saturation_warnings(stream: ImuStream, min_run: int = 3) -> list[str]:
+    """Flat-topped channels: runs of ≥ ``min_run`` equal samples at the channel's
+    extreme value, when the extreme is reached repeatedly (a clipped range)."""
+    out = []
+    for what, data, unit in (("accelerometer", stream.accel, "m/s²"), ("gyro", stream.gyro, "rad/s")):
+        for axis in range(3):
+            x = data[:, axis]
+            for extreme in (x.max(), x.min()):
+                if extreme == 0:
+                    continue
+                at = x == extreme
+                if at.sum() < min_run:
+                    continue
+                runs = intervals(at)
+                long_runs = runs[(runs[:, 1] - runs[:, 0]) >= min_run]
+                if len(long_runs):
+                    out.append(
+                        f"stream {stream.name!r}: {what} axis {'xyz'[axis]} is flat at {extreme:.4g} {unit} "
+                        f"for {int(at.sum())} samples from sample {int(long_runs[0, 0])}: saturated?"
+                    )
+    return out
+
+
+def validate_stream(stream: ImuStream, path=None, check_unit: bool = True) -> list[str]:
+    """All checks for one stream; raises on hard problems, returns warnings."""
+    check_timestamps(stream.t, path)
+    check_finite(stream.gyro, f"stream {stream.name!r} gyro", path, ["gyro_x", "gyro_y", "gyro_z"])
+    check_finite(stream.accel, f"stream {stream.name!r} accel", path, ["accel_x", "accel_y", "accel_z"])
+    if stream.mag is not None:
+        check_finite(stream.mag, f"stream {stream.name!r} mag", path, ["mag_x", "mag_y", "mag_z"])
+    if check_unit:
+        check_units(stream, path)
+    return timing_warnings(stream) + saturation_warnings(stream)
+
+
+def validate_recording(rec: Recording, check_unit: bool = True) -> list[str]:
+    """Validate every stream and the truth's indices; returns the warnings (the
+    reader's own ``metadata["warnings"]`` first)."""
+    path = rec.source.path or None
+    warnings = list(rec.metadata.get("warnings", []))
+    for s in rec.streams:
+        for w in validate_stream(s, path, check_unit):
+            if w not in warnings:
+                warnings.append(w)
+    tr = rec.truth
+    n = rec.primary.n_samples
+    if tr is not None:
+        for key in ("footprint_indices", "step_events"):
+            idx = getattr(tr, key)
+            if idx is not None and len(idx) and (idx.min() < 0 or idx.max() >= n):
+                raise DataError(f"truth {key} index {int(idx.max())} outside the {n} samples", path=path)
+        for label, flags in tr.zero_velocity.items():
+            if len(flags) != n:
+                raise DataError(f"zero-velocity label {label!r} has {len(flags)} samples, stream has {n}", path=path)
+    return warnings
+
+
+def resample_uniform(stream: ImuStream, rate_hz: float) -> ImuStream:
+    """The stream linearly interpolated onto a uniform grid at ``rate_hz`` from its
+    first timestamp (gaps are bridged by interpolation; check the warnings first)."""
+    if not rate_hz or rate_hz <= 0 or not np.isfinite(rate_hz):
+        raise DataError(f"resampling rate must be a positive number of Hz, got {rate_hz!r}")
+    t0, t1 = float(stream.t[0]), float(stream.t[-1])
+    n = int(np.floor((t1 - t0) * rate_hz + 1e-9)) + 1
+    t = t0 + np.arange(n) / rate_hz
+
+    def interp(x):
+        return None if x is None else np.column_stack([np.interp(t, stream.t, x[:, k]) for k in range(x.shape[1])])
+
+    return dataclasses.replace(
+        stream, t=t, gyro=interp(stream.gyro), accel=interp(stream.accel), mag=interp(stream.mag),
+        nominal_rate_hz=float(rate_hz),
+    )
+
+
+__all__ = [
+    "GRAVITY",
+    "check_finite",
+    "check_timestamps",
+    "check_units",
+    "find_static_periods",
+    "resample_uniform",
+    "rest_gravity",
+    "saturation_warnings",
+    "timing_report",
+    "timing_warnings",
+    "validate_recording",
+    "validate_stream",
+]

@@ -1,0 +1,92 @@
+"""pyshoe-vicon and llio-own readers on the real files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.io
+
+from footnav.data.readers import detect_format, load_recording
+from footnav.data.validation import GRAVITY, find_static_periods, rest_gravity
+from tests.conftest import require_dataset
+
+TRIAL = "2017-11-22-11-22-03"
+
+
+def test_pyshoe_trial_units_truth_and_metadata():
+    d = require_dataset("pyshoe-vicon")
+    path = d / f"{TRIAL}.mat"
+    assert detect_format(path) == "pyshoe-mat"
+    rec = load_recording(path)
+    raw = scipy.io.loadmat(path)
+    s = rec.primary
+    assert s.n_samples == raw["imu"].shape[0] == 6490
+    np.testing.assert_array_equal(s.accel, raw["imu"][:, :3])
+    np.testing.assert_array_equal(s.gyro, raw["imu"][:, 3:])
+    assert abs(s.measured_rate_hz - 200.0) < 1.0
+    assert abs(s.duration_s - (raw["ts"][0, -1] - raw["ts"][0, 0])) < 1e-9
+    assert abs(rest_gravity(s) - GRAVITY) < 0.02 * GRAVITY
+    # at rest the sensor z axis points down: specific force z is negative
+    a, b = find_static_periods(s)[0]
+    assert s.accel[a:b, 2].mean() < -8.0
+    tr = rec.truth
+    assert set(tr.zero_velocity) == {"shoe_opt", "ared_opt", "amvd_opt", "mbgtd_opt", "vicon_opt"}
+    np.testing.assert_array_equal(tr.zero_velocity["vicon_opt"], raw["zv_vicon_opt"].ravel() != 0)
+    # VICON z-up → z-down: the foot is higher (more negative z) in swing than in stance
+    st = tr.zero_velocity["vicon_opt"]
+    assert tr.position[~st, 2].mean() < tr.position[st, 2].mean()
+    np.testing.assert_allclose(tr.position[:, 0], raw["gt"][:, 0])
+    np.testing.assert_allclose(tr.position[:, 2], -raw["gt"][:, 2])
+    assert rec.metadata["trial_error"] == pytest.approx(list(raw["trial_error"].ravel()))
+    assert rec.metadata["G_shoe_opt"] == pytest.approx(2.75e6)
+    assert rec.metadata["best_detector"] == "shoe"
+    assert rec.metadata["sensor_model"] == "3dm-gx3-25"
+    # footprints: the truth at the stride CSV's indices, all in labelled stance
+    side = np.loadtxt(d / f"{TRIAL}_strideIndex_timestamp_gcpX_gcpY.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(tr.footprint_indices, side[:, 0].astype(int))
+    assert st[tr.footprint_indices].mean() > 0.9
+    np.testing.assert_allclose(tr.footprints, tr.position[tr.footprint_indices])
+
+
+@pytest.mark.parametrize("exp", ["31", "42"])
+def test_llio_own_units_and_footprints_in_stance(exp):
+    d = require_dataset("llio-own")
+    path = d / f"SensorConnectData_{exp}.csv"
+    assert detect_format(path) == "sensorconnect-csv"
+    rec = load_recording(path)
+    s = rec.primary
+    raw = np.loadtxt(path, delimiter=",", skiprows=1)
+    assert s.n_samples == len(raw)
+    np.testing.assert_array_equal(s.t, raw[:, 0])
+    rate = 200.0 if exp == "31" else 250.0
+    assert abs(s.measured_rate_hz - rate) < 1.0
+    assert abs(rest_gravity(s) - GRAVITY) < 0.02 * GRAVITY
+    if exp == "31":
+        np.testing.assert_allclose(s.accel, raw[:, 1:4] * 9.80665)
+        np.testing.assert_array_equal(s.gyro, raw[:, 4:7])
+        assert s.mag is not None and s.mag_unit == "gauss"
+        assert rec.metadata["accel_unit_in_file"] == "g"
+    else:
+        assert s.mag is None
+        assert rec.metadata["accel_unit_in_file"] == "m/s^2"
+    tr = rec.truth
+    mat = scipy.io.loadmat(d / f"SensorConnectData_{exp}.mat")
+    np.testing.assert_allclose(tr.footprints, mat["GCP_meters"] * [1, -1])
+    # every footprint index lies at (the end of) a stance: the gyro norm falls
+    # below 1 rad/s within the 0.2 s before it
+    g = np.linalg.norm(s.gyro, axis=1)
+    w = int(0.2 * rate)
+    quiet = [g[max(0, i - w) : i + 2].min() < 1.0 for i in tr.footprint_indices]
+    assert np.mean(quiet) >= 0.95
+    if exp == "31":
+        assert tr.path_length_m == pytest.approx(47.85, abs=0.1)  # the README's "48 m"
+        assert not tr.closed_loop
+
+
+def test_llio_own_exp15_closed_loop():
+    d = require_dataset("llio-own")
+    rec = load_recording(d / "SensorConnectData_15.csv")
+    assert rec.truth.closed_loop
+    assert rec.truth.footprints is None  # no stride CSV to tie the corners to samples
+    assert len(rec.metadata["gcp_meters"]) == 7
+    assert abs(rec.primary.duration_s - 95.0) < 0.1
