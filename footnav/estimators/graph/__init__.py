@@ -1,0 +1,5 @@
+"""The GTSAM factor-graph smoother (:class:`GraphSmoother`, estimator ``"graph"``)."""
+
+from footnav.estimators.graph.smoother import GraphSmoother
+
+__all__ = ["GraphSmoother"]

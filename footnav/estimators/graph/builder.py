@@ -1,0 +1,98 @@
+"""Factor-graph construction for the smoother.
+
+Variables per keyframe k: ``X(k)`` Pose3 (body → NED), ``V(k)`` velocity in NED,
+and per IMU s a bias ``B(s, k)`` (``imuBias.ConstantBias``, sensor frame).
+
+Factors:
+
+* one ``CombinedImuFactor`` (or ``GalileanCombinedImuFactor``) per IMU between
+  consecutive keyframes, from the IMU's samples preintegrated with its mounting
+  (``setBodyPSensor``): white noise, bias random walk and integration covariance
+  set explicitly;
+* ``PriorFactorVector`` zero-velocity factors on stance keyframes;
+* ``BetweenFactorPose3`` identity ("no motion") factors between still keyframes
+  of one stance;
+* priors on the first pose (incl. yaw), first velocity and each IMU's first bias.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gtsam
+import numpy as np
+
+from footnav.errors import ConfigError
+
+BACKENDS = ("standard", "galilean")
+
+
+def X(k: int) -> int:
+    return gtsam.symbol("x", k)
+
+
+def V(k: int) -> int:
+    return gtsam.symbol("v", k)
+
+
+def B(s: int, k: int) -> int:
+    return gtsam.symbol("b", (s << 32) | k)
+
+
+@dataclass(frozen=True)
+class ImuNoise:
+    """Continuous-time noise of one IMU as the factors use it (SI densities)."""
+
+    gyro_density: float  # rad/s/√Hz
+    accel_density: float  # m/s²/√Hz
+    gyro_bias_rw: float  # rad/s/√s
+    accel_bias_rw: float  # m/s²/√s
+    gyro_bias_sigma: float  # rad/s, turn-on prior
+    accel_bias_sigma: float  # m/s²
+    integration_sigma: float = 1e-3  # √(integration covariance)
+
+
+def preintegration_params(noise: ImuNoise, gravity: float, body_P_sensor: gtsam.Pose3 | None):
+    p = gtsam.PreintegrationCombinedParams.MakeSharedD(gravity)
+    p.setGyroscopeCovariance(np.eye(3) * noise.gyro_density**2)
+    p.setAccelerometerCovariance(np.eye(3) * noise.accel_density**2)
+    p.setIntegrationCovariance(np.eye(3) * noise.integration_sigma**2)
+    p.setBiasOmegaCovariance(np.eye(3) * noise.gyro_bias_rw**2)
+    p.setBiasAccCovariance(np.eye(3) * noise.accel_bias_rw**2)
+    if body_P_sensor is not None:
+        p.setBodyPSensor(body_P_sensor)
+    return p
+
+
+def preintegrate(params, backend: str, t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, kf: np.ndarray, bias_hat=None):
+    """One preintegrated measurement per keyframe interval ``[kf[i], kf[i+1])``."""
+    if backend not in BACKENDS:
+        raise ConfigError(f"unknown preintegration backend {backend!r}; choose from {BACKENDS}")
+    cls = gtsam.PreintegratedCombinedMeasurementsG if backend == "galilean" else gtsam.PreintegratedCombinedMeasurements
+    dts = np.diff(t).tolist()
+    acc = np.ascontiguousarray(accel, dtype=float)
+    gyr = np.ascontiguousarray(gyro, dtype=float)
+    accs = list(acc)  # views, one conversion per sample instead of per call
+    gyrs = list(gyr)
+    zero = gtsam.imuBias.ConstantBias()
+    out = []
+    for i in range(len(kf) - 1):
+        b = zero if bias_hat is None else bias_hat[i]
+        pim = cls(params, b)
+        integrate = pim.integrateMeasurement
+        for k in range(int(kf[i]), int(kf[i + 1])):
+            integrate(accs[k], gyrs[k], dts[k])
+        out.append(pim)
+    return out
+
+
+def imu_factor(backend: str, i: int, j: int, s: int, pim):
+    if backend == "galilean":
+        return gtsam.GalileanCombinedImuFactor(X(i), V(i), X(j), V(j), B(s, i), B(s, j), pim)
+    return gtsam.CombinedImuFactor(X(i), V(i), X(j), V(j), B(s, i), B(s, j), pim)
+
+
+def huber(base, k: float | None):
+    if not k:
+        return base
+    return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(k), base)

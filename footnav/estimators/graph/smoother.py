@@ -1,0 +1,343 @@
+"""The factor-graph smoother: a whole walk refined at once with GTSAM.
+
+Model (see :mod:`~footnav.estimators.graph.builder` for the factors)::
+
+    keyframes   x_k = (R_k, p_k, v_k) of the body reference point, b_{s,k} per IMU s
+    IMU         CombinedImuFactor(x_k, x_k+1, b_s,k, b_s,k+1 | preintegrated z_s)
+    bias        b_s,k+1 - b_s,k ~ N(0, σ_rw² Δt)   (inside the combined factor)
+                b_s,0 ~ N(0, σ_turn-on²)             (sensor class, footnav.sensors)
+    ZUPT        v_k ~ N(0, σ_v,k² I), Huber          (stance keyframes)
+    no motion   x_a⁻¹ x_b ~ N(I, Σ_still)            (still part of a stance)
+    gauge       x_0 ~ N(x̂_0, Σ_0)                    (position, tilt and yaw)
+
+solved by Levenberg-Marquardt from ZUPT-reset dead reckoning. The IMU white-noise
+densities are *model-error* densities (foot impacts, vibration, discretisation),
+well above a datasheet's sensor noise; the defaults were chosen on the
+pyshoe-vicon recordings (see the benchmark/test notes) and hold for all of them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import gtsam
+import numpy as np
+
+from footnav.data.model import Recording, Trajectory
+from footnav.detectors.base import ZeroVelocityDetector
+from footnav.errors import ConfigError, DataError, EstimationError
+from footnav.estimators.base import Estimator
+from footnav.estimators.graph import builder
+from footnav.estimators.graph.builder import B, V, X, ImuNoise
+from footnav.estimators.graph.keyframes import Keyframes, select_keyframes
+from footnav.estimators.graph.reconstruct import interpolate_covariances, per_sample_states
+from footnav.estimators.graph.stance import stance_model
+from footnav.estimators.graph.strapdown import zupt_dead_reckoning
+from footnav.rotations import level_attitude, matrix_to_quat, quat_to_matrix
+from footnav.sensors import SENSOR_MODELS, sensor_model
+
+
+def _default_detector() -> ZeroVelocityDetector:
+    from footnav.detectors import make_detector
+
+    return make_detector("shoe")
+
+
+@dataclass
+class GraphSmoother(Estimator):
+    """Batch factor-graph smoother over a whole walk (GTSAM, Levenberg-Marquardt).
+
+    Settings
+    --------
+    detector: zero-velocity detector run on the primary stream.
+    sensor: sensor model name in :data:`footnav.sensors.SENSOR_MODELS` for bias
+        priors and random walks; ``"auto"`` uses ``recording.metadata["sensor_model"]``
+        when present, else ``"generic-mems"``.
+    backend: ``"standard"`` (CombinedImuFactor) or ``"galilean"``
+        (GalileanCombinedImuFactor) preintegration.
+    stance_dt, swing_dt: keyframe spacing in stance / swing, s.
+    accel_noise, gyro_noise: white-noise densities of the IMU factors, m/s²/√Hz and
+        rad/s/√Hz (model error; never below the sensor model's own).
+    integration_sigma: √ of the preintegration's integration covariance.
+    bias_prior_scale: multiplies the sensor model's turn-on bias sigmas.
+    bias_rw_scale: multiplies the sensor model's bias random walks.
+    zupt_sigma, zupt_lever, zupt_huber: stance velocity model
+        (:mod:`~footnav.estimators.graph.stance`); ``zupt_huber`` 0 disables Huber.
+    still_gyro, still_accel: stationarity for the no-motion factor, rad/s and m/s².
+    still_sigma_rot, still_sigma_pos: no-motion factor sigmas, rad and m.
+    initial_yaw: heading of the first pose, rad (the gauge prior).
+    gravity: m/s², ``None`` → median specific-force norm over stance samples.
+    mode: ``"batch"`` or ``"incremental"`` (ISAM2, keyframe by keyframe).
+    compute_covariance: marginal position covariance at each stance, bias sigmas.
+    max_iterations: Levenberg-Marquardt iteration limit.
+    """
+
+    name: ClassVar[str] = "graph"
+    supports_arrays: ClassVar[bool] = True
+
+    detector: ZeroVelocityDetector = field(default_factory=_default_detector)
+    sensor: str = "auto"
+    backend: str = "galilean"
+    stance_dt: float = 0.05
+    swing_dt: float = 0.15
+    accel_noise: float = 0.035
+    gyro_noise: float = 0.5 * np.pi / 180 / np.sqrt(200.0)
+    integration_sigma: float = 1e-3
+    bias_prior_scale: float = 0.1
+    bias_rw_scale: float = 1.0
+    zupt_sigma: float = 0.01
+    zupt_lever: float = 0.0
+    zupt_huber: float = 0.0
+    still_gyro: float = 0.3
+    still_accel: float = 1.0
+    still_sigma_rot: float = 2e-3
+    still_sigma_pos: float = 2e-3
+    initial_yaw: float = 0.0
+    gravity: float | None = None
+    mode: str = "batch"
+    compute_covariance: bool = True
+    max_iterations: int = 50
+
+    def __post_init__(self) -> None:
+        if self.backend not in builder.BACKENDS:
+            raise ConfigError(f"graph: backend must be one of {builder.BACKENDS}, got {self.backend!r}")
+        if self.mode not in ("batch", "incremental"):
+            raise ConfigError(f"graph: mode must be 'batch' or 'incremental', got {self.mode!r}")
+        if self.sensor != "auto" and self.sensor not in SENSOR_MODELS:
+            raise ConfigError(f"graph: unknown sensor model {self.sensor!r}; known: auto, {', '.join(SENSOR_MODELS)}")
+        for name in ("stance_dt", "swing_dt", "accel_noise", "gyro_noise", "integration_sigma", "zupt_sigma", "still_sigma_rot", "still_sigma_pos"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"graph: {name} must be > 0, got {getattr(self, name)!r}")
+
+    # ------------------------------------------------------------------ inputs
+    def _streams(self, recording: Recording):
+        prim = recording.primary
+        out = [prim]
+        for s in recording.streams[1:]:
+            if s.n_samples == prim.n_samples and np.allclose(s.t, prim.t, atol=1e-4):
+                out.append(s)
+                continue
+            if s.t[0] > prim.t[0] + 0.05 or s.t[-1] < prim.t[-1] - 0.05:
+                raise DataError(
+                    f"stream {s.name!r} covers {s.t[0]:.3f}-{s.t[-1]:.3f} s but the primary {prim.name!r} "
+                    f"covers {prim.t[0]:.3f}-{prim.t[-1]:.3f} s; align the array first (footnav align)",
+                    path=recording.source.path or None,
+                )
+            gyro = np.stack([np.interp(prim.t, s.t, s.gyro[:, i]) for i in range(3)], 1)
+            accel = np.stack([np.interp(prim.t, s.t, s.accel[:, i]) for i in range(3)], 1)
+            out.append(dataclasses.replace(s, t=prim.t, gyro=gyro, accel=accel, mag=None))
+        return out
+
+    def _noise(self, recording: Recording) -> ImuNoise:
+        name = self.sensor
+        if name == "auto":
+            name = str(recording.metadata.get("sensor_model", "generic-mems"))
+            if name not in SENSOR_MODELS:
+                name = "generic-mems"
+        m = sensor_model(name)
+        return ImuNoise(
+            gyro_density=max(self.gyro_noise, m.gyro_arw),
+            accel_density=max(self.accel_noise, m.accel_vrw),
+            gyro_bias_rw=m.gyro_bias_rw * self.bias_rw_scale,
+            accel_bias_rw=m.accel_bias_rw * self.bias_rw_scale,
+            gyro_bias_sigma=m.gyro_bias_sigma * self.bias_prior_scale,
+            accel_bias_sigma=m.accel_bias_sigma * self.bias_prior_scale,
+            integration_sigma=self.integration_sigma,
+        )
+
+    # ---------------------------------------------------------------- estimate
+    def estimate(self, recording: Recording) -> Trajectory:
+        timing: dict[str, float] = {}
+        import time
+
+        t0 = time.perf_counter()
+        streams = self._streams(recording)
+        prim = streams[0]
+        if prim.n_samples < 10:
+            raise DataError(f"stream {prim.name!r} has only {prim.n_samples} samples", path=recording.source.path or None)
+        det = self.detector.prepare(recording)
+        stance = np.asarray(det.detect(prim), bool)
+        timing["detection"] = time.perf_counter() - t0
+        if not stance.any():
+            raise EstimationError(
+                f"graph: no stance detected in {recording.name!r} (detector {det.name!r}, threshold "
+                f"{getattr(det, 'threshold', '?')}); the smoother needs zero-velocity periods"
+            )
+        t = prim.t - prim.t[0]
+        g = self.gravity if self.gravity else float(np.median(np.linalg.norm(prim.accel[stance], axis=1)))
+        kfs = select_keyframes(t, stance, self.stance_dt, self.swing_dt)
+        if not kfs.in_stance.any():
+            raise EstimationError(f"graph: every detected stance in {recording.name!r} is shorter than 3 samples")
+        noise = self._noise(recording)
+        setup = self._setup(streams, t, stance, kfs, g, noise, timing)
+        t1 = time.perf_counter()
+        if self.mode == "incremental":
+            from footnav.estimators.graph.incremental import solve_incremental
+
+            result = solve_incremental(setup["graph"], setup["values"], kfs.n, len(streams))
+            marginals = None
+        else:
+            result, marginals = self._solve(setup["graph"], setup["values"], recording)
+        timing["solve"] = time.perf_counter() - t1
+        t2 = time.perf_counter()
+        traj = self._output(recording, streams, t, stance, kfs, g, result, marginals, setup)
+        timing["output"] = time.perf_counter() - t2
+        self.timing_ = timing
+        self.keyframes_ = kfs
+        return traj
+
+    def _setup(self, streams, t, stance, kfs: Keyframes, g, noise: ImuNoise, timing):
+        import time
+
+        t0 = time.perf_counter()
+        prim = streams[0]
+        R_bs = [quat_to_matrix(s.mounting) for s in streams]
+        levers = [np.asarray(s.lever_arm, float) for s in streams]
+        # initial values: ZUPT-reset dead reckoning of the primary sensor
+        first = stance[: max(1, min(len(stance), 50))]
+        n0 = max(1, int(np.argmin(first)) if not first.all() else len(first))
+        f0 = prim.accel[:n0].mean(axis=0)
+        R0_s = quat_to_matrix(level_attitude(f0, 0.0))
+        R0_b = R0_s @ R_bs[0].T
+        # set the yaw of the body frame to initial_yaw
+        yaw_b = np.arctan2(R0_b[1, 0], R0_b[0, 0])
+        c, s_ = np.cos(self.initial_yaw - yaw_b), np.sin(self.initial_yaw - yaw_b)
+        Rz = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+        R0_s = Rz @ R0_s
+        Rs, vs, ps = zupt_dead_reckoning(t, np.ascontiguousarray(prim.gyro), np.ascontiguousarray(prim.accel), stance, R0_s, g, 0.05)
+        idx = kfs.index
+        R_nb = Rs[idx] @ R_bs[0].T
+        p_b = ps[idx] - R_nb @ levers[0]
+        v_b = vs[idx]
+        timing["initialise"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        graph = gtsam.NonlinearFactorGraph()
+        values = gtsam.Values()
+        pims = []
+        for si, s in enumerate(streams):
+            bps = None
+            if not (np.allclose(s.mounting, [1, 0, 0, 0]) and not np.any(s.lever_arm)):
+                bps = gtsam.Pose3(gtsam.Rot3(R_bs[si]), levers[si])
+            params = builder.preintegration_params(noise, g, bps)
+            pims.append(builder.preintegrate(params, self.backend, t, s.gyro, s.accel, idx))
+        timing["preintegration"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        for k in range(kfs.n):
+            values.insert(X(k), gtsam.Pose3(gtsam.Rot3(R_nb[k]), p_b[k]))
+            values.insert(V(k), v_b[k].copy())
+            for si in range(len(streams)):
+                values.insert(B(si, k), gtsam.imuBias.ConstantBias())
+        for si in range(len(streams)):
+            for k in range(kfs.n - 1):
+                graph.add(builder.imu_factor(self.backend, k, k + 1, si, pims[si][k]))
+            bsig = np.r_[np.full(3, noise.accel_bias_sigma), np.full(3, noise.gyro_bias_sigma)]
+            graph.add(gtsam.PriorFactorConstantBias(B(si, 0), gtsam.imuBias.ConstantBias(), gtsam.noiseModel.Diagonal.Sigmas(bsig)))
+        # gauge: first pose (tilt from gravity is observable, keep it loose; yaw, position fixed)
+        graph.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(gtsam.Rot3(R_nb[0]), p_b[0]), gtsam.noiseModel.Diagonal.Sigmas(np.array([0.05, 0.05, 1e-3, 1e-3, 1e-3, 1e-3]))))
+        graph.add(gtsam.PriorFactorVector(V(0), v_b[0].copy(), gtsam.noiseModel.Isotropic.Sigma(3, 1.0)))
+        sm = stance_model(kfs, prim.gyro, prim.accel, g, self.zupt_sigma, self.zupt_lever, self.still_gyro, self.still_accel, max(1, int(round(0.5 * self.stance_dt / max(np.median(np.diff(t)), 1e-6)))))
+        zero = np.zeros(3)
+        for k in np.flatnonzero(kfs.in_stance):
+            nm = builder.huber(gtsam.noiseModel.Isotropic.Sigma(3, float(sm.zupt_sigma[k])), self.zupt_huber)
+            graph.add(gtsam.PriorFactorVector(V(int(k)), zero, nm))
+        still_nm = gtsam.noiseModel.Diagonal.Sigmas(np.r_[np.full(3, self.still_sigma_rot), np.full(3, self.still_sigma_pos)])
+        for a, b in sm.still_pairs:
+            graph.add(gtsam.BetweenFactorPose3(X(int(a)), X(int(b)), gtsam.Pose3(), still_nm))
+        timing["build"] = time.perf_counter() - t0
+        return {"graph": graph, "values": values, "stance_model": sm, "R_bs": R_bs, "levers": levers, "noise": noise}
+
+    def _solve(self, graph, values, recording):
+        params = gtsam.LevenbergMarquardtParams()
+        params.setMaxIterations(self.max_iterations)
+        params.setRelativeErrorTol(1e-6)
+        params.setAbsoluteErrorTol(1e-6)
+        try:
+            opt = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
+            result = opt.optimize()
+        except RuntimeError as exc:
+            raise EstimationError(
+                f"graph: the solve for {recording.name!r} failed ({str(exc).splitlines()[0][:160]}); "
+                "likely too few or too short stances to constrain velocity and biases"
+            ) from None
+        err = graph.error(result)
+        if not np.isfinite(err):
+            raise EstimationError(f"graph: the solve for {recording.name!r} diverged (non-finite error)")
+        self.final_error_ = float(err)
+        self.iterations_ = int(opt.iterations())
+        marginals = None
+        if self.compute_covariance:
+            try:
+                marginals = gtsam.Marginals(graph, result)
+            except RuntimeError as exc:
+                raise EstimationError(
+                    f"graph: covariance of {recording.name!r} is indeterminate ({str(exc).splitlines()[0][:120]}); "
+                    "some state is unconstrained, e.g. no stance in part of the walk"
+                ) from None
+        return result, marginals
+
+    def _output(self, recording, streams, t, stance, kfs: Keyframes, g, result, marginals, setup) -> Trajectory:
+        K = kfs.n
+        R_nb = np.empty((K, 3, 3))
+        p_b = np.empty((K, 3))
+        v_b = np.empty((K, 3))
+        for k in range(K):
+            pose = result.atPose3(X(k))
+            R_nb[k] = pose.rotation().matrix()
+            p_b[k] = pose.translation()
+            v_b[k] = result.atVector(V(k))
+        biases = []
+        for si in range(len(streams)):
+            bv = np.array([result.atConstantBias(B(si, k)).vector() for k in range(K)])
+            biases.append(bv)
+        if np.any(~np.isfinite(p_b)) or np.max(np.abs(v_b)) > 50.0:
+            raise EstimationError(
+                f"graph: the solve for {recording.name!r} diverged (velocity {np.max(np.abs(v_b)):.1f} m/s); "
+                "check the detector threshold and the sensor units"
+            )
+        prim = streams[0]
+        Rb, vb, pb = per_sample_states(
+            t, prim.gyro, prim.accel, kfs.index, R_nb, v_b, p_b, biases[0][:, 3:], biases[0][:, :3], setup["R_bs"][0], setup["levers"][0], g
+        )
+        origin = pb[0].copy()
+        pb = pb - origin
+        extras: dict[str, np.ndarray] = {}
+        # report biases at the middle keyframe of each stance (and the first keyframe)
+        sids = kfs.stance_id
+        rep = [0]
+        for sid in range(len(kfs.stances)):
+            pos = np.flatnonzero(sids == sid)
+            if len(pos):
+                rep.append(int(pos[len(pos) // 2]))
+        rep = np.unique(np.array(rep, dtype=np.int64))
+        for si, s in enumerate(streams):
+            extras[f"accel_bias/{s.name}"] = biases[si][rep, :3]
+            extras[f"gyro_bias/{s.name}"] = biases[si][rep, 3:]
+            extras[f"bias_t/{s.name}"] = prim.t[kfs.index[rep]]
+        position_cov = None
+        if marginals is not None:
+            covs = []
+            for k in rep:
+                C = marginals.marginalCovariance(X(int(k)))[3:, 3:]
+                covs.append(R_nb[k] @ C @ R_nb[k].T)
+            idx = kfs.index[rep]
+            position_cov = interpolate_covariances(len(t), idx, np.array(covs))
+            extras["stance_cov_index"] = idx.astype(float)
+            for si, s in enumerate(streams):
+                sig = np.array([np.sqrt(np.diag(marginals.marginalCovariance(B(si, int(k))))) for k in rep])
+                extras[f"accel_bias_sigma/{s.name}"] = sig[:, :3]
+                extras[f"gyro_bias_sigma/{s.name}"] = sig[:, 3:]
+        return Trajectory(
+            t=prim.t,
+            position=pb,
+            velocity=vb,
+            attitude=matrix_to_quat(Rb),
+            stance=stance,
+            position_cov=position_cov,
+            estimator=self.name,
+            settings=self.get_params(),
+            extras=extras,
+        )
