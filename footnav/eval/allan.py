@@ -143,12 +143,20 @@ def _local_slopes(taus: np.ndarray, adev: np.ndarray) -> np.ndarray:
 
 def _fit_lsq(taus: np.ndarray, adev: np.ndarray, weights: np.ndarray) -> tuple[float, float, float]:
     """Non-negative weighted least squares of σ² = N²/τ + (0.664 B)² + K² τ/3 in
-    relative terms (residual (model − σ²)/σ², weight ∝ √clusters)."""
+    relative terms: residual (model − σ²)/model, weight ∝ √clusters. Dividing by the
+    measured σ² instead would favour points that happen to scatter low, so the
+    scale is iterated from the data to the model (three reweightings)."""
     from scipy.optimize import nnls
 
     a2 = adev**2
     basis = np.stack([1.0 / taus, np.ones_like(taus), taus / 3.0], axis=1)
-    coef, _ = nnls(basis / a2[:, None] * weights[:, None], weights)
+    scale = a2
+    for _ in range(4):
+        coef, _ = nnls(basis / scale[:, None] * weights[:, None], a2 / scale * weights)
+        model = basis @ coef
+        if not np.all(model > 0):
+            break
+        scale = model
     n2, floor2, k2 = coef
     return math.sqrt(n2), math.sqrt(floor2) / BIAS_INSTABILITY_FACTOR, math.sqrt(k2)
 
