@@ -1,0 +1,196 @@
+"""The simulator: reproducibility, kinematic consistency, gait realism, geometry,
+timing, sensor error models and native round-trip."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from footnav.data.native import read_recording, write_recording
+from footnav.data.simulate import Gait, SampleTiming, UnitErrors, simulate
+from footnav.data.simulate.gait import FootMotion, ideal_imu
+from footnav.data.simulate.scenarios import corridor, stairs, track
+from footnav.errors import ConfigError
+from footnav.rotations import quat_from_rotvec, quat_multiply, quat_normalize, quat_to_matrix
+from footnav.sensors import DEG, G0
+
+
+@pytest.fixture(scope="module")
+def lap4():
+    return simulate("track", 4, degraded=1, seed=11)
+
+
+def _strapdown(t, gyro, accel, q0, p0):
+    """Independent trapezoidal strapdown integrator (per-sample loop, test only)."""
+    q, v, p = q0.copy(), np.zeros(3), p0.copy()
+    g = np.array([0.0, 0.0, G0])
+    out = np.empty((len(t), 3))
+    out[0] = p
+    R = quat_to_matrix(q)
+    for i in range(1, len(t)):
+        dt = t[i] - t[i - 1]
+        qn = quat_normalize(quat_multiply(q, quat_from_rotvec(0.5 * (gyro[i - 1] + gyro[i]) * dt)))
+        Rn = quat_to_matrix(qn)
+        vn = v + 0.5 * (R @ accel[i - 1] + Rn @ accel[i] + 2 * g) * dt
+        p = p + 0.5 * (v + vn) * dt
+        q, v, R = qn, vn, Rn
+        out[i] = p
+    return out
+
+
+@pytest.mark.parametrize("path", [track(), stairs()], ids=["track", "stairs"])
+def test_ideal_measurements_integrate_back_to_the_truth_path(path):
+    motion = FootMotion(path, Gait())
+    t = np.arange(9.0, 15.0, 1e-3)  # five strides from standing
+    d = ideal_imu(motion, t, lever_arm=(0.05, -0.02, -0.03))
+    est = _strapdown(t, d["gyro"], d["accel"], d["quat"][0], d["position"][0])
+    travelled = np.linalg.norm(d["position"][-1] - d["position"][0])
+    assert travelled > 4.0
+    assert np.max(np.linalg.norm(est - d["position"], axis=1)) < 0.01
+
+
+def test_ideal_simulation_at_rest_reads_gravity_and_earth_field():
+    rec = simulate("static", 1, seed=0, ideal=True, timing=None, duration_s=5.0)
+    s = rec.primary
+    R = quat_to_matrix(np.array(rec.metadata["units"][0]["mounting_true"]))  # sensor → body
+    np.testing.assert_allclose(s.accel @ R.T, np.tile([0, 0, -G0], (s.n_samples, 1)), atol=1e-6)
+    np.testing.assert_allclose(s.gyro, 0.0, atol=1e-9)
+    np.testing.assert_allclose(s.mag[0] @ R.T, [0.23, 0.05, 0.42], atol=1e-9)
+
+
+def test_same_seed_same_recording_other_seed_differs():
+    a = simulate("corridor", 2, seed=5)
+    b = simulate("corridor", 2, seed=5)
+    c = simulate("corridor", 2, seed=6)
+    for sa, sb in zip(a.streams, b.streams):
+        np.testing.assert_array_equal(sa.gyro, sb.gyro)
+        np.testing.assert_array_equal(sa.t, sb.t)
+    assert a.metadata == b.metadata
+    assert not np.array_equal(a.streams[1].t[:100], c.streams[1].t[:100])
+
+
+def test_gait_realism(lap4):
+    s, truth = lap4.primary, lap4.truth
+    pitch_rate = np.abs(s.gyro[:, 1]) / DEG
+    assert 300 < pitch_rate.max() < 900  # several hundred °/s
+    motion = FootMotion(track(), Gait())
+    tt = np.arange(20.0, 40.0, 1e-3)
+    _, eul = motion.pose(tt)
+    assert eul[:, 1].min() / DEG < -30 and eul[:, 1].max() / DEG > 15  # tens of degrees of swing pitch
+    walking = (s.t > 12) & (s.t < s.t[-1] - 7)
+    still = truth.zero_velocity["truth"][walking].mean()
+    assert 0.30 < still < 0.45  # foot flat inside a ~60 % ground-contact stance
+    assert Gait().stance_fraction == pytest.approx(0.60)
+    n = lap4.metadata["n_strides"]
+    assert n == 266  # the thesis's ~266 right-foot steps
+    assert len(truth.step_events) == n + 1
+    # heel strike: a vertical specific-force transient of more than 1 g above gravity
+    assert np.max(np.abs(s.accel[walking, 2])) > 2.0 * G0
+
+
+def test_track_geometry(lap4):
+    truth = lap4.truth
+    assert truth.closed_loop and truth.path_length_m == pytest.approx(404.6)
+    p = truth.position
+    np.testing.assert_allclose(p[-1], p[0], atol=1e-6)
+    extent = p.max(0) - p.min(0)
+    assert extent[0] == pytest.approx(100.0 + 2 * 204.6 / (2 * np.pi), abs=0.2)
+    assert extent[1] == pytest.approx(204.6 / np.pi, abs=0.2)
+    # counter-clockwise (left turns): the lap goes north first, then west (negative y)
+    assert p[:, 1].min() < -60 and p[:, 1].max() < 0.1
+    assert track().length == pytest.approx(404.6)
+
+
+def test_stairs_climb_and_descend():
+    rec = simulate("stairs", 1, seed=2, timing=None)
+    z = rec.truth.position[:, 2]
+    z_stance = z[rec.truth.zero_velocity["truth"]]
+    assert z_stance.min() - z[0] == pytest.approx(-12 * 0.17, abs=1e-4)
+    assert z[-1] == pytest.approx(z[0], abs=1e-6)
+    assert corridor().closed and corridor().length == pytest.approx(79.03, abs=0.01)
+
+
+def test_timing_clusters_drops_and_clocks(lap4):
+    for s in lap4.streams:
+        assert np.all(np.diff(s.t) > 0)
+    rates = 10.0 / (lap4.primary.t[10:] - lap4.primary.t[:-10])  # over 10 samples: jitter averages out
+    near = lambda f: np.mean(np.abs(rates - f) < 1.0)  # noqa: E731
+    assert near(61.5) + near(63.3) > 0.85
+    long = SampleTiming(drops_per_min=3.0).timestamps(0.0, 600.0, np.random.default_rng(1))
+    r = 1.0 / np.diff(long)
+    assert np.any(np.abs(r - 45.0) < 1.0) and np.any(np.abs(r - 25.0) < 1.0)
+    units = lap4.metadata["units"]
+    assert units[0]["clock_offset_s"] == 0.0 and units[0]["clock_drift_ppm"] == 0.0
+    for u in units[1:]:
+        assert abs(u["clock_offset_s"]) <= 2.0 and abs(u["clock_drift_ppm"]) <= 200.0
+        assert u["clock_offset_s"] != 0.0
+    # the recorded clock really is (1 + d) t + o: unit k's first sample after the
+    # start delay maps back onto the truth timeline
+    u = units[2]
+    t_true0 = (lap4.streams[2].t[0] - u["clock_offset_s"]) / (1 + u["clock_drift_ppm"] * 1e-6)
+    assert t_true0 == pytest.approx(u["start_delay_s"], abs=1e-3)
+
+
+def test_turn_on_bias_is_what_the_static_start_shows(lap4):
+    for s, u in zip(lap4.streams, lap4.metadata["units"]):
+        rest = s.t - s.t[0] < 8.0
+        mean_gyro = s.gyro[rest].mean(axis=0)
+        np.testing.assert_allclose(mean_gyro, u["gyro"]["turn_on_bias"], atol=0.02 * DEG * (5 if u["degraded"] else 1) + 0.002)
+
+
+def test_degraded_unit_is_noisier(lap4):
+    sig = []
+    for s in lap4.streams:
+        rest = s.t - s.t[0] < 8.0
+        sig.append(np.std(s.accel[rest] - s.accel[rest].mean(0)))
+    assert lap4.metadata["units"][3]["degraded"] and not lap4.metadata["units"][0]["degraded"]
+    assert sig[3] > 3.0 * max(sig[:3])
+
+
+def test_saturation_and_quantisation():
+    low_range = UnitErrors(gyro_range=250 * DEG)
+    rec = simulate("track", 1, seed=0, errors=low_range, timing=None)
+    g = rec.primary.gyro
+    assert np.max(np.abs(g)) == pytest.approx(250 * DEG, rel=1e-3)
+    lsb = UnitErrors().gyro_lsb
+    q = rec.primary.gyro / lsb
+    np.testing.assert_allclose(q, np.round(q), atol=1e-6)
+    assert np.mean(np.abs(g[:, 1]) >= 249.9 * DEG) > 0.005
+
+
+def test_lever_arms_and_mountings_are_recorded(lap4):
+    units = lap4.metadata["units"]
+    arms = np.array([u["lever_arm"] for u in units])
+    assert len({tuple(a) for a in arms}) == 4
+    for s, u in zip(lap4.streams, units):
+        np.testing.assert_allclose(s.lever_arm, u["lever_arm"])
+        ang = 2 * np.arccos(min(1.0, abs(np.dot(s.mounting, u["mounting_true"]))))
+        assert 0 < ang < 6 * DEG  # true mounting is the nominal one plus a small error
+
+
+def test_native_round_trip(tmp_path):
+    rec = simulate("corridor", 2, seed=3)
+    path = write_recording(rec, tmp_path / "sim.h5")
+    back = read_recording(path)
+    assert back.metadata["units"][1]["clock_offset_s"] == rec.metadata["units"][1]["clock_offset_s"]
+    np.testing.assert_array_equal(back.streams[1].accel, rec.streams[1].accel)
+    np.testing.assert_array_equal(back.truth.zero_velocity["truth"], rec.truth.zero_velocity["truth"])
+
+
+def test_synchronous_array_shares_sample_instants():
+    rec = simulate("corridor", 3, seed=1, synchronous=True)
+    for s in rec.streams[1:]:
+        np.testing.assert_array_equal(s.t, rec.primary.t)
+
+
+def test_bad_settings_raise_config_errors():
+    with pytest.raises(ConfigError, match="scenario"):
+        simulate("moon", 1)
+    with pytest.raises(ConfigError, match="degraded"):
+        simulate("track", 2, degraded=3)
+    with pytest.raises(ConfigError, match="2x1"):
+        simulate("track", 3, bracket="2x1")
+    with pytest.raises(ConfigError, match="swing"):
+        dataclasses.replace(Gait(), flat_fraction=0.8)
