@@ -1,12 +1,89 @@
-"""`footnav compare`: not implemented yet (placeholder so the CLI lists it)."""
+"""``footnav compare [PATH ...] [--estimators pns,ekf,ekf-rts,graph] [--out DIR]``.
 
-from footnav.errors import FootnavError
+Runs each estimator on each recording and writes ``DIR/metrics.json`` (per
+recording and estimator: ``ate_m``, ``pyshoe_m``, ``end_error_m``,
+``end_error_pct``, ``distance_m``, ``steps``, ``runtime_s``, ... with null where
+the truth does not allow a metric) and one self-contained ``DIR/report.html``
+(figures embedded, opens offline). With no PATH it runs on the recording shipped
+with footnav. ``DIR`` defaults to ``./footnav-out``; existing outputs are kept
+unless ``--force``. Estimators missing from this build are skipped with a note; an
+estimator that fails on a recording is reported and the exit status is 1.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from footnav.errors import ConfigError, FootnavError
+
+DEFAULT_OUT = "footnav-out"
 
 
 def register(sub) -> None:
-    p = sub.add_parser("compare", help="(not implemented yet)")
-    p.set_defaults(func=_run)
+    p = sub.add_parser("compare", help="run several estimators on recordings; metrics.json + report.html")
+    p.add_argument("paths", nargs="*", metavar="PATH",
+                   help="recording file(s), each compared separately (default: the embedded recording)")
+    p.add_argument("--format", default=None, help="input format (default: auto-detect)")
+    p.add_argument("--estimators", default="pns,ekf,ekf-rts,graph",
+                   help="comma-separated estimator names (default: pns,ekf,ekf-rts,graph)")
+    p.add_argument("--fusion", default=None,
+                   help="fuse multi-IMU recordings for single-IMU estimators (average, weighted, ...)")
+    p.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default: ./{DEFAULT_OUT})")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.set_defaults(func=run)
 
 
-def _run(args) -> int:
-    raise FootnavError("'footnav compare' is not implemented yet")
+def parse_estimators(text: str) -> list[str]:
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise ConfigError("--estimators is empty; give e.g. pns,ekf,ekf-rts,graph")
+    from footnav.estimators import REGISTRY
+
+    unknown = [n for n in names if n not in REGISTRY]
+    if unknown:
+        raise ConfigError(f"unknown estimator(s) {', '.join(unknown)}; choose from {', '.join(REGISTRY)}")
+    return names
+
+
+def load_default_recording():
+    """The small real recording shipped with footnav."""
+    try:
+        from footnav.data.embedded import load_default
+    except ImportError:
+        raise FootnavError("this build ships no default recording; pass a recording PATH") from None
+    return load_default()
+
+
+def run(args) -> int:
+    from footnav.data.readers import load_recording
+    from footnav.eval.compare import compare
+    from footnav.eval.report import OUTPUT_FILES, write_outputs
+    from footnav.outputs import check_writable
+
+    names = parse_estimators(args.estimators)
+    out = Path(args.out)
+    if out.exists():
+        for f in OUTPUT_FILES:
+            check_writable(out / f, args.force)
+    if args.paths:
+        recordings = [load_recording(Path(p), format=args.format) for p in args.paths]
+    else:
+        recordings = [load_default_recording()]
+
+    def progress(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    comp = compare(recordings, names, fusion=args.fusion, progress=progress)
+    for note in comp.notes:
+        print(f"footnav: note: {note}", file=sys.stderr)
+    written = write_outputs(comp, out, force=args.force)
+    from footnav.eval.compare import verdict
+
+    print(verdict(comp))
+    print("wrote " + ", ".join(str(p) for p in written))
+    if comp.failed:
+        for r in comp.failed:
+            print(f"footnav: error: {r.note}", file=sys.stderr)
+        return 1
+    return 0

@@ -273,7 +273,8 @@ def evaluate(traj: Trajectory, recording: Recording) -> dict[str, Any]:
     distance when known, else the estimate's; ``distance_source``),
     ``path_length_m`` (the estimate's), ``steps``, ``steps_true``,
     ``step_count_error``, ``heading_drift_deg_per_min``, ``n_samples``,
-    ``duration_s``.
+    ``duration_s``, ``frame_warning`` (a message when the estimate's mirror image fits
+    the truth far better: a handedness error in a reader; else None).
     """
     if traj.n_samples != recording.primary.n_samples:
         raise DataError(
@@ -322,11 +323,39 @@ def evaluate(traj: Trajectory, recording: Recording) -> dict[str, Any]:
         out["end_error_pct"] = 100.0 * out["end_error_m"] / dist
     if drift is not None:
         out["heading_drift_deg_per_min"] = float(np.degrees(drift) * 60.0)
+    out["frame_warning"] = _handedness_warning(traj, truth, out["ate_m"])
     return out
+
+
+def mirrored_ate(traj: Trajectory, truth: GroundTruth) -> float | None:
+    """ATE of the estimate mirrored (y → -y) against the truth: a diagnostic only.
+    Truth and estimate must share handedness (both right-handed, z down); when the
+    mirror image fits far better, a reader converted one of them wrongly."""
+    if truth is None:
+        return None
+    if truth.position is not None:
+        _, est, true = estimate_at_truth(traj, truth)
+    elif truth.footprints is not None and len(truth.footprints) >= 3:
+        est = stance_positions_at(traj, truth.footprint_indices)[:, :2]
+        true = truth.footprints[:, :2]
+    else:
+        return None
+    return ate_horizontal(est[:, :2] * np.array([1.0, -1.0]), true[:, :2])
+
+
+def _handedness_warning(traj: Trajectory, truth: GroundTruth | None, ate: float | None) -> str | None:
+    if ate is None or ate < 0.2:
+        return None
+    mirrored = mirrored_ate(traj, truth)
+    if mirrored is not None and mirrored < 0.3 * ate:
+        return (f"the mirror image of the estimate fits the truth far better (ATE {mirrored:.3f} m "
+                f"against {ate:.3f} m): the truth and the IMU data of this recording seem to differ in "
+                f"handedness; check the reader's frame conversion")
+    return None
 
 
 __all__ = [
     "pyshoe_error", "ate_horizontal", "horizontal_errors", "relative_error", "heading_drift",
     "path_length", "end_error", "footprint_rmse", "stance_positions_at", "true_step_count",
-    "step_count_error", "estimate_at_truth", "error_over_time", "truth_distance", "evaluate",
+    "step_count_error", "estimate_at_truth", "mirrored_ate", "error_over_time", "truth_distance", "evaluate",
 ]

@@ -1,0 +1,235 @@
+"""Run several estimators on several recordings and score each run.
+
+:func:`compare` is what ``footnav compare`` does before it writes anything: every
+estimator (a registry name such as ``"ekf"`` or an :class:`Estimator` object) runs on
+every recording; each run's trajectory, wall-clock time and
+:func:`footnav.eval.metrics.evaluate` dict is kept in a :class:`Run`.
+
+Failure policy:
+
+* an estimator that is not part of this build (:class:`ConfigError` saying "not
+  available") is *skipped*, with a note, for every recording;
+* an :class:`EstimationError` (the estimator could not give a trustworthy answer on
+  this recording) is kept as a ``"failed"`` run with its message: the comparison
+  reports it, the command exits non-zero;
+* any other exception (bad data, a bug) propagates.
+
+:func:`verdict` turns the runs into the report's one-sentence summary.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from footnav.data.model import Recording, Trajectory
+from footnav.errors import ConfigError, EstimationError
+from footnav.estimators.base import Estimator
+from footnav.eval.metrics import evaluate
+
+DEFAULT_ESTIMATORS = ("pns", "ekf", "ekf-rts", "graph")
+METRIC_KEYS = ("ate_m", "end_error_m", "end_error_pct", "distance_m", "steps")
+
+
+@dataclass
+class Run:
+    """One estimator on one recording.
+
+    Attributes
+    ----------
+    recording: the recording's report name (unique within a comparison).
+    estimator: the estimator's name.
+    status: ``"ok"``, ``"unavailable"`` (not in this build) or ``"failed"``.
+    trajectory: the estimate (None unless ok).
+    metrics: :func:`evaluate`'s dict plus ``runtime_s`` (keys present, None, unless ok).
+    note: why it was skipped or failed.
+    """
+
+    recording: str
+    estimator: str
+    status: str
+    trajectory: Trajectory | None = None
+    metrics: dict[str, Any] = field(default_factory=dict)
+    note: str = ""
+
+    def as_json(self) -> dict[str, Any]:
+        out = {k: None for k in (*METRIC_KEYS, "runtime_s")}
+        out.update(self.metrics)
+        out["status"] = self.status
+        if self.note:
+            out["note"] = self.note
+        if self.trajectory is not None:
+            out["settings"] = _jsonable(self.trajectory.settings)
+        return out
+
+
+@dataclass
+class Comparison:
+    """All runs of a comparison, with the recordings they ran on."""
+
+    recordings: dict[str, Recording]
+    estimators: list[str]
+    runs: list[Run]
+    notes: list[str] = field(default_factory=list)
+
+    def run(self, recording: str, estimator: str) -> Run | None:
+        for r in self.runs:
+            if r.recording == recording and r.estimator == estimator:
+                return r
+        return None
+
+    def ok_runs(self, recording: str) -> list[Run]:
+        return [r for r in self.runs if r.recording == recording and r.status == "ok"]
+
+    @property
+    def failed(self) -> list[Run]:
+        return [r for r in self.runs if r.status == "failed"]
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, (str, int, float, bool)) or value is None:
+        return value
+    return str(value)
+
+
+def _unique_names(recordings: Sequence[Recording]) -> list[str]:
+    names, seen = [], {}
+    for rec in recordings:
+        base = rec.name
+        seen[base] = seen.get(base, 0) + 1
+        names.append(base if seen[base] == 1 else f"{base}-{seen[base]}")
+    return names
+
+
+def _resolve(spec: str | Estimator, make: Callable[[str], Estimator]) -> tuple[str, Estimator | None, str]:
+    """(name, estimator or None, note): a registry name that this build lacks gives None."""
+    if isinstance(spec, Estimator):
+        return spec.name or type(spec).__name__, spec, ""
+    try:
+        return spec, make(spec), ""
+    except ConfigError as exc:
+        if "not available" in str(exc):
+            return spec, None, f"estimator {spec!r} skipped: {exc}"
+        raise
+
+
+def _prepare(est: Estimator, rec: Recording, fusion: str | None) -> Recording:
+    from footnav.commands.run import prepare_recording
+
+    return prepare_recording(est, rec, fusion)
+
+
+def compare(
+    recordings: Sequence[Recording],
+    estimators: Sequence[str | Estimator] = DEFAULT_ESTIMATORS,
+    fusion: str | None = None,
+    make: Callable[[str], Estimator] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Comparison:
+    """Run every estimator on every recording (see the module docstring).
+
+    ``estimators``: registry names or configured estimator objects (each run uses a
+    fresh clone). ``fusion``: fusion strategy for multi-IMU recordings given to
+    single-IMU estimators. ``make``: how names become estimators (default
+    :func:`footnav.estimators.make_estimator`). ``progress``: called with one line
+    per finished run.
+    """
+    if make is None:
+        from footnav.estimators import make_estimator as make
+    if not recordings:
+        raise ConfigError("nothing to compare: no recordings given")
+    if not estimators:
+        raise ConfigError("nothing to compare: no estimators given")
+    resolved = [_resolve(s, make) for s in estimators]
+    names = [n for n, _, _ in resolved]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"estimator names must be unique in a comparison, got {names}")
+    notes = [note for _, _, note in resolved if note]
+    if all(est is None for _, est, _ in resolved):
+        raise ConfigError("none of the estimators is available in this build: " + "; ".join(notes))
+    rec_names = _unique_names(recordings)
+    runs: list[Run] = []
+    for rname, rec in zip(rec_names, recordings):
+        for name, proto, note in resolved:
+            if proto is None:
+                runs.append(Run(rname, name, "unavailable", metrics={}, note=note))
+                continue
+            est = proto.clone()
+            prepared = _prepare(est, rec, fusion)
+            t0 = time.perf_counter()
+            try:
+                traj = est.estimate(prepared)
+            except EstimationError as exc:
+                runs.append(Run(rname, name, "failed", note=f"{name} on {rname}: {exc}"))
+                if progress:
+                    progress(f"{rname}: {name} FAILED: {exc}")
+                continue
+            elapsed = time.perf_counter() - t0
+            if not traj.estimator:
+                traj = dataclasses.replace(traj, estimator=name)
+            metrics = evaluate(traj, rec)
+            metrics["runtime_s"] = elapsed
+            runs.append(Run(rname, name, "ok", trajectory=traj, metrics=metrics))
+            if progress:
+                ate = metrics.get("ate_m")
+                progress(f"{rname}: {name} in {elapsed:.2f} s" + (f", ATE {ate:.3f} m" if ate is not None else ""))
+    return Comparison(dict(zip(rec_names, recordings)), names, runs, notes)
+
+
+def pairwise(comp: Comparison, a: str, b: str, key: str = "ate_m") -> dict[str, Any] | None:
+    """How ``a`` fares against ``b`` on ``key`` over the recordings where both have it:
+    ``wins`` (a lower), ``n``, and ``median_gain_pct`` = median of ``100 (1 - a/b)``."""
+    gains, wins = [], 0
+    for rname in comp.recordings:
+        ra, rb = comp.run(rname, a), comp.run(rname, b)
+        if not ra or not rb or ra.status != "ok" or rb.status != "ok":
+            continue
+        va, vb = ra.metrics.get(key), rb.metrics.get(key)
+        if va is None or vb is None or not vb > 0:
+            continue
+        gains.append(100.0 * (1.0 - va / vb))
+        wins += int(va < vb)
+    if not gains:
+        return None
+    return {"a": a, "b": b, "key": key, "wins": wins, "n": len(gains), "median_gain_pct": float(np.median(gains))}
+
+
+def median_metric(comp: Comparison, estimator: str, key: str = "ate_m") -> float | None:
+    vals = [r.metrics.get(key) for r in comp.runs if r.estimator == estimator and r.status == "ok"]
+    vals = [v for v in vals if v is not None]
+    return float(np.median(vals)) if vals else None
+
+
+def verdict(comp: Comparison, key: str = "ate_m") -> str:
+    """One sentence: the smoother (``graph``) against the filter (``ekf``) when both
+    ran, else the estimator with the lowest median ``key`` against the runner-up."""
+    label = {"ate_m": "ATE", "pyshoe_m": "pyshoe error", "end_error_m": "end error"}.get(key, key)
+    ranked = sorted((m, n) for n in comp.estimators if (m := median_metric(comp, n, key)) is not None)
+    if not ranked:
+        return f"No estimator has a {label} on these recordings (no usable truth, or no estimator ran)."
+    if len(ranked) == 1:
+        return f"Only {ranked[0][1]} has a {label} here: median {ranked[0][0]:.3f} m."
+    have = {n for _, n in ranked}
+    a, b = ("graph", "ekf") if {"graph", "ekf"} <= have else (ranked[0][1], ranked[1][1])
+    p = pairwise(comp, a, b, key)
+    if p is None:
+        return f"{a} and {b} never have a {label} on the same recording."
+    verb = "beats" if p["median_gain_pct"] >= 0 else "trails"
+    return (f"{a} {verb} {b} by {abs(p['median_gain_pct']):.1f} % in {label} on {p['wins']}/{p['n']} "
+            f"recordings ({a} better on {p['wins']} of the {p['n']} recordings both were scored on; "
+            f"{abs(p['median_gain_pct']):.1f} % is the median per-recording gain).")
+
+
+__all__ = ["Run", "Comparison", "compare", "pairwise", "median_metric", "verdict", "DEFAULT_ESTIMATORS"]

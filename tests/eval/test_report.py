@@ -1,0 +1,155 @@
+"""The self-contained HTML report: every figure embedded as a decodable PNG, no
+external assets, and it renders in headless Chromium."""
+
+import base64
+import io
+import json
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from footnav.cli import main
+from footnav.estimators import REGISTRY
+from footnav.eval.compare import compare
+from footnav.eval.report import expected_figures, report_html, write_outputs
+from tests.conftest import require_dataset
+from tests.eval.fakes import FakeEKF, FakeGraph, walking_recording
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+IMG = re.compile(r'<img data-figure="([^"]+)" data-recording="([^"]+)"[^>]*src="data:image/png;base64,([^"]+)"')
+
+
+def figures_in(page: str) -> dict[tuple[str, str], bytes]:
+    return {(kind, rec): base64.b64decode(data, validate=True) for kind, rec, data in IMG.findall(page)}
+
+
+def check_images(page: str, expected) -> None:
+    found = figures_in(page)
+    missing = set(expected) - set(found)
+    assert not missing, f"figures missing from the report: {sorted(missing)}"
+    from matplotlib.image import imread
+
+    for key, png in found.items():
+        assert png.startswith(PNG_MAGIC), key
+        img = imread(io.BytesIO(png))
+        assert img.shape[0] > 100 and img.shape[1] > 100, key
+        assert np.std(img[..., :3]) > 0.02, f"{key} is blank"
+
+
+def check_self_contained(page: str) -> None:
+    assert not re.search(r'(src|href)="(?!data:)', page), "external asset referenced"
+    assert "<link" not in page and "<script" not in page
+
+
+def test_report_embeds_every_figure_for_both_kinds_of_truth():
+    recs = [walking_recording(name="mocap"), walking_recording(name="footprints", footprints=True)]
+    comp = compare(recs, [FakeEKF(), FakeGraph()])
+    page = report_html(comp)
+    want = expected_figures(comp)
+    assert {k for k, _ in want} == {"summary", "steps", "error", "gait", "biases", "covariance"}
+    assert len(want) == 1 + 5 * 2
+    check_images(page, want)
+    check_self_contained(page)
+    assert "graph beats ekf" in page
+    assert page.count("<tr>") == 1 + 4  # header + 2 recordings × 2 estimators
+
+
+def test_report_says_what_is_missing_without_truth_or_extras():
+    rec = walking_recording()
+    bare = rec.__class__(streams=rec.streams, truth=None, source=rec.source)
+    comp = compare([bare], [FakeGraph()])
+    page = report_html(comp)
+    assert "data-missing='error'" in page
+    check_images(page, expected_figures(comp))
+
+
+def test_write_outputs_keeps_existing_files_without_force(tmp_path):
+    comp = compare([walking_recording()], [FakeGraph()])
+    out = tmp_path / "r"
+    write_outputs(comp, out)
+    assert json.loads((out / "metrics.json").read_text())["estimators"] == ["graph"]
+    from footnav.errors import OutputExistsError
+
+    with pytest.raises(OutputExistsError):
+        write_outputs(comp, out)
+    write_outputs(comp, out, force=True)
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "report.html"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+
+
+def chromium() -> str:
+    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    if exe is None:
+        pytest.skip("chromium not installed (Debian: apt-get install -y chromium); the HTML-level checks still ran")
+    return exe
+
+
+def render(html_path, png_path, tmp_path) -> None:
+    cmd = [chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+           "--disable-component-update", "--disable-sync", "--no-first-run",
+           f"--user-data-dir={tmp_path / 'chromium-profile'}", f"--screenshot={png_path}",
+           "--window-size=1400,4000", html_path.resolve().as_uri()]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=120)
+
+
+def check_screenshot(png_path) -> None:
+    from matplotlib.image import imread
+
+    assert png_path.exists() and png_path.stat().st_size > 50_000
+    img = imread(str(png_path))[..., :3]
+    assert img.shape[:2] == (4000, 1400)
+    ink = np.mean(np.any(img < 0.9, axis=-1))
+    assert ink > 0.05, f"screenshot is nearly blank ({ink:.1%} of pixels drawn)"
+
+
+def _real_pair():
+    pyshoe = require_dataset("pyshoe-vicon")
+    llio = require_dataset("llio-own")
+    return [pyshoe / "2017-11-22-11-22-03.mat", llio / "SensorConnectData_31.csv"]
+
+
+def test_compare_on_real_recordings_renders_in_chromium(tmp_path, monkeypatch):
+    """pyshoe-vicon trial + llio-own walk: the real pns estimator and a truth-reading
+    stand-in for the smoother (fast, default run)."""
+    monkeypatch.setitem(REGISTRY, "graph", "tests.eval.fakes:FakeGraph")
+    paths = _real_pair()
+    out = tmp_path / "out"
+    assert main(["compare", *map(str, paths), "--estimators", "pns,graph", "--out", str(out)]) == 0
+    doc = json.loads((out / "metrics.json").read_text())
+    assert set(doc["recordings"]) == {"2017-11-22-11-22-03", "SensorConnectData_31"}
+    for rec in doc["recordings"].values():
+        for est in ("pns", "graph"):
+            m = rec["estimators"][est]
+            assert m["status"] == "ok"
+            for key in ("ate_m", "end_error_m", "end_error_pct", "distance_m", "steps", "runtime_s"):
+                assert key in m and m[key] is not None, (est, key)
+    assert doc["recordings"]["SensorConnectData_31"]["estimators"]["pns"]["ate_source"] == "footprints"
+    assert doc["recordings"]["2017-11-22-11-22-03"]["estimators"]["pns"]["pyshoe_m"] is not None
+    page = (out / "report.html").read_text()
+    check_self_contained(page)
+    kinds = {k for k, _ in figures_in(page)}
+    assert kinds >= {"summary", "steps", "error", "gait", "biases", "covariance"}
+    check_images(page, [(k, r) for k in ("steps", "error", "gait") for r in doc["recordings"]])
+    shot = tmp_path / "report.png"
+    render(out / "report.html", shot, tmp_path)
+    check_screenshot(shot)
+
+
+@pytest.mark.slow
+def test_compare_all_real_estimators_on_real_recordings(tmp_path):
+    """The must-show with every estimator of this build (slow)."""
+    paths = _real_pair()
+    out = tmp_path / "out"
+    rc = main(["compare", *map(str, paths), "--out", str(out)])
+    assert rc == 0
+    doc = json.loads((out / "metrics.json").read_text())
+    page = (out / "report.html").read_text()
+    ok = [(r, e) for r, rec in doc["recordings"].items() for e, m in rec["estimators"].items() if m["status"] == "ok"]
+    assert ok
+    check_images(page, [(k, r) for k in ("steps", "error", "gait") for r in doc["recordings"]])
+    shot = tmp_path / "report.png"
+    render(out / "report.html", shot, tmp_path)
+    check_screenshot(shot)
