@@ -109,3 +109,17 @@ def test_start_reference_gives_zero_heading():
     nx, ny = level_field_direction(*accel[0], *mag[0])
     q = fqa(accel, mag, (nx, ny))[0]
     assert _same_up_to_sign(q, euler_to_quat(0.1, -0.2, 0.0)) < 1e-9
+
+
+def test_printed_order_composes_roll_pitch_yaw():
+    from footnav.rotations import quat_multiply
+
+    rng = np.random.default_rng(5)
+    r, p, y = rng.uniform(-1.4, 1.4, (3, 200))
+    accel, mag = _static(euler_to_quat(r, p, y))
+    zero = np.zeros_like(r)
+    expected = quat_multiply(euler_to_quat(r, zero, zero),
+                             quat_multiply(euler_to_quat(zero, p, zero), euler_to_quat(zero, zero, y)))
+    assert np.max(_same_up_to_sign(fqa(accel, mag, FIELD, order="printed"), expected)) < 1e-9
+    # which is not the attitude the angles describe
+    assert np.max(_same_up_to_sign(fqa(accel, mag, FIELD, order="printed"), euler_to_quat(r, p, y))) > 0.1

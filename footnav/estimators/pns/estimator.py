@@ -152,6 +152,8 @@ class PNS(Estimator):
             k = int(np.flatnonzero(~(dt > 0))[0]) + 1
             raise DataError(f"stream {s.name!r}: timestamps not strictly increasing", path=where, sample=k)
         for label, arr in (("accel", s.accel), ("gyro", s.gyro)) + ((("mag", s.mag),) if s.mag is not None else ()):
+            if np.isfinite(np.add.reduce(arr, axis=None)):
+                continue  # fast path: a NaN or inf anywhere makes the sum non-finite
             bad = ~np.isfinite(arr).all(axis=1)
             if bad.any():
                 raise DataError(f"stream {s.name!r}: {label} is not finite", path=where, sample=int(np.flatnonzero(bad)[0]))
@@ -161,8 +163,11 @@ class PNS(Estimator):
     def estimate(self, recording: Recording) -> Trajectory:
         s = self._check(recording)
         det = self.detector.prepare(recording)
-        stance = np.asarray(det.detect(s), dtype=bool)
         metric = np.asarray(det.statistic(s), dtype=float)
+        if isinstance(det, AngularRateDetector):
+            stance = hysteresis(metric < det.threshold, det.n_consecutive)  # = det.detect(s), metric once
+        else:
+            stance = np.asarray(det.detect(s), dtype=bool)
         if not stance.any():
             raise EstimationError(
                 f"{recording.name}: no stance detected by {getattr(det, 'name', type(det).__name__)!r} "

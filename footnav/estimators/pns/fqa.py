@@ -119,17 +119,25 @@ def level_field(cth, sth, cph, sph, mx, my, mz):
 
 @njit(cache=True)
 def compose(cth, sth, cph, sph, cyh, syh, order, out):
-    """``out`` = the FQA quaternion from its half-angle cos/sin triples."""
-    qe = np.array([cth, 0.0, sth, 0.0])
-    qr = np.array([cph, sph, 0.0, 0.0])
-    qa = np.array([cyh, 0.0, 0.0, syh])
-    tmp = np.empty(4)
+    """``out`` = the FQA quaternion from its half-angle cos/sin pairs (pitch θ,
+    roll φ, yaw ψ): ``q_yaw ⊗ q_pitch ⊗ q_roll`` (order 0) or
+    ``q_roll ⊗ q_pitch ⊗ q_yaw`` (order 1), written out to avoid temporaries."""
     if order == 0:
-        qmul(qe, qr, tmp)
-        qmul(qa, tmp, out)
+        # t = q_pitch ⊗ q_roll = (cθ cφ, cθ sφ, sθ cφ, -sθ sφ)
+        w, x, y, z = cth * cph, cth * sph, sth * cph, -sth * sph
+        # q_yaw ⊗ t with q_yaw = (c, 0, 0, s)
+        out[0] = cyh * w - syh * z
+        out[1] = cyh * x - syh * y
+        out[2] = cyh * y + syh * x
+        out[3] = cyh * z + syh * w
     else:
-        qmul(qe, qa, tmp)
-        qmul(qr, tmp, out)
+        # t = q_pitch ⊗ q_yaw = (cθ cψ, sθ sψ, sθ cψ, cθ sψ)
+        w, x, y, z = cth * cyh, sth * syh, sth * cyh, cth * syh
+        # q_roll ⊗ t with q_roll = (c, s, 0, 0)
+        out[0] = cph * w - sph * x
+        out[1] = cph * x + sph * w
+        out[2] = cph * y - sph * z
+        out[3] = cph * z + sph * y
 
 
 @njit(cache=True)
