@@ -194,3 +194,39 @@ def test_bad_settings_raise_config_errors():
         simulate("track", 3, bracket="2x1")
     with pytest.raises(ConfigError, match="swing"):
         dataclasses.replace(Gait(), flat_fraction=0.8)
+
+
+def test_allan_deviation_recovers_configured_arw_and_bias_instability():
+    """footnav's own Allan-deviation tool on an 8-hour static recording (10 Hz keeps it
+    small: σ(τ ≥ 1 s) of white noise does not depend on the rate) returns the
+    configured ARW/VRW and bias instability within 10 % on every axis."""
+    from footnav.eval.allan import allan_deviation, fit_noise_terms
+    from footnav.sensors import sensor_model
+
+    fs = 10.0
+    rec = simulate("static", 1, seed=0, timing=None, rate_hz=fs, duration_s=8 * 3600.0,
+                   errors=UnitErrors(quantize=False))
+    model = sensor_model("yei-3space")
+    s = rec.primary
+    for x, white, bias in ((s.gyro, model.gyro_arw, model.gyro_bias_instability),
+                           (s.accel, model.accel_vrw, model.accel_bias_instability)):
+        taus, adev = allan_deviation(x, fs)
+        for axis in range(3):
+            terms = fit_noise_terms(taus, adev[:, axis], n_samples=len(x), fs=fs)
+            assert terms.white == pytest.approx(white, rel=0.10)
+            assert terms.bias_instability == pytest.approx(bias, rel=0.10)
+
+
+def test_quantisation_adds_its_white_noise():
+    """With the LSB rounding on, the white-noise term grows to √(N² + lsb²/(12 fs))."""
+    from footnav.eval.allan import allan_deviation, fit_noise_terms
+    from footnav.sensors import sensor_model
+
+    fs = 63.0
+    rec = simulate("static", 1, seed=1, timing=None, rate_hz=fs, duration_s=1800.0)
+    model, lsb = sensor_model("yei-3space"), UnitErrors().accel_lsb
+    taus, adev = allan_deviation(rec.primary.accel[:, 0], fs)
+    terms = fit_noise_terms(taus, adev, n_samples=rec.primary.n_samples, fs=fs, tau_range=(0.05, 20.0))
+    expected = np.sqrt(model.accel_vrw**2 + lsb**2 / (12 * fs))
+    assert terms.white == pytest.approx(expected, rel=0.05)
+    assert terms.white > 1.03 * model.accel_vrw

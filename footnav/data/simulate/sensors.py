@@ -66,8 +66,8 @@ class UnitErrors:
     hard_iron_sigma: float = 0.02
     soft_iron_sigma: float = 0.02
     turn_on_bias: bool = True
-    flicker_band_s: tuple = (1.0, 3000.0)
-    bias_grid_s: float = 0.25
+    flicker_band_s: tuple = (0.1, 3000.0)
+    bias_grid_s: float = 0.05
     quantize: bool = True
 
     def scaled(self, factor: float) -> "UnitErrors":
