@@ -1,0 +1,326 @@
+"""The standard answer: an error-state ZUPT EKF (OpenShoe / pyshoe family) and its
+segment-wise RTS smoother.
+
+Math (NED, flat Earth; details of the mechanisation in
+:mod:`footnav.estimators.strapdown`):
+
+* nominal state ``p, v, q, b_a, b_g``; error state (15) ``x = (δp, δv, δθ, δb_a,
+  δb_g)`` with ``R_true = (I + [δθ×]) R̂`` (navigation-frame attitude error) and
+  ``b_true = b̂ + δb``;
+* prediction ``x_k = Φ_k x_{k-1} + w``, ``Φ = I + Δt A`` with ``A_{p,v} = I``,
+  ``A_{v,θ} = -[f_n×]``, ``A_{v,b_a} = -R̂``, ``A_{θ,b_g} = -R̂``;
+  ``Q = Δt·diag(n_a² I, n_ω² I, r_a² I, r_ω² I)`` (white-noise densities ``n`` in
+  m/s²/√Hz and rad/s/√Hz, bias random walks ``r`` in m/s²/√s and rad/s/√s);
+* zero-velocity update in stance: ``y = 0 - v̂ = δv + ν``, ``R = σ_zupt² I``;
+* optional zero-angular-rate update in stance (``zaru``): ``y = ω_meas - b̂_g =
+  δb_g + ν``;
+* optional magnetometer heading update in stance (``mag_heading``): the horizontal
+  direction of the field in NED must stay what it was during the initial rest;
+  samples whose field norm or dip angle departs from the initial rest's by more
+  than ``mag_norm_tolerance`` / ``mag_dip_tolerance`` are rejected as disturbed;
+* updates in Joseph form; the correction is injected (``q ← exp(δθ) ⊗ q``) and the
+  error reset to zero;
+* initial attitude: roll and pitch from the mean specific force of the first
+  ``init_samples`` samples, yaw 0; position 0, velocity 0.
+
+Backends: ``"numba"`` (default) runs the loop compiled
+(:mod:`.ekf_kernel`); ``"filterpy"`` is the readable reference, one
+``filterpy.kalman.KalmanFilter`` predict/update per sample with that step's
+``F, Q, H, R`` (:mod:`.ekf_reference`). Both evaluate the same compiled model
+functions and agree to rounding.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from footnav.data.model import ImuStream, Recording, Trajectory
+from footnav.detectors.base import ZeroVelocityDetector
+from footnav.detectors.inertial import PYSHOE_ACCEL_SIGMA, PYSHOE_GRAVITY, PYSHOE_GYRO_SIGMA, SHOE
+from footnav.errors import ConfigError, DataError, EstimationError
+from footnav.estimators.base import Estimator
+from footnav.rotations import level_attitude, quat_to_matrix
+from footnav.sensors import DEG, G0, sensor_model as lookup_sensor_model
+
+BACKENDS = ("numba", "filterpy")
+TIMINGS = ("median", "timestamps")
+
+#: pyshoe's process noise, 0.5 m/s² and 0.5 °/s per sample at 200 Hz, as densities.
+PYSHOE_ACCEL_DENSITY = 0.5 * math.sqrt(1.0 / 200.0)  # m/s²/√Hz
+PYSHOE_GYRO_DENSITY = 0.5 * DEG * math.sqrt(1.0 / 200.0)  # rad/s/√Hz
+#: fixed default SHOE threshold (median of the pyshoe-vicon per-trial optima, block mode)
+DEFAULT_SHOE_THRESHOLD = 3.9e7
+
+PYSHOE_PRESET = {
+    "estimate_biases": False,
+    "accel_noise_density": PYSHOE_ACCEL_DENSITY,
+    "gyro_noise_density": PYSHOE_GYRO_DENSITY,
+    "zupt_sigma": 0.01,
+    "init_samples": 20,
+    "gravity": PYSHOE_GRAVITY,
+    "init_position_sigma": 1e-5,
+    "init_velocity_sigma": 1e-5,
+    "init_attitude_sigma": 0.1 * DEG,
+    "timing": "median",
+    "detector__mode": "block",
+    "detector__window": 5,
+    "detector__accel_sigma": PYSHOE_ACCEL_SIGMA,
+    "detector__gyro_sigma": PYSHOE_GYRO_SIGMA,
+    "detector__gravity": PYSHOE_GRAVITY,
+    "detector__threshold": DEFAULT_SHOE_THRESHOLD,
+}
+
+
+def _default_detector() -> ZeroVelocityDetector:
+    return SHOE(threshold=DEFAULT_SHOE_THRESHOLD)
+
+
+@dataclass
+class ZuptEKF(Estimator):
+    """Error-state ZUPT EKF (module docstring has the math).
+
+    Parameters
+    ----------
+    detector: zero-velocity detector object (default SHOE, sliding window of 5).
+    sensor_model: name in :data:`footnav.sensors.SENSOR_MODELS` supplying the noise
+        terms left as ``None`` below; ``None`` uses the foot-mounted defaults
+        (white noise as pyshoe's tuning, bias terms of ``generic-mems``).
+    accel_noise_density: m/s²/√Hz (pyshoe: 0.5 m/s² per sample at 200 Hz = 0.0354).
+        Foot-mounted filters need far more than the datasheet noise: it also
+        absorbs vibration, impacts and coning at heel strike.
+    gyro_noise_density: rad/s/√Hz (pyshoe: 0.5 °/s per sample at 200 Hz = 6.2e-4).
+    accel_bias_rw, gyro_bias_rw: bias random walk, m/s²/√s and rad/s/√s.
+    accel_bias_sigma, gyro_bias_sigma: turn-on bias prior 1-σ, m/s² and rad/s.
+    estimate_biases: False freezes the biases at zero (a 9-state filter).
+    zupt_sigma: ZUPT measurement noise, m/s.
+    zaru: also apply a zero-angular-rate update in stance. zaru_sigma: rad/s.
+    mag_heading: apply a magnetometer heading update in stance.
+    mag_heading_sigma: rad (default 2°). mag_norm_tolerance: relative departure of
+        the field norm from the initial rest's that rejects a sample (0.05 = 5 %).
+    mag_dip_tolerance: rad (default 5°). mag_update_interval: s between updates.
+    gravity: m/s². init_samples: samples of the initial rest used for roll/pitch.
+    init_position_sigma (m), init_velocity_sigma (m/s), init_attitude_sigma (rad).
+    timing: ``"median"`` integrates with the median sample period (robust to the
+        host-side timestamp jitter of logged data); ``"timestamps"`` uses each
+        sample's timestamp difference.
+    backend: ``"numba"`` or ``"filterpy"`` (reference, slow).
+    """
+
+    name: ClassVar[str] = "ekf"
+    presets: ClassVar[dict] = {"pyshoe": PYSHOE_PRESET}
+
+    detector: ZeroVelocityDetector = field(default_factory=_default_detector)
+    sensor_model: str | None = None
+    accel_noise_density: float | None = None
+    gyro_noise_density: float | None = None
+    accel_bias_rw: float | None = None
+    gyro_bias_rw: float | None = None
+    accel_bias_sigma: float | None = None
+    gyro_bias_sigma: float | None = None
+    estimate_biases: bool = True
+    zupt_sigma: float = 0.01
+    zaru: bool = False
+    zaru_sigma: float = 0.01
+    mag_heading: bool = False
+    mag_heading_sigma: float = 2.0 * DEG
+    mag_norm_tolerance: float = 0.05
+    mag_dip_tolerance: float = 5.0 * DEG
+    mag_update_interval: float = 0.1
+    gravity: float = G0
+    init_samples: int = 20
+    init_position_sigma: float = 1e-5
+    init_velocity_sigma: float = 1e-5
+    init_attitude_sigma: float = 0.1 * DEG
+    timing: str = "median"
+    backend: str = "numba"
+
+    _smooth: ClassVar[bool] = False
+
+    def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ConfigError(f"{self.name}: backend must be one of {BACKENDS}, got {self.backend!r}")
+        if self.timing not in TIMINGS:
+            raise ConfigError(f"{self.name}: timing must be one of {TIMINGS}, got {self.timing!r}")
+        if self.sensor_model is not None:
+            lookup_sensor_model(self.sensor_model)  # raises ConfigError if unknown
+        if not isinstance(self.detector, ZeroVelocityDetector):
+            raise ConfigError(f"{self.name}: detector must be a zero-velocity detector object")
+        positive = ("zupt_sigma", "zaru_sigma", "mag_heading_sigma", "gravity", "init_attitude_sigma",
+                    "init_position_sigma", "init_velocity_sigma", "mag_update_interval")
+        for key in positive:
+            if not (isinstance(getattr(self, key), (int, float)) and getattr(self, key) > 0):
+                raise ConfigError(f"{self.name}: {key} must be a positive number, got {getattr(self, key)!r}")
+        if int(self.init_samples) != self.init_samples or self.init_samples < 1:
+            raise ConfigError(f"{self.name}: init_samples must be a positive integer, got {self.init_samples!r}")
+
+    # ------------------------------------------------------------------ setup
+    def noise_terms(self) -> dict[str, float]:
+        """The resolved noise densities and bias terms, SI (see class docstring)."""
+        model = lookup_sensor_model(self.sensor_model) if self.sensor_model else None
+        generic = lookup_sensor_model("generic-mems")
+
+        def pick(value, attr, fallback):
+            if value is not None:
+                return float(value)
+            return float(getattr(model, attr)) if model is not None else float(fallback)
+
+        return {
+            "accel_noise_density": pick(self.accel_noise_density, "accel_vrw", PYSHOE_ACCEL_DENSITY),
+            "gyro_noise_density": pick(self.gyro_noise_density, "gyro_arw", PYSHOE_GYRO_DENSITY),
+            "accel_bias_rw": pick(self.accel_bias_rw, "accel_bias_rw", generic.accel_bias_rw),
+            "gyro_bias_rw": pick(self.gyro_bias_rw, "gyro_bias_rw", generic.gyro_bias_rw),
+            "accel_bias_sigma": pick(self.accel_bias_sigma, "accel_bias_sigma", generic.accel_bias_sigma),
+            "gyro_bias_sigma": pick(self.gyro_bias_sigma, "gyro_bias_sigma", generic.gyro_bias_sigma),
+        }
+
+    def _inputs(self, recording: Recording) -> dict:
+        """Everything both backends need, checked (bad input → DataError/EstimationError)."""
+        stream: ImuStream = recording.primary
+        where = recording.source.path or stream.name
+        n = stream.n_samples
+        if n < max(self.init_samples, 2):
+            raise DataError(f"{n} samples are too few for the EKF (needs at least {max(self.init_samples, 2)})", path=where)
+        data = np.hstack([stream.gyro, stream.accel])
+        bad = ~np.isfinite(data).all(axis=1)
+        if bad.any():
+            raise DataError("non-finite IMU sample", path=where, sample=int(np.flatnonzero(bad)[0]))
+        diffs = np.diff(stream.t)
+        if not (diffs > 0).all():
+            raise DataError("timestamps are not strictly increasing", path=where, sample=int(np.flatnonzero(diffs <= 0)[0]) + 1)
+        period = float(np.median(diffs))
+        dt = np.full(n, period) if self.timing == "median" else np.concatenate([[period], diffs])
+
+        det = self.detector.prepare(recording)
+        metric = np.asarray(det.statistic(stream), float)
+        zv = np.asarray(det.detect(stream), bool)
+        if zv.shape != (n,):
+            raise EstimationError(f"detector {det.name!r} returned {zv.shape} flags for {n} samples")
+        if not zv[1:].any():
+            raise EstimationError(
+                f"detector {det.name!r} found no stance in {where}; raise its threshold (now {getattr(det, 'threshold', '?')})"
+            )
+
+        f0 = stream.accel[: self.init_samples].mean(axis=0)
+        q0 = level_attitude(f0, 0.0)
+        terms = self.noise_terms()
+        biases = bool(self.estimate_biases)
+        P0 = np.zeros((15, 15))
+        P0[0:3, 0:3] = np.eye(3) * self.init_position_sigma**2
+        P0[3:6, 3:6] = np.eye(3) * self.init_velocity_sigma**2
+        P0[6:9, 6:9] = np.eye(3) * self.init_attitude_sigma**2
+        if biases:
+            P0[9:12, 9:12] = np.eye(3) * terms["accel_bias_sigma"] ** 2
+            P0[12:15, 12:15] = np.eye(3) * terms["gyro_bias_sigma"] ** 2
+        noise = np.array([
+            terms["accel_noise_density"] ** 2,
+            terms["gyro_noise_density"] ** 2,
+            terms["accel_bias_rw"] ** 2 if biases else 0.0,
+            terms["gyro_bias_rw"] ** 2 if biases else 0.0,
+        ])
+
+        mag = np.zeros((n, 3))
+        mag_sched = np.zeros(n, bool)
+        heading_ref = dip_ref = 0.0
+        if self.mag_heading:
+            if stream.mag is None:
+                raise ConfigError(f"{self.name}: mag_heading is on but stream {stream.name!r} has no magnetometer")
+            norms = np.linalg.norm(stream.mag, axis=1)
+            if not (np.isfinite(norms).all() and (norms > 0).all()):
+                raise DataError("magnetometer has zero or non-finite samples", path=where)
+            mag = stream.mag / norms[:, None]
+            ref_norm = float(norms[: self.init_samples].mean())
+            m0 = quat_to_matrix(q0) @ mag[: self.init_samples].mean(axis=0)
+            heading_ref = float(np.arctan2(m0[1], m0[0]))
+            dip_ref = float(np.arctan2(m0[2], np.hypot(m0[0], m0[1])))
+            every = max(1, int(round(self.mag_update_interval / period)))
+            norm_ok = np.abs(norms / ref_norm - 1.0) <= self.mag_norm_tolerance
+            mag_sched = zv & norm_ok & (np.arange(n) % every == 0)
+        return {
+            "stream": stream, "gyro": np.ascontiguousarray(stream.gyro), "accel": np.ascontiguousarray(stream.accel),
+            "dt": dt, "zv": zv, "metric": metric, "mag": np.ascontiguousarray(mag), "mag_sched": mag_sched,
+            "q0": q0, "P0": P0, "noise": noise, "heading_ref": heading_ref, "dip_ref": dip_ref,
+            "n_active": 15 if biases else 9, "period": period,
+        }
+
+    def _segment_params(self, period: float) -> tuple[int, int]:
+        return 1, 1
+
+    # -------------------------------------------------------------- estimate
+    def estimate(self, recording: Recording) -> Trajectory:
+        inp = self._inputs(recording)
+        cut, max_seg = self._segment_params(inp["period"])
+        args = (
+            inp["gyro"], inp["accel"], inp["dt"], inp["zv"], inp["mag"], inp["mag_sched"], inp["q0"], inp["P0"],
+            inp["noise"], float(self.gravity), float(self.zupt_sigma) ** 2, bool(self.zaru), float(self.zaru_sigma) ** 2,
+            inp["heading_ref"], inp["dip_ref"], float(self.mag_dip_tolerance), float(self.mag_heading_sigma) ** 2,
+            inp["n_active"], self._smooth, cut, max_seg,
+        )
+        if self.backend == "numba":
+            from footnav.estimators.ekf_kernel import run_filter
+        else:
+            from footnav.estimators.ekf_reference import run_filter
+        pos, vel, quat, ba, bg, pos_cov, bias_var = run_filter(*args)
+        if not (np.isfinite(pos).all() and np.isfinite(pos_cov).all()):
+            bad = int(np.flatnonzero(~np.isfinite(pos).all(axis=1))[0]) if not np.isfinite(pos).all() else 0
+            raise EstimationError(f"{self.name} diverged (non-finite state from sample {bad}); check units and noise settings")
+        name = inp["stream"].name
+        sig = np.sqrt(np.maximum(bias_var, 0.0))
+        extras = {
+            "metric": inp["metric"],
+            f"accel_bias/{name}": ba,
+            f"gyro_bias/{name}": bg,
+            f"accel_bias_sigma/{name}": sig[:, 0:3],
+            f"gyro_bias_sigma/{name}": sig[:, 3:6],
+        }
+        return Trajectory(
+            t=inp["stream"].t, position=pos - pos[0], velocity=vel, attitude=quat, stance=inp["zv"],
+            position_cov=pos_cov, estimator=self.name, settings=_jsonable(self.get_params()), extras=extras,
+        )
+
+
+@dataclass
+class ZuptEKFRTS(ZuptEKF):
+    """:class:`ZuptEKF` followed by segment-wise RTS smoothing
+    (:mod:`footnav.estimators.rts` has the recursion).
+
+    Extra parameters
+    ----------------
+    segment_stance: s, a stance at least this long closes a smoothing segment at
+        its last sample (default 0.05 s).
+    max_segment: s, a segment is closed regardless after this long (bounds memory:
+        3 × 15 × 15 doubles per sample, 32 MB for 30 s at 200 Hz).
+    """
+
+    name: ClassVar[str] = "ekf-rts"
+    presets: ClassVar[dict] = {"pyshoe": PYSHOE_PRESET}
+    _smooth: ClassVar[bool] = True
+
+    segment_stance: float = 0.05
+    max_segment: float = 30.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not (self.segment_stance >= 0 and self.max_segment > 0):
+            raise ConfigError(f"{self.name}: segment_stance must be ≥ 0 and max_segment > 0 (seconds)")
+
+    def _segment_params(self, period: float) -> tuple[int, int]:
+        return max(1, int(round(self.segment_stance / period))), max(2, int(round(self.max_segment / period)))
+
+
+def _jsonable(params: dict) -> dict:
+    out = {}
+    for k, v in params.items():
+        if isinstance(v, dict):
+            out[k] = _jsonable(v)
+        elif isinstance(v, (np.floating, np.integer)):
+            out[k] = v.item()
+        else:
+            out[k] = v
+    return out
+
+
+__all__ = ["ZuptEKF", "ZuptEKFRTS", "PYSHOE_PRESET", "DEFAULT_SHOE_THRESHOLD"]

@@ -1,0 +1,296 @@
+"""The numba backend of :class:`footnav.estimators.ekf.ZuptEKF`: the whole forward
+filter (and, when asked, the segment-wise RTS smoother of
+:mod:`footnav.estimators.rts`) in one compiled loop.
+
+The math is documented on :class:`~footnav.estimators.ekf.ZuptEKF`; the pieces
+shared with the filterpy reference backend (:mod:`.ekf_reference`) —
+:func:`transition`, :func:`zupt_measurement`, :func:`mag_measurement` — are
+compiled functions that the reference calls from Python too, so both backends
+evaluate identical models.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from footnav.estimators.rts import apply_correction, smooth_segment
+from footnav.estimators.strapdown import quat_to_rot, strapdown_step
+
+
+@njit(cache=True)
+def transition(R, f_n, dt, noise):
+    """Error-state transition ``Φ`` (15, 15) and process noise ``Q`` (15, 15) over one
+    step. ``noise = (accel density², gyro density², accel bias RW², gyro bias RW²)``
+    in SI per-second units; order of the error state: δp, δv, δθ, δb_a, δb_g."""
+    Phi = np.eye(15)
+    Q = np.zeros((15, 15))
+    for i in range(3):
+        Phi[i, 3 + i] = dt
+        Q[3 + i, 3 + i] = noise[0] * dt
+        Q[6 + i, 6 + i] = noise[1] * dt
+        Q[9 + i, 9 + i] = noise[2] * dt
+        Q[12 + i, 12 + i] = noise[3] * dt
+        for j in range(3):
+            Phi[3 + i, 9 + j] = -dt * R[i, j]
+            Phi[6 + i, 12 + j] = -dt * R[i, j]
+    # δv̇ = -[f_n ×] δθ
+    Phi[3, 7] = dt * f_n[2]
+    Phi[3, 8] = -dt * f_n[1]
+    Phi[4, 6] = -dt * f_n[2]
+    Phi[4, 8] = dt * f_n[0]
+    Phi[5, 6] = dt * f_n[1]
+    Phi[5, 7] = -dt * f_n[0]
+    return Phi, Q
+
+
+@njit(cache=True)
+def zupt_measurement(v, gyro_k, bg, zupt_var, zaru, zaru_var):
+    """Stance measurement: innovation ``y``, ``H`` and ``R``. ZUPT: ``0 - v = δv``;
+    with ``zaru``, also ``ω_meas - b_g = δb_g`` (the gyro reads its bias at rest)."""
+    m = 6 if zaru else 3
+    H = np.zeros((m, 15))
+    Rm = np.zeros((m, m))
+    y = np.zeros(m)
+    for i in range(3):
+        H[i, 3 + i] = 1.0
+        Rm[i, i] = zupt_var
+        y[i] = -v[i]
+        if zaru:
+            H[3 + i, 12 + i] = 1.0
+            Rm[3 + i, 3 + i] = zaru_var
+            y[3 + i] = gyro_k[i] - bg[i]
+    return y, H, Rm
+
+
+@njit(cache=True)
+def mag_measurement(q, mag_b, heading_ref, dip_ref, dip_tol, mag_var):
+    """Heading measurement from a unit magnetometer vector ``mag_b`` (body frame).
+
+    With ``m = R(q) m_b`` the field in NED and ``α = atan2(m_E, m_N)`` its
+    horizontal direction, the true field points at ``heading_ref``: innovation
+    ``y = wrap(heading_ref - α)``, ``H δθ = (-m_N m_D δθ_N - m_E m_D δθ_E)/h² + δθ_D``
+    (``h`` the horizontal norm). Returns ``ok=False`` (no update) when the dip angle
+    ``atan2(m_D, h)`` is more than ``dip_tol`` from ``dip_ref`` (a disturbed field)
+    or the field is near vertical."""
+    m = quat_to_rot(q) @ mag_b
+    h2 = m[0] * m[0] + m[1] * m[1]
+    H = np.zeros((1, 15))
+    Rm = np.full((1, 1), mag_var)
+    y = np.zeros(1)
+    if h2 < 1e-6:
+        return False, y, H, Rm
+    dip = np.arctan2(m[2], np.sqrt(h2))
+    if abs(dip - dip_ref) > dip_tol:
+        return False, y, H, Rm
+    alpha = np.arctan2(m[1], m[0])
+    d = heading_ref - alpha
+    y[0] = np.arctan2(np.sin(d), np.cos(d))
+    H[0, 6] = -m[0] * m[2] / h2
+    H[0, 7] = -m[1] * m[2] / h2
+    H[0, 8] = 1.0
+    return True, y, H, Rm
+
+
+@njit(cache=True)
+def kalman_update(P, dx, y, H, Rm):
+    """Kalman update of the accumulated correction ``dx`` and covariance ``P``
+    (Joseph form), the same arithmetic as ``filterpy.kalman.KalmanFilter.update``.
+    Used by the reference backend's cross-check; the kernel uses :func:`fast_update`."""
+    innov = y - H @ dx
+    PHT = P @ H.T
+    S = H @ PHT + Rm
+    K = PHT @ np.linalg.inv(S)
+    dx_new = dx + K @ innov
+    IKH = np.eye(15) - K @ H
+    P_new = IKH @ P @ IKH.T + K @ Rm @ K.T
+    return P_new, dx_new
+
+
+@njit(cache=True)
+def fast_update(P, dx, y, H, Rm):
+    """The same update as :func:`kalman_update` with ``P ← P - K (P Hᵀ)ᵀ``
+    (algebraically equal to the Joseph form for the optimal gain), symmetrised;
+    explicit loops over the m×15 ``H`` and a Cholesky solve for the gain instead
+    of 15×15 products and an inverse."""
+    m = H.shape[0]
+    PHT = np.zeros((15, m))
+    for j in range(15):
+        for r in range(m):
+            h = H[r, j]
+            if h != 0.0:
+                for i in range(15):
+                    PHT[i, r] += P[i, j] * h
+    S = Rm.copy()
+    for r in range(m):
+        for j in range(15):
+            h = H[r, j]
+            if h != 0.0:
+                for c in range(m):
+                    S[r, c] += h * PHT[j, c]
+    # Cholesky S = L Lᵀ
+    L = np.zeros((m, m))
+    for i in range(m):
+        for j in range(i + 1):
+            acc = S[i, j]
+            for t in range(j):
+                acc -= L[i, t] * L[j, t]
+            L[i, j] = np.sqrt(acc) if i == j else acc / L[j, j]
+    # K = PHT S⁻¹: solve S Kᵀ = PHTᵀ row by row of PHT
+    K = np.zeros((15, m))
+    z = np.zeros(m)
+    for i in range(15):
+        for r in range(m):
+            acc = PHT[i, r]
+            for t in range(r):
+                acc -= L[r, t] * z[t]
+            z[r] = acc / L[r, r]
+        for r in range(m - 1, -1, -1):
+            acc = z[r]
+            for t in range(r + 1, m):
+                acc -= L[t, r] * K[i, t]
+            K[i, r] = acc / L[r, r]
+    innov = y.copy()
+    for r in range(m):
+        for j in range(15):
+            innov[r] -= H[r, j] * dx[j]
+    dx_new = dx.copy()
+    for i in range(15):
+        for r in range(m):
+            dx_new[i] += K[i, r] * innov[r]
+    P_new = np.empty((15, 15))
+    for i in range(15):
+        for j in range(i, 15):
+            acc = P[i, j]
+            for r in range(m):
+                acc -= K[i, r] * PHT[j, r]
+            P_new[i, j] = acc
+    for i in range(15):
+        for j in range(i + 1, 15):
+            a = 0.5 * (P_new[i, j] + P[j, i] - _dot_row(K, PHT, j, i, m))
+            P_new[i, j] = a
+            P_new[j, i] = a
+    return P_new, dx_new
+
+
+@njit(cache=True)
+def _dot_row(K, PHT, i, j, m):
+    acc = 0.0
+    for r in range(m):
+        acc += K[i, r] * PHT[j, r]
+    return acc
+
+
+# Non-zero columns of each row of Φ (fixed structure, see :func:`transition`).
+_PHI_COLS = np.array([
+    [0, 3, -1, -1, -1, -1, -1], [1, 4, -1, -1, -1, -1, -1], [2, 5, -1, -1, -1, -1, -1],
+    [3, 7, 8, 9, 10, 11, -1], [4, 6, 8, 9, 10, 11, -1], [5, 6, 7, 9, 10, 11, -1],
+    [6, 12, 13, 14, -1, -1, -1], [7, 12, 13, 14, -1, -1, -1], [8, 12, 13, 14, -1, -1, -1],
+    [9, -1, -1, -1, -1, -1, -1], [10, -1, -1, -1, -1, -1, -1], [11, -1, -1, -1, -1, -1, -1],
+    [12, -1, -1, -1, -1, -1, -1], [13, -1, -1, -1, -1, -1, -1], [14, -1, -1, -1, -1, -1, -1],
+], dtype=np.int64)
+
+
+@njit(cache=True)
+def predict_cov(P, Phi, Qd, cols):
+    """``Φ P Φᵀ + Q`` using the fixed sparsity of ``Φ`` (``cols``: its non-zero
+    columns per row, -1 padded)."""
+    M = np.zeros((15, 15))
+    for i in range(15):
+        for t in range(cols.shape[1]):
+            j = cols[i, t]
+            if j < 0:
+                break
+            f = Phi[i, j]
+            for c in range(15):
+                M[i, c] += f * P[j, c]
+    out = Qd.copy()
+    for i in range(15):
+        for t in range(cols.shape[1]):
+            j = cols[i, t]
+            if j < 0:
+                break
+            f = Phi[i, j]
+            for r in range(15):
+                out[r, i] += M[r, j] * f
+    return out
+
+
+@njit(cache=True)
+def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, zaru, zaru_var,
+               heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg):
+    """Forward filter over all samples; with ``smooth``, RTS per segment (a segment
+    closes at the last sample of a stance of at least ``cut_stance`` samples, or
+    after ``max_seg`` samples). Returns the nominal states, position covariances
+    (N, 3, 3) and bias variances (N, 6: accel xyz, gyro xyz)."""
+    n = gyro.shape[0]
+    pos = np.zeros((n, 3))
+    vel = np.zeros((n, 3))
+    quat = np.zeros((n, 4))
+    ba = np.zeros((n, 3))
+    bg = np.zeros((n, 3))
+    pos_cov = np.zeros((n, 3, 3))
+    bias_var = np.zeros((n, 6))
+    quat[0] = q0
+    P = P0.copy()
+    nb = max_seg if smooth else 1
+    Pf_buf = np.zeros((nb, 15, 15))
+    Pp_buf = np.zeros((nb, 15, 15))
+    Phi_buf = np.zeros((nb, 15, 15))
+    dx_buf = np.zeros((nb, 15))
+    cov_buf = np.zeros((nb, 15, 15))
+    cols = _PHI_COLS
+    seg_start = 0
+    run = 1 if zv[0] else 0
+    if smooth:
+        Pf_buf[0] = P
+    else:
+        pos_cov[0] = P[0:3, 0:3]
+        for i in range(6):
+            bias_var[0, i] = P[9 + i, 9 + i]
+    for k in range(1, n):
+        p, v, q, R, f_n = strapdown_step(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k], accel[k],
+                                         bg[k - 1], ba[k - 1], dt[k], g)
+        b_a = ba[k - 1].copy()
+        b_g = bg[k - 1].copy()
+        Phi, Qd = transition(R, f_n, dt[k], noise)
+        P = predict_cov(P, Phi, Qd, cols)
+        P_pred = P
+        dx = np.zeros(15)
+        if zv[k]:
+            y, H, Rm = zupt_measurement(v, gyro[k], b_g, zupt_var, zaru, zaru_var)
+            P, dx = fast_update(P, dx, y, H, Rm)
+        if mag_sched[k]:
+            ok, y, H, Rm = mag_measurement(q, mag[k], heading_ref, dip_ref, dip_tol, mag_var)
+            if ok:
+                P, dx = fast_update(P, dx, y, H, Rm)
+        apply_correction(p, v, q, b_a, b_g, dx, n_active)
+        pos[k] = p
+        vel[k] = v
+        quat[k] = q
+        ba[k] = b_a
+        bg[k] = b_g
+        run = run + 1 if zv[k] else 0
+        if smooth:
+            j = k - seg_start
+            Pf_buf[j] = P
+            Pp_buf[j] = P_pred
+            Phi_buf[j] = Phi
+            dx_buf[j] = dx
+            stance_end = zv[k] and run >= cut_stance and (k + 1 == n or not zv[k + 1])
+            if stance_end or j + 1 == max_seg or k + 1 == n:
+                smooth_segment(seg_start, k, Pf_buf, Pp_buf, Phi_buf, dx_buf, n_active,
+                               pos, vel, quat, ba, bg, cov_buf)
+                for kk in range(seg_start, k + 1):
+                    pos_cov[kk] = cov_buf[kk - seg_start, 0:3, 0:3]
+                    for i in range(6):
+                        bias_var[kk, i] = cov_buf[kk - seg_start, 9 + i, 9 + i]
+                seg_start = k + 1
+        else:
+            pos_cov[k] = P[0:3, 0:3]
+            for i in range(6):
+                bias_var[k, i] = P[9 + i, 9 + i]
+    if smooth and seg_start < n:  # a single-sample tail (n == 1)
+        for kk in range(seg_start, n):
+            pos_cov[kk] = Pf_buf[kk - seg_start, 0:3, 0:3]
+    return pos, vel, quat, ba, bg, pos_cov, bias_var

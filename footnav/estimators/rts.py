@@ -1,0 +1,105 @@
+"""Segment-wise Rauch-Tung-Striebel smoothing of the error-state ZUPT EKF.
+
+An error-state filter injects each correction ``dx_k`` into its nominal state and
+resets the error estimate to zero, so the prediction of the error from ``k`` to
+``k+1`` is zero, not ``Φ_k dx_k`` as a textbook (and ``filterpy.kalman.rts_smoother``)
+assumes; the smoother therefore runs on the corrections. With ``P_k`` the filtered
+and ``P⁻_{k+1} = Φ_k P_k Φ_kᵀ + Q_k`` the predicted error covariance, the smoothed
+error ``e_k`` of the filtered nominal state obeys, backwards from ``e_end = 0``:
+
+    C_k   = P_k Φ_kᵀ (P⁻_{k+1})⁻¹
+    e_k   = C_k (e_{k+1} + dx_{k+1})          (dx_{k+1}: the update at k+1, 0 if none)
+    Pˢ_k  = P_k + C_k (Pˢ_{k+1} - P⁻_{k+1}) C_kᵀ
+
+and the smoothed state is the filtered nominal state corrected by ``e_k``.
+
+Segments (Colomar, Nilsson, Händel 2012): the recursion runs over one segment at a
+time, from the end of one long stance to the end of the next, so only a segment's
+``Φ, P, P⁻`` are ever held (never an N×15×15 history). Information that would
+cross a segment boundary — through the unobservable position and heading, which a
+long stance decouples from the rest — is dropped; the boundary sample keeps its
+filtered estimate.
+
+Only the first ``n_active`` error states enter the solve (9 when the bias states
+are switched off and their covariance is exactly zero).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from footnav.estimators.strapdown import quat_exp, quat_mul, quat_normalize
+
+
+@njit(cache=True)
+def apply_correction(p, v, q, ba, bg, e, n_active):
+    """Correct one nominal state in place by the error estimate ``e`` (15,)."""
+    for i in range(3):
+        p[i] += e[i]
+        v[i] += e[3 + i]
+    q[:] = quat_normalize(quat_mul(quat_exp(e[6:9]), q))
+    if n_active > 9:
+        for i in range(3):
+            ba[i] += e[9 + i]
+            bg[i] += e[12 + i]
+
+
+@njit(cache=True)
+def smooth_segment(start, stop, Pf, Pp, Phi, dx, n_active, pos, vel, quat, ba, bg, cov_out):
+    """Smooth samples ``start..stop`` (inclusive) in place.
+
+    ``Pf, Pp, Phi, dx`` hold, at local index ``j = k - start``, the filtered
+    covariance, the predicted covariance, the transition into sample ``k`` and the
+    update applied at ``k``. ``pos, vel, quat, ba, bg`` (global arrays) hold the
+    filtered nominal states and receive the smoothed ones; ``cov_out[j]`` (15, 15)
+    (local index, a segment-sized buffer) receives the smoothed covariance.
+    """
+    na = n_active
+    L = stop - start + 1
+    e_next = np.zeros(na)
+    Ps_next = Pf[L - 1, :na, :na].copy()
+    cov_out[L - 1] = Pf[L - 1]
+    e_full = np.zeros(15)
+    for j in range(L - 2, -1, -1):
+        k = start + j
+        Pk = np.ascontiguousarray(Pf[j, :na, :na])
+        Ppn = np.ascontiguousarray(Pp[j + 1, :na, :na])
+        A = Pk @ np.ascontiguousarray(Phi[j + 1, :na, :na].T)
+        C = np.linalg.solve(Ppn, np.ascontiguousarray(A.T)).T
+        t = e_next + dx[j + 1, :na]
+        e = C @ t
+        Ps = Pk + C @ (Ps_next - Ppn) @ C.T
+        Ps = 0.5 * (Ps + Ps.T)
+        e_full[:na] = e
+        apply_correction(pos[k], vel[k], quat[k], ba[k], bg[k], e_full, na)
+        cov_out[j] = 0.0
+        cov_out[j, :na, :na] = Ps
+        e_next = e
+        Ps_next = Ps
+
+
+def smooth_segment_reference(Pf, Pp, Phi, dx, n_active):
+    """The same recursion in plain numpy over lists (the readable reference):
+    returns the smoothed errors (L, 15) and covariances (L, 15, 15)."""
+    na = n_active
+    L = len(Pf)
+    errors = np.zeros((L, 15))
+    covs = np.zeros((L, 15, 15))
+    covs[-1] = Pf[-1]
+    e_next = np.zeros(na)
+    Ps_next = Pf[-1][:na, :na]
+    for j in range(L - 2, -1, -1):
+        Pk = Pf[j][:na, :na]
+        Ppn = Pp[j + 1][:na, :na]
+        C = np.linalg.solve(Ppn, (Pk @ Phi[j + 1][:na, :na].T).T).T
+        e = C @ (e_next + dx[j + 1][:na])
+        Ps = Pk + C @ (Ps_next - Ppn) @ C.T
+        Ps = 0.5 * (Ps + Ps.T)
+        errors[j, :na] = e
+        covs[j, :na, :na] = Ps
+        e_next, Ps_next = e, Ps
+    return errors, covs
+
+
+__all__ = ["smooth_segment", "smooth_segment_reference", "apply_correction"]

@@ -1,0 +1,157 @@
+"""Strapdown mechanisation in NED (numba), shared by the ZUPT EKF and the graph
+smoother's initialiser.
+
+Model (flat, non-rotating Earth — adequate for walking over minutes to hours with
+MEMS gyros whose noise dwarfs Earth rate), sample ``k`` covering ``(t_{k-1}, t_k]``:
+
+* attitude ``q_k = q_{k-1} ⊗ exp(½ ω_k Δt)`` with ``ω_k = gyro_k - b_g`` (body rate);
+* acceleration ``a_k = R(q_k) f_k + (0, 0, g)``, ``f_k = accel_k - b_a`` the
+  specific force (a level sensor at rest reads ``f = (0, 0, -g)``, so ``a = 0``);
+* velocity ``v_k = v_{k-1} + a_k Δt``; position ``p_k = p_{k-1} + v_{k-1} Δt + ½ a_k Δt²``.
+
+Quaternions are ``(w, x, y, z)`` body → NED (see :mod:`footnav.rotations`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def quat_mul(p, q):
+    """Hamilton product ``p ⊗ q`` of two (4,) quaternions."""
+    out = np.empty(4)
+    out[0] = p[0] * q[0] - p[1] * q[1] - p[2] * q[2] - p[3] * q[3]
+    out[1] = p[0] * q[1] + p[1] * q[0] + p[2] * q[3] - p[3] * q[2]
+    out[2] = p[0] * q[2] - p[1] * q[3] + p[2] * q[0] + p[3] * q[1]
+    out[3] = p[0] * q[3] + p[1] * q[2] - p[2] * q[1] + p[3] * q[0]
+    return out
+
+
+@njit(cache=True)
+def quat_exp(rv):
+    """Rotation vector (3,) rad → unit quaternion (4,)."""
+    angle = np.sqrt(rv[0] * rv[0] + rv[1] * rv[1] + rv[2] * rv[2])
+    out = np.empty(4)
+    out[0] = np.cos(0.5 * angle)
+    if angle > 1e-12:
+        k = np.sin(0.5 * angle) / angle
+    else:
+        k = 0.5 - angle * angle / 48.0
+    out[1] = rv[0] * k
+    out[2] = rv[1] * k
+    out[3] = rv[2] * k
+    return out
+
+
+@njit(cache=True)
+def quat_normalize(q):
+    return q / np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+
+
+@njit(cache=True)
+def quat_to_rot(q):
+    """(4,) unit quaternion → (3, 3) rotation matrix ``R`` with ``v_n = R v_b``."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    R = np.empty((3, 3))
+    R[0, 0] = 1 - 2 * (y * y + z * z)
+    R[0, 1] = 2 * (x * y - w * z)
+    R[0, 2] = 2 * (x * z + w * y)
+    R[1, 0] = 2 * (x * y + w * z)
+    R[1, 1] = 1 - 2 * (x * x + z * z)
+    R[1, 2] = 2 * (y * z - w * x)
+    R[2, 0] = 2 * (x * z - w * y)
+    R[2, 1] = 2 * (y * z + w * x)
+    R[2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+@njit(cache=True)
+def strapdown_step(p, v, q, gyro_k, accel_k, bg, ba, dt, g):
+    """One mechanisation step (module docstring). Returns ``(p, v, q, R, f_n)``:
+    the new state, the rotation used and the navigation-frame specific force.
+    Written with scalars (no temporaries) because it runs once per sample."""
+    wx = (gyro_k[0] - bg[0]) * dt
+    wy = (gyro_k[1] - bg[1]) * dt
+    wz = (gyro_k[2] - bg[2]) * dt
+    angle = np.sqrt(wx * wx + wy * wy + wz * wz)
+    c = np.cos(0.5 * angle)
+    k = np.sin(0.5 * angle) / angle if angle > 1e-12 else 0.5 - angle * angle / 48.0
+    dw, dx, dy, dz = c, wx * k, wy * k, wz * k
+    q_new = np.empty(4)
+    q_new[0] = q[0] * dw - q[1] * dx - q[2] * dy - q[3] * dz
+    q_new[1] = q[0] * dx + q[1] * dw + q[2] * dz - q[3] * dy
+    q_new[2] = q[0] * dy - q[1] * dz + q[2] * dw + q[3] * dx
+    q_new[3] = q[0] * dz + q[1] * dy - q[2] * dx + q[3] * dw
+    nrm = np.sqrt(q_new[0] ** 2 + q_new[1] ** 2 + q_new[2] ** 2 + q_new[3] ** 2)
+    for i in range(4):
+        q_new[i] /= nrm
+    R = quat_to_rot(q_new)
+    fx = accel_k[0] - ba[0]
+    fy = accel_k[1] - ba[1]
+    fz = accel_k[2] - ba[2]
+    f_n = np.empty(3)
+    p_new = np.empty(3)
+    v_new = np.empty(3)
+    for i in range(3):
+        f_n[i] = R[i, 0] * fx + R[i, 1] * fy + R[i, 2] * fz
+        a = f_n[i] + (g if i == 2 else 0.0)
+        p_new[i] = p[i] + v[i] * dt + 0.5 * dt * dt * a
+        v_new[i] = v[i] + a * dt
+    return p_new, v_new, q_new, R, f_n
+
+
+@njit(cache=True)
+def _strapdown(q0, v0, p0, gyro, accel, dt, g, bg, ba):
+    n = gyro.shape[0]
+    P = np.empty((n, 3))
+    V = np.empty((n, 3))
+    Q = np.empty((n, 4))
+    P[0] = p0
+    V[0] = v0
+    Q[0] = q0
+    for k in range(1, n):
+        p, v, q, _, _ = strapdown_step(P[k - 1], V[k - 1], Q[k - 1], gyro[k], accel[k], bg, ba, dt[k], g)
+        P[k] = p
+        V[k] = v
+        Q[k] = q
+    return P, V, Q
+
+
+def strapdown(
+    gyro: np.ndarray,
+    accel: np.ndarray,
+    dt: np.ndarray | float,
+    q0: np.ndarray,
+    v0: np.ndarray | None = None,
+    p0: np.ndarray | None = None,
+    gravity: float = 9.80665,
+    gyro_bias: np.ndarray | None = None,
+    accel_bias: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Free-inertial integration of (N, 3) gyro (rad/s) and specific force (m/s²).
+
+    ``dt`` is a scalar or (N,) per-sample period (``dt[k] = t_k - t_{k-1}``;
+    ``dt[0]`` unused). Returns positions (N, 3) m, velocities (N, 3) m/s and
+    attitudes (N, 4), starting from ``p0, v0, q0`` (zeros by default) at sample 0.
+    """
+    gyro = np.ascontiguousarray(gyro, float)
+    accel = np.ascontiguousarray(accel, float)
+    n = gyro.shape[0]
+    dt_arr = np.full(n, float(dt)) if np.isscalar(dt) else np.ascontiguousarray(dt, float)
+    z3 = np.zeros(3)
+    return _strapdown(
+        np.asarray(q0, float),
+        z3 if v0 is None else np.asarray(v0, float),
+        z3 if p0 is None else np.asarray(p0, float),
+        gyro,
+        accel,
+        dt_arr,
+        float(gravity),
+        z3 if gyro_bias is None else np.asarray(gyro_bias, float),
+        z3 if accel_bias is None else np.asarray(accel_bias, float),
+    )
+
+
+__all__ = ["strapdown", "strapdown_step", "quat_mul", "quat_exp", "quat_to_rot", "quat_normalize"]
