@@ -39,10 +39,16 @@ from footnav.rotations import level_attitude, matrix_to_quat, quat_to_matrix
 from footnav.sensors import SENSOR_MODELS, sensor_model
 
 
+#: SHOE threshold of the default detector. Higher than the EKF's (3.9e7): the
+#: smoother tolerates false stances through its rate-dependent ZUPT sigma better
+#: than it tolerates missed stances at a run (measured on pyshoe-vicon).
+DEFAULT_SHOE_THRESHOLD = 1e8
+
+
 def _default_detector() -> ZeroVelocityDetector:
     from footnav.detectors import make_detector
 
-    return make_detector("shoe")
+    return make_detector("shoe", threshold=DEFAULT_SHOE_THRESHOLD)
 
 
 @dataclass
@@ -68,6 +74,12 @@ class GraphSmoother(Estimator):
     still_gyro, still_accel: stationarity for the no-motion factor, rad/s and m/s².
     still_sigma_rot, still_sigma_pos: no-motion factor sigmas, rad and m.
     initial_yaw: heading of the first pose, rad (the gauge prior).
+    use_magnetometer: add a Huber-robust exact yaw factor
+        (:func:`footnav.factors.yaw.make_yaw_factor`) at the middle keyframe of each
+        stance whose tilt-compensated field passes the disturbance gate
+        (:func:`footnav.factors.magnetometer.stream_headings`, headings relative to
+        the first stance, shifted by ``initial_yaw``). mag_sigma: rad.
+        declination: rad, east positive (only matters for a north reference).
     gravity: m/s², ``None`` → median specific-force norm over stance samples.
     mode: ``"batch"`` or ``"incremental"`` (ISAM2, keyframe by keyframe).
     compute_covariance: marginal position covariance at each stance, bias sigmas.
@@ -88,13 +100,16 @@ class GraphSmoother(Estimator):
     bias_prior_scale: float = 0.1
     bias_rw_scale: float = 1.0
     zupt_sigma: float = 0.01
-    zupt_lever: float = 0.0
+    zupt_lever: float = 0.05
     zupt_huber: float = 0.0
     still_gyro: float = 0.3
     still_accel: float = 1.0
     still_sigma_rot: float = 2e-3
     still_sigma_pos: float = 2e-3
     initial_yaw: float = 0.0
+    use_magnetometer: bool = False
+    mag_sigma: float = 5.0 * np.pi / 180
+    declination: float = 0.0
     gravity: float | None = None
     mode: str = "batch"
     compute_covariance: bool = True
@@ -247,8 +262,27 @@ class GraphSmoother(Estimator):
         still_nm = gtsam.noiseModel.Diagonal.Sigmas(np.r_[np.full(3, self.still_sigma_rot), np.full(3, self.still_sigma_pos)])
         for a, b in sm.still_pairs:
             graph.add(gtsam.BetweenFactorPose3(X(int(a)), X(int(b)), gtsam.Pose3(), still_nm))
+        if self.use_magnetometer:
+            self._add_heading_factors(graph, prim, kfs)
         timing["build"] = time.perf_counter() - t0
         return {"graph": graph, "values": values, "stance_model": sm, "R_bs": R_bs, "levers": levers, "noise": noise}
+
+    def _add_heading_factors(self, graph, prim, kfs: Keyframes) -> None:
+        from footnav.factors.magnetometer import stream_headings
+        from footnav.factors.yaw import make_yaw_factor
+
+        if not prim.has_mag:
+            raise ConfigError(f"graph: use_magnetometer is set but stream {prim.name!r} has no magnetometer")
+        hm = stream_headings(prim, kfs.stances, reference="first", declination_rad=self.declination, sigma_rad=self.mag_sigma)
+        n_added = 0
+        for sid in np.flatnonzero(hm.accepted):
+            pos = np.flatnonzero(kfs.stance_id == sid)
+            if len(pos) == 0:
+                continue
+            k = int(pos[len(pos) // 2])
+            graph.add(make_yaw_factor(X(k), float(hm.heading[sid]) + self.initial_yaw, float(hm.sigma[sid]), robust="huber"))
+            n_added += 1
+        self.heading_factors_ = n_added
 
     def _solve(self, graph, values, recording):
         params = gtsam.LevenbergMarquardtParams()
@@ -260,7 +294,7 @@ class GraphSmoother(Estimator):
             result = opt.optimize()
         except RuntimeError as exc:
             raise EstimationError(
-                f"graph: the solve for {recording.name!r} failed ({str(exc).splitlines()[0][:160]}); "
+                f"graph: the solve for {recording.name!r} failed ({type(exc).__name__}: {str(exc)[:160]}); "
                 "likely too few or too short stances to constrain velocity and biases"
             ) from None
         err = graph.error(result)
@@ -274,7 +308,7 @@ class GraphSmoother(Estimator):
                 marginals = gtsam.Marginals(graph, result)
             except RuntimeError as exc:
                 raise EstimationError(
-                    f"graph: covariance of {recording.name!r} is indeterminate ({str(exc).splitlines()[0][:120]}); "
+                    f"graph: covariance of {recording.name!r} is indeterminate ({type(exc).__name__}); "
                     "some state is unconstrained, e.g. no stance in part of the walk"
                 ) from None
         return result, marginals

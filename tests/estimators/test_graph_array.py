@@ -1,0 +1,97 @@
+"""Graph smoother on a synthetic 4-IMU array with known biases and mountings."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from footnav.detectors.base import ZeroVelocityDetector
+from footnav.estimators.graph import GraphSmoother
+from footnav.rotations import euler_to_quat
+from tests.estimators.graph_synthetic import array_recording
+
+
+@dataclass
+class TruthStance(ZeroVelocityDetector):
+    """The simulator's stance flags (test-only detector)."""
+
+    threshold: float = 0.0
+    name = "truth-stance"
+
+    def prepare(self, recording):
+        d = TruthStance()
+        d._flags = recording.truth.zero_velocity["truth"]
+        return d
+
+    def detect(self, stream):
+        return self._flags
+
+
+MOUNTINGS = [
+    euler_to_quat(0.0, 0.0, 0.0),
+    euler_to_quat(np.pi, 0.0, 0.0),
+    euler_to_quat(0.0, 0.0, np.pi / 2),
+    euler_to_quat(0.3, -0.2, -2.0),
+]
+GYRO_BIAS = np.array([[0.004, -0.003, 0.002], [-0.002, 0.005, -0.004], [0.003, 0.002, 0.005], [-0.005, -0.004, -0.002]])
+ACCEL_BIAS = np.array([[0.05, -0.04, 0.03], [-0.03, 0.06, -0.05], [0.04, 0.03, 0.06], [-0.06, -0.05, -0.03]])
+
+# per-sample white noise at 200 Hz: large enough that sensor errors, not the
+# simulator's discretisation, dominate a single IMU's error
+GYRO_NOISE = 5e-3
+ACCEL_NOISE = 0.05
+
+
+def _smoother():
+    # generic-mems priors: gyro 0.5 °/s, accel 0.1 m/s² (1 σ), the simulated biases are
+    # within them. Gravity is given (estimating it from the stance norm absorbs the
+    # z accel bias); the standard backend matches the simulator's first-order
+    # mechanisation (the Galilean one integrates differently and is biased here).
+    return GraphSmoother(detector=TruthStance(), sensor="generic-mems", bias_prior_scale=1.0, accel_noise=0.01,
+                         gyro_noise=GYRO_NOISE / np.sqrt(200.0), gravity=9.80665, backend="standard")
+
+
+@pytest.fixture(scope="module")
+def array_run():
+    rec, truth = array_recording(MOUNTINGS, GYRO_BIAS, ACCEL_BIAS, seed=1, n_steps=24, gyro_noise=GYRO_NOISE, accel_noise=ACCEL_NOISE)
+    est = _smoother()
+    traj = est.estimate(rec)
+    return rec, truth, traj
+
+
+def _pos_rmse(traj, rec):
+    e = traj.position - (rec.truth.position - rec.truth.position[0])
+    return float(np.sqrt(np.mean(np.sum(e[:, :2] ** 2, axis=1))))
+
+
+def test_each_sensor_bias_recovered_within_3_sigma(array_run):
+    rec, _, traj = array_run
+    for i, s in enumerate(rec.streams):
+        for kind, true in (("gyro", GYRO_BIAS[i]), ("accel", ACCEL_BIAS[i])):
+            est = traj.extras[f"{kind}_bias/{s.name}"][-1]
+            sig = traj.extras[f"{kind}_bias_sigma/{s.name}"][-1]
+            z = np.abs(est - true) / sig
+            assert np.all(z < 3.0), f"{s.name} {kind} bias {est} vs true {true}, sigma {sig}"
+            # and the estimate is informative: sigma well below the prior
+            prior = 0.5 * np.pi / 180 if kind == "gyro" else 10e-3 * 9.80665
+            assert np.all(sig < prior)
+
+
+def test_array_beats_every_single_imu(array_run):
+    rec, _, traj = array_run
+    err_array = _pos_rmse(traj, rec)
+    singles = []
+    for s in rec.streams:
+        single = rec.with_streams([s])
+        singles.append(_pos_rmse(_smoother().estimate(single), single))
+    assert err_array < min(singles), (err_array, singles)
+
+
+def test_array_output_attitude_is_the_body_frame(array_run):
+    rec, truth, traj = array_run
+    # quaternion distance to the true body attitude
+    dot = np.abs(np.sum(traj.attitude * truth["q"], axis=1))
+    ang = 2 * np.arccos(np.clip(dot, 0, 1))
+    assert np.percentile(ang, 95) < 0.02
