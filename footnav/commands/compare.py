@@ -77,6 +77,9 @@ def run(args) -> int:
     comp = compare(recordings, names, fusion=args.fusion, progress=progress)
     for note in comp.notes:
         print(f"footnav: note: {note}", file=sys.stderr)
+    for r in comp.runs:
+        if r.metrics.get("frame_warning"):
+            print(f"footnav: warning: {r.recording}, {r.estimator}: {r.metrics['frame_warning']}", file=sys.stderr)
     written = write_outputs(comp, out, force=args.force)
     from footnav.eval.compare import verdict
 

@@ -228,8 +228,8 @@ def verdict(comp: Comparison, key: str = "ate_m") -> str:
         return f"{a} and {b} never have a {label} on the same recording."
     verb = "beats" if p["median_gain_pct"] >= 0 else "trails"
     return (f"{a} {verb} {b} by {abs(p['median_gain_pct']):.1f} % in {label} on {p['wins']}/{p['n']} "
-            f"recordings ({a} better on {p['wins']} of the {p['n']} recordings both were scored on; "
-            f"{abs(p['median_gain_pct']):.1f} % is the median per-recording gain).")
+            f"recordings (median per-recording gain; {a} is better on {p['wins']} of the {p['n']} "
+            f"recordings both were scored on).")
 
 
 __all__ = ["Run", "Comparison", "compare", "pairwise", "median_metric", "verdict", "DEFAULT_ESTIMATORS"]

@@ -23,7 +23,7 @@ from matplotlib.patches import Ellipse
 from footnav.data.model import Recording, intervals
 from footnav.eval.alignment import YawTransform, align_yaw_translation
 from footnav.eval.compare import Comparison, Run
-from footnav.eval.metrics import error_over_time, estimate_at_truth, stance_positions_at
+from footnav.eval.metrics import error_over_time, estimate_at_truth, preferred_label, stance_positions_at
 
 _FIXED_COLOURS = {"pns": "C0", "ekf": "C1", "ekf-rts": "C2", "graph": "C3"}
 _STYLE = {"font.size": 9, "axes.titlesize": 10, "axes.grid": True, "grid.alpha": 0.3}
@@ -168,7 +168,7 @@ def gait_phase_plot(rec: Recording, runs: list[Run], names: list[str]) -> Figure
     ax.set_ylabel("|gyro| [deg/s]")
     truth = rec.truth
     if truth is not None and truth.zero_velocity:
-        label = "vicon" if "vicon" in truth.zero_velocity else sorted(truth.zero_velocity)[0]
+        label = preferred_label(truth)
         _shade(ax, t[sl], truth.zero_velocity[label][sl], "0.5", 0.25, f"truth stance ({label})")
     for run in runs[:1] if not with_metric else []:
         _shade(ax, t[sl], run.trajectory.stance[sl], colour(run.estimator, names), 0.25, f"{run.estimator} stance")

@@ -27,7 +27,7 @@ metric                 definition
                        the stance containing the sample, else the sample) against the
                        measured footprints, after yaw + translation alignment
 ``heading_drift``      slope (rad/s) of the heading difference between estimated and true
-                       displacement directions over ~1 m stretches, least-squares line
+                       displacement directions over ~1 m stretches, Theil-Sen line
 ``step_count_error``   estimated number of stances minus the truth's number of steps
 =====================  ====================================================================
 """
@@ -45,6 +45,7 @@ from footnav.eval.alignment import _as_points, _paired, align_first_distance, al
 PYSHOE_ALIGN_DISTANCE_M = 0.8
 RELATIVE_ERROR_DISTANCE_M = 5.0
 TRUTH_DECIMATION_S = 0.2
+HEADING_DRIFT_MAX_SEGMENTS = 1500
 
 
 # --------------------------------------------------------------------------- arrays
@@ -109,9 +110,10 @@ def heading_drift(est, true, t, segment_m: float = 1.0) -> float | None:
 
     The truth path is cut into consecutive stretches of at least ``segment_m``; the
     angle between the estimated and the true displacement of each stretch, unwrapped,
-    is fitted by a least-squares line against the stretch's mid time. Its constant
-    part is the initial heading offset (irrelevant), the slope is the drift. None
-    when fewer than three stretches exist.
+    is fitted by a robust (Theil-Sen) line against the stretch's mid time, so a few
+    stretches cut across a sharp turn do not steer it. Its constant part is the
+    initial heading offset (irrelevant), the slope is the drift. None when fewer than
+    three stretches exist.
     """
     e, g = _paired(est, true)
     t = np.asarray(t, dtype=float)
@@ -133,8 +135,12 @@ def heading_drift(est, true, t, segment_m: float = 1.0) -> float | None:
     tm = 0.5 * (t[k[:-1]] + t[k[1:]])[moved]
     if np.ptp(tm) == 0:
         return None
-    slope = np.polyfit(tm - tm[0], diff, 1)[0]
-    return float(slope)
+    if len(tm) > HEADING_DRIFT_MAX_SEGMENTS:  # Theil-Sen is quadratic in the number of stretches
+        keep = np.linspace(0, len(tm) - 1, HEADING_DRIFT_MAX_SEGMENTS).round().astype(int)
+        tm, diff = tm[keep], diff[keep]
+    from scipy.stats import theilslopes
+
+    return float(theilslopes(diff, tm - tm[0])[0])
 
 
 def path_length(path, decimate: int = 1) -> float:
@@ -205,9 +211,17 @@ def true_step_count(truth: GroundTruth | None) -> int | None:
     if truth.footprints is not None:
         return int(len(truth.footprints))
     if truth.zero_velocity:
-        name = "vicon" if "vicon" in truth.zero_velocity else sorted(truth.zero_velocity)[0]
-        return int(len(intervals(truth.zero_velocity[name])))
+        return int(len(intervals(truth.zero_velocity[preferred_label(truth)])))
     return None
+
+
+def preferred_label(truth: GroundTruth) -> str | None:
+    """The zero-velocity label to trust most: one named after motion capture
+    (``vicon``...), else the first by name; None without labels."""
+    if not truth.zero_velocity:
+        return None
+    names = sorted(truth.zero_velocity)
+    return next((n for n in names if n.startswith("vicon")), names[0])
 
 
 def step_count_error(traj: Trajectory, truth: GroundTruth | None) -> int | None:

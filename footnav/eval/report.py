@@ -162,6 +162,10 @@ def report_html(comp: Comparison) -> str:
         parts.append(f"<p class='note'>{html.escape(note)}</p>")
     for run in comp.failed:
         parts.append(f"<p class='fail'>failed: {html.escape(run.note)}</p>")
+    for run in comp.runs:
+        if run.metrics.get("frame_warning"):
+            parts.append(f"<p class='fail' data-warning='frame'>warning ({html.escape(run.recording)}, "
+                         f"{html.escape(run.estimator)}): {html.escape(run.metrics['frame_warning'])}</p>")
     parts.append("<h2>Metrics</h2>" + _table(comp))
     parts.append("<p class='note'>ATE: horizontal RMSE after the least-squares yaw + translation alignment, "
                  "against truth positions, else measured footprints. pyshoe error: the pyshoe authors' "

@@ -212,3 +212,30 @@ def test_evaluate_without_truth_fills_none():
     assert out["distance_source"] == "estimate" and out["distance_m"] == pytest.approx(1.0)
     with pytest.raises(DataError, match="primary"):
         M.evaluate(traj, _recording(traj.n_samples + 1, None))
+
+
+def test_heading_drift_is_robust_to_a_few_stretches_across_a_turn():
+    t = np.arange(0, 120, 0.01)
+    truth = np.column_stack([1.2 * t, 0 * t])
+    omega = np.radians(3.0) / 60.0
+    heading = omega * t
+    est = np.cumsum(np.column_stack([np.cos(heading), np.sin(heading)]) * 1.2 * 0.01, axis=0)
+    est[-300:] = est[-300] + (est[-300:] - est[-300]) @ np.array([[0.0, 1.0], [-1.0, 0.0]])  # a late 90° kink
+    assert M.heading_drift(est, truth, t) == pytest.approx(omega, rel=0.05)
+
+
+def test_evaluate_warns_when_the_truth_is_the_estimates_mirror_image():
+    fp = np.array([[0, 0, 0], [1.4, 0, 0], [2.8, 0.2, 0], [4.0, 1.0, 0], [4.5, 2.4, 0], [4.0, 3.8, 0],
+                   [2.6, 4.5, 0], [1.2, 4.0, 0]], float)
+    traj = _stepping_traj(fp)
+    mirrored = traj.position * np.array([1.0, -1.0, 1.0])
+    out = M.evaluate(traj, _recording(traj.n_samples, GroundTruth(position_t=traj.t, position=mirrored)))
+    assert out["ate_m"] > 0.5 and "handedness" in out["frame_warning"]
+    same = M.evaluate(traj, _recording(traj.n_samples, GroundTruth(position_t=traj.t, position=traj.position)))
+    assert same["frame_warning"] is None
+
+
+def test_step_count_prefers_motion_capture_labels():
+    labels = {"amvd_opt": np.array([1, 0, 1, 0, 1, 0], bool), "vicon_opt": np.array([1, 1, 0, 0, 1, 1], bool)}
+    assert M.preferred_label(GroundTruth(zero_velocity=labels)) == "vicon_opt"
+    assert M.true_step_count(GroundTruth(zero_velocity=labels)) == 2
