@@ -10,6 +10,9 @@ each foot) and has four phases, as fractions of ``T``:
   swings through zero to ``heel_strike_pitch_deg`` (toe up) at heel strike;
 * loading (``loading_fraction``): the foot rolls over the heel back to flat.
 
+Strides vary: each stride's duration is ``T (1 + stride_time_cv · n)``, n ~ N(0, 1)
+(clipped at ±3), as natural cadence variability does even with a metronome.
+
 Stance (ground contact) is flat + heel-off + loading, about 60 % of the cycle.
 Within the moving part (normalised time τ ∈ [0, 1]) the forward travel and the
 vertical travel are minimum-jerk profiles (zero velocity and acceleration at the
@@ -56,6 +59,7 @@ class Gait:
     impact_freq_hz: float = 20.0
     static_start_s: float = 10.0
     static_end_s: float = 5.0
+    stride_time_cv: float = 0.02
 
     def __post_init__(self) -> None:
         if self.step_frequency_hz <= 0 or self.stride_length_m <= 0:
@@ -99,20 +103,23 @@ class FootMotion:
     """The foot's pose as a function of time along a :class:`Path`.
 
     Attributes after construction: ``footfalls`` (K+1,) arc lengths,
-    ``ground`` (K+1,) NED z of each footfall, ``stride_start`` (K,) times, ``duration``.
+    ``ground`` (K+1,) NED z of each footfall, ``stride_start`` and ``stride_period``
+    (K,) s, ``duration`` s. ``rng`` draws the stride-time variability.
     """
 
-    def __init__(self, path: Path, gait: Gait) -> None:
+    def __init__(self, path: Path, gait: Gait, rng: np.random.Generator | None = None) -> None:
         self.path = path
         self.gait = gait
         self.footfalls = path.footfalls(gait.stride_length_m)
         self.ground = path.ground_z(self.footfalls)
         T = gait.stride_period_s
         k = len(self.footfalls) - 1
-        self.stride_start = gait.static_start_s + T * np.arange(k)
-        self.duration = gait.static_start_s + T * k + gait.static_end_s
+        rng = rng if rng is not None else np.random.default_rng(0)
+        jitter = np.clip(rng.normal(0.0, 1.0, k), -3, 3) * gait.stride_time_cv
+        self.stride_period = T * (1.0 + jitter)
+        self.stride_start = gait.static_start_s + np.concatenate([[0.0], np.cumsum(self.stride_period)])[:k]
+        self.duration = gait.static_start_s + float(np.sum(self.stride_period)) + gait.static_end_s
         moving = 1.0 - gait.flat_fraction
-        self._moving_s = moving * T
         self._tau_to = gait.heel_off_fraction / moving
         self._tau_hs = 1.0 - gait.loading_fraction / moving
         # impact amplitude: peak acceleration of the unit shape, found numerically
@@ -124,23 +131,23 @@ class FootMotion:
     # ------------------------------------------------------------------ phases
     def _phase(self, t: np.ndarray):
         """Stride index k, normalised moving time τ (−1 while flat) per time."""
-        T = self.gait.stride_period_s
-        if len(self.stride_start) == 0:
+        n = len(self.stride_start)
+        if n == 0:
             zero = np.zeros(t.shape, int)
             return zero, zero, np.full(t.shape, -1.0)
-        rel = (t - self.gait.static_start_s) / T
-        k = np.floor(rel).astype(int)
-        frac = rel - k
-        inside = (k >= 0) & (k < len(self.stride_start))
-        tau = np.where(inside & (frac >= self.gait.flat_fraction), (frac - self.gait.flat_fraction) / (1 - self.gait.flat_fraction), -1.0)
+        k = np.searchsorted(self.stride_start, t, side="right") - 1
+        kc = np.clip(k, 0, n - 1)
+        frac = (t - self.stride_start[kc]) / self.stride_period[kc]
+        inside = (k >= 0) & (frac < 1.0)
+        flat = self.gait.flat_fraction
+        tau = np.where(inside & (frac >= flat), (frac - flat) / (1 - flat), -1.0)
         # before the first stride: at footfall 0; after the last: at footfall K
-        k = np.where(k < 0, 0, k)
-        k_pos = np.where(rel >= len(self.stride_start), len(self.stride_start), k)
-        return k_pos, np.clip(k, 0, len(self.stride_start) - 1), tau
+        k_pos = np.where(k < 0, 0, np.where(frac >= 1.0, k + 1, k))
+        return k_pos, kc, tau
 
     def heel_strike_times(self) -> np.ndarray:
-        T = self.gait.stride_period_s
-        return self.stride_start + T * (self.gait.flat_fraction + (1 - self.gait.flat_fraction) * self._tau_hs)
+        g = self.gait
+        return self.stride_start + self.stride_period * (g.flat_fraction + (1 - g.flat_fraction) * self._tau_hs)
 
     def pose(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Body-origin position (N, 3) NED m and ZYX Euler angles (N, 3) (roll,
