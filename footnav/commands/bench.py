@@ -1,12 +1,73 @@
-"""`footnav bench`: not implemented yet (placeholder so the CLI lists it)."""
+"""``footnav bench DIR --out OUT [--estimators pns,ekf,...] [--workers N | --scheduler ADDR]``.
 
-from footnav.errors import FootnavError
+Runs every recording in ``DIR`` (files matching ``--pattern`` that a reader
+recognises) through every estimator on Dask — a local cluster of ``--workers``
+processes, or an existing scheduler (``--scheduler tcp://host:8786``) — with a
+progress bar on stderr. Writes ``OUT/tasks/<key>.json`` per task (atomically),
+``OUT/results.csv`` (one row per recording × estimator: metrics of
+:func:`footnav.eval.metrics.evaluate`, runtime) and ``OUT/summary.md`` (median and
+interquartile range per estimator per dataset). Running again into the same ``OUT``
+resumes: finished tasks are not redone (``--force`` reruns them).
+"""
+
+from __future__ import annotations
+
+from footnav.commands.common import parse_settings
+
+DEFAULT_ESTIMATORS = "pns,ekf,ekf-rts,graph"
 
 
 def register(sub) -> None:
-    p = sub.add_parser("bench", help="(not implemented yet)")
-    p.set_defaults(func=_run)
+    p = sub.add_parser("bench", help="run every recording of a folder through every estimator on Dask")
+    p.add_argument("dir", metavar="DIR", help="folder of recordings")
+    p.add_argument("--out", required=True, metavar="OUT", help="bench folder (created; reused to resume)")
+    p.add_argument("--estimators", default=DEFAULT_ESTIMATORS, help=f"comma-separated (default {DEFAULT_ESTIMATORS})")
+    p.add_argument("--pattern", default="*", help="glob of recording files inside DIR ('**/*.mat' recurses)")
+    p.add_argument("--format", default=None, help="input format (default: auto-detect each file)")
+    p.add_argument("--workers", type=int, default=2, help="local Dask worker processes (default 2)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="use an existing Dask scheduler instead")
+    p.add_argument("--set", action="append", metavar="EST:KEY=VALUE",
+                   help="estimator setting override, e.g. pns:detector.threshold=0.4 (repeatable)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--force", action="store_true", help="rerun finished tasks; use a non-bench folder")
+    p.set_defaults(func=run)
 
 
-def _run(args) -> int:
-    raise FootnavError("'footnav bench' is not implemented yet")
+def _settings(items: list[str] | None) -> dict[str, dict]:
+    from footnav.errors import ConfigError
+
+    out: dict[str, dict] = {}
+    for item in items or []:
+        est, sep, rest = item.partition(":")
+        if not sep or not est:
+            raise ConfigError(f"--set expects ESTIMATOR:KEY=VALUE, got {item!r}")
+        out.setdefault(est.strip(), {}).update(parse_settings([rest]))
+    return out
+
+
+def run(args) -> int:
+    from footnav.errors import ConfigError
+    from footnav.eval.batch import find_recordings, plan_tasks, prepare_out_dir, run_bench
+
+    names = [n.strip() for n in args.estimators.split(",") if n.strip()]
+    if not names:
+        raise ConfigError("--estimators is empty")
+    settings = _settings(args.set)
+    unknown = sorted(set(settings) - set(names))
+    if unknown:
+        raise ConfigError(f"--set names estimator(s) not in --estimators: {', '.join(unknown)}")
+    prepare_out_dir(args.out, args.force)
+    paths, notes = find_recordings(args.dir, args.pattern, args.format)
+    tasks, more = plan_tasks(paths, names, settings, args.format)
+    notes += more
+    if not tasks:
+        raise ConfigError("no estimator of --estimators is available: " + "; ".join(more))
+    report = run_bench(tasks, args.out, workers=args.workers, scheduler=args.scheduler, notes=notes,
+                       progress=not args.no_progress, force=args.force)
+    failed = sum(r["status"] != "ok" for r in report.records)
+    print(f"{len(report.records)} tasks ({len(paths)} recordings × {len({t.estimator for t in tasks})} estimators): "
+          f"{report.ran} run, {report.reused} reused, {failed} failed")
+    for n in report.notes:
+        print(f"note: {n}")
+    print("wrote " + ", ".join(str(p) for p in report.outputs))
+    return 0

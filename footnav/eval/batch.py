@@ -1,0 +1,362 @@
+"""Batch runs: every recording of a folder through every estimator, on Dask.
+
+What ``footnav bench`` does. The work is a list of :class:`BenchTask` (one recording
+path × one estimator with its full settings); each runs on a Dask worker, which
+loads the recording itself (tasks carry paths, never arrays), runs the estimator,
+evaluates it with :func:`footnav.eval.metrics.evaluate` and writes one result file
+``<out>/tasks/<key>.json`` atomically. The key is a hash of the recording's absolute
+path, the estimator name and its complete settings (:meth:`Algorithm.get_params`),
+so a second run into the same folder skips every finished task and changing a
+setting (or a default) runs it anew. ``results.csv`` (one row per task) and
+``summary.md`` (median and interquartile range per estimator per dataset) are then
+assembled from the task files.
+
+A task whose estimator fails on the data (a :class:`~footnav.errors.FootnavError`)
+is a result too (``status`` ``error`` with the message) and is not retried; an
+unexpected exception (a bug) is reported but not stored, so the next run retries it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import hashlib
+import io
+import json
+import math
+import socket
+import time
+import traceback
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from footnav.errors import ConfigError, DataError, FootnavError
+from footnav.outputs import atomic_output
+
+TASKS_DIR = "tasks"
+MANIFEST = "bench.json"
+SUMMARY_METRICS = ("pyshoe_m", "ate_m", "end_error_m", "end_error_pct", "footprint_rmse_m",
+                   "step_count_error", "runtime_s")
+CSV_FIRST = ("dataset", "recording", "estimator", "status", "runtime_s", "n_samples", "error", "path", "key")
+
+
+def _json_default(obj):
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON-serialisable: {type(obj).__name__}")
+
+
+def canonical_json(obj: Any) -> str:
+    return json.dumps(obj, sort_keys=True, default=_json_default, separators=(",", ":"))
+
+
+@dataclass(frozen=True)
+class BenchTask:
+    """One unit of work. ``settings`` are the overrides given to
+    :func:`footnav.estimators.make_estimator`; ``params`` the estimator's complete
+    resulting parameters (what the key hashes)."""
+
+    path: str
+    estimator: str
+    dataset: str
+    key: str
+    settings: Mapping[str, Any] = field(default_factory=dict)
+    params: Mapping[str, Any] = field(default_factory=dict)
+    format: str | None = None
+
+    @property
+    def recording(self) -> str:
+        return Path(self.path).stem
+
+
+def task_key(path: str | Path, estimator: str, params: Mapping[str, Any]) -> str:
+    """16 hex digits of SHA-256 over the absolute path, estimator and full settings."""
+    text = canonical_json({"path": str(Path(path).resolve()), "estimator": estimator, "params": params})
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def find_recordings(folder: str | Path, pattern: str = "*", fmt: str | None = None) -> tuple[list[Path], list[str]]:
+    """Recording files in ``folder`` matching ``pattern`` (a glob; ``**`` recurses),
+    sorted; files no reader recognises are skipped with a note."""
+    from footnav.data.readers import detect_format
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise DataError("not a folder", path=folder)
+    found, notes = [], []
+    for p in sorted(folder.glob(pattern)):
+        if not p.is_file() or p.name.startswith("."):
+            continue
+        if fmt is None:
+            try:
+                detect_format(p)
+            except DataError:
+                notes.append(f"skipped {p.name}: not a recognised recording")
+                continue
+        found.append(p.resolve())
+    if not found:
+        raise DataError(f"no recordings matching {pattern!r}", path=folder)
+    return found, notes
+
+
+def plan_tasks(paths: Iterable[str | Path], estimators: Iterable[str],
+               settings: Mapping[str, Mapping[str, Any]] | None = None,
+               fmt: str | None = None) -> tuple[list[BenchTask], list[str]]:
+    """Tasks for every path × estimator; estimators not available in this build are
+    left out with a note. ``settings``: estimator name → overrides."""
+    from footnav.estimators import make_estimator
+
+    settings = settings or {}
+    tasks, notes, params_of = [], [], {}
+    for name in estimators:
+        try:
+            est = make_estimator(name, **dict(settings.get(name, {})))
+        except ConfigError as exc:
+            if "not available" in str(exc):
+                notes.append(f"skipped estimator {name!r}: {exc}")
+                continue
+            raise
+        params_of[name] = json.loads(canonical_json(est.get_params()))
+    for path in paths:
+        path = Path(path).resolve()
+        for name, params in params_of.items():
+            tasks.append(BenchTask(path=str(path), estimator=name, dataset=path.parent.name,
+                                   key=task_key(path, name, params), settings=dict(settings.get(name, {})),
+                                   params=params, format=fmt))
+    return tasks, notes
+
+
+def task_file(tasks_dir: str | Path, task: BenchTask) -> Path:
+    return Path(tasks_dir) / f"{task.key}.json"
+
+
+def run_task(task: BenchTask, tasks_dir: str | Path) -> dict[str, Any]:
+    """Run one task (on a worker): load, estimate, evaluate, store. Returns the record."""
+    from footnav.data.readers import load_recording
+    from footnav.estimators import make_estimator
+    from footnav.eval.metrics import evaluate
+
+    record: dict[str, Any] = {
+        "key": task.key, "path": task.path, "dataset": task.dataset, "recording": task.recording,
+        "estimator": task.estimator, "settings": dict(task.settings), "params": dict(task.params),
+        "worker": socket.gethostname(), "status": "ok", "error": None, "runtime_s": None, "metrics": {},
+    }
+    store = True
+    try:
+        rec = load_recording(task.path, format=task.format)
+        est = make_estimator(task.estimator, **dict(task.settings))
+        t0 = time.perf_counter()
+        traj = est.estimate(rec)
+        record["runtime_s"] = time.perf_counter() - t0
+        record["metrics"] = evaluate(traj, rec)
+    except FootnavError as exc:
+        record.update(status="error", error=f"{type(exc).__name__}: {exc}")
+    except Exception as exc:  # a bug: report, do not store, so a rerun retries it
+        record.update(status="error", error=f"unexpected {type(exc).__name__}: {exc} "
+                      f"({traceback.extract_tb(exc.__traceback__)[-1].filename.split('/')[-1]})")
+        store = False
+    if store:
+        with atomic_output(task_file(tasks_dir, task), force=True) as fh:
+            fh.write(json.dumps(record, default=_json_default, indent=1))
+    return record
+
+
+def load_result(tasks_dir: str | Path, task: BenchTask) -> dict[str, Any] | None:
+    p = task_file(tasks_dir, task)
+    if not p.exists():
+        return None
+    try:
+        return json.loads(p.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None  # a damaged file: the task runs again
+
+
+# ------------------------------------------------------------------ assembling
+def flatten(record: Mapping[str, Any]) -> dict[str, Any]:
+    """One CSV row: identification columns, then the metrics."""
+    row = {k: record.get(k) for k in CSV_FIRST}
+    row["n_samples"] = record.get("metrics", {}).get("n_samples")
+    for k, v in record.get("metrics", {}).items():
+        if k not in row:
+            row[k] = v
+    return row
+
+
+def results_csv_text(records: list[Mapping[str, Any]]) -> str:
+    rows = [flatten(r) for r in records]
+    columns = list(CSV_FIRST)
+    for row in rows:
+        columns += [k for k in row if k not in columns]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
+    w.writeheader()
+    for row in rows:
+        w.writerow({k: _csv_value(row.get(k)) for k in columns})
+    return buf.getvalue()
+
+
+def _csv_value(v):
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ""
+    return v
+
+
+def spread(values: Iterable[float | None]) -> tuple[float, float, float, int] | None:
+    """(median, 25th, 75th percentile, count) of the finite values, None if none."""
+    vals = np.array([v for v in values if v is not None and np.isfinite(v)], dtype=float)
+    if vals.size == 0:
+        return None
+    q25, med, q75 = np.percentile(vals, [25, 50, 75])
+    return float(med), float(q25), float(q75), int(vals.size)
+
+
+def _metric_value(record, metric):
+    if metric == "runtime_s":
+        return record.get("runtime_s")
+    v = record.get("metrics", {}).get(metric)
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+
+
+def summary_markdown(records: list[Mapping[str, Any]], notes: Iterable[str] = (),
+                     metrics: Iterable[str] = SUMMARY_METRICS) -> str:
+    """Markdown table per dataset: per estimator, ``median [p25, p75]`` of each metric
+    over its recordings (n = finite values), failures counted."""
+    lines = ["# footnav bench", ""]
+    metrics = [m for m in metrics if any(_metric_value(r, m) is not None for r in records)]
+    for dataset in sorted({r["dataset"] for r in records}):
+        rs = [r for r in records if r["dataset"] == dataset]
+        lines += [f"## {dataset}", "", "median [25th, 75th percentile] over recordings (n)", ""]
+        lines.append("| estimator | ok/tasks | " + " | ".join(metrics) + " |")
+        lines.append("|---" * (len(metrics) + 2) + "|")
+        for est in sorted({r["estimator"] for r in rs}):
+            er = [r for r in rs if r["estimator"] == est]
+            ok = [r for r in er if r["status"] == "ok"]
+            cells = []
+            for m in metrics:
+                s = spread(_metric_value(r, m) for r in ok)
+                cells.append("–" if s is None else f"{s[0]:.3g} [{s[1]:.3g}, {s[2]:.3g}] ({s[3]})")
+            lines.append(f"| {est} | {len(ok)}/{len(er)} | " + " | ".join(cells) + " |")
+        failures = [r for r in rs if r["status"] != "ok"]
+        if failures:
+            lines += ["", "Failures:", ""]
+            lines += [f"- {r['recording']} × {r['estimator']}: {r['error']}" for r in failures]
+        lines.append("")
+    notes = list(notes)
+    if notes:
+        lines += ["## Notes", ""] + [f"- {n}" for n in notes] + [""]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------- running
+@dataclass
+class BenchReport:
+    """What a bench run did: records of every planned task, how many ran now."""
+
+    records: list[dict[str, Any]]
+    ran: int
+    reused: int
+    notes: list[str]
+    outputs: list[Path]
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["outputs"] = [str(p) for p in self.outputs]
+        return d
+
+
+@contextlib.contextmanager
+def dask_client(workers: int = 2, scheduler: str | None = None):
+    """A Dask client: to ``scheduler`` when given, else to a fresh LocalCluster of
+    ``workers`` single-threaded worker processes (closed afterwards)."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="15s")
+        except (OSError, TimeoutError) as exc:
+            raise FootnavError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    if workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {workers}")
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        yield client
+
+
+def prepare_out_dir(out: str | Path, force: bool = False) -> Path:
+    """Create ``out``/tasks. A folder holding files but no bench manifest is refused
+    unless ``force`` (it is not a bench folder; nothing there is overwritten)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise FootnavError(f"{out}: exists and is not a folder")
+    is_bench = (out / MANIFEST).exists() or (out / TASKS_DIR).is_dir()
+    if out.is_dir() and any(out.iterdir()) and not is_bench and not force:
+        raise FootnavError(f"{out}: folder is not empty and holds no earlier bench run; pass --force to use it")
+    (out / TASKS_DIR).mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def run_bench(tasks: list[BenchTask], out: str | Path, workers: int = 2, scheduler: str | None = None,
+              notes: Iterable[str] = (), progress: bool = True, force: bool = False) -> BenchReport:
+    """Run the unfinished ``tasks`` on Dask and write results.csv and summary.md.
+
+    ``force`` reruns finished tasks too. Outputs go to ``out`` (see
+    :func:`prepare_out_dir`); results.csv/summary.md are an index of the task files
+    and are rewritten by every run into the same bench folder.
+    """
+    from tqdm import tqdm
+
+    out = prepare_out_dir(out, force)
+    tasks_dir = out / TASKS_DIR
+    notes = list(notes)
+    done: dict[str, dict[str, Any]] = {}
+    todo = []
+    for task in tasks:
+        rec = None if force else load_result(tasks_dir, task)
+        if rec is not None:
+            done[task.key] = rec
+        else:
+            todo.append(task)
+    reused = len(done)
+    with atomic_output(out / MANIFEST, force=True) as fh:
+        json.dump({"tasks": len(tasks), "estimators": sorted({t.estimator for t in tasks}),
+                   "datasets": sorted({t.dataset for t in tasks})}, fh, indent=1)
+    unstored = []
+    if todo:
+        from distributed import as_completed
+
+        with dask_client(workers, scheduler) as client:
+            futures = [client.submit(run_task, t, str(tasks_dir), key=f"footnav-bench-{t.key}", pure=False)
+                       for t in todo]
+            bar = tqdm(total=len(futures), desc="bench", unit="task", disable=not progress, file=None)
+            for fut in as_completed(futures):
+                rec = fut.result()
+                done[rec["key"]] = rec
+                if rec["status"] != "ok" and rec["error"].startswith("unexpected"):
+                    unstored.append(rec["key"])
+                bar.update(1)
+            bar.close()
+    records = [done[t.key] for t in tasks]
+    if unstored:
+        notes.append(f"{len(unstored)} task(s) failed unexpectedly and will be retried by the next run")
+    outputs = [out / "results.csv", out / "summary.md"]
+    with atomic_output(outputs[0], force=True) as fh:
+        fh.write(results_csv_text(records))
+    with atomic_output(outputs[1], force=True) as fh:
+        fh.write(summary_markdown(records, notes))
+    return BenchReport(records=records, ran=len(todo), reused=reused, notes=notes, outputs=outputs)
+
+
+__all__ = ["BenchReport", "BenchTask", "dask_client", "find_recordings", "plan_tasks", "prepare_out_dir",
+           "results_csv_text", "run_bench", "run_task", "spread", "summary_markdown", "task_key"]

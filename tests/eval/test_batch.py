@@ -1,0 +1,195 @@
+"""``footnav bench`` on real pyshoe-vicon trials: on a LocalCluster, on an external
+``dask scheduler`` + two ``dask worker`` processes on loopback (identical results),
+and resuming without redoing finished work."""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from footnav.cli import main
+from footnav.eval.batch import BenchTask, plan_tasks, results_csv_text, spread, summary_markdown, task_key
+from tests.conftest import require_dataset
+
+# Short trials of the default run; pns and ekf are the fast estimators.
+SUBSET = "2017-11-22-11-2*.mat"  # 3 trials
+SUBSET_4 = "2017-11-22-11-[23][0-8]-[0-3]*.mat"  # 4 trials
+FAST = "pns,ekf"
+
+
+def _rows(path: Path) -> list[dict]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _comparable(rows: list[dict]) -> list[dict]:
+    """Rows without timing, keyed by recording × estimator."""
+    drop = {"runtime_s"}
+    return sorted(({k: v for k, v in r.items() if k not in drop} for r in rows),
+                  key=lambda r: (r["recording"], r["estimator"]))
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextlib.contextmanager
+def external_dask(tmp_path: Path, n_workers: int = 2):
+    """A ``dask scheduler`` and ``n_workers`` ``dask worker`` processes on 127.0.0.1,
+    each in its own process group, torn down (TERM, then KILL) on exit."""
+    dask = str(Path(sys.executable).parent / "dask")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs: list[subprocess.Popen] = []
+    log = open(tmp_path / "dask.log", "w")
+    common = dict(stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path, start_new_session=True)
+    try:
+        procs.append(subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                       "--no-dashboard"], **common))
+        for k in range(n_workers):
+            procs.append(subprocess.Popen(
+                [dask, "worker", address, "--nthreads", "1", "--nworkers", "1", "--host", "127.0.0.1",
+                 "--no-dashboard", "--name", f"w{k}", "--local-directory", str(tmp_path / f"w{k}")], **common))
+        from distributed import Client
+
+        deadline = time.time() + 60
+        while True:
+            try:
+                with Client(address, timeout="5s") as c:
+                    c.wait_for_workers(n_workers, timeout=60)
+                break
+            except (OSError, TimeoutError):
+                if time.time() > deadline or any(p.poll() is not None for p in procs):
+                    raise
+                time.sleep(0.5)
+        yield address
+    finally:
+        for p in reversed(procs):
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in reversed(procs):
+            try:
+                p.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=5)
+        log.close()
+
+
+def test_task_key_depends_on_path_estimator_and_settings(tmp_path):
+    a = task_key("/x/a.mat", "pns", {"k_d": 0.01})
+    assert a == task_key("/x/a.mat", "pns", {"k_d": 0.01})
+    assert len({a, task_key("/x/b.mat", "pns", {"k_d": 0.01}), task_key("/x/a.mat", "ekf", {"k_d": 0.01}),
+                task_key("/x/a.mat", "pns", {"k_d": 0.02})}) == 4
+
+
+def test_plan_uses_full_settings_and_skips_unknown_builds(tmp_path):
+    tasks, notes = plan_tasks([tmp_path / "a.mat"], ["pns"], {"pns": {"k_d": 0.02}})
+    (t,) = tasks
+    assert t.params["k_d"] == 0.02 and t.settings == {"k_d": 0.02}
+    assert "detector" in t.params  # nested settings hashed too
+    default, _ = plan_tasks([tmp_path / "a.mat"], ["pns"])
+    assert default[0].key != t.key
+    assert t.dataset == tmp_path.name
+
+
+def test_summary_statistics_known_answer():
+    assert spread([1.0, 2.0, 3.0, 4.0, None, float("nan")]) == (2.5, 1.75, 3.25, 4)
+    assert spread([None]) is None
+    recs = [{"dataset": "d", "recording": f"r{i}", "estimator": "pns", "status": "ok", "error": None,
+             "runtime_s": 0.1, "path": f"/d/r{i}.mat", "key": str(i), "metrics": {"ate_m": v, "n_samples": 10}}
+            for i, v in enumerate([1.0, 2.0, 3.0, 4.0])]
+    recs.append({"dataset": "d", "recording": "r9", "estimator": "pns", "status": "error", "error": "DataError: x",
+                 "runtime_s": None, "path": "/d/r9.mat", "key": "9", "metrics": {}})
+    md = summary_markdown(recs, notes=["skipped estimator 'graph'"])
+    assert "| pns | 4/5 | 2.5 [1.75, 3.25] (4) | 0.1 [0.1, 0.1] (4) |" in md
+    assert "r9 × pns: DataError: x" in md and "skipped estimator 'graph'" in md
+    rows = list(csv.DictReader(results_csv_text(recs).splitlines()))
+    assert rows[0]["ate_m"] == "1.0" and rows[4]["status"] == "error" and rows[4]["ate_m"] == ""
+
+
+def test_bench_local_then_resume_then_external_scheduler(tmp_path):
+    folder = require_dataset("pyshoe-vicon")
+    out = tmp_path / "local"
+    args = ["bench", str(folder), "--pattern", SUBSET_4, "--estimators", FAST, "--out", str(out), "--no-progress"]
+    assert main(args + ["--workers", "2"]) == 0
+    rows = _rows(out / "results.csv")
+    assert len(rows) == 8 and {r["estimator"] for r in rows} == {"pns", "ekf"}
+    assert all(r["status"] == "ok" for r in rows), [r["error"] for r in rows]
+    assert all(float(r["pyshoe_m"]) > 0 for r in rows)
+    summary = (out / "summary.md").read_text()
+    assert "## pyshoe-vicon" in summary and "| pns | 4/4 |" in summary
+    task_files = sorted((out / "tasks").glob("*.json"))
+    assert len(task_files) == 8
+    stamps = {p.name: p.stat().st_mtime_ns for p in task_files}
+
+    # Resume: nothing is recomputed, the task files are untouched.
+    assert main(args + ["--workers", "2"]) == 0
+    assert {p.name: p.stat().st_mtime_ns for p in (out / "tasks").glob("*.json")} == stamps
+    assert _comparable(_rows(out / "results.csv")) == _comparable(rows)
+
+    # The same bench on an external scheduler with two workers gives identical results.
+    ext = tmp_path / "external"
+    with external_dask(tmp_path) as address:
+        assert main(["bench", str(folder), "--pattern", SUBSET_4, "--estimators", FAST, "--out", str(ext),
+                     "--no-progress", "--scheduler", address]) == 0
+        workers_used = {json.loads(p.read_text())["worker"] for p in (ext / "tasks").glob("*.json")}
+    assert workers_used
+    assert _comparable(_rows(ext / "results.csv")) == _comparable(rows)
+
+
+def test_partial_results_resume_only_missing_tasks(tmp_path, capsys):
+    folder = require_dataset("pyshoe-vicon")
+    out = tmp_path / "b"
+    args = ["bench", str(folder), "--pattern", SUBSET, "--estimators", "pns", "--out", str(out),
+            "--workers", "1", "--no-progress"]
+    assert main(args) == 0
+    files = sorted((out / "tasks").glob("*.json"))
+    assert len(files) == 3
+    files[0].unlink()
+    capsys.readouterr()
+    assert main(args) == 0
+    assert "1 run, 2 reused" in capsys.readouterr().out
+    assert len(list((out / "tasks").glob("*.json"))) == 3
+
+
+def test_bad_invocations(tmp_path, capsys):
+    folder = require_dataset("pyshoe-vicon")
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    (busy / "notes.txt").write_text("mine")
+    assert main(["bench", str(folder), "--out", str(busy), "--estimators", "pns"]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert main(["bench", str(folder), "--out", str(tmp_path / "o"), "--estimators", "nope"]) == 2
+    assert "unknown estimator" in capsys.readouterr().err
+    assert main(["bench", str(tmp_path / "missing"), "--out", str(tmp_path / "o2")]) == 2
+    assert "not a folder" in capsys.readouterr().err
+    assert main(["bench", str(folder), "--out", str(tmp_path / "o3"), "--scheduler", f"tcp://127.0.0.1:{_free_port()}",
+                 "--estimators", "pns", "--pattern", SUBSET, "--no-progress"]) == 2
+    assert "cannot reach the Dask scheduler" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_full_pyshoe_vicon_bench_all_estimators(tmp_path):
+    folder = require_dataset("pyshoe-vicon")
+    out = tmp_path / "full"
+    assert main(["bench", str(folder), "--out", str(out), "--workers", "2", "--no-progress"]) == 0
+    rows = _rows(out / "results.csv")
+    assert len(rows) == 40 * 4
+    ok = [r for r in rows if r["status"] == "ok"]
+    assert len(ok) >= 0.9 * len(rows)
+    assert main(["bench", str(folder), "--out", str(out), "--workers", "2", "--no-progress"]) == 0
+    assert _comparable(_rows(out / "results.csv")) == _comparable(rows)
