@@ -1,0 +1,72 @@
+"""A "detector" that replays stance labels stored with a recording.
+
+``LabelDetector(label="vicon_opt")`` uses ``recording.truth.zero_velocity[label]``
+(pyshoe-vicon carries ``vicon_opt``, ``shoe_opt``, ... the authors' optimal labels),
+so a filter can run on reference stances: the detector-independent part of its
+error. Estimators call :meth:`prepare` with the recording first, which returns a
+copy bound to the labels; :meth:`detect` then checks the stream length.
+
+Statistic: 0 in a labelled stance, 1 elsewhere (dimensionless); stance where it is
+below ``threshold`` (default 0.5), so ``--threshold`` has no useful effect here.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from footnav.data.model import ImuStream
+from footnav.detectors.base import ZeroVelocityDetector
+from footnav.errors import ConfigError, DataError
+
+
+@dataclass
+class LabelDetector(ZeroVelocityDetector):
+    """Stance flags from ``recording.truth.zero_velocity[label]``.
+
+    Parameters
+    ----------
+    label: name of the label set (``"vicon_opt"``, ``"shoe_opt"``, ``"truth"``...).
+    threshold: on the 0/1 statistic; default 0.5.
+    """
+
+    name: ClassVar[str] = "labels"
+    label: str = "vicon_opt"
+    threshold: float = 0.5
+    _flags: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
+    _source: str = field(default="", init=False, repr=False, compare=False)
+
+    def prepare(self, recording) -> "LabelDetector":
+        truth = recording.truth
+        available = sorted(truth.zero_velocity) if truth is not None else []
+        if self.label not in available:
+            raise ConfigError(
+                f"labels: recording {recording.name!r} has no zero-velocity labels {self.label!r}; "
+                f"available: {', '.join(available) or 'none'}"
+            )
+        bound = copy.copy(self)
+        bound._flags = np.asarray(truth.zero_velocity[self.label], bool)
+        bound._source = recording.source.path or recording.name
+        return bound
+
+    def _labels(self, stream: ImuStream) -> np.ndarray:
+        if self._flags is None:
+            raise ConfigError("labels: no labels bound; call prepare(recording) first (estimators do)")
+        if self._flags.shape[0] != stream.n_samples:
+            raise DataError(
+                f"labels {self.label!r} have {self._flags.shape[0]} samples, stream {stream.name!r} has {stream.n_samples}",
+                path=self._source or None,
+            )
+        return self._flags
+
+    def statistic(self, stream: ImuStream) -> np.ndarray:
+        return np.where(self._labels(stream), 0.0, 1.0)
+
+    def detect(self, stream: ImuStream) -> np.ndarray:
+        return self.statistic(stream) < self.threshold
+
+
+__all__ = ["LabelDetector"]
