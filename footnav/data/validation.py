@@ -61,11 +61,29 @@ def check_timestamps(t: np.ndarray, path=None, first_line: int | None = None) ->
         n_dup = int(np.count_nonzero(dt == 0))
         n_dec = int(np.count_nonzero(dt < 0))
         raise DataError(
-            f"{kind} timestamp {t[i]!r} after {t[i - 1]!r} ({n_dup} duplicate, {n_dec} decreasing in all)",
+            f"{kind} timestamp {float(t[i])!r} after {float(t[i - 1])!r} ({n_dup} duplicate, {n_dec} decreasing in all)",
             path=path,
             sample=i,
             line=None if first_line is None else first_line + i,
         )
+
+
+def merge_duplicate_times(t: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """Merge rows with equal timestamps into their mean (a documented policy for
+    loggers that repeat samples).
+
+    Returns (t_unique, merged values, rows removed, groups whose rows differed).
+    ``t`` must be non-decreasing.
+    """
+    new = np.concatenate([[True], np.diff(t) != 0])
+    if new.all():
+        return t, values, 0, 0
+    group = np.cumsum(new) - 1
+    starts = np.flatnonzero(new)
+    counts = np.diff(np.append(starts, len(t)))
+    merged = np.add.reduceat(values, starts, axis=0) / counts[:, None]
+    differ = np.any(values != values[starts][group], axis=1)
+    return t[starts], merged, int(len(t) - len(starts)), int(len(np.unique(group[differ])))
 
 
 def timing_report(t: np.ndarray, nominal_rate_hz: float | None = None) -> dict:
@@ -101,6 +119,18 @@ def timing_warnings(stream: ImuStream) -> list[str]:
             f"stream {stream.name!r}: {len(gaps)} timestamp gap(s), longest {worst['dt']:.3f} s "
             f"before sample {worst['sample']} (t={worst['t']:.3f} s); resample_uniform() can regrid"
         )
+    dt = np.diff(stream.t)
+    if len(dt):
+        period = np.median(dt)
+        slow = (dt > 1.2 * period) & (dt <= 1.75 * period)
+        runs = intervals(slow)
+        runs = runs[(runs[:, 1] - runs[:, 0]) >= 3]
+        if len(runs):
+            lowest = min(1.0 / float(np.median(dt[a:b])) for a, b in runs)
+            out.append(
+                f"stream {stream.name!r}: {len(runs)} rate drop(s) of 3+ consecutive slow intervals, "
+                f"down to {lowest:.1f} Hz (median {1.0 / period:.1f} Hz), first at sample {int(runs[0, 0]) + 1}"
+            )
     med = rep["rate_hz"]["median"]
     if stream.nominal_rate_hz and abs(med - stream.nominal_rate_hz) > 0.05 * stream.nominal_rate_hz:
         out.append(
@@ -175,9 +205,12 @@ def check_units(stream: ImuStream, path=None) -> None:
     """:class:`DataError` when the accelerometer is evidently not in m/s² or the
     gyro evidently not in rad/s, saying which unit was probably meant."""
     g = rest_gravity(stream)
-    if g is None:
-        g = float(np.median(np.linalg.norm(stream.accel, axis=1)))
     where = f"stream {stream.name!r}"
+    if g is None:
+        # no rest period: only a magnitude that cannot be m/s² in any motion is an error
+        g = float(np.median(np.linalg.norm(stream.accel, axis=1)))
+        if g > 3.0 and g < 300.0:
+            g = GRAVITY
     if abs(g - GRAVITY) > UNIT_TOLERANCE * GRAVITY:
         if abs(g - 1.0) < 0.15:
             hint = "this looks like g, not m/s² (multiply by 9.80665)"
@@ -194,6 +227,19 @@ def check_units(stream: ImuStream, path=None) -> None:
             f"{where}: angular rate reaches {peak:.0f} rad/s; this looks like deg/s, not rad/s (multiply by π/180)",
             path=path,
         )
+
+
+def unit_warnings(stream: ImuStream) -> list[str]:
+    """A rest magnitude a few per cent off gravity: a scale-factor error."""
+    g = rest_gravity(stream)
+    if g is None:
+        return [f"stream {stream.name!r}: no rest period found (≥ 0.3 s still); accelerometer units not checked at rest"]
+    if abs(g / GRAVITY - 1.0) > 0.02:
+        return [
+            f"stream {stream.name!r}: accelerometer magnitude at rest is {g:.3f} m/s² "
+            f"({100 * (g / GRAVITY - 1):+.1f} % from gravity): accelerometer scale-factor error?"
+        ]
+    return []
 
 
 def saturation_warnings(stream: ImuStream, min_run: int = 3) -> list[str]:
@@ -228,7 +274,7 @@ def validate_stream(stream: ImuStream, path=None, check_unit: bool = True) -> li
         check_finite(stream.mag, f"stream {stream.name!r} mag", path, ["mag_x", "mag_y", "mag_z"])
     if check_unit:
         check_units(stream, path)
-    return timing_warnings(stream) + saturation_warnings(stream)
+    return timing_warnings(stream) + saturation_warnings(stream) + (unit_warnings(stream) if check_unit else [])
 
 
 def validate_recording(rec: Recording, check_unit: bool = True) -> list[str]:
@@ -277,6 +323,8 @@ __all__ = [
     "check_timestamps",
     "check_units",
     "find_static_periods",
+    "merge_duplicate_times",
+    "resample_recording",
     "resample_uniform",
     "rest_gravity",
     "saturation_warnings",
@@ -285,3 +333,34 @@ __all__ = [
     "validate_recording",
     "validate_stream",
 ]
+
+
+def resample_recording(rec: Recording, rate_hz: float) -> Recording:
+    """Every stream on a uniform ``rate_hz`` grid (:func:`resample_uniform`), with the
+    truth's sample indices (footprints, step events) moved to the nearest new
+    sample of the primary stream and zero-velocity labels resampled by nearest
+    neighbour. Time-stamped truth (positions) is unchanged."""
+    streams = [resample_uniform(s, rate_hz) for s in rec.streams]
+    old_t, new_t = rec.primary.t, streams[0].t
+
+    def remap(idx):
+        if idx is None:
+            return None
+        tt = old_t[np.asarray(idx)]
+        j = np.clip(np.round((tt - new_t[0]) * rate_hz).astype(np.int64), 0, len(new_t) - 1)
+        return j
+
+    truth = rec.truth
+    if truth is not None:
+        nearest = np.clip(np.searchsorted(old_t, new_t), 0, len(old_t) - 1)
+        prev = np.clip(nearest - 1, 0, len(old_t) - 1)
+        nearest = np.where(np.abs(old_t[prev] - new_t) <= np.abs(old_t[nearest] - new_t), prev, nearest)
+        truth = dataclasses.replace(
+            truth,
+            footprint_indices=remap(truth.footprint_indices),
+            step_events=remap(truth.step_events),
+            zero_velocity={k: v[nearest] for k, v in truth.zero_velocity.items()},
+        )
+    meta = dict(rec.metadata)
+    meta["resampled_hz"] = float(rate_hz)
+    return dataclasses.replace(rec, streams=tuple(streams), truth=truth, metadata=meta)

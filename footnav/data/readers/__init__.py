@@ -38,6 +38,12 @@ _MODULES = (
     "footnav.data.readers.native_reader",
     "footnav.data.readers.pyshoe",
     "footnav.data.readers.sensorconnect",
+    "footnav.data.readers.xio",
+    "footnav.data.readers.openshoe",
+    "footnav.data.readers.gaitmap",
+    "footnav.data.readers.xsens",
+    "footnav.data.readers.yei",
+    "footnav.data.readers.generic_csv",  # last: its sniff accepts any table with known names
 )
 
 
@@ -72,10 +78,33 @@ def detect_format(path: str | Path) -> str:
     )
 
 
+def split_format(format: str) -> tuple[str, dict[str, str]]:
+    """``"generic-csv?columns=t=Time,ax=..&units=accel=g"`` → name and options.
+
+    Lets every command pass reader options through ``--format``: options follow a
+    ``?`` and are separated by ``&``; each is ``key=value`` (split at the first ``=``).
+    """
+    name, _, rest = format.partition("?")
+    options = {}
+    for item in filter(None, rest.split("&")):
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise DataError(f"format option {item!r} must be key=value (in --format {format!r})")
+        options[key.strip()] = value.strip()
+    return name.strip(), options
+
+
 def load_recording(path: str | Path, format: str | None = None, **options) -> Recording:
-    """Read any supported recording file (format auto-detected unless given)."""
+    """Read any supported recording file (format auto-detected unless given).
+
+    ``format`` may carry reader options (see :func:`split_format`); keyword
+    ``options`` are passed to the reader as well.
+    """
     _load_modules()
     path = Path(path)
+    if format is not None and "?" in format:
+        format, extra = split_format(format)
+        options = {**extra, **options}
     if format is None:
         format = detect_format(path)
     if format not in READERS:
@@ -85,4 +114,4 @@ def load_recording(path: str | Path, format: str | None = None, **options) -> Re
     return READERS[format].read(path, **options)
 
 
-__all__ = ["READERS", "Reader", "available_formats", "detect_format", "load_recording", "register"]
+__all__ = ["READERS", "Reader", "available_formats", "detect_format", "load_recording", "register", "split_format"]

@@ -54,10 +54,13 @@ def read_simple_csv(path: Path, expected: list[str] | None = None) -> tuple[list
 
 
 def finish(rec: Recording, warnings: list[str] | None = None, check_unit: bool = True) -> Recording:
-    """Run :func:`validate_recording` and keep all warnings in the metadata."""
+    """Keep the reader's own warnings (about the file: merged duplicates, lost
+    packets, ...) in ``metadata["warnings"]`` and run :func:`validate_recording`,
+    which raises on hard problems. Its soft warnings (gaps, saturation) are
+    recomputed by whoever asks (``footnav info``), so they stay true after
+    resampling."""
     meta = dict(rec.metadata)
     meta["warnings"] = list(warnings or []) + [w for w in meta.get("warnings", []) if w not in (warnings or [])]
     rec = dataclasses.replace(rec, metadata=meta)
-    all_w = validate_recording(rec, check_unit=check_unit)
-    meta["warnings"] = all_w
-    return dataclasses.replace(rec, metadata=meta)
+    validate_recording(rec, check_unit=check_unit)
+    return rec
