@@ -21,10 +21,12 @@ horizontal part of ``m_l`` points at azimuth ``D − ψ`` and::
 
 Gating: indoor fields are distorted by steel and electronics, which changes the
 field norm and the dip as well as the direction. Each stance's norm and dip are
-compared with the walk's robust reference (the median over stances); a stance is
-accepted when ``|‖m‖/median − 1| ≤ norm_tol``, ``|dip − median dip| ≤ dip_tol``
-and the within-stance heading spread is ``≤ spread_tol`` (a moving foot or a
-changing field). The heading σ is the base σ combined with that spread.
+compared with the walk's robust reference (the median over the stances that are
+real rests: mean specific-force norm within ``accel_tol`` of its median, at least
+``min_samples`` long); a stance is accepted when it is such a rest,
+``|‖m‖/median − 1| ≤ norm_tol``, ``|dip − median dip| ≤ dip_tol`` and the
+within-stance heading spread is ``≤ spread_tol`` (a moving foot or a changing
+field). The heading σ is the base σ combined with that spread.
 
 Reference heading (``reference``):
 
@@ -56,16 +58,20 @@ class MagneticGate(Algorithm):
     norm_tol: allowed relative deviation of the field norm from the median.
     dip_tol_rad: allowed deviation of the dip angle from the median dip, rad.
     spread_tol_rad: allowed within-stance circular std of the heading, rad.
+    accel_tol: allowed relative deviation of the stance-mean specific-force norm
+        from its median over stances (a "stance" detected in a swing, where the
+        mean specific force is not gravity, gives a wrong tilt and so a wrong heading).
     min_samples: stances shorter than this are rejected.
     """
 
     norm_tol: float = 0.10
     dip_tol_rad: float = 8.0 * DEG
     spread_tol_rad: float = 3.0 * DEG
+    accel_tol: float = 0.03
     min_samples: int = 3
 
     def __post_init__(self) -> None:
-        for name in ("norm_tol", "dip_tol_rad", "spread_tol_rad"):
+        for name in ("norm_tol", "dip_tol_rad", "spread_tol_rad", "accel_tol"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0):
                 raise ConfigError(f"MagneticGate.{name} must be a positive number, got {v!r}")
@@ -191,19 +197,23 @@ def stance_headings(
     r = np.clip(np.hypot(c, s), 1e-12, 1.0)
     spread = np.sqrt(-2.0 * np.log(r))
 
+    f_norm = np.linalg.norm(f_mean, axis=1)
     finite = np.isfinite(psi_mag) & np.isfinite(dip) & np.isfinite(norm) & np.isfinite(spread) & (norm > 0)
-    if np.any(finite):
-        norm_ref = float(np.median(norm[finite]))
-        dip_ref = float(np.median(dip[finite]))
+    f_ref = float(np.median(f_norm[finite])) if np.any(finite) else float("nan")
+    with np.errstate(invalid="ignore"):
+        # stances that are real rests: the field references are taken over these only
+        rest = finite & (np.abs(f_norm / f_ref - 1.0) <= gate.accel_tol) & (lengths >= int(gate.min_samples))
+    if np.any(rest):
+        norm_ref = float(np.median(norm[rest]))
+        dip_ref = float(np.median(dip[rest]))
     else:
         norm_ref, dip_ref = float("nan"), float("nan")
     with np.errstate(invalid="ignore"):
         accepted = (
-            finite
+            rest
             & (np.abs(norm / norm_ref - 1.0) <= gate.norm_tol)
             & (np.abs(dip - dip_ref) <= gate.dip_tol_rad)
             & (spread <= gate.spread_tol_rad)
-            & (lengths >= int(gate.min_samples))
         )
 
     if isinstance(reference, str):
