@@ -7,6 +7,12 @@ and lower-back tables say (3.13); the chest text says the 2-D formula was needed
 Table 7 (chest) is garbled in the source: it lists two gait thresholds (0.252,
 0.235) and two hysteresis counts (2, 5); ``chest`` takes the first pair of the
 reference summary's reading (0.252, 5) and ``chest-b`` the other (0.235, 2).
+
+``foot-tuned-200hz`` is not from the thesis: the best of a small grid search
+(gait threshold 0.1-2.0, N 3-20, k_d 0-0.1, k_s 1/10, CF threshold 0.35/1.0,
+samples to save 20/40) over the 40 pyshoe-vicon trials and the llio-own walks
+(both MicroStrain GX3/GX5 at 200-250 Hz). N = 10 at 200 Hz spans 50 ms, about the
+thesis's N = 3 at 63 Hz. It was tuned on the data it is reported on.
 """
 
 from __future__ import annotations
@@ -48,4 +54,6 @@ PRESETS: dict[str, dict[str, Any]] = {
     "foot-array-2": _table(0.35, 5, 20, 0.35, 1.0, 0.01),
     "foot-array-3": _table(0.35, 5, 20, 0.35, 1.0, 0.02),
     "foot-array-4": _table(0.35, 5, 20, 0.35, 1.0, 0.04),
+    # not a thesis table: grid-searched on pyshoe-vicon + llio-own (200-250 Hz)
+    "foot-tuned-200hz": _table(1.0, 10, 20, 0.35, 1.0, 0.01),
 }
