@@ -126,6 +126,21 @@ def _table(comp: Comparison) -> str:
             + "".join(rows) + "</table>")
 
 
+def _pairwise_table(comp: Comparison) -> str:
+    """Each estimator against each other: ATE wins and median per-recording gain."""
+    rows = []
+    for i, a in enumerate(comp.estimators):
+        for b in comp.estimators[i + 1:]:
+            p = pairwise(comp, a, b)
+            if p is not None:
+                rows.append(f'<tr><td class="l">{html.escape(a)} vs {html.escape(b)}</td>'
+                            f"<td>{p['wins']}/{p['n']}</td><td>{p['median_gain_pct']:+.1f}</td></tr>")
+    if not rows:
+        return ""
+    return ('<table><tr><th class="l">pair (a vs b)</th><th>a better (ATE)</th>'
+            '<th>median gain of a [%]</th></tr>' + "".join(rows) + "</table>")
+
+
 def _img(fig, kind: str, recording: str, caption: str) -> str:
     data = base64.b64encode(F.png_bytes(fig)).decode("ascii")
     fig.clear()
@@ -162,11 +177,14 @@ def report_html(comp: Comparison) -> str:
         parts.append(f"<p class='note'>{html.escape(note)}</p>")
     for run in comp.failed:
         parts.append(f"<p class='fail'>failed: {html.escape(run.note)}</p>")
-    for run in comp.runs:
-        if run.metrics.get("frame_warning"):
-            parts.append(f"<p class='fail' data-warning='frame'>warning ({html.escape(run.recording)}, "
-                         f"{html.escape(run.estimator)}): {html.escape(run.metrics['frame_warning'])}</p>")
+    for rname in comp.recordings:
+        warned = [r for r in comp.ok_runs(rname) if r.metrics.get("frame_warning")]
+        if warned:
+            parts.append(f"<p class='fail' data-warning='frame'>warning ({html.escape(rname)}; "
+                         f"{html.escape(', '.join(r.estimator for r in warned))}): "
+                         f"{html.escape(warned[0].metrics['frame_warning'])}</p>")
     parts.append("<h2>Metrics</h2>" + _table(comp))
+    parts.append(_pairwise_table(comp))
     parts.append("<p class='note'>ATE: horizontal RMSE after the least-squares yaw + translation alignment, "
                  "against truth positions, else measured footprints. pyshoe error: the pyshoe authors' "
                  "evaluation (first-0.8 m heading alignment, mean of per-sample RMS of x and y errors). "

@@ -54,7 +54,9 @@ def test_report_embeds_every_figure_for_both_kinds_of_truth():
     check_images(page, want)
     check_self_contained(page)
     assert "graph beats ekf" in page
-    assert page.count("<tr>") == 1 + 4  # header + 2 recordings × 2 estimators
+    for rec in ("mocap", "footprints"):
+        assert page.count(f'<td class="l">{rec}</td>') == 2  # one metrics row per estimator
+    assert '<td class="l">ekf vs graph</td><td>0/2</td>' in page  # pairwise table
 
 
 def test_report_says_what_is_missing_without_truth_or_extras():
@@ -138,9 +140,8 @@ def test_compare_on_real_recordings_renders_in_chromium(tmp_path, monkeypatch):
     check_screenshot(shot)
 
 
-@pytest.mark.slow
 def test_compare_all_real_estimators_on_real_recordings(tmp_path):
-    """The must-show with every estimator of this build (slow)."""
+    """The must-show with every estimator of this build (about 10 s)."""
     paths = _real_pair()
     out = tmp_path / "out"
     rc = main(["compare", *map(str, paths), "--out", str(out)])
