@@ -232,5 +232,12 @@ class PNS(Estimator):
         if metric is not None:
             paths.append(gait_phase_plot(trajectory.t, metric, trajectory.stance, thr,
                                          outdir / f"{stem}_pns_gait.png",
-                                         title=f"Gait phase: {stem} ({getattr(det, 'name', '')})", force=force))
+                                         title=f"Gait phase: {stem} ({getattr(det, 'name', '')})",
+                                         ylabel=_metric_label(det), force=force))
         return paths
+
+
+def _metric_label(det) -> str:
+    if isinstance(det, AngularRateDetector):
+        return "w_xyz (rad/s)² (3.14)" if det.metric == "xyz" else "w_xy rad/s (3.13)"
+    return f"{getattr(det, 'name', 'detector')} statistic"

@@ -4,7 +4,7 @@
   finish marked, start-to-finish distance and path length annotated (Johnson 2016
   Figs. 24-31).
 * :func:`gait_phase_plot`: the detector metric with the detected phase drawn as a
-  line at the threshold in swing and at 0 in stance (Figs. 17-18).
+  line at the threshold in swing and at 0 in stance (Figs. 17-18), stances shaded.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from footnav.data.model import Trajectory
+from footnav.data.model import Trajectory, intervals
 from footnav.outputs import atomic_path
 
 
@@ -63,7 +63,7 @@ def step_plot(traj: Trajectory, path: str | Path, title: str = "PNS step-plot",
 
 def gait_phase_plot(t: np.ndarray, metric: np.ndarray, stance: np.ndarray, threshold: float | None,
                     path: str | Path, title: str = "Gait phase", window_s: float | None = 4.0,
-                    force: bool = False) -> Path:
+                    ylabel: str = "metric", force: bool = False) -> Path:
     """The metric (blue) and the detected phase (red: ``threshold`` in swing, 0 in
     stance) over the first ``window_s`` seconds after the first swing begins (the
     whole recording when None)."""
@@ -81,10 +81,14 @@ def gait_phase_plot(t: np.ndarray, metric: np.ndarray, stance: np.ndarray, thres
     ax.plot(t[sel] - t[0], metric[sel], color="tab:blue", lw=1.0, label="metric")
     ax.step(t[sel] - t[0], np.where(stance[sel], 0.0, level), where="post", color="tab:red", lw=1.2,
             label="detected phase (swing high)")
+    for a, b in intervals(stance[sel]):
+        tb = t[sel]
+        ax.axvspan(tb[a] - t[0], tb[min(b, len(tb) - 1)] - t[0], color="tab:green", alpha=0.12, lw=0)
+    ax.plot([], [], color="tab:green", alpha=0.3, lw=6, label="stance")
     if threshold is not None:
         ax.axhline(threshold, color="tab:red", ls=":", lw=0.8, label=f"threshold {threshold:g}")
     ax.set_xlabel("time (s)")
-    ax.set_ylabel("metric")
+    ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title(title)
