@@ -239,3 +239,27 @@ def test_step_count_prefers_motion_capture_labels():
     labels = {"amvd_opt": np.array([1, 0, 1, 0, 1, 0], bool), "vicon_opt": np.array([1, 1, 0, 0, 1, 1], bool)}
     assert M.preferred_label(GroundTruth(zero_velocity=labels)) == "vicon_opt"
     assert M.true_step_count(GroundTruth(zero_velocity=labels)) == 2
+
+
+# ------------------------------------------------------ published numbers (real data)
+@pytest.mark.parametrize("trial", ["2017-11-22-11-27-30", "2017-11-22-11-39-47", "2017-11-22-11-44-47"])
+def test_pyshoe_error_reproduces_the_authors_trial_error(trial):
+    """The authors' filter settings (the EKF's ``pyshoe`` preset, the trial's optimal
+    SHOE threshold) scored with :func:`pyshoe_error` give their published SHOE
+    ``trial_error`` within 10 %. The estimate is mirrored first when its mirror image
+    fits the truth better, so this checks the metric, not the reader's frame
+    convention (which ``evaluate``'s ``frame_warning`` reports)."""
+    from footnav.data.readers import load_recording
+    from footnav.errors import ConfigError
+    from footnav.estimators import make_estimator
+    from tests.conftest import require_dataset
+
+    rec = load_recording(require_dataset("pyshoe-vicon") / f"{trial}.mat")
+    try:
+        ekf = make_estimator("ekf", preset="pyshoe", detector__threshold=rec.metadata["G_shoe_opt"])
+    except ConfigError as exc:
+        pytest.skip(str(exc))
+    _, est, true = M.estimate_at_truth(ekf.estimate(rec), rec.truth)
+    if M.ate_horizontal(est * [1, -1, 1], true) < M.ate_horizontal(est, true):
+        est = est * [1, -1, 1]
+    assert M.pyshoe_error(est, true) == pytest.approx(rec.metadata["trial_error"][0], rel=0.10)
