@@ -112,3 +112,20 @@ def test_short_or_bad_input():
         StaticCharacterization().run(rec)
     with pytest.raises(ConfigError, match="unknown sensor model"):
         StaticCharacterization(datasheet="no-such-imu")
+
+
+def test_cross_check_with_the_simulator_static_scenario():
+    """The simulator (footnav.data.simulate) builds bias instability differently (a
+    sum of Gauss-Markov processes, not FFT-shaped 1/f noise): characterising its
+    static scenario must give back the 3DM-GX5-25 densities and floors it was told."""
+    from footnav.data.simulate import simulate
+    from footnav.data.simulate.sensors import UnitErrors
+
+    rec = simulate("static", sensor="3dm-gx5-25", timing=None, rate_hz=50.0, duration_s=1800.0,
+                   errors=UnitErrors(quantize=False), seed=1)
+    char = StaticCharacterization(datasheet="3dm-gx5-25").run(rec)
+    ds = char.summary_["datasheet"]
+    for sensor in ("gyro", "accel"):
+        assert ds[sensor]["white"]["ratio"] == pytest.approx([1, 1, 1], abs=0.05), sensor
+        # 30 min of data: each axis's floor scatters ±20 %; the median of three less.
+        assert np.median(ds[sensor]["bias_instability"]["ratio"]) == pytest.approx(1.0, abs=0.15), sensor
