@@ -8,8 +8,8 @@ missing or extra column, a stray character).
 Numbers are read with the exact "fast path" of decimal → binary conversion: a
 mantissa of at most 19 digits times an exact power of ten. When the mantissa is
 below 2**53 and the exponent within ±22 (every sensor file we know) the result is
-correctly rounded, i.e. identical to :func:`float`. Longer mantissas lose at most an
-ulp or two. ``nan``/``inf`` (any case, optional sign) are accepted so that
+correctly rounded, i.e. identical to :func:`float`. Longer mantissas or larger
+exponents cost one extra rounding (at most ~2 ulp). ``nan``/``inf`` (any case, optional sign) are accepted so that
 validation can name the sample; an empty field is an error.
 """
 
@@ -22,7 +22,7 @@ import numpy as np
 
 from footnav.errors import DataError
 
-_POW10 = np.array([10.0**k for k in range(23)])
+_POW10 = np.array([float(f"1e{k}") for k in range(309)])  # correctly rounded powers of ten
 
 # status codes returned by the kernel
 _OK, _BAD_CHAR, _FEW_COLS, _MANY_COLS, _EMPTY_FIELD = 0, 1, 2, 3, 4
@@ -105,16 +105,16 @@ def _parse_kernel(buf, pos, ncols, delim, alt_delim, out, pow10):
                 value = float(mant)
                 if exp10 < 0:
                     k = -exp10
-                    while k > 22:
-                        value /= 1e22
-                        k -= 22
+                    while k > 308:
+                        value /= 1e308
+                        k -= 308
                     value /= pow10[k]
                 elif exp10 > 0:
                     k = exp10
-                    while k > 22:
-                        value *= 1e22
-                        k -= 22
-                    value *= pow10[k]
+                    if k > 308:
+                        value = np.inf if mant != 0 else 0.0
+                    else:
+                        value *= pow10[k]
                 if neg:
                     value = -value
             else:

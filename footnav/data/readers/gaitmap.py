@@ -88,6 +88,8 @@ def read(path: Path, **options) -> Recording:
         return _read_single(path, rate)
     tab = read_table(path, n_header=2)
     sensors, axes = tab.header
+    if len(sensors) != len(axes):
+        raise DataError(f"the two header rows have {len(sensors)} and {len(axes)} columns", path=path, line=1)
     col0 = tab.values[:, 0]
     is_index = np.all(col0 == np.round(col0)) and (len(col0) < 3 or col0[1] - col0[0] == 1)
     t = (col0 - col0[0]) / rate if is_index else col0
@@ -171,6 +173,8 @@ def _truth(path: Path, n: int, rate: float, files: list[str], meta: dict) -> Gro
         files.append(str(mocap))
         tab = read_table(mocap, n_header=2)
         markers, axes = tab.header
+        if len(markers) != len(axes):
+            raise DataError(f"the two header rows have {len(markers)} and {len(axes)} columns", path=mocap, line=1)
         xyz = []
         for mk in ("L_TOE", "L_FCC", "L_FM5"):
             cols = [j for j in range(len(markers)) if markers[j] == mk]

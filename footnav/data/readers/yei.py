@@ -113,13 +113,12 @@ def _number(buf, pos, n, pow10):
         exp10 += 1
     v = float(mant)
     k = exp10
-    while k < -22:
-        v /= 1e22
-        k += 22
-    while k > 22:
-        v *= 1e22
-        k -= 22
-    if k < 0:
+    while k < -308:
+        v /= 1e308
+        k += 308
+    if k > 308:
+        v = np.inf if mant != 0 else 0.0
+    elif k < 0:
         v /= pow10[-k]
     elif k > 0:
         v *= pow10[k]
