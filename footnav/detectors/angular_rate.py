@@ -53,15 +53,25 @@ def hysteresis(below: np.ndarray, n_consecutive: int) -> np.ndarray:
     return out
 
 
+@njit(cache=True)
+def _metric(g, squared_xyz):
+    n = g.shape[0]
+    out = np.empty(n)
+    for k in range(n):
+        if squared_xyz:
+            out[k] = g[k, 0] * g[k, 0] + g[k, 1] * g[k, 1] + g[k, 2] * g[k, 2]
+        else:
+            out[k] = np.sqrt(g[k, 0] * g[k, 0] + g[k, 1] * g[k, 1])
+    return out
+
+
 def angular_rate_metric(gyro: np.ndarray, metric: str = "xyz") -> np.ndarray:
     """(N,) metric (3.14) ``"xyz"`` in (rad/s)² or (3.13) ``"xy"`` in rad/s from an
     (N, 3) gyro in rad/s."""
-    g = np.asarray(gyro, float)
-    if metric == "xyz":
-        return np.einsum("ij,ij->i", g, g)
-    if metric == "xy":
-        return np.hypot(g[:, 0], g[:, 1])
-    raise ConfigError(f"angular-rate metric must be one of {METRICS}, got {metric!r}")
+    if metric not in METRICS:
+        raise ConfigError(f"angular-rate metric must be one of {METRICS}, got {metric!r}")
+    g = np.ascontiguousarray(np.asarray(gyro, float).reshape(-1, 3))
+    return _metric(g, metric == "xyz")
 
 
 @dataclass
@@ -101,8 +111,9 @@ class AngularRateDetector(ZeroVelocityDetector):
         self.n_consecutive = int(self.n_consecutive)
 
     def statistic(self, stream: ImuStream) -> np.ndarray:
-        bad = ~np.isfinite(stream.gyro).all(axis=1)
-        if bad.any():
+        finite = np.isfinite(np.add.reduce(stream.gyro, axis=None))  # fast path
+        bad = None if finite else ~np.isfinite(stream.gyro).all(axis=1)
+        if bad is not None and bad.any():
             raise DataError(f"stream {stream.name!r}: gyro is not finite", sample=int(np.flatnonzero(bad)[0]))
         return angular_rate_metric(stream.gyro, self.metric)
 

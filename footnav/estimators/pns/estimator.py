@@ -214,7 +214,9 @@ class PNS(Estimator):
     def _trajectory(self, t, pos, vel, q, stance, metric, scale) -> Trajectory:
         settings = self.get_params()
         settings["applied_scale"] = float(scale)
-        return Trajectory(t=t, position=pos * scale, velocity=vel * scale, attitude=q, stance=stance,
+        if scale != 1.0:
+            pos, vel = pos * scale, vel * scale
+        return Trajectory(t=t, position=pos, velocity=vel, attitude=q, stance=stance,
                           estimator=self.name, settings=settings, extras={"metric": metric})
 
     def plots(self, recording: Recording, trajectory: Trajectory, outdir, force: bool = False) -> list[Path]:
