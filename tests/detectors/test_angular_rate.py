@@ -69,3 +69,18 @@ def test_non_finite_gyro_names_the_sample():
     gyro[6, 0] = np.nan
     with pytest.raises(DataError, match="sample 6"):
         AngularRateDetector().detect(_stream(gyro))
+
+
+@pytest.mark.parametrize("trial", ["2017-11-22-11-22-03", "2017-11-27-11-14-03", "2017-12-15-18-00-13"])
+def test_agrees_with_vicon_stance_labels(trial):
+    """Per-sample agreement with the pyshoe authors' VICON zero-velocity labels
+    (measured 0.85 / 0.94 / 0.90 at threshold 1.0 (rad/s)², N = 10, 200 Hz)."""
+    from footnav.data import load_recording
+    from tests.conftest import require_dataset
+
+    rec = load_recording(require_dataset("pyshoe-vicon") / f"{trial}.mat")
+    det = AngularRateDetector(threshold=1.0, n_consecutive=10).run(rec.primary)
+    labels = rec.truth.zero_velocity["vicon_opt"]
+    assert np.mean(det.stance_ == labels) > 0.8
+    # and it is not trivially all-stance or all-swing
+    assert 0.2 < det.stance_.mean() < 0.8
