@@ -52,8 +52,9 @@ TIMINGS = ("median", "timestamps")
 #: pyshoe's process noise, 0.5 m/s² and 0.5 °/s per sample at 200 Hz, as densities.
 PYSHOE_ACCEL_DENSITY = 0.5 * math.sqrt(1.0 / 200.0)  # m/s²/√Hz
 PYSHOE_GYRO_DENSITY = 0.5 * DEG * math.sqrt(1.0 / 200.0)  # rad/s/√Hz
-#: fixed default SHOE threshold (median of the pyshoe-vicon per-trial optima, block mode)
-DEFAULT_SHOE_THRESHOLD = 3.9e7
+#: fixed default SHOE threshold: of 5e7, 1e8, 2e8, 3e8, 5e8 the one with the lowest median
+#: pyshoe-style error over the 40 pyshoe-vicon trials (pyshoe preset, block mode)
+DEFAULT_SHOE_THRESHOLD = 1e8
 
 PYSHOE_PRESET = {
     "estimate_biases": False,
