@@ -271,6 +271,19 @@ class BenchReport:
         return d
 
 
+def _check_reachable(address: str) -> None:
+    """Fail fast (instead of Dask's connect timeout) when nothing listens at a
+    ``tcp://host:port`` scheduler address."""
+    if not address.startswith("tcp://"):
+        return
+    host, _, port = address[len("tcp://"):].rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=5):
+            pass
+    except (OSError, ValueError) as exc:
+        raise FootnavError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+
+
 @contextlib.contextmanager
 def dask_client(workers: int = 2, scheduler: str | None = None):
     """A Dask client: to ``scheduler`` when given, else to a fresh LocalCluster of
@@ -278,6 +291,7 @@ def dask_client(workers: int = 2, scheduler: str | None = None):
     from distributed import Client, LocalCluster
 
     if scheduler:
+        _check_reachable(scheduler)
         try:
             client = Client(scheduler, timeout="15s")
         except (OSError, TimeoutError) as exc:
