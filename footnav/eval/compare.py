@@ -12,7 +12,12 @@ Failure policy:
 * an :class:`EstimationError` (the estimator could not give a trustworthy answer on
   this recording) is kept as a ``"failed"`` run with its message: the comparison
   reports it, the command exits non-zero;
+* a trajectory with non-finite positions is a ``"failed"`` run too;
 * any other exception (bad data, a bug) propagates.
+
+A multi-IMU recording given to a single-IMU estimator without a ``fusion`` is fused
+by ``DEFAULT_FUSION`` first (with a note); metrics are computed on the recording the
+estimator actually ran on.
 
 :func:`verdict` turns the runs into the report's one-sentence summary.
 """
@@ -32,6 +37,7 @@ from footnav.estimators.base import Estimator
 from footnav.eval.metrics import evaluate
 
 DEFAULT_ESTIMATORS = ("pns", "ekf", "ekf-rts", "graph")
+DEFAULT_FUSION = "average"
 METRIC_KEYS = ("ate_m", "end_error_m", "end_error_pct", "distance_m", "steps")
 
 
@@ -47,6 +53,8 @@ class Run:
     trajectory: the estimate (None unless ok).
     metrics: :func:`evaluate`'s dict plus ``runtime_s`` (keys present, None, unless ok).
     note: why it was skipped or failed.
+    input: the recording the estimator ran on (the fused one for a single-IMU
+        estimator on an IMU array), None unless ok.
     """
 
     recording: str
@@ -55,6 +63,7 @@ class Run:
     trajectory: Trajectory | None = None
     metrics: dict[str, Any] = field(default_factory=dict)
     note: str = ""
+    input: Recording | None = None
 
     def as_json(self) -> dict[str, Any]:
         out = {k: None for k in (*METRIC_KEYS, "runtime_s")}
@@ -167,7 +176,14 @@ def compare(
                 runs.append(Run(rname, name, "unavailable", metrics={}, note=note))
                 continue
             est = proto.clone()
-            prepared = _prepare(est, rec, fusion)
+            use = fusion
+            if use is None and len(rec.streams) > 1 and not est.supports_arrays:
+                use = DEFAULT_FUSION
+                note = (f"{rname} has {len(rec.streams)} IMU streams: {name} ran on their "
+                        f"'{use}' fusion (pass fusion=/--fusion to choose)")
+                if note not in notes:
+                    notes.append(note)
+            prepared = _prepare(est, rec, use)
             t0 = time.perf_counter()
             try:
                 traj = est.estimate(prepared)
@@ -179,9 +195,16 @@ def compare(
             elapsed = time.perf_counter() - t0
             if not traj.estimator:
                 traj = dataclasses.replace(traj, estimator=name)
-            metrics = evaluate(traj, rec)
+            bad = ~np.all(np.isfinite(traj.position), axis=1)
+            if np.any(bad):
+                msg = f"{name} on {rname}: non-finite position from sample {int(np.flatnonzero(bad)[0])}"
+                runs.append(Run(rname, name, "failed", note=msg))
+                if progress:
+                    progress(f"{rname}: {name} FAILED: {msg}")
+                continue
+            metrics = evaluate(traj, prepared)
             metrics["runtime_s"] = elapsed
-            runs.append(Run(rname, name, "ok", trajectory=traj, metrics=metrics))
+            runs.append(Run(rname, name, "ok", trajectory=traj, metrics=metrics, input=prepared))
             if progress:
                 ate = metrics.get("ate_m")
                 progress(f"{rname}: {name} in {elapsed:.2f} s" + (f", ATE {ate:.3f} m" if ate is not None else ""))

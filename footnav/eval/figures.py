@@ -52,8 +52,14 @@ def png_bytes(fig: Figure, dpi: int = 100) -> bytes:
     return buf.getvalue()
 
 
+def _input(run: Run, rec: Recording) -> Recording:
+    """The recording a run's estimator actually saw (fused arrays differ from ``rec``)."""
+    return run.input if run.input is not None else rec
+
+
 def alignment_to_truth(run: Run, rec: Recording) -> YawTransform | None:
     """The ATE alignment of a run's trajectory onto the truth frame (None without truth)."""
+    rec = _input(run, rec)
     truth, traj = rec.truth, run.trajectory
     if truth is None or traj is None:
         return None
@@ -117,7 +123,7 @@ def step_plot(rec: Recording, runs: list[Run], names: list[str]) -> Figure:
 
 def error_time_plot(rec: Recording, runs: list[Run], names: list[str]) -> Figure | None:
     """Horizontal error against time after alignment; None without truth."""
-    curves = [(r, error_over_time(r.trajectory, rec)) for r in runs]
+    curves = [(r, error_over_time(r.trajectory, _input(r, rec))) for r in runs]
     curves = [(r, c) for r, c in curves if c is not None]
     if not curves:
         return None
@@ -154,11 +160,12 @@ def gait_phase_plot(rec: Recording, runs: list[Run], names: list[str]) -> Figure
     """Gyro magnitude and each estimator's detector statistic with its stance flags
     (shaded), over a window of ``GAIT_WINDOW_S`` seconds from the end of the first
     stance; truth zero-velocity labels as a band when present."""
+    s = rec.primary
+    runs = [r for r in runs if r.trajectory.n_samples == s.n_samples]  # fused inputs resample
     with_metric = [r for r in runs if "metric" in r.trajectory.extras]
     rows = 1 + len(with_metric)
     fig = _figure(7.0, 1.6 + 1.5 * rows)
     axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
-    s = rec.primary
     t = s.t - s.t[0]
     ref = runs[0].trajectory.stance if runs else np.zeros(s.n_samples, bool)
     a, b = _gait_window(t, ref)

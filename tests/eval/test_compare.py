@@ -113,3 +113,29 @@ def test_cli_compare_without_path_uses_the_embedded_recording(tmp_path, fake_reg
     doc = json.loads((out / "metrics.json").read_text())
     (name, rec), = doc["recordings"].items()
     assert rec["licence"] and rec["estimators"]["graph"]["ate_m"] is not None
+
+
+def test_an_imu_array_is_fused_for_single_imu_estimators_with_a_note():
+    import dataclasses
+
+    rec = walking_recording()
+    s = rec.primary
+    two = rec.with_streams([s, dataclasses.replace(s, name="imu1")])
+    comp = compare([two], [FakeGraph()])
+    run = comp.run("walk", "graph")
+    assert run.status == "ok" and len(run.input.streams) == 1
+    assert any("fusion" in n for n in comp.notes)
+    assert run.metrics["ate_m"] is not None
+
+
+def test_non_finite_positions_are_a_failed_run():
+    class NaNGraph(FakeGraph):
+        def estimate(self, rec):
+            traj = super().estimate(rec)
+            pos = traj.position.copy()
+            pos[100:] = np.nan
+            return traj.__class__(traj.t, pos, traj.velocity, traj.attitude, traj.stance, estimator="graph")
+
+    comp = compare([walking_recording()], [NaNGraph()])
+    assert comp.run("walk", "graph").status == "failed"
+    assert "sample 100" in comp.run("walk", "graph").note
