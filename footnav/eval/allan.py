@@ -12,7 +12,8 @@ Definitions. ``x`` is a rate signal (gyro rad/s or accelerometer m/s²) sampled 
     σ²(τ) = 1 / (2 τ² (N − 2m)) · Σ_{k=0}^{N−2m−1} (θ_{k+2m} − 2 θ_{k+m} + θ_k)²,
 
 i.e. half the mean squared difference of adjacent averages over every start
-sample. One cumulative sum and one vectorised second difference per τ: O(N) per τ.
+sample. One cumulative sum, then one pass of a numba kernel per τ and channel: O(N)
+per τ without temporaries (``benchmarks/bench_allan.py``).
 
 The model of the noise terms (IEEE Std 952-1997 Annex C, two-sided PSDs):
 
@@ -43,6 +44,7 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from numba import njit
 
 from footnav.errors import DataError
 
@@ -98,13 +100,28 @@ def allan_deviation(x, fs: float, taus=None) -> tuple[np.ndarray, np.ndarray]:
     # θ relative to a mean-removed signal: the Allan variance ignores a constant,
     # and removing it keeps the cumulative sum small (better rounding).
     theta = np.concatenate([np.zeros((1, col.shape[1])), np.cumsum(col - col.mean(axis=0), axis=0)]) / fs
-    avar = np.empty((m.size, col.shape[1]))
-    for i, mi in enumerate(m):
-        d = theta[2 * mi :] - 2.0 * theta[mi:-mi] + theta[: -2 * mi]
-        tau = mi / fs
-        avar[i] = np.einsum("ij,ij->j", d, d) / (2.0 * tau * tau * d.shape[0])
-    adev = np.sqrt(avar)
+    adev = np.sqrt(_avar_kernel(np.ascontiguousarray(theta.T), m, float(fs)).T)
     return m / float(fs), (adev[:, 0] if arr.ndim == 1 else adev)
+
+
+@njit(cache=True)
+def _avar_kernel(theta: np.ndarray, m: np.ndarray, fs: float) -> np.ndarray:
+    """(C, M) overlapping Allan variances from (C, N+1) integrated signals: one pass
+    per column and cluster size, no temporaries."""
+    n_cols, n1 = theta.shape
+    out = np.empty((n_cols, m.size))
+    for c in range(n_cols):
+        th = theta[c]
+        for i in range(m.size):
+            mi = m[i]
+            count = n1 - 2 * mi
+            acc = 0.0
+            for k in range(count):
+                d = th[k + 2 * mi] - 2.0 * th[k + mi] + th[k]
+                acc += d * d
+            tau = mi / fs
+            out[c, i] = acc / (2.0 * tau * tau * count)
+    return out
 
 
 @dataclass(frozen=True)
