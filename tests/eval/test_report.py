@@ -150,7 +150,10 @@ def test_compare_all_real_estimators_on_real_recordings(tmp_path):
     page = (out / "report.html").read_text()
     ok = [(r, e) for r, rec in doc["recordings"].items() for e, m in rec["estimators"].items() if m["status"] == "ok"]
     assert ok
-    check_images(page, [(k, r) for k in ("steps", "error", "gait") for r in doc["recordings"]])
+    want = [(k, r) for k in ("steps", "error", "gait") for r in doc["recordings"]]
+    # the smoother reports biases with sigmas and stance marginals
+    want += [(k, r) for r, e in ok if e == "graph" for k in ("biases", "covariance")]
+    check_images(page, want)
     shot = tmp_path / "report.png"
     render(out / "report.html", shot, tmp_path)
     check_screenshot(shot)
