@@ -6,9 +6,15 @@ Format name ``pyshoe-mat``. A MATLAB v5 file per trial:
   down: level at rest it reads about ``(0, 0, -9.81)``) then gyro (rad/s) — used
   as is, no conversion;
 * ``ts`` 1×N: timestamps, s (about 200 Hz);
-* ``gt`` N×3: VICON foot position, m, in VICON's **z-up** frame (checked at the
-  data: the foot is lower during the labelled stances than in swing). Converted to
-  the right-handed z-down truth frame by a half turn about x: ``(x, -y, -z)``;
+* ``gt`` N×3: VICON foot position, m, with z up (checked at the data: the foot is
+  lower during the labelled stances than in swing). Its x, y are used as published
+  and only z is negated: ``(x, y, -z)``. The authors' own evaluation compares these
+  x, y directly with a z-down INS estimate, and footnav's estimates (whose IMU axes
+  are a proper right-handed set: integrating the gyro predicts the accelerometer's
+  tilt within about 1°) fit them only this way; a half turn about x,
+  ``(x, -y, -z)``, mirrors the path and leaves metre-level errors. So the published
+  axes are effectively a left-handed z-up set, and ``(x, y, -z)`` is the
+  right-handed z-down truth frame footnav expects;
 * ``zv_<det>_opt`` 1×N: the authors' zero-velocity labels for the SHOE, ARED,
   AMVD, MBGTD and VICON detectors at their optimal thresholds ``G_<det>_opt`` →
   ``truth.zero_velocity["<det>_opt"]`` and ``metadata["G_<det>_opt"]``;
@@ -100,7 +106,7 @@ def read(path: Path, **options) -> Recording:
     position = None
     if "gt" in m:
         gt = mat_array(m, "gt", path, (n, 3))
-        position = gt * np.array([1.0, -1.0, -1.0])  # VICON z-up → z-down, right-handed
+        position = gt * np.array([1.0, 1.0, -1.0])  # published axes: left-handed z-up → right-handed z-down
     fp_idx = fp = None
     side = stride_csv_for(path)
     files = [str(path)]
