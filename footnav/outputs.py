@@ -72,7 +72,14 @@ def atomic_path(path: str | Path, force: bool = False, suffix: str = "") -> Iter
 def _replace(tmp: str, path: Path, force: bool) -> None:
     if not force and path.exists():
         raise OutputExistsError(path)
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs get the usual mode
     os.replace(tmp, path)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_trajectory_csv(traj, path: str | Path, force: bool = False) -> Path:

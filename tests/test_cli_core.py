@@ -56,3 +56,16 @@ def test_set_params_nested_and_unknown():
     assert o.get_params()["detector"] == {"name": "Inner", "threshold": 3.0}
     with pytest.raises(ConfigError, match="no setting 'gainz'"):
         o.set_params(gainz=1)
+
+
+def test_outputs_get_the_usual_file_mode(tmp_path):
+    import os
+
+    from footnav.outputs import atomic_output
+
+    target = tmp_path / "o.txt"
+    with atomic_output(target) as fh:
+        fh.write("x")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (target.stat().st_mode & 0o777) == (0o666 & ~mask)

@@ -87,6 +87,6 @@ def run(args) -> int:
         write_trajectory_csv(traj, out, force=args.force)
     written = [str(out)]
     if plot_dir is not None:
-        written += [str(p) for p in est.plots(rec, traj, plot_dir)]
+        written += [str(p) for p in est.plots(rec, traj, plot_dir, force=args.force)]
     print(f"{est.name}: {traj.n_samples} samples in {elapsed:.3f} s -> {', '.join(written)}")
     return 0

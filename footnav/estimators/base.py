@@ -50,7 +50,8 @@ class Estimator(Algorithm):
             est.set_params(**overrides)
         return est
 
-    def plots(self, recording: Recording, trajectory: Trajectory, outdir) -> list:
-        """Write estimator-specific figures into ``outdir``; returns their paths.
-        Estimators without figures of their own return an empty list."""
+    def plots(self, recording: Recording, trajectory: Trajectory, outdir, force: bool = False) -> list:
+        """Write estimator-specific figures into ``outdir`` (atomically; existing
+        files only with ``force``); returns their paths. Estimators without figures
+        of their own return an empty list."""
         return []
