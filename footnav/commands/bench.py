@@ -47,7 +47,7 @@ def _settings(items: list[str] | None) -> dict[str, dict]:
 
 def run(args) -> int:
     from footnav.errors import ConfigError
-    from footnav.eval.batch import find_recordings, plan_tasks, prepare_out_dir, run_bench
+    from footnav.eval.batch import check_out_dir, find_recordings, plan_tasks, run_bench
 
     names = [n.strip() for n in args.estimators.split(",") if n.strip()]
     if not names:
@@ -56,7 +56,7 @@ def run(args) -> int:
     unknown = sorted(set(settings) - set(names))
     if unknown:
         raise ConfigError(f"--set names estimator(s) not in --estimators: {', '.join(unknown)}")
-    prepare_out_dir(args.out, args.force)
+    check_out_dir(args.out, args.force)
     paths, notes = find_recordings(args.dir, args.pattern, args.format)
     tasks, more = plan_tasks(paths, names, settings, args.format)
     notes += more

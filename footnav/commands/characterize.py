@@ -30,20 +30,20 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from footnav.data.readers import load_recording
+    from footnav.errors import FootnavError
     from footnav.eval.characterize import StaticCharacterization, output_paths, write_outputs
     from footnav.outputs import check_writable
 
     out = Path(args.out)
     char = StaticCharacterization(stream=args.stream, datasheet=args.datasheet, fit_method=args.fit)
     if out.exists() and not out.is_dir():
-        from footnav.errors import FootnavError
-
         raise FootnavError(f"{out}: exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
-    for p in output_paths(out):
-        check_writable(p, args.force)
+    if out.is_dir():
+        for p in output_paths(out):
+            check_writable(p, args.force)
     rec = load_recording(Path(args.path), format=args.format)
     char.run(rec)
+    out.mkdir(parents=True, exist_ok=True)
     written = write_outputs(char, out, force=args.force)
     summary = char.summary_
     print(f"{summary['stream']}: {summary['n_samples']} samples at {summary['rate_hz']:.1f} Hz "

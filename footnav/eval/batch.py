@@ -308,15 +308,21 @@ def dask_client(workers: int = 2, scheduler: str | None = None):
         yield client
 
 
-def prepare_out_dir(out: str | Path, force: bool = False) -> Path:
-    """Create ``out``/tasks. A folder holding files but no bench manifest is refused
-    unless ``force`` (it is not a bench folder; nothing there is overwritten)."""
+def check_out_dir(out: str | Path, force: bool = False) -> Path:
+    """Refuse (without side effects) an ``out`` that is a file, or a folder holding
+    files but no earlier bench run, unless ``force``: nothing there is overwritten."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise FootnavError(f"{out}: exists and is not a folder")
     is_bench = (out / MANIFEST).exists() or (out / TASKS_DIR).is_dir()
     if out.is_dir() and any(out.iterdir()) and not is_bench and not force:
         raise FootnavError(f"{out}: folder is not empty and holds no earlier bench run; pass --force to use it")
+    return out
+
+
+def prepare_out_dir(out: str | Path, force: bool = False) -> Path:
+    """:func:`check_out_dir`, then create ``out``/tasks."""
+    out = check_out_dir(out, force)
     (out / TASKS_DIR).mkdir(parents=True, exist_ok=True)
     return out
 
@@ -372,5 +378,5 @@ def run_bench(tasks: list[BenchTask], out: str | Path, workers: int = 2, schedul
     return BenchReport(records=records, ran=len(todo), reused=reused, notes=notes, outputs=outputs)
 
 
-__all__ = ["BenchReport", "BenchTask", "dask_client", "find_recordings", "plan_tasks", "prepare_out_dir",
+__all__ = ["BenchReport", "BenchTask", "check_out_dir", "dask_client", "find_recordings", "plan_tasks", "prepare_out_dir",
            "results_csv_text", "run_bench", "run_task", "spread", "summary_markdown", "task_key"]

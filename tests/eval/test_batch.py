@@ -175,6 +175,7 @@ def test_bad_invocations(tmp_path, capsys):
     assert "--force" in capsys.readouterr().err
     assert main(["bench", str(folder), "--out", str(tmp_path / "o"), "--estimators", "nope"]) == 2
     assert "unknown estimator" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()  # nothing created for a refused run
     assert main(["bench", str(tmp_path / "missing"), "--out", str(tmp_path / "o2")]) == 2
     assert "not a folder" in capsys.readouterr().err
     assert main(["bench", str(folder), "--out", str(tmp_path / "o3"), "--scheduler", f"tcp://127.0.0.1:{_free_port()}",

@@ -104,6 +104,17 @@ def test_moving_data_is_refused():
     assert "walk.csv" in str(err.value) and "sample 2" in str(err.value)
 
 
+def test_real_walk_is_refused_without_creating_outputs(tmp_path, capsys):
+    from tests.conftest import require_dataset
+
+    trial = require_dataset("pyshoe-vicon") / "2017-11-22-11-22-03.mat"
+    out = tmp_path / "char"
+    assert main(["characterize", str(trial), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("footnav: error: ") and "does not look static" in err and "2017-11-22-11-22-03" in err
+    assert not out.exists()
+
+
 def test_short_or_bad_input():
     rng = np.random.default_rng(2)
     t = np.arange(500) / 100.0
