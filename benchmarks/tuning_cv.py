@@ -55,7 +55,7 @@ def main(argv=None) -> int:
         print(f"published per-trial-tuned SHOE error (authors' G_shoe_opt): median {np.median(shoe):.3f} m, "
               f"mean {np.mean(shoe):.3f} m")
     header = (f"{'estimator':10s} {'tuned settings':38s} {'default':>15s} {'self-tuned':>15s} "
-              f"{'cross-tuned':>15s} {'gap':>15s} {'runs':>5s} {'time':>7s}")
+              f"{'cross-tuned':>15s} {'gap':>15s} {'runs':>5s} {'fail':>4s} {'time':>7s}")
     rows = []
     for name in [n.strip() for n in args.estimators.split(",") if n.strip()]:
         try:
@@ -71,8 +71,10 @@ def main(argv=None) -> int:
         cell = lambda k: f"{s[k + '_median']:.3f}/{s[k + '_mean']:.3f}"  # noqa: E731
         spec = ", ".join(f"{k.replace('detector__', 'det.')} {lo:g}..{hi:g}" for k, (lo, hi) in space.items())
         rows.append(f"{name:10s} {spec:38s} {cell('default'):>15s} {cell('self'):>15s} {cell('cross'):>15s} "
-                    f"{cell('gap'):>15s} {cv.n_runs:5d} {elapsed:6.0f}s")
-        print(f"{name}: done in {elapsed:.0f} s", file=sys.stderr)
+                    f"{cell('gap'):>15s} {cv.n_runs:5d} {len(cv.failures):4d} {elapsed:6.0f}s")
+        print(f"{name}: done in {elapsed:.0f} s, {len(cv.failures)} failed runs (scored 100 m)", file=sys.stderr)
+        for what, msg in list(cv.failures.items())[:5]:
+            print(f"  failed: {what}: {msg[:160]}", file=sys.stderr)
         worst = sorted(cv.folds, key=lambda f: -f.gap)[:3]
         for f in worst:
             print(f"  largest gap {f.recording}: self {f.self_error:.3f} m at {_fmt(f.self_settings)}, "

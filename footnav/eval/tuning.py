@@ -24,7 +24,8 @@ A search space maps a setting name (``set_params`` syntax, nested with ``__``:
 Every (settings, recording) evaluation is cached in an :class:`Evaluator`, so the
 cross-validation on a grid costs one grid × recordings matrix of runs in total: the
 fold for r only re-aggregates the columns of the others. A run that fails
-(:class:`~footnav.errors.EstimationError`) or yields no value scores ``penalty``.
+(:class:`~footnav.errors.EstimationError`, or an unexpected exception: an estimator
+bug, recorded in :attr:`Evaluator.failures`) or yields no value scores ``penalty``.
 """
 
 from __future__ import annotations
@@ -131,10 +132,13 @@ class Evaluator:
             rec = self.recordings[index]
             try:
                 value = self.metric(est.estimate(rec), rec)
+            except ConfigError:
+                raise
             except FootnavError as exc:
-                if isinstance(exc, ConfigError):
-                    raise
                 self.failures[key] = f"{type(exc).__name__}: {exc}"
+                value = None
+            except Exception as exc:  # an estimator bug: one bad run must not end a long search
+                self.failures[key] = f"unexpected {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
                 value = None
             if value is None or not math.isfinite(float(value)):
                 self.failures.setdefault(key, f"metric {self.metric_name!r} not available")
@@ -253,6 +257,7 @@ class CrossValidation:
     space: list[Param]
     folds: list[FoldResult]
     n_runs: int
+    failures: dict[str, str] = field(default_factory=dict)
 
     def summary(self) -> dict[str, float]:
         def stats(values):
@@ -294,8 +299,9 @@ def cross_validate(estimator, param_space, recordings: Sequence[Recording], metr
         if progress is not None:
             progress(r + 1, n)
     name = estimator if isinstance(estimator, str) else getattr(estimator, "name", type(estimator).__name__)
+    failures = {f"{names[idx]} {dict(settings)}": msg for (settings, idx), msg in ev.failures.items()}
     return CrossValidation(estimator=name, metric=ev.metric_name, space=parse_space(param_space),
-                           folds=folds, n_runs=ev.n_runs)
+                           folds=folds, n_runs=ev.n_runs, failures=failures)
 
 
 __all__ = ["CrossValidation", "Evaluator", "FoldResult", "METHODS", "Param", "TuneResult", "cross_validate",

@@ -53,10 +53,13 @@ class _Offset(Estimator):
 
     name: ClassVar[str] = "offset"
     gain: float = 1.0
+    crash_below: float = 0.0
 
     def estimate(self, recording: Recording) -> Trajectory:
         if self.gain > 50:
             raise EstimationError("gain too high")
+        if self.gain < self.crash_below:
+            raise RuntimeError("a bug")
         n = recording.primary.n_samples
         err = abs(math.log(self.gain / recording.metadata["best"]))
         pos = np.zeros((n, 3))
@@ -102,6 +105,13 @@ def test_failed_runs_score_the_penalty():
     ev = Evaluator(_Offset(), [_rec(1.0, "a")], metric=_err, penalty=7.0)
     assert ev.error({"gain": 100.0}, 0) == 7.0
     assert "gain too high" in next(iter(ev.failures.values()))
+    # An estimator bug (not a FootnavError) is a failed run too, recorded as such.
+    ev = Evaluator(_Offset(crash_below=0.5), [_rec(1.0, "a")], metric=_err, penalty=7.0)
+    assert ev.error({"gain": 0.2}, 0) == 7.0
+    assert list(ev.failures.values()) == ["unexpected RuntimeError: a bug"]
+    assert ev.error({"gain": 1.0}, 0) == pytest.approx(0.0)
+    with pytest.raises(ConfigError, match="no setting"):
+        ev.error({"gian": 1.0}, 0)
     res = tune(_Offset(), {"gain": (0.1, 100.0)}, [_rec(3.0, "a")], metric=_err, method="grid+nelder-mead",
                n_grid=4, max_evals=20)
     assert res.settings["gain"] == pytest.approx(3.0, rel=0.05)
