@@ -1,12 +1,49 @@
-"""`footnav simulate`: not implemented yet (placeholder so the CLI lists it)."""
+"""``footnav simulate --scenario track --imus N [--bracket 2x2] [--degraded K] --seed S --out FILE.h5``.
 
-from footnav.errors import FootnavError
+Writes a simulated recording (footnav native HDF5) with truth: one stream per unit,
+each on its own logger clock unless ``--synchronous``. See
+:mod:`footnav.data.simulate` for the models.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
 
 
 def register(sub) -> None:
-    p = sub.add_parser("simulate", help="(not implemented yet)")
-    p.set_defaults(func=_run)
+    p = sub.add_parser("simulate", help="simulate a foot-mounted IMU (array) recording with truth")
+    p.add_argument("--scenario", default="track", help="track (404.6 m lap), corridor, stairs or static")
+    p.add_argument("--imus", type=int, default=1, help="number of co-located units (1-4)")
+    p.add_argument("--bracket", default=None, help="bracket layout: 2x1 or 2x2 (default: smallest that fits)")
+    p.add_argument("--degraded", type=int, default=0, help="how many units (the last ones) are of degraded quality")
+    p.add_argument("--seed", type=int, required=True, help="random seed (same seed, same recording)")
+    p.add_argument("--sensor", default="yei-3space", help="noise model name (footnav.sensors)")
+    p.add_argument("--rate", type=float, default=None, help="uniform sample rate in Hz instead of the YEI's 61.5/63.3 Hz with drops")
+    p.add_argument("--synchronous", action="store_true", help="one logger for all units (shared clock and sample instants)")
+    p.add_argument("--ideal", action="store_true", help="error-free sensors")
+    p.add_argument("--duration", type=float, default=None, help="length of a static recording, s")
+    p.add_argument("--out", required=True, help="output .h5")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output")
+    p.set_defaults(func=run)
 
 
-def _run(args) -> int:
-    raise FootnavError("'footnav simulate' is not implemented yet")
+def run(args) -> int:
+    from footnav.data.native import write_recording
+    from footnav.data.simulate import SampleTiming, simulate
+    from footnav.outputs import check_writable
+
+    out = Path(args.out)
+    check_writable(out, args.force)
+    kwargs = {}
+    if args.rate is not None:
+        kwargs.update(timing=None, rate_hz=args.rate)
+    else:
+        kwargs.update(timing=SampleTiming())
+    rec = simulate(args.scenario, args.imus, bracket=args.bracket, degraded=args.degraded, seed=args.seed,
+                   sensor=args.sensor, synchronous=args.synchronous, ideal=args.ideal, duration_s=args.duration,
+                   **kwargs)
+    write_recording(rec, out, force=args.force)
+    s = rec.primary
+    print(f"simulated {args.scenario}: {len(rec.streams)} unit(s), {s.n_samples} samples, "
+          f"{s.duration_s:.1f} s, path {rec.truth.path_length_m:.1f} m -> {out}")
+    return 0

@@ -1,0 +1,296 @@
+"""Fusing a co-located IMU array into one virtual IMU, behind one interface.
+
+``make_fusion(name).fuse(recording) -> Recording`` with a single stream
+``"fused"``. The members must share one time base (``footnav align`` first). Each
+member's samples are rotated into the bracket (body) frame with its ``mounting``,
+then combined per sensor type with weights ``w_i(t)`` (Σ w = 1):
+
+    ω = Σ w_i ω_i,   f = Σ w_i (f_i + L (p₀ − r_i)),   L = [α×] + [ω×]²,
+
+where ``r_i`` are the lever arms and ``p₀ = Σ w̄_i r_i`` the centroid under the
+strategy's base weights ``w̄``: for constant weights the lever-arm term vanishes
+exactly (specific force is affine in position on a rigid body), so the virtual
+IMU sits at ``p₀``; when weights change over time (``robust``) ``L`` from the
+median gyro and its time derivative keeps the virtual IMU at ``p₀``. The fused
+stream's ``lever_arm`` is ``p₀`` and its mounting the identity; truth is kept as
+is (it refers to the primary unit, a few cm away).
+
+Strategies:
+
+* ``average``: plain mean (the thesis).
+* ``weighted``: inverse-variance weights per member and sensor type, the noise
+  variance estimated from stance data (samples where the array is still): with
+  three or more members by the three-cornered hat (``var(x_i − x_j) = σ_i² + σ_j²``
+  solved by least squares, which cancels any motion common to all), with two from
+  each member's variance about its mean over each stance interval.
+* ``robust``: ``weighted``, then per window of ``window_s`` each member's residual
+  against the weighted leave-one-out consensus of the others is compared with the
+  median residual of all members; a member ``s`` times above it is down-weighted
+  by ``(k/s)²`` (``k = inconsistency``) and dropped beyond ``drop_ratio``. Samples
+  on a saturated plateau (an axis stuck at its extreme value) get weight 0. With
+  two members residuals cannot say which one is wrong: only saturation is handled.
+
+Results of the last ``fuse`` are kept as ``weights_`` (per sensor type, (M,) base
+weights), ``noise_`` (estimated per-member white-noise σ per sample, per type) and,
+for ``robust``, ``sample_weights_`` ((M, N) per type).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from footnav.base import Algorithm
+from footnav.data.model import ImuStream, Recording, intervals
+from footnav.errors import ConfigError, DataError
+from footnav.rotations import IDENTITY, quat_to_matrix
+from footnav.sensors import G0
+
+
+def _check_time_base(rec: Recording) -> None:
+    t0 = rec.primary.t
+    for s in rec.streams[1:]:
+        if s.n_samples != len(t0) or not np.allclose(s.t, t0, rtol=0, atol=1e-9):
+            raise DataError(
+                f"stream {s.name!r} is not on the time base of {rec.primary.name!r}: "
+                "align the array first (footnav align A B ... --out array.h5)", path=rec.source.path or None)
+
+
+@dataclass(frozen=True)
+class BodyArray:
+    """Members' samples in the body frame: (M, N, 3) arrays, lever arms (M, 3)."""
+
+    t: np.ndarray
+    gyro: np.ndarray
+    accel: np.ndarray
+    mag: np.ndarray | None
+    lever_arms: np.ndarray
+    names: tuple
+
+
+def body_array(rec: Recording) -> BodyArray:
+    """Rotate every member into the bracket frame (``mounting``: sensor → body)."""
+    _check_time_base(rec)
+    R = np.stack([quat_to_matrix(s.mounting) for s in rec.streams])
+    gyro = np.einsum("mij,mnj->mni", R, np.stack([s.gyro for s in rec.streams]))
+    accel = np.einsum("mij,mnj->mni", R, np.stack([s.accel for s in rec.streams]))
+    mag = None
+    if all(s.mag is not None for s in rec.streams):
+        mag = np.einsum("mij,mnj->mni", R, np.stack([s.mag for s in rec.streams]))
+    for arr, what in ((gyro, "gyro"), (accel, "accel")):
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            m, n, _ = np.argwhere(bad)[0]
+            raise DataError(f"stream {rec.streams[m].name!r}: non-finite {what} value", sample=int(n),
+                            path=rec.source.path or None)
+    return BodyArray(rec.primary.t, gyro, accel, mag, np.stack([s.lever_arm for s in rec.streams]),
+                     tuple(s.name for s in rec.streams))
+
+
+def still_mask(arr: BodyArray, gyro_max: float = 0.6, accel_tol: float = 1.0, window_s: float = 0.15) -> np.ndarray:
+    """(N,) samples where the whole array is still: over a ``window_s`` window the
+    median gyro norm stays below ``gyro_max`` rad/s and the median specific-force
+    norm within ``accel_tol`` m/s² of g."""
+    from scipy.ndimage import maximum_filter1d
+
+    g = np.linalg.norm(np.median(arr.gyro, axis=0), axis=1)
+    a = np.abs(np.linalg.norm(np.median(arr.accel, axis=0), axis=1) - G0)
+    dt = np.median(np.diff(arr.t)) if len(arr.t) > 1 else 0.01
+    w = max(1, int(round(window_s / dt)))
+    return (maximum_filter1d(g, w) < gyro_max) & (maximum_filter1d(a, w) < accel_tol)
+
+
+def stance_noise(x: np.ndarray, still: np.ndarray, min_len: int = 8) -> np.ndarray:
+    """(M,) white-noise σ per sample of each member (averaged over axes) from the
+    still samples ``x[:, still]`` of (M, N, 3) data (see module docstring)."""
+    iv = [(a, b) for a, b in intervals(still) if b - a >= min_len]
+    if not iv:
+        raise DataError("no still period long enough to estimate per-unit noise (weighted fusion needs stance data)")
+    parts = [x[:, a:b] - x[:, a:b].mean(axis=1, keepdims=True) for a, b in iv]
+    dof = sum(b - a - 1 for a, b in iv)
+    n_total = sum(b - a for a, b in iv)
+    z = np.concatenate(parts, axis=1) * np.sqrt(n_total / dof)  # unbiased per-interval means
+    M = x.shape[0]
+    if M < 3:
+        return np.sqrt(np.mean(z**2, axis=(1, 2)))
+    rows, rhs = [], []
+    for i in range(M):
+        for j in range(i + 1, M):
+            r = np.zeros(M)
+            r[[i, j]] = 1.0
+            rows.append(r)
+            rhs.append(np.mean((z[i] - z[j]) ** 2))
+    var, *_ = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)
+    floor = 1e-6 * max(float(np.max(var)), 1e-30)
+    return np.sqrt(np.maximum(var, floor))
+
+
+def saturated(x: np.ndarray, min_run: int = 3) -> np.ndarray:
+    """(M, N) True where any axis of a member sits on its extreme value, when that
+    extreme is reached by at least ``min_run`` samples (a clipped plateau)."""
+    ax = np.abs(x)
+    peak = ax.max(axis=1, keepdims=True)
+    on = ax >= peak * (1 - 1e-9)
+    plateau = on.sum(axis=1, keepdims=True) >= min_run
+    return np.any(on & plateau & (peak > 0), axis=2)
+
+
+def _lever_term(arr: BodyArray) -> np.ndarray:
+    """(N, 3, 3) L = [α×] + [ω×]² from the median gyro."""
+    from footnav.rotations import skew
+
+    w = np.median(arr.gyro, axis=0)
+    alpha = np.gradient(w, arr.t, axis=0)
+    W = skew(w)
+    return skew(alpha) + W @ W
+
+
+@dataclass
+class Fusion(Algorithm):
+    """Base of the fusion strategies: subclasses provide :meth:`sample_weights`."""
+
+    name: ClassVar[str] = ""
+
+    def sample_weights(self, arr: BodyArray) -> dict[str, np.ndarray]:  # pragma: no cover - abstract
+        """Per sensor type (``gyro``, ``accel``, ``mag``) (M,) or (M, N) weights."""
+        raise NotImplementedError
+
+    def fuse(self, recording: Recording) -> Recording:
+        if len(recording.streams) == 1:
+            return recording
+        arr = body_array(recording)
+        weights = self.sample_weights(arr)
+        base_a = weights["accel"] if weights["accel"].ndim == 1 else weights.get("accel_base")
+        p0 = (base_a[:, None] * arr.lever_arms).sum(0) / base_a.sum()
+        gyro = _combine(arr.gyro, weights["gyro"])
+        wa = weights["accel"]
+        if wa.ndim == 2:
+            L = _lever_term(arr)
+            comp = arr.accel + np.einsum("nij,mj->mni", L, p0[None, :] - arr.lever_arms)
+            accel = _combine(comp, wa)
+        else:
+            accel = _combine(arr.accel, wa)
+        mag = None if arr.mag is None else _combine(arr.mag, weights.get("mag", weights["accel"]))
+        p = recording.primary
+        fused = ImuStream(name="fused", t=arr.t, gyro=gyro, accel=accel, mag=mag, mag_unit=p.mag_unit,
+                          placement=p.placement, mounting=IDENTITY.copy(), lever_arm=p0,
+                          nominal_rate_hz=p.nominal_rate_hz)
+        meta = dict(recording.metadata)
+        meta["fusion"] = {"strategy": self.name, "members": list(arr.names), "lever_arm": p0.tolist(),
+                          **{f"weights_{k}": (v if v.ndim == 1 else v.mean(axis=1)).tolist()
+                             for k, v in weights.items() if k in ("gyro", "accel")}}
+        self.weights_ = {k: (v if v.ndim == 1 else v.mean(axis=1)) for k, v in weights.items()}
+        return dataclasses.replace(recording, streams=(fused,), metadata=meta)
+
+
+def _combine(x: np.ndarray, w: np.ndarray) -> np.ndarray:
+    if w.ndim == 1:
+        return np.einsum("m,mni->ni", w / w.sum(), x)
+    tot = w.sum(axis=0)
+    w = np.where(tot > 0, w / np.where(tot > 0, tot, 1.0), 1.0 / x.shape[0])
+    return np.einsum("mn,mni->ni", w, x)
+
+
+@dataclass
+class AverageFusion(Fusion):
+    """Plain mean of the members (the thesis's co-located averaging)."""
+
+    name: ClassVar[str] = "average"
+
+    def sample_weights(self, arr: BodyArray) -> dict[str, np.ndarray]:
+        m = arr.gyro.shape[0]
+        w = np.full(m, 1.0 / m)
+        return {"gyro": w, "accel": w, "mag": w}
+
+
+@dataclass
+class WeightedFusion(Fusion):
+    """Inverse-variance weights from stance noise (module docstring).
+
+    ``gyro_max`` (rad/s), ``accel_tol`` (m/s²), ``still_window_s`` (s) define the
+    still samples (:func:`still_mask`)."""
+
+    name: ClassVar[str] = "weighted"
+    gyro_max: float = 0.6
+    accel_tol: float = 1.0
+    still_window_s: float = 0.15
+
+    def sample_weights(self, arr: BodyArray) -> dict[str, np.ndarray]:
+        still = still_mask(arr, self.gyro_max, self.accel_tol, self.still_window_s)
+        sg = stance_noise(arr.gyro, still)
+        sa = stance_noise(arr.accel, still)
+        self.noise_ = {"gyro": sg, "accel": sa}
+        wg, wa = 1.0 / sg**2, 1.0 / sa**2
+        return {"gyro": wg / wg.sum(), "accel": wa / wa.sum(), "mag": np.full(len(sg), 1.0 / len(sg))}
+
+
+@dataclass
+class RobustFusion(WeightedFusion):
+    """Weighted fusion that down-weights or drops inconsistent members (module
+    docstring). ``window_s`` s, ``inconsistency`` k, ``drop_ratio``."""
+
+    name: ClassVar[str] = "robust"
+    window_s: float = 1.0
+    inconsistency: float = 3.0
+    drop_ratio: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not (self.window_s > 0 and 1.0 <= self.inconsistency <= self.drop_ratio):
+            raise ConfigError("robust fusion needs window_s > 0 and 1 ≤ inconsistency ≤ drop_ratio")
+
+    def sample_weights(self, arr: BodyArray) -> dict[str, np.ndarray]:
+        base = super().sample_weights(arr)
+        out = {"mag": base["mag"], "accel_base": base["accel"]}
+        dt = np.median(np.diff(arr.t)) if len(arr.t) > 1 else 0.01
+        w = max(2, int(round(self.window_s / dt)))
+        for key, x in (("gyro", arr.gyro), ("accel", arr.accel)):
+            M, N, _ = x.shape
+            wt = np.repeat(base[key][:, None], N, axis=1)
+            wt[saturated(x)] = 0.0
+            if M >= 3:
+                wt *= self._consistency(x, base[key], w)
+            out[key] = wt
+        self.sample_weights_ = {"gyro": out["gyro"], "accel": out["accel"]}
+        return out
+
+    def _consistency(self, x: np.ndarray, w0: np.ndarray, w: int) -> np.ndarray:
+        M, N, _ = x.shape
+        tot = np.einsum("m,mni->ni", w0, x)
+        resid = np.empty((M, N))
+        for i in range(M):
+            others = (tot - w0[i] * x[i]) / (w0.sum() - w0[i])
+            resid[i] = np.sum((x[i] - others) ** 2, axis=1)
+        nwin = int(np.ceil(N / w))
+        pad = np.full((M, nwin * w - N), np.nan)
+        rms = np.sqrt(np.nanmean(np.concatenate([resid, pad], axis=1).reshape(M, nwin, w), axis=2))
+        med = np.median(rms, axis=0, keepdims=True)
+        ratio = rms / np.maximum(med, 1e-12)
+        factor = np.where(ratio > self.inconsistency, (self.inconsistency / ratio) ** 2, 1.0)
+        factor[ratio > self.drop_ratio] = 0.0
+        return np.repeat(factor, w, axis=1)[:, :N]
+
+
+FUSIONS: dict[str, type[Fusion]] = {"average": AverageFusion, "weighted": WeightedFusion, "robust": RobustFusion}
+
+
+def make_fusion(name: str, **params) -> Fusion:
+    """A fusion strategy by name (``average``, ``weighted``, ``robust``,
+    ``distributed``), optionally with settings."""
+    if name == "distributed":
+        from footnav.arrays.distributed import DistributedIMU
+
+        obj: Fusion = DistributedIMU()
+    elif name in FUSIONS:
+        obj = FUSIONS[name]()
+    else:
+        raise ConfigError(f"unknown fusion {name!r}; choose from {', '.join([*FUSIONS, 'distributed'])}")
+    if params:
+        obj.set_params(**params)
+    return obj
+
+
+__all__ = ["AverageFusion", "BodyArray", "FUSIONS", "Fusion", "RobustFusion", "WeightedFusion", "body_array",
+           "make_fusion", "saturated", "stance_noise", "still_mask"]
