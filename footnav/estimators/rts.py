@@ -46,6 +46,52 @@ def apply_correction(p, v, q, ba, bg, e, n_active):
 
 
 @njit(cache=True)
+def right_solve_spd(B, S):
+    """``B S⁻¹`` for a symmetric positive-definite ``S`` (m, m) and ``B`` (r, m), by
+    Cholesky factorisation and explicit loops (small matrices: no BLAS/LAPACK
+    call overhead)."""
+    m = S.shape[0]
+    L = np.zeros((m, m))
+    for i in range(m):
+        for j in range(i + 1):
+            acc = S[i, j]
+            for t in range(j):
+                acc -= L[i, t] * L[j, t]
+            if i == j:
+                L[i, i] = np.sqrt(acc) if acc > 0.0 else 1e-300
+            else:
+                L[i, j] = acc / L[j, j]
+    X = np.zeros((B.shape[0], m))
+    z = np.zeros(m)
+    for i in range(B.shape[0]):
+        for r in range(m):
+            acc = B[i, r]
+            for t in range(r):
+                acc -= L[r, t] * z[t]
+            z[r] = acc / L[r, r]
+        for r in range(m - 1, -1, -1):
+            acc = z[r]
+            for t in range(r + 1, m):
+                acc -= L[t, r] * X[i, t]
+            X[i, r] = acc / L[r, r]
+    return X
+
+
+@njit(cache=True)
+def _matmul(A, B):
+    n, k = A.shape
+    m = B.shape[1]
+    out = np.zeros((n, m))
+    for i in range(n):
+        for t in range(k):
+            a = A[i, t]
+            if a != 0.0:
+                for j in range(m):
+                    out[i, j] += a * B[t, j]
+    return out
+
+
+@njit(cache=True)
 def smooth_segment(start, stop, Pf, Pp, Phi, dx, n_active, pos, vel, quat, ba, bg, cov_out):
     """Smooth samples ``start..stop`` (inclusive) in place.
 
@@ -63,20 +109,44 @@ def smooth_segment(start, stop, Pf, Pp, Phi, dx, n_active, pos, vel, quat, ba, b
     e_full = np.zeros(15)
     for j in range(L - 2, -1, -1):
         k = start + j
-        Pk = np.ascontiguousarray(Pf[j, :na, :na])
-        Ppn = np.ascontiguousarray(Pp[j + 1, :na, :na])
-        A = Pk @ np.ascontiguousarray(Phi[j + 1, :na, :na].T)
-        C = np.linalg.solve(Ppn, np.ascontiguousarray(A.T)).T
-        t = e_next + dx[j + 1, :na]
-        e = C @ t
-        Ps = Pk + C @ (Ps_next - Ppn) @ C.T
-        Ps = 0.5 * (Ps + Ps.T)
+        Pk = Pf[j, :na, :na]
+        Ppn = Pp[j + 1, :na, :na]
+        PhiT = np.ascontiguousarray(Phi[j + 1, :na, :na].T)
+        C = right_solve_spd(_matmul(Pk, PhiT), Ppn)
+        e = np.zeros(na)
+        for i in range(na):
+            acc = 0.0
+            for t in range(na):
+                acc += C[i, t] * (e_next[t] + dx[j + 1, t])
+            e[i] = acc
+        D = Ps_next - Ppn
+        CD = _matmul(C, D)
+        Ps = np.empty((na, na))
+        for r in range(na):
+            for c in range(r, na):
+                acc = Pk[r, c]
+                for t in range(na):
+                    acc += CD[r, t] * C[c, t]
+                Ps[r, c] = acc
+        for r in range(na):
+            for c in range(r):
+                a = 0.5 * (Ps[c, r] + Pk[r, c] + _row_dot(CD, C, r, c, na))
+                Ps[r, c] = a
+                Ps[c, r] = a
         e_full[:na] = e
         apply_correction(pos[k], vel[k], quat[k], ba[k], bg[k], e_full, na)
         cov_out[j] = 0.0
         cov_out[j, :na, :na] = Ps
         e_next = e
         Ps_next = Ps
+
+
+@njit(cache=True)
+def _row_dot(A, B, r, c, n):
+    acc = 0.0
+    for t in range(n):
+        acc += A[r, t] * B[c, t]
+    return acc
 
 
 def smooth_segment_reference(Pf, Pp, Phi, dx, n_active):

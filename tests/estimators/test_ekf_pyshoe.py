@@ -31,26 +31,19 @@ def _load(path):
     return load_recording(path)
 
 
-def _pyshoe_frame_truth(rec):
-    """Truth in the frame the authors evaluate in. pyshoe compares the INS's
-    x, y with VICON's raw x, y; the ``pyshoe-mat`` reader converts raw VICON by
-    ``(x, -y, -z)``, which mirrors the horizontal against the strapdown's
-    right-handed NED (see ``test_reader_truth_shares_the_ins_handedness``), so
-    the mirror is undone here until the reader is fixed."""
-    return rec.truth.position * np.array([1.0, -1.0, 1.0])
-
-
 def _errors(rec, cls=ZuptEKF, **settings):
     th = settings.pop("threshold", rec.metadata["G_shoe_opt"])
     traj = cls.from_preset("pyshoe", detector__threshold=th, **settings).estimate(rec)
-    return pyshoe_error(traj.position, _pyshoe_frame_truth(rec))
+    return pyshoe_error(traj.position, rec.truth.position)
 
 
-@pytest.mark.xfail(strict=True, reason="pyshoe-mat reader mirrors y (x, -y, -z); the INS frame needs (x, y, -z)")
 def test_reader_truth_shares_the_ins_handedness():
+    """The strapdown's right-handed NED path matches the reader's truth by a
+    rotation, not a mirror image (a mirrored truth gives errors of ~0.4 m here)."""
     rec = _load(_trials()[1])
     traj = ZuptEKF.from_preset("pyshoe", detector__threshold=rec.metadata["G_shoe_opt"]).estimate(rec)
-    assert pyshoe_error(traj.position, rec.truth.position) < 0.1
+    assert pyshoe_error(traj.position, rec.truth.position) < 0.03
+    assert pyshoe_error(traj.position, rec.truth.position * np.array([1.0, -1.0, 1.0])) > 0.2
 
 
 def test_subset_reproduces_published_errors_and_rts_improves():
