@@ -224,7 +224,7 @@ def _plot_psd(plt, char: StaticCharacterization):
         for name, style in (("thesis", "-"), ("default", ":")):
             f, p = char.psd_[name]
             for j in range(3):
-                ax.semilogy(f[1:], p[1:, 3 * k + j], style, lw=0.8, color=f"C{j}",
+                ax.loglog(f[1:], p[1:, 3 * k + j], style, lw=0.8, color=f"C{j}",
                             label=f"{'xyz'[j]} ({name})")
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel(f"one-sided PSD [({UNITS[sensor]})²/Hz]")
