@@ -61,20 +61,26 @@ def right_solve_spd(B, S):
                 L[i, i] = np.sqrt(acc) if acc > 0.0 else 1e-300
             else:
                 L[i, j] = acc / L[j, j]
-    X = np.zeros((B.shape[0], m))
-    z = np.zeros(m)
-    for i in range(B.shape[0]):
-        for r in range(m):
-            acc = B[i, r]
-            for t in range(r):
-                acc -= L[r, t] * z[t]
-            z[r] = acc / L[r, r]
-        for r in range(m - 1, -1, -1):
-            acc = z[r]
-            for t in range(r + 1, m):
-                acc -= L[t, r] * X[i, t]
-            X[i, r] = acc / L[r, r]
-    return X
+    # solve L Lᵀ Xᵀ = Bᵀ for all right-hand sides at once (rows of Y are contiguous)
+    r_count = B.shape[0]
+    Y = np.ascontiguousarray(B.T).copy()  # (m, r)
+    for r in range(m):
+        for t in range(r):
+            f = L[r, t]
+            for i in range(r_count):
+                Y[r, i] -= f * Y[t, i]
+        inv = 1.0 / L[r, r]
+        for i in range(r_count):
+            Y[r, i] *= inv
+    for r in range(m - 1, -1, -1):
+        for t in range(r + 1, m):
+            f = L[t, r]
+            for i in range(r_count):
+                Y[r, i] -= f * Y[t, i]
+        inv = 1.0 / L[r, r]
+        for i in range(r_count):
+            Y[r, i] *= inv
+    return Y.T.copy()
 
 
 @njit(cache=True)
@@ -85,9 +91,8 @@ def _matmul(A, B):
     for i in range(n):
         for t in range(k):
             a = A[i, t]
-            if a != 0.0:
-                for j in range(m):
-                    out[i, j] += a * B[t, j]
+            for j in range(m):
+                out[i, j] += a * B[t, j]
     return out
 
 
@@ -111,8 +116,14 @@ def smooth_segment(start, stop, Pf, Pp, Phi, dx, n_active, pos, vel, quat, ba, b
         k = start + j
         Pk = Pf[j, :na, :na]
         Ppn = Pp[j + 1, :na, :na]
-        PhiT = np.ascontiguousarray(Phi[j + 1, :na, :na].T)
-        C = right_solve_spd(_matmul(Pk, PhiT), Ppn)
+        A = np.zeros((na, na))  # P_k Φᵀ, skipping the zeros of the sparse Φ
+        for i in range(na):
+            for t in range(na):
+                f = Phi[j + 1, i, t]
+                if f != 0.0:
+                    for r in range(na):
+                        A[r, i] += Pk[r, t] * f
+        C = right_solve_spd(A, Ppn)
         e = np.zeros(na)
         for i in range(na):
             acc = 0.0
@@ -130,23 +141,13 @@ def smooth_segment(start, stop, Pf, Pp, Phi, dx, n_active, pos, vel, quat, ba, b
                 Ps[r, c] = acc
         for r in range(na):
             for c in range(r):
-                a = 0.5 * (Ps[c, r] + Pk[r, c] + _row_dot(CD, C, r, c, na))
-                Ps[r, c] = a
-                Ps[c, r] = a
+                Ps[r, c] = Ps[c, r]
         e_full[:na] = e
         apply_correction(pos[k], vel[k], quat[k], ba[k], bg[k], e_full, na)
         cov_out[j] = 0.0
         cov_out[j, :na, :na] = Ps
         e_next = e
         Ps_next = Ps
-
-
-@njit(cache=True)
-def _row_dot(A, B, r, c, n):
-    acc = 0.0
-    for t in range(n):
-        acc += A[r, t] * B[c, t]
-    return acc
 
 
 def smooth_segment_reference(Pf, Pp, Phi, dx, n_active):
