@@ -23,9 +23,9 @@ Strategies:
   three or more members by the three-cornered hat (``var(x_i − x_j) = σ_i² + σ_j²``
   solved by least squares, which cancels any motion common to all), with two from
   each member's variance about its mean over each stance interval.
-* ``robust``: ``weighted``, then per window of ``window_s`` each member's residual
-  against the weighted leave-one-out consensus of the others is compared with the
-  median residual of all members; a member ``s`` times above it is down-weighted
+* ``robust``: ``weighted``, then per window of ``window_s`` each member's RMS
+  residual against the array's median (per axis, a consensus one bad unit cannot
+  drag along) is compared with the median RMS residual of all members; a member ``s`` times above it is down-weighted
   by ``(k/s)²`` (``k = inconsistency``) and dropped beyond ``drop_ratio``. Samples
   on a saturated plateau (an axis stuck at its extreme value) get weight 0. With
   two members residuals cannot say which one is wrong: only saturation is handled.
@@ -105,25 +105,33 @@ def still_mask(arr: BodyArray, gyro_max: float = 0.6, accel_tol: float = 1.0, wi
 
 def stance_noise(x: np.ndarray, still: np.ndarray, min_len: int = 8) -> np.ndarray:
     """(M,) white-noise σ per sample of each member (averaged over axes) from the
-    still samples ``x[:, still]`` of (M, N, 3) data (see module docstring)."""
+    still samples of (M, N, 3) data (see module docstring).
+
+    Each still interval gives a variance about its own mean (per member, or per
+    pair of members' differences); the median over intervals (scaled by the
+    Wilson-Hilferty median of χ²) is used, so a stretch where one unit misbehaves
+    does not decide its weight for the whole walk."""
     iv = [(a, b) for a, b in intervals(still) if b - a >= min_len]
     if not iv:
         raise DataError("no still period long enough to estimate per-unit noise (weighted fusion needs stance data)")
-    parts = [x[:, a:b] - x[:, a:b].mean(axis=1, keepdims=True) for a, b in iv]
-    dof = sum(b - a - 1 for a, b in iv)
-    n_total = sum(b - a for a, b in iv)
-    z = np.concatenate(parts, axis=1) * np.sqrt(n_total / dof)  # unbiased per-interval means
     M = x.shape[0]
+    pairs = [(i, i) for i in range(M)] if M < 3 else [(i, j) for i in range(M) for j in range(i + 1, M)]
+    per = np.empty((len(iv), len(pairs)))
+    dof = np.empty(len(iv))
+    for k, (a, b) in enumerate(iv):
+        seg = x[:, a:b] - x[:, a:b].mean(axis=1, keepdims=True)
+        dof[k] = 3 * (b - a - 1)
+        for p, (i, j) in enumerate(pairs):
+            d = seg[i] if i == j else seg[i] - seg[j]
+            per[k, p] = np.sum(d**2) / dof[k]
+    median_chi2 = (1 - 2 / (9 * np.median(dof))) ** 3
+    v = np.median(per, axis=0) / median_chi2
     if M < 3:
-        return np.sqrt(np.mean(z**2, axis=(1, 2)))
-    rows, rhs = [], []
-    for i in range(M):
-        for j in range(i + 1, M):
-            r = np.zeros(M)
-            r[[i, j]] = 1.0
-            rows.append(r)
-            rhs.append(np.mean((z[i] - z[j]) ** 2))
-    var, *_ = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)
+        return np.sqrt(v)
+    rows = np.zeros((len(pairs), M))
+    for p, (i, j) in enumerate(pairs):
+        rows[p, [i, j]] = 1.0
+    var, *_ = np.linalg.lstsq(rows, v, rcond=None)
     floor = 1e-6 * max(float(np.max(var)), 1e-30)
     return np.sqrt(np.maximum(var, floor))
 
@@ -258,11 +266,8 @@ class RobustFusion(WeightedFusion):
 
     def _consistency(self, x: np.ndarray, w0: np.ndarray, w: int) -> np.ndarray:
         M, N, _ = x.shape
-        tot = np.einsum("m,mni->ni", w0, x)
-        resid = np.empty((M, N))
-        for i in range(M):
-            others = (tot - w0[i] * x[i]) / (w0.sum() - w0[i])
-            resid[i] = np.sum((x[i] - others) ** 2, axis=1)
+        consensus = np.median(x, axis=0)
+        resid = np.sum((x - consensus[None]) ** 2, axis=2)
         nwin = int(np.ceil(N / w))
         pad = np.full((M, nwin * w - N), np.nan)
         rms = np.sqrt(np.nanmean(np.concatenate([resid, pad], axis=1).reshape(M, nwin, w), axis=2))

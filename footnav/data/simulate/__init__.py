@@ -108,7 +108,7 @@ def simulate(
     errors = errors or UnitErrors()
     if bracket is None or isinstance(bracket, str):
         bracket = default_bracket(n_imus, bracket)
-    motion = FootMotion(path, gait, rng)
+    motion = FootMotion(path, gait, rng)  # first draw: the walk depends on the seed only
     geometry = bracket.units(n_imus, rng)
     if magnetic is None:
         magnetic = indoor_environment(path, rng) if path.indoor else MagneticEnvironment()
