@@ -96,7 +96,7 @@ def mag_measurement(q, mag_b, heading_ref, dip_ref, dip_tol, mag_var):
 def kalman_update(P, dx, y, H, Rm):
     """Kalman update of the accumulated correction ``dx`` and covariance ``P``
     (Joseph form), the same arithmetic as ``filterpy.kalman.KalmanFilter.update``.
-    Used by the reference backend's cross-check; the kernel uses :func:`fast_update`."""
+    The textbook form, kept as the cross-check of :func:`fast_update` (tests)."""
     innov = y - H @ dx
     PHT = P @ H.T
     S = H @ PHT + Rm
