@@ -34,9 +34,26 @@ and of translation. ``h → 0`` is the gimbal-lock pose (body x axis vertical) w
 yaw is undefined; ``h²`` is floored at :data:`MIN_HORIZONTAL_SQ` so the factor
 stays finite there (it then carries almost no information).
 
-Speed: the error function is a Python callback (``gtsam.CustomFactor``), so each
-linearisation costs a Python call; it uses scalar ``math`` and one matrix read to
-stay cheap (see ``benchmarks/bench_factors.py``). Use it on stance keyframes only.
+Speed: the error function is a Python callback (``gtsam.CustomFactor``). Alone it
+costs ~10 µs per linearisation, but inside an optimiser GTSAM hands the callback a
+``Values`` that the Python binding copies whole on every call, so each evaluation
+costs O(number of variables): ~4.5 ms per factor in a 5-minute walk's graph of
+11 000 variables (measured in ``benchmarks/bench_factors.py``: 267 factors made
+one LM linearisation 1.3 s instead of 0.07 s). For large graphs use
+:func:`make_yaw_prior`, the same measurement as a built-in ``PriorFactorPose3``.
+
+Built-in equivalent (:func:`make_yaw_prior`)
+--------------------------------------------
+A ``PriorFactorPose3`` at ``R_m = Rz(ψ_meas − ψ(R_ref)) R_ref`` (a reference pose
+with the measured yaw and the tilt of ``R_ref``) whose information is rank one
+along the yaw gradient ``a = [0, R_m[2,1], R_m[2,2]]/h²`` of the *rotation* part:
+``Λ = a aᵀ/σ²`` (+ 1e-8/σ² on the other directions to keep it positive definite).
+Its whitened residual is ``a · Log(R_mᵀ R)/σ``, equal to ``(ψ(R) − ψ_meas)/σ`` to
+first order in every direction, so it is exact at the reference tilt and the
+error grows with tilt mismatch × yaw residual: measured worst case 0.4° for a 1°
+tilt mismatch and 60° yaw residual, 1.8° for 5°/60°. Take ``R_ref`` from the
+stance's accelerometer tilt or the initial estimate (tilt in stance is known to a
+fraction of a degree).
 """
 
 from __future__ import annotations
@@ -75,14 +92,7 @@ def wrap_angle(a):
 def yaw_of_pose(pose) -> float:
     """ZYX yaw ψ (rad) of a ``gtsam.Pose3``, ``gtsam.Rot3`` or 3×3 body→NED matrix:
     the heading of the body x axis, ``atan2(R[1,0], R[0,0])``."""
-    if isinstance(pose, gtsam.Pose3):
-        R = pose.rotation().matrix()
-    elif isinstance(pose, gtsam.Rot3):
-        R = pose.matrix()
-    else:
-        R = np.asarray(pose, float)
-        if R.shape != (3, 3):
-            raise ConfigError(f"yaw_of_pose needs a Pose3, Rot3 or 3×3 matrix, got shape {R.shape}")
+    R = _rot_matrix(pose)
     return math.atan2(R[1, 0], R[0, 0])
 
 
@@ -111,6 +121,53 @@ def yaw_noise_model(sigma_rad: float, robust: str | None = "huber", k: float | N
         raise ConfigError(f"robust loss threshold k must be positive, got {k!r}")
     est = gtsam.noiseModel.mEstimator.Huber.Create(kk) if name == "huber" else gtsam.noiseModel.mEstimator.Cauchy.Create(kk)
     return gtsam.noiseModel.Robust.Create(est, base)
+
+
+def _rot_matrix(r) -> np.ndarray:
+    if isinstance(r, gtsam.Pose3):
+        return r.rotation().matrix()
+    if isinstance(r, gtsam.Rot3):
+        return r.matrix()
+    R = np.asarray(r, float)
+    if R.shape != (3, 3):
+        raise ConfigError(f"need a Pose3, Rot3 or 3×3 rotation matrix, got shape {R.shape}")
+    return R
+
+
+def make_yaw_prior(
+    pose_key: int,
+    yaw_rad: float,
+    sigma_rad: float,
+    tilt_reference,
+    robust: str | None = "huber",
+    k: float | None = None,
+) -> gtsam.NonlinearFactor:
+    """Built-in (no Python callback) yaw measurement on the ``Pose3`` at ``pose_key``:
+    a ``PriorFactorPose3`` with rank-one information along the yaw gradient at the
+    tilt of ``tilt_reference`` (Pose3, Rot3 or 3×3 body→NED). See the module
+    docstring for its accuracy; same settings as :func:`make_yaw_factor`."""
+    if not math.isfinite(float(yaw_rad)):
+        raise ConfigError(f"yaw measurement must be finite, got {yaw_rad!r}")
+    yaw_noise_model(sigma_rad, robust, k)  # validates sigma, robust, k
+    R_ref = _rot_matrix(tilt_reference)
+    d = float(yaw_rad) - math.atan2(R_ref[1, 0], R_ref[0, 0])
+    c, s = math.cos(d), math.sin(d)
+    R_m = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ R_ref
+    h2 = max(R_m[0, 0] ** 2 + R_m[1, 0] ** 2, MIN_HORIZONTAL_SQ)
+    a = np.array([0.0, R_m[2, 1] / h2, R_m[2, 2] / h2])
+    info = np.zeros((6, 6))
+    info[:3, :3] = np.outer(a, a)
+    info += 1e-8 * np.eye(6)
+    info /= float(sigma_rad) ** 2
+    base = gtsam.noiseModel.Gaussian.Information(info)
+    if robust is None:
+        noise = base
+    else:
+        name = str(robust).lower()
+        kk = DEFAULT_K[name] if k is None else float(k)
+        est = gtsam.noiseModel.mEstimator.Huber.Create(kk) if name == "huber" else gtsam.noiseModel.mEstimator.Cauchy.Create(kk)
+        noise = gtsam.noiseModel.Robust.Create(est, base)
+    return gtsam.PriorFactorPose3(int(pose_key), gtsam.Pose3(gtsam.Rot3(R_m), np.zeros(3)), noise)
 
 
 def make_yaw_factor(

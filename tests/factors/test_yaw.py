@@ -147,3 +147,40 @@ def test_bad_settings_raise_config_error():
         make_yaw_factor(X0, 0.0, 0.1, robust="tukeyish")
     with pytest.raises(ConfigError):
         make_yaw_factor(X0, float("nan"), 0.1)
+
+
+def test_builtin_yaw_prior_matches_exact_factor_near_reference_tilt():
+    from footnav.factors.yaw import make_yaw_prior
+
+    rng = np.random.default_rng(8)
+    for _ in range(100):
+        r, p = rng.uniform(-0.6, 0.6), rng.uniform(-0.8, 0.8)
+        ref = quat_to_matrix(euler_to_quat(r, p, rng.uniform(-3, 3)))
+        meas = rng.uniform(-3, 3)
+        prior = make_yaw_prior(X0, meas, 0.1, ref, robust=None)
+        exact = make_yaw_factor(X0, meas, 0.1, robust=None)
+        # pose: tilt within 1° of the reference, yaw within 20° of the measurement
+        dr, dp = np.radians(1.0) * rng.uniform(-1, 1, 2)
+        pose = _pose(r + dr, p + dp, meas + rng.uniform(-1, 1) * math.radians(20), rng.normal(0, 3, 3))
+        v = _values(pose)
+        assert prior.error(v) == pytest.approx(exact.error(v), abs=0.02 * max(exact.error(v), 1.0))
+        # same linearisation at the reference tilt with the measured yaw
+        at_ref = _values(_pose(r, p, meas))
+        Ap, _ = prior.linearize(at_ref).jacobian()
+        Ae, _ = exact.linearize(at_ref).jacobian()
+        # the prior's Jacobian is rank one: compare its information with the exact factor's
+        np.testing.assert_allclose(Ap.T @ Ap, Ae.T @ Ae, atol=1e-6 * np.abs(Ae.T @ Ae).max())
+
+
+def test_builtin_yaw_prior_drives_yaw_and_leaves_tilt():
+    from footnav.factors.yaw import make_yaw_prior
+
+    roll, pitch = 0.35, -0.55
+    start = _pose(roll, pitch, 0.2, (1.0, 2.0, 0.5))
+    graph = _tilt_graph(start)
+    graph.add(make_yaw_prior(X0, 1.1, 1e-3, start, robust="huber"))
+    out = gtsam.LevenbergMarquardtOptimizer(graph, _values(start)).optimize().atPose3(X0)
+    r, p, y = _rpy(out)
+    assert y == pytest.approx(1.1, abs=1e-4)
+    assert r == pytest.approx(roll, abs=1e-4)
+    assert p == pytest.approx(pitch, abs=1e-4)
