@@ -52,7 +52,15 @@ class ImuNoise:
     integration_sigma: float = 1e-3  # √(integration covariance)
 
 
-def preintegration_params(noise: ImuNoise, gravity: float, body_P_sensor: gtsam.Pose3 | None):
+def preintegration_params(noise: ImuNoise, gravity: float, body_P_sensor: gtsam.Pose3 | None, combined: bool = True):
+    if not combined:
+        p = gtsam.PreintegrationParams.MakeSharedD(gravity)
+        p.setGyroscopeCovariance(np.eye(3) * noise.gyro_density**2)
+        p.setAccelerometerCovariance(np.eye(3) * noise.accel_density**2)
+        p.setIntegrationCovariance(np.eye(3) * noise.integration_sigma**2)
+        if body_P_sensor is not None:
+            p.setBodyPSensor(body_P_sensor)
+        return p
     p = gtsam.PreintegrationCombinedParams.MakeSharedD(gravity)
     p.setGyroscopeCovariance(np.eye(3) * noise.gyro_density**2)
     p.setAccelerometerCovariance(np.eye(3) * noise.accel_density**2)
@@ -64,11 +72,14 @@ def preintegration_params(noise: ImuNoise, gravity: float, body_P_sensor: gtsam.
     return p
 
 
-def preintegrate(params, backend: str, t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, kf: np.ndarray, bias_hat=None):
+def preintegrate(params, backend: str, t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, kf: np.ndarray, bias_hat=None, combined: bool = True):
     """One preintegrated measurement per keyframe interval ``[kf[i], kf[i+1])``."""
     if backend not in BACKENDS:
         raise ConfigError(f"unknown preintegration backend {backend!r}; choose from {BACKENDS}")
-    cls = gtsam.PreintegratedCombinedMeasurementsG if backend == "galilean" else gtsam.PreintegratedCombinedMeasurements
+    if combined:
+        cls = gtsam.PreintegratedCombinedMeasurementsG if backend == "galilean" else gtsam.PreintegratedCombinedMeasurements
+    else:
+        cls = gtsam.PreintegratedImuMeasurementsG if backend == "galilean" else gtsam.PreintegratedImuMeasurements
     dts = np.diff(t).tolist()
     acc = np.ascontiguousarray(accel, dtype=float)
     gyr = np.ascontiguousarray(gyro, dtype=float)
@@ -90,6 +101,14 @@ def imu_factor(backend: str, i: int, j: int, s: int, pim):
     if backend == "galilean":
         return gtsam.GalileanCombinedImuFactor(X(i), V(i), X(j), V(j), B(s, i), B(s, j), pim)
     return gtsam.CombinedImuFactor(X(i), V(i), X(j), V(j), B(s, i), B(s, j), pim)
+
+
+def imu_factor_shared_bias(backend: str, i: int, j: int, s: int, bias_index: int, pim):
+    """IMU factor whose bias is the segment bias ``B(s, bias_index)`` (held constant
+    over the interval; the bias chain runs between segments)."""
+    if backend == "galilean":
+        return gtsam.GalileanImuFactor(X(i), V(i), X(j), V(j), B(s, bias_index), pim)
+    return gtsam.ImuFactor(X(i), V(i), X(j), V(j), B(s, bias_index), pim)
 
 
 def huber(base, k: float | None):

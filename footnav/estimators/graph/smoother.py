@@ -81,6 +81,11 @@ class GraphSmoother(Estimator):
         the first stance, shifted by ``initial_yaw``). mag_sigma: rad.
         declination: rad, east positive (only matters for a north reference).
     gravity: m/s², ``None`` → median specific-force norm over stance samples.
+    bias_chain: ``"keyframe"``: a bias per keyframe, ``CombinedImuFactor`` between
+        keyframes (random walk inside the factor); ``"stance"``: one bias per gait
+        cycle (from a stance start to the next), ``ImuFactor`` between keyframes and
+        ``BetweenFactorConstantBias`` (σ = random walk · √Δt) between cycles —
+        several times faster to solve, as accurate on pyshoe-vicon.
     mode: ``"batch"`` or ``"incremental"`` (ISAM2, keyframe by keyframe).
     compute_covariance: marginal position covariance at each stance, bias sigmas.
     max_iterations: Levenberg-Marquardt iteration limit.
@@ -111,6 +116,7 @@ class GraphSmoother(Estimator):
     mag_sigma: float = 5.0 * np.pi / 180
     declination: float = 0.0
     gravity: float | None = None
+    bias_chain: str = "stance"
     mode: str = "batch"
     compute_covariance: bool = True
     max_iterations: int = 50
@@ -118,6 +124,8 @@ class GraphSmoother(Estimator):
     def __post_init__(self) -> None:
         if self.backend not in builder.BACKENDS:
             raise ConfigError(f"graph: backend must be one of {builder.BACKENDS}, got {self.backend!r}")
+        if self.bias_chain not in ("keyframe", "stance"):
+            raise ConfigError(f"graph: bias_chain must be 'keyframe' or 'stance', got {self.bias_chain!r}")
         if self.mode not in ("batch", "incremental"):
             raise ConfigError(f"graph: mode must be 'batch' or 'incremental', got {self.mode!r}")
         if self.sensor != "auto" and self.sensor not in SENSOR_MODELS:
@@ -236,19 +244,33 @@ class GraphSmoother(Estimator):
             bps = None
             if not (np.allclose(s.mounting, [1, 0, 0, 0]) and not np.any(s.lever_arm)):
                 bps = gtsam.Pose3(gtsam.Rot3(R_bs[si]), levers[si])
-            params = builder.preintegration_params(noise, g, bps)
-            pims.append(builder.preintegrate(params, self.backend, t, s.gyro, s.accel, idx))
+            combined = self.bias_chain == "keyframe"
+            params = builder.preintegration_params(noise, g, bps, combined)
+            pims.append(builder.preintegrate(params, self.backend, t, s.gyro, s.accel, idx, combined=combined))
         timing["preintegration"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
+        bias_of = self._bias_index(kfs)
+        n_bias = int(bias_of[-1]) + 1
         for k in range(kfs.n):
             values.insert(X(k), gtsam.Pose3(gtsam.Rot3(R_nb[k]), p_b[k]))
             values.insert(V(k), v_b[k].copy())
-            for si in range(len(streams)):
-                values.insert(B(si, k), gtsam.imuBias.ConstantBias())
         for si in range(len(streams)):
-            for k in range(kfs.n - 1):
-                graph.add(builder.imu_factor(self.backend, k, k + 1, si, pims[si][k]))
+            for b in range(n_bias):
+                values.insert(B(si, b), gtsam.imuBias.ConstantBias())
+        for si in range(len(streams)):
+            if self.bias_chain == "keyframe":
+                for k in range(kfs.n - 1):
+                    graph.add(builder.imu_factor(self.backend, k, k + 1, si, pims[si][k]))
+            else:
+                for k in range(kfs.n - 1):
+                    graph.add(builder.imu_factor_shared_bias(self.backend, k, k + 1, si, int(bias_of[k]), pims[si][k]))
+                starts = np.searchsorted(bias_of, np.arange(n_bias))
+                tb = t[idx[starts]]
+                for b in range(n_bias - 1):
+                    dtb = max(float(tb[b + 1] - tb[b]), 1e-3)
+                    sig = np.r_[np.full(3, noise.accel_bias_rw), np.full(3, noise.gyro_bias_rw)] * np.sqrt(dtb)
+                    graph.add(gtsam.BetweenFactorConstantBias(B(si, b), B(si, b + 1), gtsam.imuBias.ConstantBias(), gtsam.noiseModel.Diagonal.Sigmas(sig)))
             bsig = np.r_[np.full(3, noise.accel_bias_sigma), np.full(3, noise.gyro_bias_sigma)]
             graph.add(gtsam.PriorFactorConstantBias(B(si, 0), gtsam.imuBias.ConstantBias(), gtsam.noiseModel.Diagonal.Sigmas(bsig)))
         # gauge: first pose (tilt from gravity is observable, keep it loose; yaw, position fixed)
@@ -265,7 +287,15 @@ class GraphSmoother(Estimator):
         if self.use_magnetometer:
             self._add_heading_factors(graph, prim, kfs)
         timing["build"] = time.perf_counter() - t0
-        return {"graph": graph, "values": values, "stance_model": sm, "R_bs": R_bs, "levers": levers, "noise": noise}
+        return {"graph": graph, "values": values, "bias_of": bias_of, "stance_model": sm, "R_bs": R_bs, "levers": levers, "noise": noise}
+
+    def _bias_index(self, kfs: Keyframes) -> np.ndarray:
+        """(K,) bias key index of each keyframe: the keyframe itself, or its gait
+        cycle (cycles start at stance starts) with ``bias_chain="stance"``."""
+        if self.bias_chain == "keyframe":
+            return np.arange(kfs.n)
+        starts = kfs.stances[:, 0]
+        return np.searchsorted(starts, kfs.index, side="right").astype(np.int64)
 
     def _add_heading_factors(self, graph, prim, kfs: Keyframes) -> None:
         from footnav.factors.magnetometer import stream_headings
@@ -325,7 +355,8 @@ class GraphSmoother(Estimator):
             v_b[k] = result.atVector(V(k))
         biases = []
         for si in range(len(streams)):
-            bv = np.array([result.atConstantBias(B(si, k)).vector() for k in range(K)])
+            bo = setup["bias_of"]
+            bv = np.array([result.atConstantBias(B(si, int(bo[k]))).vector() for k in range(K)])
             biases.append(bv)
         if np.any(~np.isfinite(p_b)) or np.max(np.abs(v_b)) > 50.0:
             raise EstimationError(
@@ -361,7 +392,8 @@ class GraphSmoother(Estimator):
             position_cov = interpolate_covariances(len(t), idx, np.array(covs))
             extras["stance_cov_index"] = idx.astype(float)
             for si, s in enumerate(streams):
-                sig = np.array([np.sqrt(np.diag(marginals.marginalCovariance(B(si, int(k))))) for k in rep])
+                bo = setup["bias_of"]
+                sig = np.array([np.sqrt(np.diag(marginals.marginalCovariance(B(si, int(bo[k]))))) for k in rep])
                 extras[f"accel_bias_sigma/{s.name}"] = sig[:, :3]
                 extras[f"gyro_bias_sigma/{s.name}"] = sig[:, 3:]
         return Trajectory(
