@@ -96,9 +96,16 @@ class ZuptEKF(Estimator):
     gyro_noise_density: rad/s/√Hz (pyshoe: 0.5 °/s per sample at 200 Hz = 6.2e-4).
     accel_bias_rw, gyro_bias_rw: bias random walk, m/s²/√s and rad/s/√s.
     accel_bias_sigma, gyro_bias_sigma: turn-on bias prior 1-σ, m/s² and rad/s.
-    estimate_biases: False freezes the biases at zero (a 9-state filter).
+    estimate_biases: True estimates accelerometer and gyro biases (the full
+        15-state filter); False (default) freezes them at zero, a 9-state filter.
+        On the 10-60 s pyshoe-vicon walks the bias states do not pay: with the
+        generic-mems priors the median error rises from 0.050 to 0.083 m, all of
+        it from the gyro biases (accelerometer biases alone: 0.050 m), because the
+        filter attributes swing attitude errors to a persistent bias. Turn them on,
+        with a ``sensor_model``, for long recordings and with ``zaru``.
     zupt_sigma: ZUPT measurement noise, m/s.
-    zaru: also apply a zero-angular-rate update in stance. zaru_sigma: rad/s.
+    zaru: also apply a zero-angular-rate update in stance (acts on the gyro bias
+        states, so only with ``estimate_biases``). zaru_sigma: rad/s.
     mag_heading: apply a magnetometer heading update in stance.
     mag_heading_sigma: rad (default 2°). mag_norm_tolerance: relative departure of
         the field norm from the initial rest's that rejects a sample (0.05 = 5 %).
@@ -122,7 +129,7 @@ class ZuptEKF(Estimator):
     gyro_bias_rw: float | None = None
     accel_bias_sigma: float | None = None
     gyro_bias_sigma: float | None = None
-    estimate_biases: bool = True
+    estimate_biases: bool = False
     zupt_sigma: float = 0.01
     zaru: bool = False
     zaru_sigma: float = 0.01

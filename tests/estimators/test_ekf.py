@@ -57,7 +57,7 @@ def rest_and_turn(biases_a, biases_g, hold_s=3.0, turn_s=0.6, n_poses=9, seed=0,
 
 def _filter(**kw):
     base = dict(
-        detector=make_detector("labels", label="truth"), gravity=G,
+        detector=make_detector("labels", label="truth"), gravity=G, estimate_biases=True,
         accel_noise_density=ACC_DENSITY, gyro_noise_density=GYRO_DENSITY,
         accel_bias_rw=1e-5, gyro_bias_rw=1e-6, accel_bias_sigma=0.2, gyro_bias_sigma=2 * DEG,
     )
