@@ -7,6 +7,7 @@ trial, the settings tuned on that trial alone ("self") and on all the other tria
 (:func:`footnav.eval.tuning.cross_validate`). Prints one table row per estimator.
 
     python benchmarks/tuning_cv.py [--estimators pns,ekf,graph] [--grid 5] [--limit 40]
+                                   [--aggregate mean|median]
 """
 
 from __future__ import annotations
@@ -38,6 +39,8 @@ def main(argv=None) -> int:
     ap.add_argument("--grid", type=int, default=5, help="grid points per tuned setting")
     ap.add_argument("--limit", type=int, default=None, help="use only the first N trials")
     ap.add_argument("--metric", default="pyshoe_m")
+    ap.add_argument("--aggregate", default="mean", choices=("mean", "median"),
+                    help="what tuning minimises over the tuning recordings (default mean)")
     args = ap.parse_args(argv)
 
     folder = dataset_dir("pyshoe-vicon")
@@ -48,7 +51,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     recs = [load_recording(p) for p in paths]
     print(f"{len(recs)} pyshoe-vicon trials loaded in {time.perf_counter() - t0:.1f} s; metric {args.metric}, "
-          f"grid {args.grid} per setting, leave-one-recording-out")
+          f"grid {args.grid} per setting, leave-one-recording-out, tuning minimises the {args.aggregate}")
     published = [r.metadata.get("trial_error") for r in recs]
     if all(p is not None for p in published):
         shoe = np.array([p[0] for p in published], dtype=float)
@@ -65,7 +68,8 @@ def main(argv=None) -> int:
             continue
         space = SPACES[name]
         t0 = time.perf_counter()
-        cv = cross_validate(name, space, recs, metric=args.metric, method="grid", n_grid=args.grid)
+        cv = cross_validate(name, space, recs, metric=args.metric, method="grid", n_grid=args.grid,
+                            aggregate=args.aggregate)
         elapsed = time.perf_counter() - t0
         s = cv.summary()
         cell = lambda k: f"{s[k + '_median']:.3f}/{s[k + '_mean']:.3f}"  # noqa: E731
