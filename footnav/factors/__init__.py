@@ -10,21 +10,32 @@
 from footnav.factors.magnetometer import (
     HeadingMeasurements,
     MagneticGate,
+    heading_offset,
     stance_headings,
     stream_headings,
     tilt_compensated_heading,
 )
-from footnav.factors.yaw import make_yaw_factor, make_yaw_prior, wrap_angle, yaw_jacobian, yaw_noise_model, yaw_of_pose
+from footnav.factors.yaw import (
+    make_yaw_factor,
+    make_yaw_prior,
+    wrap_angle,
+    yaw_free_pose_prior_noise,
+    yaw_jacobian,
+    yaw_noise_model,
+    yaw_of_pose,
+)
 
 __all__ = [
     "HeadingMeasurements",
     "MagneticGate",
+    "heading_offset",
     "make_yaw_factor",
     "make_yaw_prior",
     "stance_headings",
     "stream_headings",
     "tilt_compensated_heading",
     "wrap_angle",
+    "yaw_free_pose_prior_noise",
     "yaw_jacobian",
     "yaw_noise_model",
     "yaw_of_pose",

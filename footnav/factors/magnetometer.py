@@ -264,3 +264,19 @@ def stream_headings(stream, stance_intervals: np.ndarray, **kwargs) -> HeadingMe
     accel = stream.accel @ Rm.T
     mag = stream.mag @ Rm.T
     return stance_headings(accel, mag, stance_intervals, **kwargs)
+
+
+def heading_offset(measurements: HeadingMeasurements, yaw: np.ndarray) -> float:
+    """Robust rotation about the vertical (rad) taking an estimate's stance yaws
+    ``yaw`` (K,) onto the accepted magnetic headings: the circular median-of-sines
+    offset ``wrap(heading − yaw)`` over accepted stances; NaN when none is accepted.
+    Rotate a dead-reckoned initial path by it before adding heading factors, so the
+    optimiser does not have to turn the whole walk."""
+    yaw = np.asarray(yaw, float)
+    if yaw.shape != measurements.heading.shape:
+        raise DataError(f"heading_offset needs one yaw per stance ({measurements.heading.shape[0]}), got {yaw.shape}")
+    ok = measurements.accepted & np.isfinite(yaw)
+    if not ok.any():
+        return float("nan")
+    d = wrap_angle(measurements.heading[ok] - yaw[ok])
+    return float(math.atan2(np.median(np.sin(d)), np.median(np.cos(d))))

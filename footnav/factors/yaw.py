@@ -205,3 +205,24 @@ def make_yaw_factor(
         return np.array([w - pi])
 
     return gtsam.CustomFactor(noise, [key], error)
+
+
+def yaw_free_pose_prior_noise(rotation, tilt_sigma_rad: float, position_sigma_m: float):
+    """Noise model for a ``PriorFactorPose3`` that pins tilt and position but leaves
+    the yaw free: the gauge prior of a smoother whose heading comes from yaw
+    measurements (magnetometer) instead of a fixed initial yaw.
+
+    Information in the Pose3 tangent ``[δθ; δt]`` at ``rotation`` (body→NED):
+    rotation block ``(I − u uᵀ)/σ_tilt² + 1e-8 u uᵀ/σ_tilt²`` with ``u = Rᵀ e_z``
+    the unit rotation about the navigation vertical expressed in the body frame
+    (a pure change of heading), translation block ``I/σ_p²``.
+    """
+    for name, v in (("tilt_sigma_rad", tilt_sigma_rad), ("position_sigma_m", position_sigma_m)):
+        if not (isinstance(v, (int, float, np.floating)) and math.isfinite(v) and v > 0):
+            raise ConfigError(f"{name} must be a positive number, got {v!r}")
+    u = _rot_matrix(rotation)[2].copy()
+    uu = np.outer(u, u)
+    info = np.zeros((6, 6))
+    info[:3, :3] = ((np.eye(3) - uu) + 1e-8 * uu) / float(tilt_sigma_rad) ** 2
+    info[3:, 3:] = np.eye(3) / float(position_sigma_m) ** 2
+    return gtsam.noiseModel.Gaussian.Information(info)

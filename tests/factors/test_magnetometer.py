@@ -173,3 +173,21 @@ def test_real_walk_gating_keeps_the_headings_that_agree_with_the_device_yaw():
     err = np.abs(wrap_angle(h.heading - dev_mean))
     assert np.median(err[h.accepted]) < 6 * DEG
     assert np.median(err[h.accepted]) < 0.6 * np.median(err[~h.accepted])
+
+
+def test_heading_offset_is_robust_to_a_rejected_and_an_outlying_stance():
+    from footnav.factors.magnetometer import HeadingMeasurements, heading_offset
+
+    k = 9
+    yaw = np.linspace(-3.0, 3.0, k)
+    heading = wrap_angle(yaw + 0.7)
+    heading[2] = wrap_angle(heading[2] + 1.5)  # accepted outlier
+    heading[5] = 0.0  # rejected
+    accepted = np.ones(k, bool)
+    accepted[5] = False
+    z = np.zeros(k)
+    h = HeadingMeasurements(np.zeros((k, 2), int), heading, heading, z + 0.1, accepted, z, z, z, 0.0, 0.0)
+    assert heading_offset(h, yaw) == pytest.approx(0.7, abs=0.05)
+    assert math.isnan(heading_offset(HeadingMeasurements(np.zeros((k, 2), int), heading, heading, z, np.zeros(k, bool), z, z, z, 0.0, 0.0), yaw))
+    with pytest.raises(DataError):
+        heading_offset(h, yaw[:3])

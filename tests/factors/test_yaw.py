@@ -184,3 +184,23 @@ def test_builtin_yaw_prior_drives_yaw_and_leaves_tilt():
     assert y == pytest.approx(1.1, abs=1e-4)
     assert r == pytest.approx(roll, abs=1e-4)
     assert p == pytest.approx(pitch, abs=1e-4)
+
+
+def test_yaw_free_pose_prior_pins_tilt_and_position_not_heading():
+    from footnav.factors.yaw import yaw_free_pose_prior_noise
+
+    roll, pitch = 0.3, 0.6
+    start = _pose(roll, pitch, -1.0, (1.0, -2.0, 0.3))
+    noise = yaw_free_pose_prior_noise(start, 0.01, 0.01)
+    prior = gtsam.PriorFactorPose3(X0, start, noise)
+    turned = gtsam.Pose3(gtsam.Rot3.Rz(0.8).compose(start.rotation()), start.translation())
+    tilted = _pose(roll + 0.05, pitch, -1.0, (1.0, -2.0, 0.3))
+    assert prior.error(_values(turned)) < 1e-3  # a heading change costs (almost) nothing
+    assert prior.error(_values(tilted)) > 5.0  # 0.05 rad of roll at σ 0.01 costs 12.5
+    graph = gtsam.NonlinearFactorGraph()
+    graph.add(prior)
+    graph.add(make_yaw_factor(X0, 0.9, 0.01, robust=None))
+    out = gtsam.LevenbergMarquardtOptimizer(graph, _values(start)).optimize().atPose3(X0)
+    r, p, y = _rpy(out)
+    assert (r, p, y) == (pytest.approx(roll, abs=1e-5), pytest.approx(pitch, abs=1e-5), pytest.approx(0.9, abs=1e-5))
+    np.testing.assert_allclose(out.translation(), start.translation(), atol=1e-6)
