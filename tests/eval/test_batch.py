@@ -194,3 +194,15 @@ def test_full_pyshoe_vicon_bench_all_estimators(tmp_path):
     assert len(ok) >= 0.9 * len(rows)
     assert main(["bench", str(folder), "--out", str(out), "--workers", "2", "--no-progress"]) == 0
     assert _comparable(_rows(out / "results.csv")) == _comparable(rows)
+
+
+def test_set_option_parses_per_estimator_overrides():
+    from footnav.commands.bench import _settings
+    from footnav.errors import ConfigError
+
+    assert _settings(["pns:detector.threshold=0.4", "pns:k_d=0.01", "ekf:zupt_sigma=0.02"]) == {
+        "pns": {"detector__threshold": 0.4, "k_d": 0.01}, "ekf": {"zupt_sigma": 0.02}}
+    with pytest.raises(ConfigError, match="ESTIMATOR:KEY=VALUE"):
+        _settings(["detector.threshold=0.4"])
+    tasks, _ = plan_tasks(["/x/a.mat"], ["pns"], _settings(["pns:detector.threshold=0.4"]))
+    assert tasks[0].params["detector"]["threshold"] == 0.4
