@@ -102,15 +102,10 @@ def yaw_jacobian(R: np.ndarray) -> np.ndarray:
     return np.array([[0.0, R[2, 1] / h2, R[2, 2] / h2, 0.0, 0.0, 0.0]])
 
 
-def yaw_noise_model(sigma_rad: float, robust: str | None = "huber", k: float | None = None):
-    """1-D noise model of σ ``sigma_rad``, wrapped in a robust m-estimator.
-
-    ``robust``: ``"huber"``, ``"cauchy"`` or ``None`` (plain Gaussian). ``k`` is the
-    m-estimator's threshold in units of σ (defaults in :data:`DEFAULT_K`).
-    """
-    if not (isinstance(sigma_rad, (int, float, np.floating)) and math.isfinite(sigma_rad) and sigma_rad > 0):
-        raise ConfigError(f"yaw factor sigma must be a positive number of radians, got {sigma_rad!r}")
-    base = gtsam.noiseModel.Isotropic.Sigma(1, float(sigma_rad))
+def robust_noise(base, robust: str | None = "huber", k: float | None = None):
+    """``base`` wrapped in a robust m-estimator: ``robust`` is ``"huber"``,
+    ``"cauchy"`` or ``None`` (``base`` unchanged); ``k`` its threshold in units of σ
+    (defaults in :data:`DEFAULT_K`)."""
     if robust is None:
         return base
     name = str(robust).lower()
@@ -121,6 +116,17 @@ def yaw_noise_model(sigma_rad: float, robust: str | None = "huber", k: float | N
         raise ConfigError(f"robust loss threshold k must be positive, got {k!r}")
     est = gtsam.noiseModel.mEstimator.Huber.Create(kk) if name == "huber" else gtsam.noiseModel.mEstimator.Cauchy.Create(kk)
     return gtsam.noiseModel.Robust.Create(est, base)
+
+
+def _check_sigma(sigma_rad) -> float:
+    if not (isinstance(sigma_rad, (int, float, np.floating)) and math.isfinite(sigma_rad) and sigma_rad > 0):
+        raise ConfigError(f"yaw factor sigma must be a positive number of radians, got {sigma_rad!r}")
+    return float(sigma_rad)
+
+
+def yaw_noise_model(sigma_rad: float, robust: str | None = "huber", k: float | None = None):
+    """1-D noise model of σ ``sigma_rad``, wrapped by :func:`robust_noise`."""
+    return robust_noise(gtsam.noiseModel.Isotropic.Sigma(1, _check_sigma(sigma_rad)), robust, k)
 
 
 def _rot_matrix(r) -> np.ndarray:
@@ -144,11 +150,12 @@ def make_yaw_prior(
 ) -> gtsam.NonlinearFactor:
     """Built-in (no Python callback) yaw measurement on the ``Pose3`` at ``pose_key``:
     a ``PriorFactorPose3`` with rank-one information along the yaw gradient at the
-    tilt of ``tilt_reference`` (Pose3, Rot3 or 3×3 body→NED). See the module
-    docstring for its accuracy; same settings as :func:`make_yaw_factor`."""
+    tilt of ``tilt_reference`` (Pose3, Rot3 or 3×3 body→NED; typically the
+    keyframe's initial value). See the module docstring for its accuracy; same
+    settings as :func:`make_yaw_factor`."""
     if not math.isfinite(float(yaw_rad)):
         raise ConfigError(f"yaw measurement must be finite, got {yaw_rad!r}")
-    yaw_noise_model(sigma_rad, robust, k)  # validates sigma, robust, k
+    sigma = _check_sigma(sigma_rad)
     R_ref = _rot_matrix(tilt_reference)
     d = float(yaw_rad) - math.atan2(R_ref[1, 0], R_ref[0, 0])
     c, s = math.cos(d), math.sin(d)
@@ -158,16 +165,10 @@ def make_yaw_prior(
     info = np.zeros((6, 6))
     info[:3, :3] = np.outer(a, a)
     info += 1e-8 * np.eye(6)
-    info /= float(sigma_rad) ** 2
-    base = gtsam.noiseModel.Gaussian.Information(info)
-    if robust is None:
-        noise = base
-    else:
-        name = str(robust).lower()
-        kk = DEFAULT_K[name] if k is None else float(k)
-        est = gtsam.noiseModel.mEstimator.Huber.Create(kk) if name == "huber" else gtsam.noiseModel.mEstimator.Cauchy.Create(kk)
-        noise = gtsam.noiseModel.Robust.Create(est, base)
-    return gtsam.PriorFactorPose3(int(pose_key), gtsam.Pose3(gtsam.Rot3(R_m), np.zeros(3)), noise)
+    noise = robust_noise(gtsam.noiseModel.Gaussian.Information(info / sigma**2), robust, k)
+    # translation: (almost) no information; centred on the reference's when it has one
+    t_ref = tilt_reference.translation() if isinstance(tilt_reference, gtsam.Pose3) else np.zeros(3)
+    return gtsam.PriorFactorPose3(int(pose_key), gtsam.Pose3(gtsam.Rot3(R_m), t_ref), noise)
 
 
 def make_yaw_factor(
