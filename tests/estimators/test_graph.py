@@ -140,8 +140,8 @@ def _errors(traj, rec, flip: bool):
 
 def _compare(names):
     """(graph ATE, EKF ATE, graph pyshoe error) per trial. The truth's horizontal
-    handedness is chosen by the EKF's fit (independent of the graph): the pyshoe
-    reader's z-up → z-down conversion currently mirrors the floor plan."""
+    handedness is checked by the EKF's fit (independent of the graph), a guard
+    against a mirrored floor plan (an earlier pyshoe reader had one)."""
     from footnav.data import load_recording
     from footnav.estimators.ekf import ZuptEKF
 
@@ -172,7 +172,7 @@ def test_all_40_trials_ate_vs_ekf():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="measured 0.117 m median over the 40 (target < 0.048 m): open", strict=False)
+@pytest.mark.xfail(reason="measured 0.117 m median over the 40 (target < 0.048 m): open problem", strict=False)
 def test_all_40_trials_pyshoe_error_below_authors():
     root = require_dataset("pyshoe-vicon")
     names = sorted(p.stem for p in root.glob("*.mat"))
