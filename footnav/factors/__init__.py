@@ -18,6 +18,7 @@ from footnav.factors.magnetometer import (
 from footnav.factors.yaw import (
     make_yaw_factor,
     make_yaw_prior,
+    robust_noise,
     wrap_angle,
     yaw_free_pose_prior_noise,
     yaw_jacobian,
@@ -31,6 +32,7 @@ __all__ = [
     "heading_offset",
     "make_yaw_factor",
     "make_yaw_prior",
+    "robust_noise",
     "stance_headings",
     "stream_headings",
     "tilt_compensated_heading",
