@@ -35,12 +35,14 @@ yaw is undefined; ``h²`` is floored at :data:`MIN_HORIZONTAL_SQ` so the factor
 stays finite there (it then carries almost no information).
 
 Speed: the error function is a Python callback (``gtsam.CustomFactor``). Alone it
-costs ~10 µs per linearisation, but inside an optimiser GTSAM hands the callback a
-``Values`` that the Python binding copies whole on every call, so each evaluation
-costs O(number of variables): ~4.5 ms per factor in a 5-minute walk's graph of
-11 000 variables (measured in ``benchmarks/bench_factors.py``: 267 factors made
-one LM linearisation 1.3 s instead of 0.07 s). For large graphs use
-:func:`make_yaw_prior`, the same measurement as a built-in ``PriorFactorPose3``.
+costs ~10 µs per linearisation, but inside an optimiser the callback's cost grows
+linearly with the number of variables in the graph (consistent with the binding
+copying the optimiser's ``Values`` for every call): in
+``benchmarks/bench_factors.py`` 300 such factors on an 11 000-pose graph (the size
+of a 5-minute walk's) made one Levenberg-Marquardt iteration 3.2 s instead of
+0.18 s, i.e. a few ms per factor evaluation. For large graphs use
+:func:`make_yaw_prior`, the same measurement as a built-in ``PriorFactorPose3``
+(0.28 s per iteration there).
 
 Built-in equivalent (:func:`make_yaw_prior`)
 --------------------------------------------
