@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numba
 import numpy as np
 
 from footnav.data.model import ImuStream, Recording, intervals
@@ -148,17 +149,48 @@ def _moving_mean(x: np.ndarray, w: int) -> np.ndarray:
     return np.concatenate([np.repeat(m[:1], pad_lo, axis=0), m, np.repeat(m[-1:], pad_hi, axis=0)])
 
 
+@numba.njit(cache=True, nogil=True)
+def _quiet_kernel(a, w, rel):
+    """Centred ``w``-sample window over (N, 3) ``a``: True where the summed
+    per-axis standard deviation is below ``rel`` × the norm of the window mean.
+    Windows are clipped to the series at both ends (same as :func:`_moving_mean`)."""
+    n = a.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    w = min(w, n)
+    lo_pad = (w - 1) // 2
+    s = np.zeros(3)
+    q = np.zeros(3)
+    for i in range(w):
+        for k in range(3):
+            s[k] += a[i, k]
+            q[k] += a[i, k] * a[i, k]
+    last_start = n - w
+    for i in range(n):
+        start = min(max(i - lo_pad, 0), last_start)
+        # slide the window from its previous start to ``start``
+        if i > 0:
+            prev = min(max(i - 1 - lo_pad, 0), last_start)
+            if start != prev:
+                for k in range(3):
+                    s[k] += a[start + w - 1, k] - a[prev, k]
+                    q[k] += a[start + w - 1, k] ** 2 - a[prev, k] ** 2
+        var = 0.0
+        m2 = 0.0
+        for k in range(3):
+            m = s[k] / w
+            var += max(q[k] / w - m * m, 0.0)
+            m2 += m * m
+        norm = np.sqrt(m2)
+        out[i] = norm > 0 and np.sqrt(var) < rel * norm
+    return out
+
+
 def _accel_quiet(stream: ImuStream, window_s: float) -> np.ndarray:
     """Samples whose accelerometer barely moves (relative to its own magnitude):
     unit-agnostic, so it also works when the units are wrong."""
     fs = stream.measured_rate_hz if np.isfinite(stream.measured_rate_hz) else 100.0
     w = max(3, int(round(window_s * fs)))
-    a = stream.accel
-    mean = _moving_mean(a, w)
-    var = _moving_mean(a * a, w) - mean * mean
-    sd = np.sqrt(np.clip(var.sum(axis=1), 0, None))
-    norm = np.linalg.norm(mean, axis=1)
-    return (sd < 0.025 * norm) & (norm > 0)
+    return _quiet_kernel(np.ascontiguousarray(stream.accel, dtype=np.float64), w, 0.025)
 
 
 def find_static_periods(
@@ -201,10 +233,11 @@ def _quiet_intervals(stream: ImuStream) -> np.ndarray:
     return iv[(iv[:, 1] - iv[:, 0]) >= max(3, 0.3 * fs)]
 
 
-def check_units(stream: ImuStream, path=None) -> None:
+def check_units(stream: ImuStream, path=None, rest: float | None | str = "compute") -> None:
     """:class:`DataError` when the accelerometer is evidently not in m/s² or the
-    gyro evidently not in rad/s, saying which unit was probably meant."""
-    g = rest_gravity(stream)
+    gyro evidently not in rad/s, saying which unit was probably meant.
+    ``rest``: the stream's :func:`rest_gravity` if already known."""
+    g = rest_gravity(stream) if rest == "compute" else rest
     where = f"stream {stream.name!r}"
     if g is None:
         # no rest period: only a magnitude that cannot be m/s² in any motion is an error
@@ -229,9 +262,9 @@ def check_units(stream: ImuStream, path=None) -> None:
         )
 
 
-def unit_warnings(stream: ImuStream) -> list[str]:
+def unit_warnings(stream: ImuStream, rest: float | None | str = "compute") -> list[str]:
     """A rest magnitude a few per cent off gravity: a scale-factor error."""
-    g = rest_gravity(stream)
+    g = rest_gravity(stream) if rest == "compute" else rest
     if g is None:
         return [f"stream {stream.name!r}: no rest period found (≥ 0.3 s still); accelerometer units not checked at rest"]
     if abs(g / GRAVITY - 1.0) > 0.02:
@@ -272,9 +305,10 @@ def validate_stream(stream: ImuStream, path=None, check_unit: bool = True) -> li
     check_finite(stream.accel, f"stream {stream.name!r} accel", path, ["accel_x", "accel_y", "accel_z"])
     if stream.mag is not None:
         check_finite(stream.mag, f"stream {stream.name!r} mag", path, ["mag_x", "mag_y", "mag_z"])
+    rest = rest_gravity(stream) if check_unit else None
     if check_unit:
-        check_units(stream, path)
-    return timing_warnings(stream) + saturation_warnings(stream) + (unit_warnings(stream) if check_unit else [])
+        check_units(stream, path, rest)
+    return timing_warnings(stream) + saturation_warnings(stream) + (unit_warnings(stream, rest) if check_unit else [])
 
 
 def validate_recording(rec: Recording, check_unit: bool = True) -> list[str]:

@@ -28,134 +28,155 @@ _POW10 = np.array([float(f"1e{k}") for k in range(309)])  # correctly rounded po
 _OK, _BAD_CHAR, _FEW_COLS, _MANY_COLS, _EMPTY_FIELD = 0, 1, 2, 3, 4
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, boundscheck=False)
 def _parse_kernel(buf, pos, ncols, delim, alt_delim, out, pow10):
     """Parse rows from ``buf[pos:]`` into ``out`` (flat, row-major).
 
     Returns (n_rows, status, error_row, error_col, error_pos). ``alt_delim`` is a
     second accepted separator (pass ``delim`` again for none); spaces and tabs
-    around fields are skipped when neither separator is one of them.
+    around fields are skipped when neither separator is one of them. Up to 19
+    significant digits go into an unsigned 64-bit mantissa; trailing zeros of the
+    fraction are stripped so ``5.695000000000000000e+03`` is exact.
     """
     n = buf.shape[0]
     row = 0
     maxrows = out.shape[0] // ncols
     while pos < n:
-        # skip blank lines (\n or \r\n)
         c = buf[pos]
         if c == 10 or c == 13:
             pos += 1
             continue
         if row >= maxrows:
             return row, _MANY_COLS, row, 0, pos
+        base = row * ncols
         col = 0
         while True:
-            # leading blanks
-            while pos < n and (buf[pos] == 32 or buf[pos] == 9) and buf[pos] != delim and buf[pos] != alt_delim:
+            c = buf[pos] if pos < n else np.uint8(10)
+            while (c == 32 or c == 9) and c != delim and c != alt_delim:
                 pos += 1
-            neg = False
-            if pos < n and (buf[pos] == 45 or buf[pos] == 43):
-                neg = buf[pos] == 45
+                c = buf[pos] if pos < n else np.uint8(10)
+            neg = c == 45
+            if neg or c == 43:
                 pos += 1
-            mant = np.int64(0)
-            ndig = 0
-            exp10 = 0
-            extra = 0
+            mant = np.uint64(0)
             digits = 0
-            while pos < n and 48 <= buf[pos] <= 57:
-                digits += 1
-                if ndig < 18:
-                    mant = mant * 10 + (buf[pos] - 48)
-                    if mant != 0:
-                        ndig += 1
+            exp10 = 0
+            last = np.uint8(1)
+            while pos < n:
+                d = np.uint8(buf[pos] - np.uint8(48))
+                if d > 9:
+                    break
+                if digits < 19:
+                    mant = mant * np.uint64(10) + np.uint64(d)
                 else:
-                    extra += 1
+                    exp10 += 1
+                digits += 1
                 pos += 1
             if pos < n and buf[pos] == 46:
                 pos += 1
-                while pos < n and 48 <= buf[pos] <= 57:
-                    digits += 1
-                    if ndig < 18:
-                        mant = mant * 10 + (buf[pos] - 48)
-                        if mant != 0:
-                            ndig += 1
+                while pos < n:
+                    d = np.uint8(buf[pos] - np.uint8(48))
+                    if d > 9:
+                        break
+                    if digits < 19:
+                        mant = mant * np.uint64(10) + np.uint64(d)
                         exp10 -= 1
+                        last = d
+                    digits += 1
                     pos += 1
-            exp10 += extra
+            special = False
             value = 0.0
-            if digits > 0:
-                if pos < n and (buf[pos] == 101 or buf[pos] == 69):
-                    pos += 1
-                    eneg = False
-                    if pos < n and (buf[pos] == 45 or buf[pos] == 43):
-                        eneg = buf[pos] == 45
-                        pos += 1
-                    e = 0
-                    edig = 0
-                    while pos < n and 48 <= buf[pos] <= 57:
-                        if e < 10000:
-                            e = e * 10 + (buf[pos] - 48)
-                        edig += 1
-                        pos += 1
-                    if edig == 0:
-                        return row, _BAD_CHAR, row, col, pos
-                    exp10 += -e if eneg else e
-                while mant != 0 and mant % 10 == 0 and exp10 < 0:
-                    mant //= 10
-                    exp10 += 1
-                value = float(mant)
-                if exp10 < 0:
-                    k = -exp10
-                    while k > 308:
-                        value /= 1e308
-                        k -= 308
-                    value /= pow10[k]
-                elif exp10 > 0:
-                    k = exp10
-                    if k > 308:
-                        value = np.inf if mant != 0 else 0.0
-                    else:
-                        value *= pow10[k]
-                if neg:
-                    value = -value
-            else:
-                # nan / inf words
+            if digits == 0:
                 p = pos
                 if p + 2 < n and (buf[p] | 32) == 110 and (buf[p + 1] | 32) == 97 and (buf[p + 2] | 32) == 110:
                     value = np.nan
                     pos = p + 3
+                    special = True
                 elif p + 2 < n and (buf[p] | 32) == 105 and (buf[p + 1] | 32) == 110 and (buf[p + 2] | 32) == 102:
                     value = -np.inf if neg else np.inf
                     pos = p + 3
                     if pos + 4 < n and (buf[pos] | 32) == 105:  # "infinity"
                         pos += 5
+                    special = True
+                elif pos >= n or buf[pos] == delim or buf[pos] == alt_delim or buf[pos] == 10 or buf[pos] == 13:
+                    return row, _EMPTY_FIELD, row, col, pos
                 else:
-                    if pos >= n or buf[pos] == delim or buf[pos] == alt_delim or buf[pos] == 10 or buf[pos] == 13:
-                        return row, _EMPTY_FIELD, row, col, pos
                     return row, _BAD_CHAR, row, col, pos
-            # trailing blanks
-            while pos < n and (buf[pos] == 32 or buf[pos] == 9) and buf[pos] != delim and buf[pos] != alt_delim:
+            if not special and pos < n and (buf[pos] | 32) == 101:
                 pos += 1
+                eneg = False
+                if pos < n and (buf[pos] == 45 or buf[pos] == 43):
+                    eneg = buf[pos] == 45
+                    pos += 1
+                e = 0
+                ed = 0
+                while pos < n:
+                    d = np.uint8(buf[pos] - np.uint8(48))
+                    if d > 9:
+                        break
+                    if e < 10000:
+                        e = e * 10 + d
+                    ed += 1
+                    pos += 1
+                if ed == 0:
+                    return row, _BAD_CHAR, row, col, pos
+                exp10 += -e if eneg else e
+            if special:
+                pass
+            else:
+                if last == 0:
+                    while mant != 0 and mant % np.uint64(10) == 0 and exp10 < 0:
+                        mant //= np.uint64(10)
+                        exp10 += 1
+                value = float(mant)
+            if special:
+                pass
+            elif exp10 < 0:
+                k = -exp10
+                while k > 308:
+                    value /= 1e308
+                    k -= 308
+                value /= pow10[k]
+            elif exp10 > 0:
+                if exp10 > 308:
+                    value = np.inf if mant != 0 else 0.0
+                else:
+                    value *= pow10[exp10]
+            if neg and not special:
+                value = -value
+            c = buf[pos] if pos < n else np.uint8(10)
+            while (c == 32 or c == 9) and c != delim and c != alt_delim:
+                pos += 1
+                c = buf[pos] if pos < n else np.uint8(10)
             if col < ncols:
-                out[row * ncols + col] = value
+                out[base + col] = value
             col += 1
-            if pos >= n or buf[pos] == 10 or buf[pos] == 13:
-                if col < ncols:
-                    return row, _FEW_COLS, row, col, pos
-                if col > ncols:
-                    return row, _MANY_COLS, row, col, pos
-                if pos < n and buf[pos] == 13:
-                    pos += 1
-                if pos < n and buf[pos] == 10:
-                    pos += 1
-                break
-            if buf[pos] == delim or buf[pos] == alt_delim:
+            if c == delim or c == alt_delim:
                 pos += 1
                 if col >= ncols:
                     return row, _MANY_COLS, row, col, pos
                 continue
+            if c == 10 or c == 13:
+                if col != ncols:
+                    return row, _FEW_COLS if col < ncols else _MANY_COLS, row, col, pos
+                if c == 13:
+                    pos += 1
+                if pos < n and buf[pos] == 10:
+                    pos += 1
+                break
             return row, _BAD_CHAR, row, col, pos
         row += 1
     return row, _OK, -1, -1, pos
+
+
+@numba.njit(cache=True, nogil=True)
+def count_newlines(buf) -> int:
+    """Number of ``\n`` bytes (without allocating a mask as ``buf == 10`` would)."""
+    c = 0
+    for i in range(buf.shape[0]):
+        if buf[i] == 10:
+            c += 1
+    return c
 
 
 def parse_numeric(
@@ -177,11 +198,13 @@ def parse_numeric(
     buf = np.frombuffer(data, dtype=np.uint8)
     if ncols < 1:
         raise DataError("no columns to read", path=path)
-    nlines = int(np.count_nonzero(buf == 10)) + 1
-    out = np.empty(nlines * ncols, dtype=np.float64)
     d = ord(delimiter)
     a = ord(alt_delimiter) if alt_delimiter else d
+    nlines = int(count_newlines(buf)) + 1
+    out = np.empty(nlines * ncols, dtype=np.float64)
     nrows, status, erow, ecol, epos = _parse_kernel(buf, 0, ncols, d, a, out, _POW10)
+    if status == _OK:
+        return out[: nrows * ncols].reshape(nrows, ncols)
     if status != _OK:
         line = first_line + int(np.count_nonzero(buf[:epos] == 10))
         # a newline consumed as end of the offending row belongs to that row
@@ -211,7 +234,7 @@ def parse_numeric(
     return out[: nrows * ncols].reshape(nrows, ncols)
 
 
-def split_header(data: bytes, n_header_lines: int, path: str | Path | None = None) -> tuple[list[str], bytes]:
+def split_header(data: bytes, n_header_lines: int, path: str | Path | None = None) -> tuple[list[str], memoryview]:
     """The first ``n_header_lines`` decoded lines and the remaining bytes."""
     pos = 0
     lines = []
@@ -224,11 +247,27 @@ def split_header(data: bytes, n_header_lines: int, path: str | Path | None = Non
         except UnicodeDecodeError:
             raise DataError("header is not text (binary file?)", path=path, line=len(lines) + 1) from None
         pos = nl + 1
-    return lines, data[pos:]
+    return lines, memoryview(data)[pos:]  # no copy of a big body
 
 
-def read_bytes(path: str | Path) -> bytes:
+MMAP_MIN_BYTES = 1 << 20
+
+
+def read_bytes(path: str | Path):
+    """The file's bytes: ``bytes`` for small files, a read-only ``mmap`` (no copy;
+    supports ``find``, slicing and the buffer protocol) from 1 MiB up. The map is
+    closed when the last reference goes."""
     try:
+        size = Path(path).stat().st_size
+        if size >= MMAP_MIN_BYTES:
+            import mmap
+
+            with open(path, "rb") as fh:
+                flags = mmap.MAP_SHARED | getattr(mmap, "MAP_POPULATE", 0)
+                try:
+                    return mmap.mmap(fh.fileno(), 0, flags=flags, prot=mmap.PROT_READ)
+                except (AttributeError, TypeError, ValueError, OSError):
+                    return mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
         return Path(path).read_bytes()
     except OSError as exc:
         raise DataError(f"cannot read file ({exc.strerror})", path=path) from None

@@ -121,7 +121,8 @@ def read(path: Path, **options) -> Recording:
             mag = values[:, [chans[c] for c in lay["mag"]]]
         unit = "g"
         if layout == "compensated":
-            med = float(np.median(np.linalg.norm(accel[np.all(np.isfinite(accel), axis=1)], axis=1)))
+            head_rows = accel[: min(len(accel), 20000)]
+            med = float(np.median(np.linalg.norm(head_rows[np.all(np.isfinite(head_rows), axis=1)], axis=1)))
             unit = "m/s^2" if med > 4.0 else "g"
         if unit == "g":
             accel = accel * G0

@@ -35,7 +35,7 @@ import numpy as np
 from footnav.data.model import ImuStream, Recording, SourceInfo
 from footnav.data.readers import Reader, register
 from footnav.data.readers._common import G0, finish
-from footnav.data.readers._fastcsv import _POW10, head
+from footnav.data.readers._fastcsv import _POW10, count_newlines, head
 from footnav.errors import DataError
 
 FORMAT = "yei-3space-txt"
@@ -212,7 +212,8 @@ def iter_chunks(path: str | Path, chunk_bytes: int = DEFAULT_CHUNK) -> Iterator[
                     continue
             part, rest = data[:cut], data[cut:]
             buf = np.frombuffer(part, dtype=np.uint8)
-            nmax = int(np.count_nonzero(buf == 10)) + 1
+            nlines = int(count_newlines(buf))
+            nmax = nlines + 1
             datekey = np.empty(nmax, np.int64)
             tod = np.empty(nmax, np.float64)
             values = np.empty((nmax, NVALUES), np.float64)
@@ -227,7 +228,7 @@ def iter_chunks(path: str | Path, chunk_bytes: int = DEFAULT_CHUNK) -> Iterator[
                     _MANY: f"line has more than the {NVALUES} values",
                 }[status]
                 raise DataError(msg, path=path, line=lineno, column=col)
-            lines_before += int(np.count_nonzero(buf == 10))
+            lines_before += nlines
             if rows:
                 yield datekey[:rows].copy(), tod[:rows].copy(), values[:rows].copy()
             del buf, datekey, tod, values, part
