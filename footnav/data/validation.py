@@ -308,7 +308,22 @@ def validate_stream(stream: ImuStream, path=None, check_unit: bool = True) -> li
     rest = rest_gravity(stream) if check_unit else None
     if check_unit:
         check_units(stream, path, rest)
-    return timing_warnings(stream) + saturation_warnings(stream) + (unit_warnings(stream, rest) if check_unit else [])
+    return (timing_warnings(stream) + saturation_warnings(stream) + (unit_warnings(stream, rest) if check_unit else [])
+            + frame_warnings(stream))
+
+
+def frame_warnings(stream: ImuStream) -> list[str]:
+    """A warning when the gyro turns gravity the wrong way (see :func:`gyro_accel_agreement`)."""
+    if stream.n_samples < 10:
+        return []
+    d = gyro_accel_agreement(stream, max_pairs=60)
+    if d["pairs"] >= 10 and d["as_read"] > 1.5 * d["negated"]:
+        return [
+            f"stream {stream.name!r}: the gyro turns the measured gravity direction the wrong way "
+            f"(median error {d['as_read']:.1f}° as read vs {d['negated']:.1f}° negated over {d['pairs']} "
+            "rest-to-rest intervals): mirrored axis, swapped axes or a sign convention mismatch?"
+        ]
+    return []
 
 
 def validate_recording(rec: Recording, check_unit: bool = True) -> list[str]:
@@ -357,6 +372,7 @@ __all__ = [
     "check_timestamps",
     "check_units",
     "find_static_periods",
+    "gyro_accel_agreement",
     "merge_duplicate_times",
     "resample_recording",
     "resample_uniform",
@@ -398,3 +414,61 @@ def resample_recording(rec: Recording, rate_hz: float) -> Recording:
     meta = dict(rec.metadata)
     meta["resampled_hz"] = float(rate_hz)
     return dataclasses.replace(rec, streams=tuple(streams), truth=truth, metadata=meta)
+
+
+@numba.njit(cache=True, nogil=True)
+def _integrate_rotation(gyro, t, a, b, sign):
+    """Rotation matrix R = Π exp([sign·ω dt]×) over samples a..b-1 (body frame at
+    ``a`` → body frame at ``b``)."""
+    R = np.eye(3)
+    for k in range(a, b):
+        dt = t[k + 1] - t[k]
+        wx, wy, wz = sign * gyro[k, 0] * dt, sign * gyro[k, 1] * dt, sign * gyro[k, 2] * dt
+        th = np.sqrt(wx * wx + wy * wy + wz * wz)
+        K = np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
+        if th < 1e-12:
+            E = np.eye(3) + K
+        else:
+            E = np.eye(3) + np.sin(th) / th * K + (1 - np.cos(th)) / (th * th) * (K @ K)
+        R = R @ E
+    return R
+
+
+def gyro_accel_agreement(stream: ImuStream, max_gap_s: float = 3.0, max_pairs: int = 200) -> dict:
+    """Do gyro and accelerometer share one right-handed frame with consistent signs?
+
+    Between consecutive rest periods the gyro, integrated, must turn the gravity
+    direction seen at the first rest into the one seen at the next:
+    ``f_b2 ≈ Rᵀ f_b1`` with ``R = Π exp([ω dt]×)``. Returns the median angle error
+    (degrees) with the gyro as read (``as_read``) and with the gyro negated
+    (``negated``, what a mirrored axis or a gravity-instead-of-specific-force sign
+    flip on one sensor would look like), and the number of rest-to-rest pairs
+    used. ``as_read`` far above ``negated`` means the axes or signs disagree.
+    """
+    t, g, a = stream.t, np.ascontiguousarray(stream.gyro), stream.accel
+    fs = stream.measured_rate_hz
+    w = max(1, int(round(0.05 * fs)))
+    gn = _moving_mean(np.linalg.norm(g, axis=1)[:, None], w)[:, 0]
+    an = np.linalg.norm(a, axis=1)
+    iv = intervals((gn < 0.6) & (np.abs(an - np.median(an[gn < 0.6]) if np.any(gn < 0.6) else an) < 0.6))
+    iv = iv[(iv[:, 1] - iv[:, 0]) >= max(3, int(0.05 * fs))]
+    errs = {1.0: [], -1.0: []}
+    pairs = 0
+    for (s0, e0), (s1, e1) in zip(iv[:-1], iv[1:]):
+        if t[s1] - t[e0 - 1] > max_gap_s:
+            continue
+        f1 = a[max(s0, e0 - 5) : e0].mean(axis=0)
+        f2 = a[s1 : min(e1, s1 + 5)].mean(axis=0)
+        # only pairs where the foot's attitude changed measurably carry information
+        if np.degrees(np.arccos(np.clip(f1 @ f2 / np.linalg.norm(f1) / np.linalg.norm(f2), -1, 1))) < 2.0:
+            continue
+        for sign in (1.0, -1.0):
+            R = _integrate_rotation(g, t, e0 - 1, s1, sign)
+            p = R.T @ f1
+            cosang = p @ f2 / np.linalg.norm(p) / np.linalg.norm(f2)
+            errs[sign].append(np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0))))
+        pairs += 1
+        if pairs >= max_pairs:
+            break
+    med = {k: float(np.median(v)) if v else float("nan") for k, v in errs.items()}
+    return {"as_read": med[1.0], "negated": med[-1.0], "pairs": pairs}

@@ -20,7 +20,7 @@ import scipy.io
 
 from footnav.data.datasets import shared_datasets_dir
 from footnav.data.readers import detect_format, load_recording
-from footnav.data.validation import GRAVITY, rest_gravity, validate_recording
+from footnav.data.validation import GRAVITY, gyro_accel_agreement, rest_gravity, validate_recording
 
 ROOT = shared_datasets_dir()
 pytestmark = pytest.mark.skipif(ROOT is None, reason="shared datasets folder not found")
@@ -139,6 +139,7 @@ def check_file(rel: str) -> None:
         assert abs(g / GRAVITY - 1.0) < tol, f"{rel} {st.name}: rest magnitude {g:.3f}"
         if tol > 0.02 and rest_gravity(st) is not None and abs(g / GRAVITY - 1) > 0.02:
             assert any("scale-factor" in w for w in validate_recording(rec))
+        assert not any("wrong way" in w for w in validate_recording(rec))
         # gyro in rad/s: a foot turns at a few rad/s, never hundreds
         assert 0.3 < np.percentile(np.linalg.norm(st.gyro, axis=1), 99) < 40.0
     kinds = set(rec.truth.kinds) if rec.truth is not None else set()
@@ -213,3 +214,31 @@ def test_voisard_step_events_follow_packet_counter():
         inside[a:b] = True
     assert g[inside].mean() > 3 * g[~inside].mean()
     assert rec.source.licence.startswith("AGPL")
+
+
+FRAME_FILES = {
+    "pyshoe-vicon": ["2017-11-22-11-22-03.mat", "2017-11-27-11-24-07.mat", "2018-02-09-11-29-43.mat"],
+    "llio-own": ["SensorConnectData_31.csv", "SensorConnectData_42.csv", "SensorConnectData_33.csv"],
+    "xio-gait-tracking": ["short_walk.csv"],
+    "xio-ximu": ["straightLine_CalInertialAndMag.csv", "spiralStairs_CalInertialAndMag.csv"],
+    "gaitmap-example": ["imu_sample.csv", "imu_sample_healthy_stair_up.csv"],
+    "openshoe": ["OpenShoeDataSet.txt"],
+    "zupt-aided-ins": ["square2.mat"],
+    "voisard-gait": ["1-1_lf.txt", "1-1_rf.txt", "4-2_rf.txt", "7-2_lf.txt"],
+}
+
+
+@pytest.mark.parametrize("folder", sorted(FRAME_FILES))
+def test_gyro_and_accel_share_a_frame(folder):
+    """Per source: integrating the gyro between rests turns gravity the way the
+    accelerometer sees it (sign/axis-order check; the negated gyro does worse)."""
+    as_read, negated = [], []
+    for name in FRAME_FILES[folder]:
+        for st in load_recording(ROOT / folder / name).streams:
+            d = gyro_accel_agreement(st)
+            if d["pairs"]:
+                as_read.append(d["as_read"])
+                negated.append(d["negated"])
+    assert as_read
+    assert np.median(as_read) < 8.0
+    assert np.median(as_read) < 0.8 * np.median(negated)

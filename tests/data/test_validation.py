@@ -125,3 +125,21 @@ def test_resample_uniform_and_truth_indices():
     assert rr.truth.zero_velocity["x"].sum() == pytest.approx(150, abs=1)
     with pytest.raises(DataError):
         resample_uniform(s, 0)
+
+
+def test_gyro_accel_agreement_detects_a_mirrored_gyro():
+    from footnav.data.readers import load_recording
+    from footnav.data.validation import frame_warnings, gyro_accel_agreement
+    from tests.conftest import require_dataset
+
+    d = require_dataset("pyshoe-vicon")
+    s = load_recording(d / "2017-11-22-11-22-03.mat").primary
+    ok = gyro_accel_agreement(s)
+    assert ok["pairs"] >= 10 and ok["as_read"] < 10.0 and ok["as_read"] < 0.3 * ok["negated"]
+    assert frame_warnings(s) == []
+    # swap gyro x and y (a left-handed gyro frame): the check flags it
+    bad = dataclasses.replace(s, gyro=s.gyro[:, [1, 0, 2]])
+    b = gyro_accel_agreement(bad)
+    assert b["as_read"] > 3 * ok["as_read"]
+    flipped = dataclasses.replace(s, gyro=-s.gyro)
+    assert any("wrong way" in w for w in frame_warnings(flipped))
