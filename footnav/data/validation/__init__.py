@@ -1,0 +1,99 @@
+"""Checks shared by the readers: timestamps, finiteness, units, saturation, statics.
+
+Hard problems (a recording that would give a silently wrong answer) raise
+:class:`~footnav.errors.DataError` naming the file and sample; soft ones (gaps,
+rate drops, saturation) are returned as warning strings, which ``footnav info``
+prints and readers keep in ``Recording.metadata["warnings"]``.
+
+Units are checked from physics: at rest the specific force has the magnitude of
+gravity (9.81 m/s² — a median near 1 means the file is in g), and a foot's angular
+rate peaks at a few rad/s (tens of "rad/s" means deg/s).
+
+The checks live in :mod:`.timing` (timestamps, values, resampling) and
+:mod:`.motion` (rest periods, units, saturation, frame agreement); this module
+combines them.
+"""
+
+from __future__ import annotations
+
+from footnav.data.model import ImuStream, Recording
+from footnav.data.validation.motion import (
+    GRAVITY,
+    UNIT_TOLERANCE,
+    check_units,
+    find_static_periods,
+    frame_warnings,
+    gyro_accel_agreement,
+    rest_gravity,
+    saturation_warnings,
+    unit_warnings,
+)
+from footnav.data.validation.timing import (
+    check_finite,
+    check_timestamps,
+    merge_duplicate_times,
+    resample_recording,
+    resample_uniform,
+    timing_report,
+    timing_warnings,
+)
+from footnav.errors import DataError
+
+
+def validate_stream(stream: ImuStream, path=None, check_unit: bool = True) -> list[str]:
+    """All checks for one stream; raises on hard problems, returns warnings."""
+    check_timestamps(stream.t, path)
+    check_finite(stream.gyro, f"stream {stream.name!r} gyro", path, ["gyro_x", "gyro_y", "gyro_z"])
+    check_finite(stream.accel, f"stream {stream.name!r} accel", path, ["accel_x", "accel_y", "accel_z"])
+    if stream.mag is not None:
+        check_finite(stream.mag, f"stream {stream.name!r} mag", path, ["mag_x", "mag_y", "mag_z"])
+    rest = rest_gravity(stream) if check_unit else None
+    if check_unit:
+        check_units(stream, path, rest)
+    return (timing_warnings(stream) + saturation_warnings(stream) + (unit_warnings(stream, rest) if check_unit else [])
+            + frame_warnings(stream))
+
+
+
+def validate_recording(rec: Recording, check_unit: bool = True) -> list[str]:
+    """Validate every stream and the truth's indices; returns the warnings (the
+    reader's own ``metadata["warnings"]`` first)."""
+    path = rec.source.path or None
+    warnings = list(rec.metadata.get("warnings", []))
+    for s in rec.streams:
+        for w in validate_stream(s, path, check_unit):
+            if w not in warnings:
+                warnings.append(w)
+    tr = rec.truth
+    n = rec.primary.n_samples
+    if tr is not None:
+        for key in ("footprint_indices", "step_events"):
+            idx = getattr(tr, key)
+            if idx is not None and len(idx) and (idx.min() < 0 or idx.max() >= n):
+                raise DataError(f"truth {key} index {int(idx.max())} outside the {n} samples", path=path)
+        for label, flags in tr.zero_velocity.items():
+            if len(flags) != n:
+                raise DataError(f"zero-velocity label {label!r} has {len(flags)} samples, stream has {n}", path=path)
+    return warnings
+
+
+__all__ = [
+    "GRAVITY",
+    "UNIT_TOLERANCE",
+    "check_finite",
+    "check_timestamps",
+    "check_units",
+    "find_static_periods",
+    "frame_warnings",
+    "gyro_accel_agreement",
+    "merge_duplicate_times",
+    "resample_recording",
+    "resample_uniform",
+    "rest_gravity",
+    "saturation_warnings",
+    "timing_report",
+    "timing_warnings",
+    "unit_warnings",
+    "validate_recording",
+    "validate_stream",
+]
