@@ -1,10 +1,12 @@
 """Speed of the graph smoother end to end: ``python benchmarks/bench_graph.py``.
 
-A 5-minute single-IMU walk at 200 Hz (pyshoe-vicon walking trials concatenated,
-timestamps made continuous) and the same walk as a 4-IMU array (each unit the
-walk seen through a different mounting rotation, plus white noise). Prints the
-total and the breakdown (detection, initialise, preintegration, build, solve,
-output) of the best of a few runs, with and without marginal covariances.
+Inputs: the simulator's 5-minute ``track`` walk at 200 Hz (footnav.data.simulate,
+3DM-GX5-25 error model, one logger for the whole bracket) as a single IMU and as
+the 2×2 bracket of 4 IMUs (mountings and lever arms of the bracket); and, as a
+real-data check, pyshoe-vicon walking trials concatenated to 5 minutes (their
+joins are not continuous, so LM needs more iterations there). Prints the total
+and the breakdown (detection, initialise, preintegration, build, solve, output) of
+the best of a few runs, with and without marginal covariances.
 """
 
 from __future__ import annotations
@@ -61,23 +63,29 @@ def bench(label: str, rec: Recording, repeats: int = 3, **settings) -> None:
         traj = est.estimate(rec)
         total = time.perf_counter() - t0
         if best is None or total < best[0]:
-            best = (total, dict(est.timing_), est.keyframes_.n, traj.n_samples)
-    total, timing, nkf, n = best
+            best = (total, dict(est.timing_), est.keyframes_.n, traj.n_samples, getattr(est, "iterations_", -1))
+    total, timing, nkf, n, iters = best
     parts = ", ".join(f"{k} {v:.3f}" for k, v in timing.items())
     rt = rec.primary.duration_s / total
-    print(f"{label}: {n} samples, {nkf} keyframes, {total:.3f} s ({rt:.0f}x real time) [{parts}]")
+    print(f"{label}: {n} samples, {nkf} keyframes, {iters} LM iterations, {total:.3f} s ({rt:.0f}x real time) [{parts}]")
 
 
 def main() -> None:
-    stream = five_minute_walk()
-    single = Recording((stream,), metadata={"sensor_model": "3dm-gx3-25"})
+    from footnav.data.simulate import simulate
+
+    sim = simulate("track", n_imus=4, rate_hz=200.0, timing=None, synchronous=True, sensor="3dm-gx5-25", seed=0)
+    single = sim.with_streams(sim.streams[:1])
     # warm the numba caches
-    GraphSmoother(compute_covariance=False).estimate(Recording((stream.slice(0, 4000),)))
-    bench("1 IMU, 5 min, covariances", single)
-    bench("1 IMU, 5 min, no covariances", single, compute_covariance=False)
-    arr = array_of(stream)
-    bench("4 IMUs, 5 min, covariances", arr, repeats=1)
-    bench("4 IMUs, 5 min, no covariances", arr, repeats=1, compute_covariance=False)
+    GraphSmoother(compute_covariance=False).estimate(single.with_streams([single.primary.slice(0, 4000)]))
+    print(f"simulated track: {sim.primary.duration_s:.0f} s at 200 Hz")
+    bench("1 IMU, covariances", single)
+    bench("1 IMU, no covariances", single, compute_covariance=False)
+    bench("4 IMUs, covariances", sim, repeats=2)
+    bench("4 IMUs, no covariances", sim, repeats=2, compute_covariance=False)
+    real = Recording((five_minute_walk(),), metadata={"sensor_model": "3dm-gx3-25"})
+    print("pyshoe-vicon trials concatenated:")
+    bench("1 IMU, covariances", real)
+    bench("1 IMU, no covariances", real, compute_covariance=False)
 
 
 if __name__ == "__main__":

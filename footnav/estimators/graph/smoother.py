@@ -39,6 +39,9 @@ from footnav.rotations import level_attitude, matrix_to_quat, quat_to_matrix
 from footnav.sensors import SENSOR_MODELS, sensor_model
 
 
+#: smallest bias change allowed between gait cycles (accel m/s², gyro rad/s), 1 σ
+BIAS_STEP_FLOOR = (1e-4, 1e-5)
+
 #: SHOE threshold of the default detector. Higher than the EKF's (3.9e7): the
 #: smoother tolerates false stances through its rate-dependent ZUPT sigma better
 #: than it tolerates missed stances at a run (measured on pyshoe-vicon).
@@ -93,6 +96,8 @@ class GraphSmoother(Estimator):
 
     name: ClassVar[str] = "graph"
     supports_arrays: ClassVar[bool] = True
+    #: per-sample gain pulling the dead-reckoned tilt towards gravity in stance
+    _init_tilt_gain: ClassVar[float] = 0.002
 
     detector: ZeroVelocityDetector = field(default_factory=_default_detector)
     sensor: str = "auto"
@@ -229,7 +234,7 @@ class GraphSmoother(Estimator):
         c, s_ = np.cos(self.initial_yaw - yaw_b), np.sin(self.initial_yaw - yaw_b)
         Rz = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
         R0_s = Rz @ R0_s
-        Rs, vs, ps = zupt_dead_reckoning(t, np.ascontiguousarray(prim.gyro), np.ascontiguousarray(prim.accel), stance, R0_s, g, 0.05)
+        Rs, vs, ps = zupt_dead_reckoning(t, np.ascontiguousarray(prim.gyro), np.ascontiguousarray(prim.accel), stance, R0_s, g, self._init_tilt_gain)
         idx = kfs.index
         R_nb = Rs[idx] @ R_bs[0].T
         p_b = ps[idx] - R_nb @ levers[0]
@@ -269,7 +274,10 @@ class GraphSmoother(Estimator):
                 tb = t[idx[starts]]
                 for b in range(n_bias - 1):
                     dtb = max(float(tb[b + 1] - tb[b]), 1e-3)
-                    sig = np.r_[np.full(3, noise.accel_bias_rw), np.full(3, noise.gyro_bias_rw)] * np.sqrt(dtb)
+                    # floored: a navigation-grade random walk over a short cycle makes the
+                    # information ~1e12 and the marginals numerically indeterminate
+                    sig = np.maximum(np.r_[np.full(3, noise.accel_bias_rw), np.full(3, noise.gyro_bias_rw)] * np.sqrt(dtb),
+                                     np.r_[np.full(3, BIAS_STEP_FLOOR[0]), np.full(3, BIAS_STEP_FLOOR[1])])
                     graph.add(gtsam.BetweenFactorConstantBias(B(si, b), B(si, b + 1), gtsam.imuBias.ConstantBias(), gtsam.noiseModel.Diagonal.Sigmas(sig)))
             bsig = np.r_[np.full(3, noise.accel_bias_sigma), np.full(3, noise.gyro_bias_sigma)]
             graph.add(gtsam.PriorFactorConstantBias(B(si, 0), gtsam.imuBias.ConstantBias(), gtsam.noiseModel.Diagonal.Sigmas(bsig)))
@@ -317,7 +325,7 @@ class GraphSmoother(Estimator):
     def _solve(self, graph, values, recording):
         params = gtsam.LevenbergMarquardtParams()
         params.setMaxIterations(self.max_iterations)
-        params.setRelativeErrorTol(1e-6)
+        params.setRelativeErrorTol(1e-3)
         params.setAbsoluteErrorTol(1e-6)
         try:
             opt = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
@@ -384,18 +392,13 @@ class GraphSmoother(Estimator):
             extras[f"bias_t/{s.name}"] = prim.t[kfs.index[rep]]
         position_cov = None
         if marginals is not None:
-            covs = []
-            for k in rep:
-                C = marginals.marginalCovariance(X(int(k)))[3:, 3:]
-                covs.append(R_nb[k] @ C @ R_nb[k].T)
-            idx = kfs.index[rep]
-            position_cov = interpolate_covariances(len(t), idx, np.array(covs))
-            extras["stance_cov_index"] = idx.astype(float)
-            for si, s in enumerate(streams):
-                bo = setup["bias_of"]
-                sig = np.array([np.sqrt(np.diag(marginals.marginalCovariance(B(si, int(bo[k]))))) for k in rep])
-                extras[f"accel_bias_sigma/{s.name}"] = sig[:, :3]
-                extras[f"gyro_bias_sigma/{s.name}"] = sig[:, 3:]
+            try:
+                position_cov = self._marginals(recording, streams, kfs, R_nb, rep, marginals, setup, extras, len(t))
+            except RuntimeError as exc:
+                raise EstimationError(
+                    f"graph: covariance of {recording.name!r} is indeterminate ({type(exc).__name__}); "
+                    "some state is poorly constrained (set compute_covariance=False to skip the marginals)"
+                ) from None
         return Trajectory(
             t=prim.t,
             position=pb,
@@ -407,3 +410,25 @@ class GraphSmoother(Estimator):
             settings=self.get_params(),
             extras=extras,
         )
+
+    def _marginals(self, recording, streams, kfs, R_nb, rep, marginals, setup, extras, n):
+        """Marginal position covariance (NED) at the report keyframes, interpolated to
+        every sample, and the bias sigmas; fills ``extras``."""
+        covs = []
+        for k in rep:
+            C = marginals.marginalCovariance(X(int(k)))[3:, 3:]
+            covs.append(R_nb[k] @ C @ R_nb[k].T)
+        idx = kfs.index[rep]
+        position_cov = interpolate_covariances(n, idx, np.array(covs))
+        extras["stance_cov_index"] = idx.astype(float)
+        bo = setup["bias_of"]
+        for si, s in enumerate(streams):
+            cache: dict[int, np.ndarray] = {}
+            for k in rep:
+                b = int(bo[k])
+                if b not in cache:
+                    cache[b] = np.sqrt(np.diag(marginals.marginalCovariance(B(si, b))))
+            sig = np.array([cache[int(bo[k])] for k in rep])
+            extras[f"accel_bias_sigma/{s.name}"] = sig[:, :3]
+            extras[f"gyro_bias_sigma/{s.name}"] = sig[:, 3:]
+        return position_cov
