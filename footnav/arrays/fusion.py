@@ -24,9 +24,14 @@ Strategies:
   solved by least squares, which cancels any motion common to all), with two from
   each member's variance about its mean over each stance interval.
 * ``robust``: ``weighted``, then per window of ``window_s`` each member's RMS
-  residual against the array's median (per axis, a consensus one bad unit cannot
-  drag along) is compared with the median RMS residual of all members; a member ``s`` times above it is down-weighted
-  by ``(k/s)²`` (``k = inconsistency``) and dropped beyond ``drop_ratio``. Samples
+  residual against a median consensus (per axis, of the other members when there
+  are four or more, of all three otherwise: one bad unit cannot drag it along) is
+  divided by that member's median over all windows (its usual level: deterministic
+  scale-factor and misalignment differences between good units are always there
+  and are not faults); ``ratio`` is that divided by the median of the same over the
+  members in the window (a livelier stretch of walking flags nobody). With
+  ``s = min(own, ratio)``, a member with ``s > k`` (``k = inconsistency``) is
+  down-weighted by ``(k/s)²`` and dropped beyond ``drop_ratio``. Samples
   on a saturated plateau (an axis stuck at its extreme value) get weight 0. With
   two members residuals cannot say which one is wrong: only saturation is handled.
 
@@ -241,9 +246,9 @@ class RobustFusion(WeightedFusion):
     docstring). ``window_s`` s, ``inconsistency`` k, ``drop_ratio``."""
 
     name: ClassVar[str] = "robust"
-    window_s: float = 1.0
-    inconsistency: float = 3.0
-    drop_ratio: float = 10.0
+    window_s: float = 5.0
+    inconsistency: float = 2.5
+    drop_ratio: float = 4.0
 
     def __post_init__(self) -> None:
         if not (self.window_s > 0 and 1.0 <= self.inconsistency <= self.drop_ratio):
@@ -266,15 +271,19 @@ class RobustFusion(WeightedFusion):
 
     def _consistency(self, x: np.ndarray, w0: np.ndarray, w: int) -> np.ndarray:
         M, N, _ = x.shape
-        consensus = np.median(x, axis=0)
-        resid = np.sum((x - consensus[None]) ** 2, axis=2)
+        if M >= 4:  # each member against the median of the others
+            resid = np.stack([np.sum((x[i] - np.median(np.delete(x, i, axis=0), axis=0)) ** 2, axis=1)
+                              for i in range(M)])
+        else:  # three: against the median of all (the odd one out is the extreme)
+            resid = np.sum((x - np.median(x, axis=0)[None]) ** 2, axis=2)
         nwin = int(np.ceil(N / w))
         pad = np.full((M, nwin * w - N), np.nan)
         rms = np.sqrt(np.nanmean(np.concatenate([resid, pad], axis=1).reshape(M, nwin, w), axis=2))
-        med = np.median(rms, axis=0, keepdims=True)
-        ratio = rms / np.maximum(med, 1e-12)
-        factor = np.where(ratio > self.inconsistency, (self.inconsistency / ratio) ** 2, 1.0)
-        factor[ratio > self.drop_ratio] = 0.0
+        own = rms / np.maximum(np.median(rms, axis=1, keepdims=True), 1e-12)  # vs the unit's usual level
+        ratio = own / np.maximum(np.median(own, axis=0, keepdims=True), 1e-12)  # vs what the others do then
+        score = np.minimum(own, ratio)
+        factor = np.where(score > self.inconsistency, (self.inconsistency / score) ** 2, 1.0)
+        factor[score > self.drop_ratio] = 0.0
         return np.repeat(factor, w, axis=1)[:, :N]
 
 

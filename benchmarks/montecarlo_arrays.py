@@ -1,0 +1,199 @@
+"""Monte Carlo of co-located IMU arrays on the simulated 404.6 m track lap (the
+thesis's Fig. 62 analogue): end-point error versus number of units, per fusion
+strategy.
+
+For each seed: four YEI 3-Space-class units on a 2×2 bracket, the fourth of
+degraded quality (noise, bias terms, scale factor, non-linearity and misalignment
+× 5), each on its own logger clock (offset ≤ 2 s, drift ≤ 200 ppm) at the YEI's
+240 Hz setting, which toggles between 215 and 240 Hz (``--rates 61.5,63.3`` gives the
+"automatic" ~63 Hz setting with drops to 45/25 Hz instead: there the ZUPT EKF's
+own discretisation error, about 17 m on error-free data, swamps the sensors'). The array is time-aligned (``footnav.arrays.align``), then for
+N = 1..4 the first N units are used (so the degraded unit only enters at N = 4):
+
+* ``average`` / ``weighted`` / ``robust``: fused into one virtual IMU
+  (``make_fusion(name).fuse``), then the single-IMU estimator (``ekf``: ZUPT EKF with
+  bias states switched on, ZARU, the YEI noise model, per-sample timestamps);
+* ``graph``: the factor-graph smoother on all N streams, one bias chain per unit.
+
+Both use the simulator's zero-velocity truth labels (``labels`` detector) so that
+the comparison is about sensor fusion, not stance detection. The error is the
+horizontal distance between the estimated start and end of the closed lap.
+
+Usage::
+
+    python benchmarks/montecarlo_arrays.py --seeds 20 [--strategies average,weighted,robust,graph]
+        [--cache /tmp/mc.jsonl] [--plot docs/array-montecarlo.png] [--table docs/array-montecarlo.md]
+
+Results are appended to the cache (JSON lines) as they come, so an interrupted run
+resumes; the plot and table are made from everything in the cache.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+STRATEGIES = ("average", "weighted", "robust", "graph")
+
+
+def end_error(traj) -> float:
+    return float(np.linalg.norm(traj.position[-1, :2] - traj.position[0, :2]))
+
+
+def single_estimator():
+    from footnav.detectors import make_detector
+    from footnav.estimators import make_estimator
+
+    return make_estimator("ekf", sensor_model="yei-3space", zaru=True, timing="timestamps", estimate_biases=True,
+                          detector=make_detector("labels", label="truth"))
+
+
+def graph_estimator():
+    from footnav.detectors import make_detector
+    from footnav.estimators import make_estimator
+
+    return make_estimator("graph", sensor="yei-3space", compute_covariance=False,
+                          detector=make_detector("labels", label="truth"))
+
+
+def run_seed(seed: int, strategies, done: set, emit, rates) -> None:
+    from footnav.arrays.align import TimeAligner
+    from footnav.arrays.fusion import make_fusion
+    from footnav.data.simulate import SampleTiming, simulate
+
+    todo = [(st, n) for st in strategies for n in range(1, 5) if (seed, st, n) not in done]
+    if not todo:
+        return
+    timing = SampleTiming(rates_hz=rates) if min(rates) < 100 else SampleTiming(rates_hz=rates, drop_rates_hz=())
+    rec = TimeAligner().fit_transform(simulate("track", 4, degraded=1, seed=seed, timing=timing))
+    single = {}
+    for st, n in todo:
+        sub = rec.with_streams(rec.streams[:n])
+        t0 = time.perf_counter()
+        try:
+            if st == "graph":
+                traj = graph_estimator().estimate(sub)
+            elif n == 1:
+                if "single" not in single:
+                    single["single"] = single_estimator().estimate(sub)
+                traj = single["single"]
+            else:
+                traj = single_estimator().estimate(make_fusion(st).fuse(sub))
+            err, note = end_error(traj), ""
+        except Exception as exc:  # a failed run is a result too: keep going, report it
+            err, note = float("nan"), f"{type(exc).__name__}: {exc}"[:200]
+        emit({"seed": seed, "strategy": st, "n": n, "error_m": err, "seconds": time.perf_counter() - t0, "note": note})
+
+
+def load(cache: Path) -> list[dict]:
+    if not cache.exists():
+        return []
+    return [json.loads(line) for line in cache.read_text().splitlines() if line.strip()]
+
+
+def summarise(rows: list[dict]) -> dict:
+    out = {}
+    for st in STRATEGIES:
+        for n in range(1, 5):
+            e = np.array([r["error_m"] for r in rows if r["strategy"] == st and r["n"] == n])
+            ok = e[np.isfinite(e)]
+            if len(e):
+                out[(st, n)] = {"mean": float(np.mean(ok)) if len(ok) else float("nan"),
+                                "median": float(np.median(ok)) if len(ok) else float("nan"),
+                                "rms": float(np.sqrt(np.mean(ok**2))) if len(ok) else float("nan"),
+                                "runs": int(len(ok)), "failed": int(len(e) - len(ok))}
+    return out
+
+
+def table(summary: dict) -> str:
+    lines = ["| strategy | N=1 | N=2 | N=3 | N=4 (1 degraded) | seeds |", "|---|---|---|---|---|---|"]
+    for st in STRATEGIES:
+        cells = []
+        runs = 0
+        for n in range(1, 5):
+            s = summary.get((st, n))
+            cells.append("—" if s is None else f"{s['mean']:.2f} / {s['median']:.2f}" + (f" ({s['failed']} failed)" if s["failed"] else ""))
+            runs = max(runs, 0 if s is None else s["runs"])
+        if runs:
+            lines.append(f"| {st} | " + " | ".join(cells) + f" | {runs} |")
+    lines.append("")
+    lines.append("End-point error in m, mean / median over seeds (simulated 404.6 m lap).")
+    return "\n".join(lines)
+
+
+def plot(summary: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for st, marker in zip(STRATEGIES, "osd^"):
+        ns = [n for n in range(1, 5) if (st, n) in summary]
+        if not ns:
+            continue
+        ax.plot(ns, [summary[(st, n)]["mean"] for n in ns], marker=marker, label=f"{st} (mean)")
+    ax.set_xticks([1, 2, 3, 4])
+    ax.set_xticklabels(["1", "2", "3", "4\n(1 degraded)"])
+    ax.set_xlabel("number of co-located IMUs")
+    ax.set_ylabel("end-point error, m")
+    ax.set_title("Simulated 404.6 m track lap, YEI 3-Space-class units")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    from footnav.outputs import atomic_path
+
+    with atomic_path(path, force=True, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=int, default=20)
+    p.add_argument("--first-seed", type=int, default=0)
+    p.add_argument("--strategies", default=",".join(STRATEGIES))
+    p.add_argument("--rates", default="215,240", help="logger rate clusters, Hz (61.5,63.3: with drops to 45/25 Hz)")
+    p.add_argument("--cache", default="/tmp/footnav-montecarlo-arrays.jsonl")
+    p.add_argument("--plot", default=str(ROOT / "docs" / "array-montecarlo.png"))
+    p.add_argument("--table", default=str(ROOT / "docs" / "array-montecarlo.md"))
+    p.add_argument("--report-only", action="store_true", help="only make the plot and table from the cache")
+    args = p.parse_args(argv)
+    strategies = [s for s in args.strategies.split(",") if s]
+    bad = [s for s in strategies if s not in STRATEGIES]
+    if bad:
+        p.error(f"unknown strategies {bad}; choose from {STRATEGIES}")
+    cache = Path(args.cache)
+    if not args.report_only:
+        done = {(r["seed"], r["strategy"], r["n"]) for r in load(cache)}
+
+        def emit(row):
+            with cache.open("a") as fh:
+                fh.write(json.dumps(row) + "\n")
+            print(f"seed {row['seed']:2d} {row['strategy']:8s} N={row['n']}: {row['error_m']:7.2f} m "
+                  f"({row['seconds']:.1f} s) {row['note']}", flush=True)
+
+        for seed in range(args.first_seed, args.first_seed + args.seeds):
+            run_seed(seed, strategies, done, emit, tuple(float(x) for x in args.rates.split(",")))
+    summary = summarise(load(cache))
+    text = table(summary)
+    print(text)
+    from footnav.outputs import atomic_output
+
+    with atomic_output(args.table, force=True) as fh:
+        fh.write("# Co-located IMU arrays: Monte Carlo on the simulated track lap\n\n")
+        fh.write("Produced by `python benchmarks/montecarlo_arrays.py` (see its docstring for the setup).\n\n")
+        fh.write(text + "\n")
+    plot(summary, Path(args.plot))
+    print(f"wrote {args.table} and {args.plot}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
