@@ -107,7 +107,7 @@ def _truth_expected(rel: str) -> set[str]:
         return kinds
     if folder == "llio-own":
         if p.stem.endswith("_15"):
-            return {"closed_loop", "path_length"}
+            return {"footprints", "closed_loop", "path_length"}
         return {"footprints", "path_length"}
     if rel in ("gaitmap-example/imu_sample.csv", "gaitmap-example/imu_sample_not_rotated.csv"):
         return {"position", "step_events"}

@@ -83,10 +83,29 @@ def test_llio_own_units_and_footprints_in_stance(exp):
         assert not tr.closed_loop
 
 
-def test_llio_own_exp15_closed_loop():
+def test_llio_own_exp15_closed_loop_and_detected_strides():
     d = require_dataset("llio-own")
     rec = load_recording(d / "SensorConnectData_15.csv")
-    assert rec.truth.closed_loop
-    assert rec.truth.footprints is None  # no stride CSV to tie the corners to samples
+    tr = rec.truth
+    assert tr.closed_loop and tr.path_length_m == pytest.approx(88.8)
     assert len(rec.metadata["gcp_meters"]) == 7
     assert abs(rec.primary.duration_s - 95.0) < 0.1
+    # the 7 grid corners are tied to detected stride ends: in stance, in order,
+    # first and last at the standing start and end
+    assert tr.footprints.shape == (7, 2) and np.all(np.diff(tr.footprint_indices) > 0)
+    g = np.linalg.norm(rec.primary.gyro, axis=1)
+    assert all(g[max(0, i - 40) : i + 1].min() < 1.0 for i in tr.footprint_indices)
+    assert rec.primary.t[tr.footprint_indices[0]] < 5.0 and rec.primary.t[tr.footprint_indices[-1]] > 85.0
+
+
+@pytest.mark.parametrize("exp", ["31", "32", "36", "42"])
+def test_llio_stance_detector_reproduces_the_stride_csv(exp):
+    """The exp-15 fallback, checked where the stride CSV is known."""
+    from footnav.data.readers.sensorconnect import _stance_ends
+
+    d = require_dataset("llio-own")
+    rec = load_recording(d / f"SensorConnectData_{exp}.csv")
+    ends = _stance_ends(rec.primary.t, rec.primary.gyro)
+    st = np.loadtxt(d / f"SensorConnectData_{exp}_strideIndex_timestamp_gcpX_gcpY.csv", delimiter=",", skiprows=1)
+    assert len(ends) == len(st)
+    assert np.median(np.abs(rec.primary.t[ends] - st[:, 1])) < 0.05

@@ -33,9 +33,12 @@ Ground truth, when the side files exist next to ``SensorConnectData_NN.csv``:
   tests). The CSV's ``gcpX, gcpY`` are **not** truth (they were rotated into an
   estimated path's frame) and are ignored.
 * When the first and last measured footprints coincide (exp 15) the walk is a
-  closed loop. Exp 15 has no stride CSV; its 7 grid corners are kept in
-  ``metadata["gcp_meters"]`` / ``["gcp_stride_numbers"]`` but cannot be tied to
-  samples. ``path_length_m`` is the length of the footprint polyline.
+  closed loop. Exp 15 has no stride CSV: its stances are detected from the gyro
+  (:func:`_stance_ends`) and, only if their count equals ``numberOfStrides + 1``
+  (it does: 74), stride ``r`` is tied to the end of stance ``r`` like the CSV
+  strides are; its 7 grid corners are also kept in ``metadata["gcp_meters"]`` /
+  ``["gcp_stride_numbers"]``. ``path_length_m`` is the length of the footprint
+  polyline.
 """
 
 from __future__ import annotations
@@ -45,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from footnav.data.model import GroundTruth, ImuStream, Recording, SourceInfo
+from footnav.data.model import GroundTruth, ImuStream, Recording, SourceInfo, intervals
 from footnav.data.readers import Reader, register
 from footnav.data.readers._common import G0, finish, load_mat, mat_array, read_simple_csv
 from footnav.data.readers._fastcsv import head, parse_numeric, read_bytes, split_header
@@ -142,7 +145,7 @@ def read(path: Path, **options) -> Recording:
         meta.setdefault("devices", []).append(dev)
         meta["layout"] = layout
     files = [str(path)]
-    truth = _truth(path, t, files, meta) if truth_opt else None
+    truth = _truth(path, t, streams[0].gyro, files, meta) if truth_opt else None
     source = SourceInfo(
         path=";".join(files), format=FORMAT, licence="MIT",
         attribution="llio-own walks (MicroStrain 3DM-GX5-25 via SensorConnect), MIT licence, (c) 2024 Tā-Hā",
@@ -150,7 +153,26 @@ def read(path: Path, **options) -> Recording:
     return finish(Recording(tuple(streams), truth=truth, source=source, metadata=meta), warnings)
 
 
-def _truth(path: Path, t: np.ndarray, files: list[str], meta: dict) -> GroundTruth | None:
+def _stance_ends(t: np.ndarray, gyro: np.ndarray, threshold: float = 1.0) -> np.ndarray:
+    """Last sample of each stance: 30 ms moving mean of the gyro norm below
+    ``threshold`` rad/s, gaps under 0.15 s bridged, stances shorter than 80 ms
+    dropped. On the walks that have a stride CSV it finds the same number of
+    strides whenever the walk is slow enough for stance to stay below 1 rad/s
+    (exps 31-33, 36, 42; median 10-30 ms from the CSV's stride times)."""
+    fs = 1.0 / float(np.median(np.diff(t)))
+    w = max(1, int(0.03 * fs))
+    g = np.convolve(np.linalg.norm(gyro, axis=1), np.ones(w) / w, mode="same")
+    runs = intervals(g < threshold)
+    merged: list[list[int]] = []
+    for a, b in runs:
+        if merged and a - merged[-1][1] < 0.15 * fs:
+            merged[-1][1] = int(b)
+        else:
+            merged.append([int(a), int(b)])
+    return np.array([b - 1 for a, b in merged if b - a >= 0.08 * fs], dtype=np.int64)
+
+
+def _truth(path: Path, t: np.ndarray, gyro: np.ndarray, files: list[str], meta: dict) -> GroundTruth | None:
     mat_path = path.with_suffix(".mat")
     if not mat_path.exists():
         return None
@@ -187,6 +209,16 @@ def _truth(path: Path, t: np.ndarray, files: list[str], meta: dict) -> GroundTru
     else:
         meta["gcp_meters"] = gcp.tolist()
         meta["gcp_stride_numbers"] = strides.tolist()
+        n_strides = int(mat_array(m, "numberOfStrides", mat_path).ravel()[0]) if "numberOfStrides" in m else None
+        ends = _stance_ends(t, gyro)
+        if n_strides is not None and len(ends) == n_strides + 1 and strides.max() <= n_strides:
+            fp_idx, fp = ends[strides], gcp
+            meta["footprint_indices_from"] = "stance detection (count matched numberOfStrides + 1)"
+        else:
+            meta.setdefault("warnings", []).append(
+                f"no stride CSV and {len(ends)} detected stances do not match numberOfStrides+1="
+                f"{None if n_strides is None else n_strides + 1}: footprints not tied to samples"
+            )
     return GroundTruth(
         footprint_indices=fp_idx, footprints=fp, closed_loop=closed, path_length_m=length, frame="tile-grid (z-down)"
     )
