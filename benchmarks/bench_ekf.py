@@ -7,7 +7,8 @@ The hour is a real pyshoe-vicon walk (MicroStrain, 200 Hz) repeated end to end
 ``ekf-rts`` on the whole hour, and the straightforward per-sample loop (backend
 ``filterpy``: one ``KalmanFilter.predict/update`` per sample in Python) on a
 ``--slow-seconds`` slice, extrapolated per sample to the hour. Prints samples/s
-and the speed-up. The first numba call (compilation / cache load) is excluded.
+and the speed-up. A warm-up call of each (compilation / cache load) is excluded.
+The machine's load matters: run it on an idle machine for absolute figures.
 """
 
 from __future__ import annotations
@@ -54,7 +55,8 @@ def main() -> None:
     settings = dict(estimate_biases=True, zaru=True)  # the full 15-state filter
     warm = rec.with_streams([rec.primary.slice(0, 2000)])
     for cls in (ZuptEKF, ZuptEKFRTS):
-        cls.from_preset("pyshoe", **settings).estimate(warm)
+        for backend in ("numba", "filterpy"):
+            cls.from_preset("pyshoe", backend=backend, **settings).estimate(warm)
     print(f"data: {n} samples ({n / 200 / 60:.1f} min at 200 Hz), 15-state EKF with ZUPT + ZARU")
     fast = timed(ZuptEKF.from_preset("pyshoe", **settings), rec)
     print(f"ekf     numba    : {fast:8.2f} s  {n / fast:12,.0f} samples/s")

@@ -2,11 +2,10 @@
 filter (and, when asked, the segment-wise RTS smoother of
 :mod:`footnav.estimators.rts`) in one compiled loop.
 
-The math is documented on :class:`~footnav.estimators.ekf.ZuptEKF`; the pieces
-shared with the filterpy reference backend (:mod:`.ekf_reference`) —
-:func:`transition`, :func:`zupt_measurement`, :func:`mag_measurement` — are
-compiled functions that the reference calls from Python too, so both backends
-evaluate identical models.
+The math is documented on :class:`~footnav.estimators.ekf.ZuptEKF`; the filterpy
+reference backend (:mod:`.ekf_reference`) implements the same
+:func:`transition`, :func:`zupt_measurement` and :func:`mag_measurement` in numpy,
+and the tests require both backends to agree.
 """
 
 from __future__ import annotations

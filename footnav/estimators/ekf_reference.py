@@ -1,8 +1,10 @@
 """The readable reference backend of :class:`footnav.estimators.ekf.ZuptEKF`: one
 ``filterpy.kalman.KalmanFilter`` ``predict`` / ``update`` per sample with that
-step's ``F, Q, H, R``, in plain Python. It is the "straightforward per-sample loop"
-the benchmark compares the numba backend with, and the cross-check of the numba
-kernel (same signature and outputs as :func:`footnav.estimators.ekf_kernel.run_filter`).
+step's ``F, Q, H, R``, in plain Python and numpy (mechanisation, ``F``, ``Q`` and the
+measurement models written again here with :mod:`footnav.rotations`, independently
+of the compiled kernel). It is the "straightforward per-sample loop" the benchmark
+compares the numba backend with, and the cross-check of the numba kernel (same
+signature and outputs as :func:`footnav.estimators.ekf_kernel.run_filter`).
 
 The filter's ``x`` is the 15-dim error state; after each sample's updates the
 correction ``x`` is injected into the nominal state and ``x`` reset to zero. The
@@ -16,9 +18,63 @@ from __future__ import annotations
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from footnav.estimators.ekf_kernel import mag_measurement, transition, zupt_measurement
-from footnav.estimators.rts import apply_correction, smooth_segment_reference
-from footnav.estimators.strapdown import strapdown_step
+from footnav.estimators.rts import smooth_segment_reference
+from footnav.rotations import quat_from_rotvec, quat_multiply, quat_normalize, quat_to_matrix, skew
+
+
+def strapdown_step(p, v, q, gyro_k, accel_k, bg, ba, dt, g):
+    """One step of :mod:`footnav.estimators.strapdown`'s mechanisation."""
+    q_new = quat_normalize(quat_multiply(q, quat_from_rotvec((gyro_k - bg) * dt)))
+    R = quat_to_matrix(q_new)
+    f_n = R @ (accel_k - ba)
+    a = f_n + np.array([0.0, 0.0, g])
+    return p + v * dt + 0.5 * dt * dt * a, v + a * dt, q_new, R, f_n
+
+
+def transition(R, f_n, dt, noise):
+    """``Φ = I + Δt A`` and ``Q`` of the error state (δp, δv, δθ, δb_a, δb_g)."""
+    F = np.eye(15)
+    F[0:3, 3:6] += dt * np.eye(3)
+    F[3:6, 6:9] = -dt * skew(f_n)
+    F[3:6, 9:12] = -dt * R
+    F[6:9, 12:15] = -dt * R
+    Q = np.diag(np.repeat(np.asarray(noise) * dt, 3))
+    Q = np.pad(Q, ((3, 0), (3, 0)))
+    return F, Q
+
+
+def zupt_measurement(v, gyro_k, bg, zupt_var, zaru, zaru_var):
+    """ZUPT ``y = -v`` on δv (and ZARU ``y = ω - b_g`` on δb_g)."""
+    H = np.zeros((3, 15))
+    H[:, 3:6] = np.eye(3)
+    y, r = -v, [zupt_var] * 3
+    if zaru:
+        Hz = np.zeros((3, 15))
+        Hz[:, 12:15] = np.eye(3)
+        H, y, r = np.vstack([H, Hz]), np.concatenate([y, gyro_k - bg]), r + [zaru_var] * 3
+    return y, H, np.diag(r)
+
+
+def mag_measurement(q, mag_b, heading_ref, dip_ref, dip_tol, mag_var):
+    """Heading of the horizontal field against ``heading_ref``; gated by dip."""
+    m = quat_to_matrix(q) @ mag_b
+    h2 = m[0] ** 2 + m[1] ** 2
+    H = np.zeros((1, 15))
+    if h2 < 1e-6 or abs(np.arctan2(m[2], np.sqrt(h2)) - dip_ref) > dip_tol:
+        return False, np.zeros(1), H, np.full((1, 1), mag_var)
+    d = heading_ref - np.arctan2(m[1], m[0])
+    H[0, 6:9] = [-m[0] * m[2] / h2, -m[1] * m[2] / h2, 1.0]
+    return True, np.array([np.arctan2(np.sin(d), np.cos(d))]), H, np.full((1, 1), mag_var)
+
+
+def apply_correction(p, v, q, ba, bg, e, n_active):
+    """Inject the error estimate ``e`` into the nominal state, in place."""
+    p += e[0:3]
+    v += e[3:6]
+    q[:] = quat_normalize(quat_multiply(quat_from_rotvec(e[6:9]), q))
+    if n_active > 9:
+        ba += e[9:12]
+        bg += e[12:15]
 
 
 def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, zaru, zaru_var,
