@@ -41,6 +41,7 @@ def test_pyshoe_trial_units_truth_and_metadata():
     assert rec.metadata["G_shoe_opt"] == pytest.approx(2.75e6)
     assert rec.metadata["best_detector"] == "shoe"
     assert rec.metadata["sensor_model"] == "3dm-gx3-25"
+    assert s.placement == "right_foot"
     # footprints: the truth at the stride CSV's indices, all in labelled stance
     side = np.loadtxt(d / f"{TRIAL}_strideIndex_timestamp_gcpX_gcpY.csv", delimiter=",", skiprows=1)
     np.testing.assert_array_equal(tr.footprint_indices, side[:, 0].astype(int))

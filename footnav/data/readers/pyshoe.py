@@ -27,8 +27,9 @@ sample index of each stride; its ``gcpX, gcpY`` are the VICON positions at those
 samples (rotated to start along x), so the footprints attached are taken from the
 converted ``gt`` at those indices.
 
-Sensor: MicroStrain 3DM-GX3-25 (``metadata["sensor_model"]``); the placement on the
-foot (left/right) is not stated by the authors → ``"foot"``.
+Sensor: MicroStrain 3DM-GX3-25 (``metadata["sensor_model"]``). Placement
+``right_foot``: the gaitmap-datasets description of the PyShoe recordings states a
+single IMU on top of the right shoe (the .mat files themselves do not say).
 """
 
 from __future__ import annotations
@@ -77,7 +78,7 @@ def read(path: Path, **options) -> Recording:
         t=ts,
         accel=imu[:, 0:3],
         gyro=imu[:, 3:6],
-        placement="foot",
+        placement="right_foot",
         nominal_rate_hz=NOMINAL_RATE_HZ,
     )
     meta: dict = {"sensor_model": "3dm-gx3-25"}
