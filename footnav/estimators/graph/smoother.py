@@ -48,6 +48,29 @@ BIAS_STEP_FLOOR = (1e-4, 1e-5)
 DEFAULT_SHOE_THRESHOLD = 1e8
 
 
+#: 1-σ of the weak regulariser added to every variable before the marginals
+#: (rotation rad / position m, velocity m/s, bias): well-posed walks have
+#: covariances far below these (position σ ≲ 1 m → < 1 % change), but a long walk's
+#: information matrix is otherwise too poorly conditioned for GTSAM's Cholesky.
+MARGINAL_REGULARISER_SIGMA = 10.0
+
+
+def regularised_linearisation(graph, result) -> gtsam.GaussianFactorGraph:
+    """The graph linearised at ``result`` plus a zero-mean prior of σ
+    :data:`MARGINAL_REGULARISER_SIGMA` on every variable's tangent space."""
+    lin = graph.linearize(result)
+    model6 = gtsam.noiseModel.Isotropic.Sigma(6, MARGINAL_REGULARISER_SIGMA)
+    model3 = gtsam.noiseModel.Isotropic.Sigma(3, MARGINAL_REGULARISER_SIGMA)
+    I6, I3, z6, z3 = np.eye(6), np.eye(3), np.zeros(6), np.zeros(3)
+    v = ord("v")
+    for key in result.keys():
+        if gtsam.Symbol(key).chr() == v:
+            lin.add(gtsam.JacobianFactor(key, I3, z3, model3))
+        else:
+            lin.add(gtsam.JacobianFactor(key, I6, z6, model6))
+    return lin
+
+
 def _default_detector() -> ZeroVelocityDetector:
     from footnav.detectors import make_detector
 
@@ -343,7 +366,7 @@ class GraphSmoother(Estimator):
         marginals = None
         if self.compute_covariance:
             try:
-                marginals = gtsam.Marginals(graph, result)
+                marginals = gtsam.Marginals(regularised_linearisation(graph, result), result)
             except RuntimeError as exc:
                 raise EstimationError(
                     f"graph: covariance of {recording.name!r} is indeterminate ({type(exc).__name__}); "
