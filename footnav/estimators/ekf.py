@@ -113,8 +113,9 @@ class ZuptEKF(Estimator):
     gravity: m/s². init_samples: samples of the initial rest used for roll/pitch.
     init_position_sigma (m), init_velocity_sigma (m/s), init_attitude_sigma (rad).
     timing: ``"median"`` integrates with the median sample period (robust to the
-        host-side timestamp jitter of logged data); ``"timestamps"`` uses each
-        sample's timestamp difference.
+        host-side timestamp jitter of logged data) except across gaps longer than
+        1.5 periods (dropped samples), which keep their length; ``"timestamps"``
+        uses each sample's timestamp difference.
     backend: ``"numba"`` or ``"filterpy"`` (reference, slow).
     """
 
@@ -200,7 +201,9 @@ class ZuptEKF(Estimator):
         if not (diffs > 0).all():
             raise DataError("timestamps are not strictly increasing", path=where, sample=int(np.flatnonzero(diffs <= 0)[0]) + 1)
         period = float(np.median(diffs))
-        dt = np.full(n, period) if self.timing == "median" else np.concatenate([[period], diffs])
+        if self.timing == "median":  # nominal period, except across real gaps (> 1.5 periods)
+            diffs = np.where(diffs > 1.5 * period, diffs, period)
+        dt = np.concatenate([[period], diffs])
 
         det = self.detector.prepare(recording)
         metric = np.asarray(det.statistic(stream), float)
