@@ -202,3 +202,19 @@ def test_sensor_model_supplies_noise_terms():
     assert pre.estimate_biases is False and pre.detector.mode == "block" and pre.gravity == 9.8029
     # 0.5 m/s² per sample at 200 Hz as a density
     assert pre.noise_terms()["accel_noise_density"] ** 2 * 200.0 == pytest.approx(0.25 / 200.0 * 200.0 / 200.0 * 200.0)
+
+
+def test_median_timing_smooths_jitter_but_keeps_gaps(static_recording):
+    import dataclasses
+
+    s = static_recording.primary
+    rng = np.random.default_rng(2)
+    t = s.t + rng.uniform(-0.002, 0.002, s.n_samples)
+    t[600:] += 0.25  # 25 dropped samples
+    rec = static_recording.with_streams([dataclasses.replace(s, t=t)])
+    dt = ZuptEKF(detector=make_detector("labels", label="truth"))._inputs(rec)["dt"]
+    assert dt[600] == pytest.approx(t[600] - t[599])
+    others = np.delete(dt, 600)
+    assert np.all(others == others[0]) and others[0] == pytest.approx(0.01, abs=2e-4)
+    raw = ZuptEKF(detector=make_detector("labels", label="truth"), timing="timestamps")._inputs(rec)["dt"]
+    np.testing.assert_allclose(raw[1:], np.diff(t))
