@@ -185,6 +185,8 @@ def test_bad_invocations(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_full_pyshoe_vicon_bench_all_estimators(tmp_path):
+    """All 40 trials × pns, ekf, ekf-rts, graph: local cluster, resume, and an
+    external scheduler with two workers, identical results."""
     folder = require_dataset("pyshoe-vicon")
     out = tmp_path / "full"
     assert main(["bench", str(folder), "--out", str(out), "--workers", "2", "--no-progress"]) == 0
@@ -194,6 +196,10 @@ def test_full_pyshoe_vicon_bench_all_estimators(tmp_path):
     assert len(ok) >= 0.9 * len(rows)
     assert main(["bench", str(folder), "--out", str(out), "--workers", "2", "--no-progress"]) == 0
     assert _comparable(_rows(out / "results.csv")) == _comparable(rows)
+    ext = tmp_path / "external"
+    with external_dask(tmp_path) as address:
+        assert main(["bench", str(folder), "--out", str(ext), "--scheduler", address, "--no-progress"]) == 0
+    assert _comparable(_rows(ext / "results.csv")) == _comparable(rows)
 
 
 def test_set_option_parses_per_estimator_overrides():
