@@ -100,7 +100,11 @@ def find_static_periods(
 def rest_gravity(stream: ImuStream) -> float | None:
     """Median accelerometer magnitude over the first static period (``None`` if
     no quiet period is found)."""
-    iv = _quiet_intervals(stream)
+    iv = np.zeros((0, 2), dtype=np.int64)
+    if stream.duration_s > 120.0:  # the first rest is usually near the start: look there first
+        iv = _quiet_intervals(stream.slice(0, int(60.0 * stream.measured_rate_hz)))
+    if not len(iv):
+        iv = _quiet_intervals(stream)
     if not len(iv):
         return None
     a, b = iv[0]
@@ -247,7 +251,9 @@ def frame_warnings(stream: ImuStream) -> list[str]:
     """A warning when the gyro turns gravity the wrong way (see :func:`gyro_accel_agreement`)."""
     if stream.n_samples < 10:
         return []
-    d = gyro_accel_agreement(stream, max_pairs=60)
+    fs = stream.measured_rate_hz
+    head = stream if stream.duration_s <= 180.0 else stream.slice(0, int(180.0 * fs))  # enough pairs, bounded cost
+    d = gyro_accel_agreement(head, max_pairs=60)
     if d["pairs"] >= 10 and d["as_read"] > 1.5 * d["negated"]:
         return [
             f"stream {stream.name!r}: the gyro turns the measured gravity direction the wrong way "
