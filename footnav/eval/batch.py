@@ -88,7 +88,7 @@ def find_recordings(folder: str | Path, pattern: str = "*", fmt: str | None = No
     folder = Path(folder)
     if not folder.is_dir():
         raise DataError("not a folder", path=folder)
-    found, notes = [], []
+    found, skipped = [], []
     for p in sorted(folder.glob(pattern)):
         if not p.is_file() or p.name.startswith("."):
             continue
@@ -96,11 +96,15 @@ def find_recordings(folder: str | Path, pattern: str = "*", fmt: str | None = No
             try:
                 detect_format(p)
             except DataError:
-                notes.append(f"skipped {p.name}: not a recognised recording")
+                skipped.append(p.name)
                 continue
         found.append(p.resolve())
     if not found:
         raise DataError(f"no recordings matching {pattern!r}", path=folder)
+    notes = []
+    if skipped:
+        shown = ", ".join(skipped[:3]) + (", ..." if len(skipped) > 3 else "")
+        notes.append(f"skipped {len(skipped)} file(s) no reader recognises ({shown})")
     return found, notes
 
 

@@ -212,3 +212,12 @@ def test_set_option_parses_per_estimator_overrides():
         _settings(["detector.threshold=0.4"])
     tasks, _ = plan_tasks(["/x/a.mat"], ["pns"], _settings(["pns:detector.threshold=0.4"]))
     assert tasks[0].params["detector"]["threshold"] == 0.4
+
+
+def test_find_recordings_skips_unrecognised_files():
+    from footnav.eval.batch import find_recordings
+
+    folder = require_dataset("pyshoe-vicon")
+    paths, notes = find_recordings(folder, "2017-11-22-11-2*")
+    assert [p.name for p in paths] == ["2017-11-22-11-22-03.mat", "2017-11-22-11-27-30.mat", "2017-11-22-11-28-39.mat"]
+    assert len(notes) == 1 and notes[0].startswith("skipped 3 file(s) no reader recognises (2017-11-22-11-22-03_stride")
