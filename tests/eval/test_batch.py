@@ -221,3 +221,12 @@ def test_find_recordings_skips_unrecognised_files():
     paths, notes = find_recordings(folder, "2017-11-22-11-2*")
     assert [p.name for p in paths] == ["2017-11-22-11-22-03.mat", "2017-11-22-11-27-30.mat", "2017-11-22-11-28-39.mat"]
     assert len(notes) == 1 and notes[0].startswith("skipped 3 file(s) no reader recognises (2017-11-22-11-22-03_stride")
+
+
+def test_unavailable_estimator_is_skipped_with_a_note(monkeypatch, tmp_path):
+    from footnav import estimators
+
+    monkeypatch.setitem(estimators.REGISTRY, "ghost", "footnav.estimators.ghost_not_built:Ghost")
+    tasks, notes = plan_tasks([tmp_path / "a.mat"], ["pns", "ghost"])
+    assert [t.estimator for t in tasks] == ["pns"]
+    assert notes == ["skipped estimator 'ghost': estimator 'ghost' is not available in this build"]
