@@ -24,7 +24,8 @@ The model of the noise terms (IEEE Std 952-1997 Annex C, two-sided PSDs):
   For white samples of standard deviation s at rate fs, ``N = s / √fs``
   (the convention of :mod:`footnav.sensors`).
 * ``B`` bias instability, unit (rad/s, m/s²): the flat floor of σ is 0.664 B
-  (√(2 ln 2/π) = 0.6643), so ``B = min σ / 0.664``.
+  (√(2 ln 2/π) = 0.6643), so ``B = floor / 0.664`` (the fitted constant term, or
+  the curve's minimum with ``method="slope"``).
 * ``K`` rate random walk, unit/√s (rad/s/√s; m/s²/√s): the slope +½ line read at
   τ = 3 s.
 
