@@ -48,6 +48,7 @@ from footnav.sensors import DEG, G0, sensor_model as lookup_sensor_model
 
 BACKENDS = ("numba", "filterpy")
 TIMINGS = ("median", "timestamps")
+POSITION_UPDATES = ("exact", "pyshoe")
 
 #: pyshoe's process noise, 0.5 m/s² and 0.5 °/s per sample at 200 Hz, as densities.
 PYSHOE_ACCEL_DENSITY = 0.5 * math.sqrt(1.0 / 200.0)  # m/s²/√Hz
@@ -56,6 +57,9 @@ PYSHOE_GYRO_DENSITY = 0.5 * DEG * math.sqrt(1.0 / 200.0)  # rad/s/√Hz
 #: pyshoe-style error over the 40 pyshoe-vicon trials (pyshoe preset, block mode)
 DEFAULT_SHOE_THRESHOLD = 1e8
 
+#: The pyshoe authors' filter for their data (Wagstaff et al.): 9 states, process
+#: noise 0.5 m/s² and 0.5 °/s per sample, ZUPT σ 0.01 m/s, roll/pitch from 20
+#: samples, g = 9.8029, their position order, SHOE in blocks of 5 with their σ's.
 PYSHOE_PRESET = {
     "estimate_biases": False,
     "accel_noise_density": PYSHOE_ACCEL_DENSITY,
@@ -67,6 +71,7 @@ PYSHOE_PRESET = {
     "init_velocity_sigma": 1e-5,
     "init_attitude_sigma": 0.1 * DEG,
     "timing": "median",
+    "position_update": "pyshoe",
     "detector__mode": "block",
     "detector__window": 5,
     "detector__accel_sigma": PYSHOE_ACCEL_SIGMA,
@@ -116,6 +121,9 @@ class ZuptEKF(Estimator):
         host-side timestamp jitter of logged data) except across gaps longer than
         1.5 periods (dropped samples), which keep their length; ``"timestamps"``
         uses each sample's timestamp difference.
+    position_update: ``"exact"`` (``p += v_{k-1} Δt + ½ a Δt²``) or ``"pyshoe"``
+        (``p += v_k Δt + ½ a Δt²``, the authors' order; see
+        :mod:`footnav.estimators.strapdown`).
     backend: ``"numba"`` or ``"filterpy"`` (reference, slow).
     """
 
@@ -145,6 +153,7 @@ class ZuptEKF(Estimator):
     init_velocity_sigma: float = 1e-5
     init_attitude_sigma: float = 0.1 * DEG
     timing: str = "median"
+    position_update: str = "exact"
     backend: str = "numba"
 
     _smooth: ClassVar[bool] = False
@@ -152,6 +161,8 @@ class ZuptEKF(Estimator):
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
             raise ConfigError(f"{self.name}: backend must be one of {BACKENDS}, got {self.backend!r}")
+        if self.position_update not in POSITION_UPDATES:
+            raise ConfigError(f"{self.name}: position_update must be one of {POSITION_UPDATES}, got {self.position_update!r}")
         if self.timing not in TIMINGS:
             raise ConfigError(f"{self.name}: timing must be one of {TIMINGS}, got {self.timing!r}")
         if self.sensor_model is not None:
@@ -268,7 +279,7 @@ class ZuptEKF(Estimator):
             inp["gyro"], inp["accel"], inp["dt"], inp["zv"], inp["mag"], inp["mag_sched"], inp["q0"], inp["P0"],
             inp["noise"], float(self.gravity), float(self.zupt_sigma) ** 2, bool(self.zaru), float(self.zaru_sigma) ** 2,
             inp["heading_ref"], inp["dip_ref"], float(self.mag_dip_tolerance), float(self.mag_heading_sigma) ** 2,
-            inp["n_active"], self._smooth, cut, max_seg,
+            inp["n_active"], self._smooth, cut, max_seg, self.position_update == "pyshoe",
         )
         if self.backend == "numba":
             from footnav.estimators.ekf_kernel import run_filter

@@ -217,7 +217,7 @@ def predict_cov(P, Phi, Qd, cols):
 
 @njit(cache=True)
 def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, zaru, zaru_var,
-               heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg):
+               heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg, pyshoe_position):
     """Forward filter over all samples; with ``smooth``, RTS per segment (a segment
     closes at the last sample of a stance of at least ``cut_stance`` samples, or
     after ``max_seg`` samples). Returns the nominal states, position covariances
@@ -249,7 +249,7 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
             bias_var[0, i] = P[9 + i, 9 + i]
     for k in range(1, n):
         p, v, q, R, f_n = strapdown_step(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k], accel[k],
-                                         bg[k - 1], ba[k - 1], dt[k], g)
+                                         bg[k - 1], ba[k - 1], dt[k], g, pyshoe_position)
         b_a = ba[k - 1].copy()
         b_g = bg[k - 1].copy()
         Phi, Qd = transition(R, f_n, dt[k], noise)

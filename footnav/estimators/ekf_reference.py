@@ -22,13 +22,14 @@ from footnav.estimators.rts import smooth_segment_reference
 from footnav.rotations import quat_from_rotvec, quat_multiply, quat_normalize, quat_to_matrix, skew
 
 
-def strapdown_step(p, v, q, gyro_k, accel_k, bg, ba, dt, g):
+def strapdown_step(p, v, q, gyro_k, accel_k, bg, ba, dt, g, pyshoe_position=False):
     """One step of :mod:`footnav.estimators.strapdown`'s mechanisation."""
     q_new = quat_normalize(quat_multiply(q, quat_from_rotvec((gyro_k - bg) * dt)))
     R = quat_to_matrix(q_new)
     f_n = R @ (accel_k - ba)
     a = f_n + np.array([0.0, 0.0, g])
-    return p + v * dt + 0.5 * dt * dt * a, v + a * dt, q_new, R, f_n
+    v_new = v + a * dt
+    return p + (v_new if pyshoe_position else v) * dt + 0.5 * dt * dt * a, v_new, q_new, R, f_n
 
 
 def transition(R, f_n, dt, noise):
@@ -78,7 +79,7 @@ def apply_correction(p, v, q, ba, bg, e, n_active):
 
 
 def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, zaru, zaru_var,
-               heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg):
+               heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg, pyshoe_position):
     n = gyro.shape[0]
     pos = np.zeros((n, 3))
     vel = np.zeros((n, 3))
@@ -108,7 +109,7 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
         bias_var[0] = np.diag(kf.P)[9:15]
     for k in range(1, n):
         p, v, q, R, f_n = strapdown_step(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k], accel[k],
-                                         bg[k - 1], ba[k - 1], dt[k], g)
+                                         bg[k - 1], ba[k - 1], dt[k], g, pyshoe_position)
         b_a, b_g = ba[k - 1].copy(), bg[k - 1].copy()
         F, Q = transition(R, f_n, dt[k], noise)
         kf.predict(F=F, Q=Q)

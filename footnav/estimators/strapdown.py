@@ -7,7 +7,10 @@ MEMS gyros whose noise dwarfs Earth rate), sample ``k`` covering ``(t_{k-1}, t_k
 * attitude ``q_k = q_{k-1} ⊗ exp(½ ω_k Δt)`` with ``ω_k = gyro_k - b_g`` (body rate);
 * acceleration ``a_k = R(q_k) f_k + (0, 0, g)``, ``f_k = accel_k - b_a`` the
   specific force (a level sensor at rest reads ``f = (0, 0, -g)``, so ``a = 0``);
-* velocity ``v_k = v_{k-1} + a_k Δt``; position ``p_k = p_{k-1} + v_{k-1} Δt + ½ a_k Δt²``.
+* velocity ``v_k = v_{k-1} + a_k Δt``; position ``p_k = p_{k-1} + v_{k-1} Δt + ½ a_k Δt²``
+  (exact for constant acceleration over the step). ``pyshoe_position=True``
+  reproduces pyshoe's order instead, ``p_k = p_{k-1} + v_k Δt + ½ a_k Δt²`` (the
+  new velocity), which its published errors depend on.
 
 Quaternions are ``(w, x, y, z)`` body → NED (see :mod:`footnav.rotations`).
 """
@@ -68,7 +71,7 @@ def quat_to_rot(q):
 
 
 @njit(cache=True)
-def strapdown_step(p, v, q, gyro_k, accel_k, bg, ba, dt, g):
+def strapdown_step(p, v, q, gyro_k, accel_k, bg, ba, dt, g, pyshoe_position=False):
     """One mechanisation step (module docstring). Returns ``(p, v, q, R, f_n)``:
     the new state, the rotation used and the navigation-frame specific force.
     Written with scalars (no temporaries) because it runs once per sample."""
@@ -97,8 +100,8 @@ def strapdown_step(p, v, q, gyro_k, accel_k, bg, ba, dt, g):
     for i in range(3):
         f_n[i] = R[i, 0] * fx + R[i, 1] * fy + R[i, 2] * fz
         a = f_n[i] + (g if i == 2 else 0.0)
-        p_new[i] = p[i] + v[i] * dt + 0.5 * dt * dt * a
         v_new[i] = v[i] + a * dt
+        p_new[i] = p[i] + (v_new[i] if pyshoe_position else v[i]) * dt + 0.5 * dt * dt * a
     return p_new, v_new, q_new, R, f_n
 
 

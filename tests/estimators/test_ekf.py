@@ -200,6 +200,9 @@ def test_sensor_model_supplies_noise_terms():
     assert terms["accel_noise_density"] == 0.1
     pre = ZuptEKF.from_preset("pyshoe")
     assert pre.estimate_biases is False and pre.detector.mode == "block" and pre.gravity == 9.8029
+    assert pre.position_update == "pyshoe" and ZuptEKF().position_update == "exact"
+    with pytest.raises(ConfigError):
+        ZuptEKF(position_update="trapezoid")
     # 0.5 m/s² per sample at 200 Hz as a density
     assert pre.noise_terms()["accel_noise_density"] ** 2 * 200.0 == pytest.approx(0.25 / 200.0 * 200.0 / 200.0 * 200.0)
 

@@ -57,15 +57,15 @@ def test_subset_reproduces_published_errors_and_rts_improves():
     ours, theirs, smoothed = map(np.array, (ours, theirs, smoothed))
     # published errors of these trials: 0.032, 0.028, 0.123, 0.072 m (median 0.052)
     assert abs(np.median(ours) / np.median(theirs) - 1) < 0.15, (ours, theirs)
-    assert np.all(np.abs(ours / theirs - 1) < 0.25), ours / theirs
+    assert np.all(np.abs(ours / theirs - 1) < 0.15), ours / theirs
     assert np.mean(smoothed) < np.mean(ours), (smoothed, ours)
 
 
 def test_backends_agree_on_a_real_trial():
     rec = _load(_trials()[12])  # the shortest trial, 3424 samples
-    for cls in (ZuptEKF, ZuptEKFRTS):
+    for cls, update in ((ZuptEKF, "pyshoe"), (ZuptEKFRTS, "exact")):
         est = cls.from_preset("pyshoe", detector__threshold=rec.metadata["G_shoe_opt"],
-                              estimate_biases=True, zaru=True)
+                              estimate_biases=True, zaru=True, position_update=update)
         a = est.estimate(rec)
         b = est.clone().set_params(backend="filterpy").estimate(rec)
         assert np.max(np.abs(a.position - b.position)) < 1e-8
@@ -99,7 +99,8 @@ def test_whole_table():
     ours, theirs, smoothed, fixed = map(np.array, (ours, theirs, smoothed, fixed))
     assert np.median(theirs) == pytest.approx(0.0495)
     assert abs(np.median(ours) / np.median(theirs) - 1) < 0.15
-    ratio = ours / theirs
-    assert np.sum(np.abs(ratio - 1) < 0.10) >= 30, np.round(ratio, 3)
+    ratio = ours / theirs  # published errors are rounded to 1 mm
+    assert np.sum(np.abs(ratio - 1) < 0.10) >= 36, np.round(ratio, 3)
+    assert np.all(np.abs(ratio - 1) < 0.2), np.round(ratio, 3)
     assert np.median(smoothed) < np.median(ours)
     assert np.median(fixed) > np.median(ours)

@@ -26,6 +26,18 @@ def test_rest_stays_put_and_constant_force_gives_parabola():
     np.testing.assert_allclose(v[:, 0], 0.5 * t, atol=1e-12)
 
 
+def test_pyshoe_position_order_adds_half_a_dt_squared_per_step():
+    from footnav.estimators.strapdown import strapdown_step
+
+    z = np.zeros(3)
+    q0 = np.array([1.0, 0.0, 0.0, 0.0])
+    f = np.array([0.5, 0.0, -9.81])
+    p1, v1, *_ = strapdown_step(z, z, q0, z, f, z, z, 0.01, 9.81)
+    p2, v2, *_ = strapdown_step(z, z, q0, z, f, z, z, 0.01, 9.81, True)
+    assert np.array_equal(v1, v2)
+    assert p1[0] == pytest.approx(0.5 * 0.5 * 0.01**2) and p2[0] == pytest.approx(1.5 * 0.5 * 0.01**2)
+
+
 def test_constant_rate_turns_exactly_and_bias_is_removed():
     n, dt = 101, 0.01
     rate = np.tile([0.0, 0.0, 90 * DEG], (n, 1))  # 90 °/s for 1 s
