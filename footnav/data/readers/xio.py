@@ -14,8 +14,10 @@ Magnetometer X (G),...``): no timestamps. Each row is one sample of the 256 Hz
 inertial/magnetic stream (a cadence check confirms it: strides come every
 ~1.25 s with rows at 1/256 s, but every ~1.9 s if the packet counter were the
 clock). The packet counter also counts the device's other packet types, so it
-advances by 1 or 2 per row; a larger jump means lost packets and is reported.
-Time is therefore ``row / 256`` s. A first row that repeats the next one exactly
+advances by 1 or 2 per row in no fixed pattern (1.5 on average; rounding
+``packet / 1.5`` to sample slots gives 0- and 2-slot steps in ~30 % of rows, so
+it cannot place samples); a jump above 2 means lost packets and is reported.
+Time is therefore ``row / 256`` s (option ``rate_hz``). A first row that repeats the next one exactly
 is a logger artefact and dropped.
 
 Conversions: gyro deg/s → rad/s, accelerometer g × 9.80665 → m/s², magnetometer
