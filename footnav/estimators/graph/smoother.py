@@ -2,12 +2,15 @@
 
 Model (see :mod:`~footnav.estimators.graph.builder` for the factors)::
 
-    keyframes   x_k = (R_k, p_k, v_k) of the body reference point, b_{s,k} per IMU s
-    IMU         CombinedImuFactor(x_k, x_k+1, b_s,k, b_s,k+1 | preintegrated z_s)
-    bias        b_s,k+1 - b_s,k ~ N(0, σ_rw² Δt)   (inside the combined factor)
-                b_s,0 ~ N(0, σ_turn-on²)             (sensor class, footnav.sensors)
-    ZUPT        v_k ~ N(0, σ_v,k² I), Huber          (stance keyframes)
+    keyframes   x_k = (R_k, p_k, v_k) of the body reference point; per IMU s a bias
+                b_s,c per gait cycle c (bias_chain="stance", default) or per keyframe
+    IMU         ImuFactor(x_k, x_k+1, b_s,c(k) | preintegrated z_s)   (per IMU s,
+                mounting and lever arm by setBodyPSensor; Galilean backend default)
+    bias        b_s,c+1 - b_s,c ~ N(0, σ_rw² Δt)   (floored, see BIAS_STEP_FLOOR)
+                b_s,0 ~ N(0, σ_turn-on²)            (sensor class, footnav.sensors)
+    ZUPT        v_k ~ N(0, σ_v,k² I)                 (stance keyframes, σ grows with |ω|)
     no motion   x_a⁻¹ x_b ~ N(I, Σ_still)            (still part of a stance)
+    heading     wrap(ψ(R_k) − ψ_mag) ~ Huber(σ_mag)  (optional, use_magnetometer)
     gauge       x_0 ~ N(x̂_0, Σ_0)                    (position, tilt and yaw)
 
 solved by Levenberg-Marquardt from ZUPT-reset dead reckoning. The IMU white-noise
@@ -33,9 +36,10 @@ from footnav.estimators.graph import builder
 from footnav.estimators.graph.builder import B, V, X, ImuNoise
 from footnav.estimators.graph.keyframes import Keyframes, select_keyframes
 from footnav.estimators.graph.reconstruct import interpolate_covariances, per_sample_states
+from footnav.estimators.graph.initialise import initial_states
+from footnav.estimators.graph.solve import solve_batch
 from footnav.estimators.graph.stance import stance_model
-from footnav.estimators.graph.strapdown import zupt_dead_reckoning
-from footnav.rotations import level_attitude, matrix_to_quat, quat_to_matrix
+from footnav.rotations import matrix_to_quat, quat_to_matrix
 from footnav.sensors import SENSOR_MODELS, sensor_model
 
 
@@ -46,29 +50,6 @@ BIAS_STEP_FLOOR = (1e-4, 1e-5)
 #: smoother tolerates false stances through its rate-dependent ZUPT sigma better
 #: than it tolerates missed stances at a run (measured on pyshoe-vicon).
 DEFAULT_SHOE_THRESHOLD = 1e8
-
-
-#: 1-σ of the weak regulariser added to every variable before the marginals
-#: (rotation rad / position m, velocity m/s, bias): well-posed walks have
-#: covariances far below these (position σ ≲ 1 m → < 1 % change), but a long walk's
-#: information matrix is otherwise too poorly conditioned for GTSAM's Cholesky.
-MARGINAL_REGULARISER_SIGMA = 10.0
-
-
-def regularised_linearisation(graph, result) -> gtsam.GaussianFactorGraph:
-    """The graph linearised at ``result`` plus a zero-mean prior of σ
-    :data:`MARGINAL_REGULARISER_SIGMA` on every variable's tangent space."""
-    lin = graph.linearize(result)
-    model6 = gtsam.noiseModel.Isotropic.Sigma(6, MARGINAL_REGULARISER_SIGMA)
-    model3 = gtsam.noiseModel.Isotropic.Sigma(3, MARGINAL_REGULARISER_SIGMA)
-    I6, I3, z6, z3 = np.eye(6), np.eye(3), np.zeros(6), np.zeros(3)
-    v = ord("v")
-    for key in result.keys():
-        if gtsam.Symbol(key).chr() == v:
-            lin.add(gtsam.JacobianFactor(key, I3, z3, model3))
-        else:
-            lin.add(gtsam.JacobianFactor(key, I6, z6, model6))
-    return lin
 
 
 def _default_detector() -> ZeroVelocityDetector:
@@ -119,8 +100,6 @@ class GraphSmoother(Estimator):
 
     name: ClassVar[str] = "graph"
     supports_arrays: ClassVar[bool] = True
-    #: per-sample gain pulling the dead-reckoned tilt towards gravity in stance
-    _init_tilt_gain: ClassVar[float] = 0.002
 
     detector: ZeroVelocityDetector = field(default_factory=_default_detector)
     sensor: str = "auto"
@@ -246,22 +225,8 @@ class GraphSmoother(Estimator):
         prim = streams[0]
         R_bs = [quat_to_matrix(s.mounting) for s in streams]
         levers = [np.asarray(s.lever_arm, float) for s in streams]
-        # initial values: ZUPT-reset dead reckoning of the primary sensor
-        first = stance[: max(1, min(len(stance), 50))]
-        n0 = max(1, int(np.argmin(first)) if not first.all() else len(first))
-        f0 = prim.accel[:n0].mean(axis=0)
-        R0_s = quat_to_matrix(level_attitude(f0, 0.0))
-        R0_b = R0_s @ R_bs[0].T
-        # set the yaw of the body frame to initial_yaw
-        yaw_b = np.arctan2(R0_b[1, 0], R0_b[0, 0])
-        c, s_ = np.cos(self.initial_yaw - yaw_b), np.sin(self.initial_yaw - yaw_b)
-        Rz = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
-        R0_s = Rz @ R0_s
-        Rs, vs, ps = zupt_dead_reckoning(t, np.ascontiguousarray(prim.gyro), np.ascontiguousarray(prim.accel), stance, R0_s, g, self._init_tilt_gain)
         idx = kfs.index
-        R_nb = Rs[idx] @ R_bs[0].T
-        p_b = ps[idx] - R_nb @ levers[0]
-        v_b = vs[idx]
+        R_nb, p_b, v_b = initial_states(prim, t, stance, g, R_bs[0], levers[0], self.initial_yaw, idx)
         timing["initialise"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
@@ -346,32 +311,9 @@ class GraphSmoother(Estimator):
         self.heading_factors_ = n_added
 
     def _solve(self, graph, values, recording):
-        params = gtsam.LevenbergMarquardtParams()
-        params.setMaxIterations(self.max_iterations)
-        params.setRelativeErrorTol(1e-3)
-        params.setAbsoluteErrorTol(1e-6)
-        try:
-            opt = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
-            result = opt.optimize()
-        except RuntimeError as exc:
-            raise EstimationError(
-                f"graph: the solve for {recording.name!r} failed ({type(exc).__name__}: {str(exc)[:160]}); "
-                "likely too few or too short stances to constrain velocity and biases"
-            ) from None
-        err = graph.error(result)
-        if not np.isfinite(err):
-            raise EstimationError(f"graph: the solve for {recording.name!r} diverged (non-finite error)")
-        self.final_error_ = float(err)
-        self.iterations_ = int(opt.iterations())
-        marginals = None
-        if self.compute_covariance:
-            try:
-                marginals = gtsam.Marginals(regularised_linearisation(graph, result), result)
-            except RuntimeError as exc:
-                raise EstimationError(
-                    f"graph: covariance of {recording.name!r} is indeterminate ({type(exc).__name__}); "
-                    "some state is unconstrained, e.g. no stance in part of the walk"
-                ) from None
+        result, marginals, self.iterations_, self.final_error_ = solve_batch(
+            graph, values, recording.name, self.max_iterations, self.compute_covariance
+        )
         return result, marginals
 
     def _output(self, recording, streams, t, stance, kfs: Keyframes, g, result, marginals, setup) -> Trajectory:

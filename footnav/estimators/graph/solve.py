@@ -1,0 +1,64 @@
+"""Batch solving: Levenberg-Marquardt and the marginals of the solution."""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+
+from footnav.errors import EstimationError
+
+#: relative error decrease at which Levenberg-Marquardt stops (the solution then
+#: moves by far less than its uncertainty; measured on pyshoe-vicon)
+RELATIVE_ERROR_TOL = 1e-3
+
+#: 1-σ of the weak regulariser added to every variable before the marginals
+#: (rotation rad / position m, velocity m/s, bias): well-posed walks have
+#: covariances far below these (position σ ≲ 1 m → < 1 % change), but a long walk's
+#: information matrix is otherwise too poorly conditioned for GTSAM's Cholesky.
+MARGINAL_REGULARISER_SIGMA = 10.0
+
+
+def regularised_linearisation(graph, result) -> gtsam.GaussianFactorGraph:
+    """The graph linearised at ``result`` plus a zero-mean prior of σ
+    :data:`MARGINAL_REGULARISER_SIGMA` on every variable's tangent space."""
+    lin = graph.linearize(result)
+    model6 = gtsam.noiseModel.Isotropic.Sigma(6, MARGINAL_REGULARISER_SIGMA)
+    model3 = gtsam.noiseModel.Isotropic.Sigma(3, MARGINAL_REGULARISER_SIGMA)
+    I6, I3, z6, z3 = np.eye(6), np.eye(3), np.zeros(6), np.zeros(3)
+    v = ord("v")
+    for key in result.keys():
+        if gtsam.Symbol(key).chr() == v:
+            lin.add(gtsam.JacobianFactor(key, I3, z3, model3))
+        else:
+            lin.add(gtsam.JacobianFactor(key, I6, z6, model6))
+    return lin
+
+
+def solve_batch(graph, values, name: str, max_iterations: int, compute_covariance: bool):
+    """Levenberg-Marquardt from ``values``; returns (result, marginals or None,
+    iterations, final error). gtsam failures become :class:`EstimationError`."""
+    params = gtsam.LevenbergMarquardtParams()
+    params.setMaxIterations(int(max_iterations))
+    params.setRelativeErrorTol(RELATIVE_ERROR_TOL)
+    params.setAbsoluteErrorTol(1e-6)
+    try:
+        opt = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
+        result = opt.optimize()
+    except RuntimeError as exc:
+        raise EstimationError(
+            f"graph: the solve for {name!r} failed ({type(exc).__name__}: {str(exc)[:160]}); "
+            "likely too few or too short stances to constrain velocity and biases"
+        ) from None
+    err = graph.error(result)
+    if not np.isfinite(err):
+        raise EstimationError(f"graph: the solve for {name!r} diverged (non-finite error)")
+    marginals = None
+    if compute_covariance:
+        try:
+            marginals = gtsam.Marginals(regularised_linearisation(graph, result), result)
+        except RuntimeError as exc:
+            raise EstimationError(
+                f"graph: covariance of {name!r} is indeterminate ({type(exc).__name__}); "
+                "some state is unconstrained, e.g. no stance in part of the walk"
+            ) from None
+    return result, marginals, int(opt.iterations()), float(err)
