@@ -230,3 +230,19 @@ def test_quantisation_adds_its_white_noise():
     expected = np.sqrt(model.accel_vrw**2 + lsb**2 / (12 * fs))
     assert terms.white == pytest.approx(expected, rel=0.05)
     assert terms.white > 1.03 * model.accel_vrw
+
+
+def test_magnetometer_hard_soft_iron_and_indoor_disturbances():
+    outdoor = simulate("track", 1, seed=4, ideal=True, timing=None)
+    indoor = simulate("corridor", 1, seed=4, ideal=True, timing=None)
+    norm = lambda r: np.linalg.norm(r.primary.mag, axis=1)  # noqa: E731
+    assert np.ptp(norm(outdoor)) < 1e-9  # clean outdoor field: constant norm
+    assert np.ptp(norm(indoor)) > 0.05  # dipoles beside the corridor disturb it
+    real = simulate("track", 1, seed=4, timing=None)
+    u = real.metadata["units"][0]["mag"]
+    assert np.linalg.norm(u["hard_iron"]) > 0 and np.array(u["soft_iron"]).shape == (3, 3)
+    # at rest the reading is soft-iron × field + hard-iron (+ noise, LSB rounding)
+    still = real.truth.zero_velocity["truth"]
+    R = quat_to_matrix(np.array(real.metadata["units"][0]["mounting_true"]))
+    expected = (R.T @ np.array([0.23, 0.05, 0.42])) @ np.array(u["soft_iron"]).T + u["hard_iron"]
+    np.testing.assert_allclose(real.primary.mag[still][:200].mean(axis=0), expected, atol=2e-3)
