@@ -62,7 +62,7 @@ def graph_estimator():
                           detector=make_detector("labels", label="truth"))
 
 
-def run_seed(seed: int, strategies, done: set, emit, rates) -> None:
+def run_seed(seed: int, strategies, done: set, emit, rates, turn_on_bias: bool = True) -> None:
     from footnav.arrays.align import TimeAligner
     from footnav.arrays.fusion import make_fusion
     from footnav.data.simulate import SampleTiming, simulate
@@ -71,7 +71,10 @@ def run_seed(seed: int, strategies, done: set, emit, rates) -> None:
     if not todo:
         return
     timing = SampleTiming(rates_hz=rates) if min(rates) < 100 else SampleTiming(rates_hz=rates, drop_rates_hz=())
-    rec = TimeAligner().fit_transform(simulate("track", 4, degraded=1, seed=seed, timing=timing))
+    from footnav.data.simulate import UnitErrors
+
+    errors = UnitErrors(turn_on_bias=turn_on_bias)
+    rec = TimeAligner().fit_transform(simulate("track", 4, degraded=1, seed=seed, timing=timing, errors=errors))
     single = {}
     for st, n in todo:
         sub = rec.with_streams(rec.streams[:n])
@@ -164,6 +167,8 @@ def main(argv=None) -> int:
     p.add_argument("--plot", default=str(ROOT / "docs" / "array-montecarlo.png"))
     p.add_argument("--table", default=str(ROOT / "docs" / "array-montecarlo.md"))
     p.add_argument("--report-only", action="store_true", help="only make the plot and table from the cache")
+    p.add_argument("--no-turn-on-bias", action="store_true",
+                   help="variant: units without turn-on biases (as after a start-up gyro/accel calibration)")
     args = p.parse_args(argv)
     strategies = [s for s in args.strategies.split(",") if s]
     bad = [s for s in strategies if s not in STRATEGIES]
@@ -180,7 +185,8 @@ def main(argv=None) -> int:
                   f"({row['seconds']:.1f} s) {row['note']}", flush=True)
 
         for seed in range(args.first_seed, args.first_seed + args.seeds):
-            run_seed(seed, strategies, done, emit, tuple(float(x) for x in args.rates.split(",")))
+            run_seed(seed, strategies, done, emit, tuple(float(x) for x in args.rates.split(",")),
+                     turn_on_bias=not args.no_turn_on_bias)
     summary = summarise(load(cache))
     text = table(summary)
     print(text)
@@ -188,7 +194,9 @@ def main(argv=None) -> int:
 
     with atomic_output(args.table, force=True) as fh:
         fh.write("# Co-located IMU arrays: Monte Carlo on the simulated track lap\n\n")
-        fh.write("Produced by `python benchmarks/montecarlo_arrays.py` (see its docstring for the setup).\n\n")
+        variant = " --no-turn-on-bias" if args.no_turn_on_bias else ""
+        fh.write(f"Produced by `python benchmarks/montecarlo_arrays.py --seeds {args.seeds}{variant}` "
+                 "(see its docstring for the setup).\n\n")
         fh.write(text + "\n")
     plot(summary, Path(args.plot))
     print(f"wrote {args.table} and {args.plot}")
