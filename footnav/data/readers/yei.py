@@ -10,7 +10,8 @@ followed by the nine values of YEI's "all corrected component sensor data"::
   13-14, seconds 16-24, as the thesis importer cut them); only changes of the
   date matter (a new date = a day later: a log running past midnight);
 * values are 8 characters wide, separated by commas in some columns and spaces in
-  others — any run of commas, spaces and tabs separates two values;
+  others — spaces/tabs with at most one comma separate two values (two commas
+  mean a missing value: an error);
 * lines starting with anything but a digit (a header, ``%`` comments) are skipped.
 
 Units: gyro rad/s (kept), accelerometer g × 9.80665 → m/s² (specific force, z
@@ -44,7 +45,7 @@ DEFAULT_CHUNK = 4 << 20
 COLUMNS = ["gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z", "mag_x", "mag_y", "mag_z"]
 
 # kernel status
-_OK, _BAD_STAMP, _BAD_NUMBER, _FEW, _MANY = 0, 1, 2, 3, 4
+_OK, _BAD_STAMP, _BAD_NUMBER, _FEW, _MANY, _EMPTY = 0, 1, 2, 3, 4, 5
 
 
 @numba.njit(cache=True, nogil=True)
@@ -160,10 +161,16 @@ def _parse_chunk(buf, datekey, tod, values, pow10):
         pos = p2
         k = 0
         while True:
+            commas = 0
             while pos < n and (buf[pos] == 44 or buf[pos] == 32 or buf[pos] == 9 or buf[pos] == 13):
+                commas += buf[pos] == 44
                 pos += 1
             if pos >= n or buf[pos] == 10:
+                if commas > 0 and k < values.shape[1]:
+                    return row, _EMPTY, line, k
                 break
+            if commas > 1:
+                return row, _EMPTY, line, k
             if k >= values.shape[1]:
                 return row, _MANY, line, k
             v, pos, ok = _number(buf, pos, n, pow10)
@@ -226,6 +233,7 @@ def iter_chunks(path: str | Path, chunk_bytes: int = DEFAULT_CHUNK) -> Iterator[
                     _BAD_NUMBER: "not a number",
                     _FEW: f"line has {k} of the {NVALUES} values" + (" (file truncated?)" if not block else ""),
                     _MANY: f"line has more than the {NVALUES} values",
+                    _EMPTY: "empty field (two commas with no value between)",
                 }[status]
                 raise DataError(msg, path=path, line=lineno, column=col)
             lines_before += nlines

@@ -96,6 +96,9 @@ def build() -> dict:
     yl = yei.split("\n")
     yl[120] = "14/12/26 27:00:02.000000" + yl[120][24:]
     add("yei_bad_stamp.txt", "\n".join(yl), expect="line 121")
+    yl = yei.split("\n")
+    yl[150] = yl[150].replace(", 0.00200,", ",,", 1)
+    add("yei_empty_field.txt", "\n".join(yl), expect="empty field")
     add("yei_truncated.txt", yei + "14/12/26 10:00:04.000000, 0.001, 0.002", expect="file truncated")
     add("not_really.mat", "this is a text file pretending to be MATLAB\n", args=["--format", "pyshoe-mat"],
         expect="not a readable MATLAB file")
