@@ -6,11 +6,12 @@ line and column of the first field it cannot read (a truncated last line, a
 missing or extra column, a stray character).
 
 Numbers are read with the exact "fast path" of decimal → binary conversion: a
-mantissa of at most 19 digits times an exact power of ten. When the mantissa is
-below 2**53 and the exponent within ±22 (every sensor file we know) the result is
-correctly rounded, i.e. identical to :func:`float`. Longer mantissas or larger
-exponents cost one extra rounding (at most ~2 ulp). ``nan``/``inf`` (any case, optional sign) are accepted so that
-validation can name the sample; an empty field is an error.
+mantissa of the first 19 digits (leading zeros included) times a power of ten.
+When the mantissa is below 2**53 and the exponent within ±22 (every sensor file
+we know) the result is correctly rounded, i.e. identical to :func:`float`; longer
+mantissas or larger exponents cost one extra rounding (at most ~2 ulp).
+``nan``/``inf`` (any case, optional sign) are accepted so that validation can
+name the sample; an empty field is an error.
 """
 
 from __future__ import annotations
@@ -35,8 +36,8 @@ def _parse_kernel(buf, pos, ncols, delim, alt_delim, out, pow10):
     Returns (n_rows, status, error_row, error_col, error_pos). ``alt_delim`` is a
     second accepted separator (pass ``delim`` again for none); spaces and tabs
     around fields are skipped when neither separator is one of them. Up to 19
-    significant digits go into an unsigned 64-bit mantissa; trailing zeros of the
-    fraction are stripped so ``5.695000000000000000e+03`` is exact.
+    digits go into an unsigned 64-bit mantissa; trailing zeros of the fraction are
+    stripped so ``5.695000000000000000e+03`` is exact.
     """
     n = buf.shape[0]
     row = 0

@@ -60,11 +60,11 @@ def sniff(path: Path) -> bool:
     lines = head(path, 4096).split(b"\n")
     if len(lines) < 2:
         return False
-    if any(path.stem.startswith(s) for s in SIDE_FILES) and path.stem.startswith(SIDE_FILES):
-        return True
-    two = lines[0].split(b",")[1:2] and b"_sensor" in lines[0] and b"acc_x" in lines[1]
-    one = lines[0].startswith(b",index,acc_x")
-    return bool(two or one)
+    if path.stem.startswith(SIDE_FILES):
+        return True  # recognised, so that reading it says what it is
+    two_rows = b"_sensor" in lines[0] and b"acc_x" in lines[1]
+    one_row = lines[0].startswith(b",index,acc_x")
+    return two_rows or one_row
 
 
 def _side_file_error(path: Path) -> None:
