@@ -31,7 +31,7 @@ samples, ``windows`` used / total.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

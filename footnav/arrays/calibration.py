@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from footnav.arrays.fusion import require_common_time_base
 from footnav.base import Algorithm
 from footnav.data.model import Recording
 from footnav.errors import DataError
@@ -42,15 +43,6 @@ def kabsch(a: np.ndarray, b: np.ndarray, w: np.ndarray | None = None) -> np.ndar
     return Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
 
 
-def _common_time_base(rec: Recording) -> None:
-    t0 = rec.primary.t
-    for s in rec.streams[1:]:
-        if s.n_samples != len(t0) or not np.allclose(s.t, t0, rtol=0, atol=1e-9):
-            raise DataError(
-                f"stream {s.name!r} is not on the time base of {rec.primary.name!r}: "
-                "align the array first (footnav align)", path=rec.source.path or None)
-
-
 @dataclass
 class RelativeCalibration(Algorithm):
     """Estimate each member's orientation relative to the reference (first) stream."""
@@ -59,7 +51,7 @@ class RelativeCalibration(Algorithm):
     iterations: int = 3
 
     def fit(self, recording: Recording) -> "RelativeCalibration":
-        _common_time_base(recording)
+        require_common_time_base(recording)
         ref = recording.primary.gyro
         use = np.linalg.norm(ref, axis=1) > self.min_rate
         if use.sum() < 10:

@@ -26,7 +26,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from footnav.arrays.fusion import Fusion, _check_time_base
+from footnav.arrays.fusion import Fusion, require_common_time_base
 from footnav.data.model import Recording
 from footnav.errors import ConfigError, DataError
 from footnav.rotations import quat_to_matrix
@@ -63,7 +63,7 @@ class DistributedIMU(Fusion):
         return make_estimator(self.attitude, **self.attitude_settings).estimate(single).attitude
 
     def fuse(self, recording: Recording) -> Recording:
-        _check_time_base(recording)
+        require_common_time_base(recording)
         ig = self._index(recording, self.gyro_from, "gyro")
         ia = self._index(recording, self.accel_from, "accel")
         im = self._index(recording, self.mag_from, "mag")

@@ -55,7 +55,8 @@ from footnav.rotations import IDENTITY, quat_to_matrix
 from footnav.sensors import G0
 
 
-def _check_time_base(rec: Recording) -> None:
+def require_common_time_base(rec: Recording) -> None:
+    """Raise :class:`DataError` unless every stream has the primary's timestamps."""
     t0 = rec.primary.t
     for s in rec.streams[1:]:
         if s.n_samples != len(t0) or not np.allclose(s.t, t0, rtol=0, atol=1e-9):
@@ -78,7 +79,7 @@ class BodyArray:
 
 def body_array(rec: Recording) -> BodyArray:
     """Rotate every member into the bracket frame (``mounting``: sensor → body)."""
-    _check_time_base(rec)
+    require_common_time_base(rec)
     R = np.stack([quat_to_matrix(s.mounting) for s in rec.streams])
     gyro = np.einsum("mij,mnj->mni", R, np.stack([s.gyro for s in rec.streams]))
     accel = np.einsum("mij,mnj->mni", R, np.stack([s.accel for s in rec.streams]))
@@ -307,4 +308,4 @@ def make_fusion(name: str, **params) -> Fusion:
 
 
 __all__ = ["AverageFusion", "BodyArray", "FUSIONS", "Fusion", "RobustFusion", "WeightedFusion", "body_array",
-           "make_fusion", "saturated", "stance_noise", "still_mask"]
+           "make_fusion", "require_common_time_base", "saturated", "stance_noise", "still_mask"]

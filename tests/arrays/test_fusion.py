@@ -18,7 +18,6 @@ from footnav.arrays.fusion import (
 )
 from footnav.data.simulate import simulate
 from footnav.errors import ConfigError, DataError
-from footnav.rotations import quat_to_matrix
 from footnav.sensors import sensor_model
 
 

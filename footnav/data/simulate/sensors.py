@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from footnav.errors import ConfigError
-from footnav.sensors import DEG, G0, ImuNoiseModel
+from footnav.sensors import DEG, G0
 
 FLICKER_ALLAN_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)  # ≈ 0.664
 
@@ -223,7 +223,3 @@ def corrupt_mag(field_s: np.ndarray, errors: UnitErrors, rng: np.random.Generato
     if errors.quantize and errors.mag_lsb > 0:
         y = np.round(y / errors.mag_lsb) * errors.mag_lsb
     return y, {"hard_iron": hard.tolist(), "soft_iron": A.tolist()}
-
-
-def noise_model_dict(model: ImuNoiseModel) -> dict:
-    return dataclasses.asdict(model)
