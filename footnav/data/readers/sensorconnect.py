@@ -95,7 +95,7 @@ def _columns(header: str, path: Path) -> tuple[list[str], dict[str, dict[str, in
 
 
 def read(path: Path, **options) -> Recording:
-    truth_opt = options.pop("truth", True)
+    truth_opt = str(options.pop("truth", True)).strip().lower() not in ("0", "false", "no", "off")
     if options:
         raise DataError(f"format {FORMAT} takes only the option 'truth', got {sorted(options)}", path=path)
     data = read_bytes(path)
@@ -106,7 +106,7 @@ def read(path: Path, **options) -> Recording:
         raise DataError(f"only {len(values)} data row(s)", path=path)
     t = values[:, 0]
     streams, warnings, meta = [], [], {"sensor_model": "3dm-gx5-25"}
-    for k, (dev, chans) in enumerate(devices.items()):
+    for dev, chans in devices.items():
         layout = next((n for n, lay in _LAYOUTS.items() if all(c in chans for c in lay["accel"])), None)
         if layout is None:
             raise DataError(
@@ -146,11 +146,21 @@ def read(path: Path, **options) -> Recording:
         meta["layout"] = layout
     files = [str(path)]
     truth = _truth(path, t, streams[0].gyro, files, meta) if truth_opt else None
-    source = SourceInfo(
-        path=";".join(files), format=FORMAT, licence="MIT",
-        attribution="llio-own walks (MicroStrain 3DM-GX5-25 via SensorConnect), MIT licence, (c) 2024 Tā-Hā",
-    )
+    source = SourceInfo(path=";".join(files), format=FORMAT, **_provenance(path))
     return finish(Recording(tuple(streams), truth=truth, source=source, metadata=meta), warnings)
+
+
+def _provenance(path: Path) -> dict:
+    """Licence/attribution when the file sits in the llio-own folder (its MIT
+    ``LICENSE`` beside it); nothing is claimed for other SensorConnect exports."""
+    lic = path.parent / "LICENSE"
+    try:
+        is_mit = lic.exists() and lic.read_text(encoding="utf-8", errors="replace").lstrip().startswith("MIT License")
+    except OSError:
+        is_mit = False
+    if is_mit and path.name.startswith("SensorConnectData_"):
+        return {"licence": "MIT", "attribution": "llio-own walks (MicroStrain 3DM-GX5-25 via SensorConnect), (c) 2024 Tā-Hā"}
+    return {"licence": "", "attribution": ""}
 
 
 def _stance_ends(t: np.ndarray, gyro: np.ndarray, threshold: float = 1.0) -> np.ndarray:
