@@ -64,3 +64,27 @@ def finish(rec: Recording, warnings: list[str] | None = None, check_unit: bool =
     rec = dataclasses.replace(rec, metadata=meta)
     validate_recording(rec, check_unit=check_unit)
     return rec
+
+
+_LICENCES = (
+    ("GNU AFFERO GENERAL PUBLIC LICENSE", "AGPL-3.0 (read only, never ship)"),
+    ("MIT License", "MIT"),
+    ("Creative Commons Attribution 4.0", "CC-BY-4.0"),
+    ("BSD 2-Clause", "BSD-2-Clause"),
+)
+
+
+def licence_beside(path: Path) -> str:
+    """The licence of a data file, from a ``LICENSE``/``LICENSE.md``/``LICENSE.txt``
+    next to it (first lines only); ``""`` when there is none or it is not known."""
+    for name in ("LICENSE", "LICENSE.md", "LICENSE.txt"):
+        lic = path.parent / name
+        if lic.is_file():
+            try:
+                text = lic.read_text(encoding="utf-8", errors="replace")[:400]
+            except OSError:
+                continue
+            for marker, licence in _LICENCES:
+                if marker.lower() in text.lower():
+                    return licence
+    return ""

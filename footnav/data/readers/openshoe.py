@@ -20,7 +20,7 @@ import numpy as np
 
 from footnav.data.model import ImuStream, Recording, SourceInfo
 from footnav.data.readers import Reader, register
-from footnav.data.readers._common import finish, load_mat, mat_array
+from footnav.data.readers._common import finish, licence_beside, load_mat, mat_array
 from footnav.data.readers._fastcsv import head, parse_numeric, read_bytes
 from footnav.errors import DataError
 
@@ -62,8 +62,7 @@ def read_openshoe(path: Path, **options) -> Recording:
         raise DataError(f"only {len(values)} sample(s)", path=path)
     stream = ImuStream("imu0", np.arange(len(values)) / rate, gyro=values[:, 3:6], accel=values[:, 0:3],
                        placement="left_foot", nominal_rate_hz=rate)
-    lic = "CC-BY-4.0" if (path.parent / "LICENSE").exists() else ""
-    src = SourceInfo(str(path), "openshoe-txt", licence=lic, attribution="OpenShoe project (Nilsson, Skog, Händel et al.)")
+    src = SourceInfo(str(path), "openshoe-txt", licence=licence_beside(path), attribution="OpenShoe project (Nilsson, Skog, Händel et al.)")
     return finish(Recording((stream,), source=src, metadata={"sensor_model": "openshoe"}))
 
 
@@ -85,8 +84,7 @@ def read_zupt_mat(path: Path, **options) -> Recording:
     u = mat_array(m, "u", path, (6, None))
     stream = ImuStream("imu0", np.arange(u.shape[1]) / rate, gyro=u[3:6].T, accel=u[0:3].T,
                        placement="foot", nominal_rate_hz=rate)
-    lic = "BSD-2-Clause" if (path.parent / "LICENSE").exists() else ""
-    src = SourceInfo(str(path), "zupt-mat", licence=lic, attribution="OpenShoe zupt-aided-ins example (square walk)")
+    src = SourceInfo(str(path), "zupt-mat", licence=licence_beside(path), attribution="OpenShoe zupt-aided-ins example (square walk)")
     return finish(Recording((stream,), source=src))
 
 

@@ -50,7 +50,7 @@ import numpy as np
 
 from footnav.data.model import GroundTruth, ImuStream, Recording, SourceInfo, intervals
 from footnav.data.readers import Reader, register
-from footnav.data.readers._common import G0, finish, load_mat, mat_array, read_simple_csv
+from footnav.data.readers._common import G0, finish, licence_beside, load_mat, mat_array, read_simple_csv
 from footnav.data.readers._fastcsv import head, parse_numeric, read_bytes, split_header
 from footnav.errors import DataError
 
@@ -151,16 +151,11 @@ def read(path: Path, **options) -> Recording:
 
 
 def _provenance(path: Path) -> dict:
-    """Licence/attribution when the file sits in the llio-own folder (its MIT
-    ``LICENSE`` beside it); nothing is claimed for other SensorConnect exports."""
-    lic = path.parent / "LICENSE"
-    try:
-        is_mit = lic.exists() and lic.read_text(encoding="utf-8", errors="replace").lstrip().startswith("MIT License")
-    except OSError:
-        is_mit = False
-    if is_mit and path.name.startswith("SensorConnectData_"):
-        return {"licence": "MIT", "attribution": "llio-own walks (MicroStrain 3DM-GX5-25 via SensorConnect), (c) 2024 Tā-Hā"}
-    return {"licence": "", "attribution": ""}
+    """Licence from a LICENSE beside the file; llio-own attribution for its walks."""
+    lic = licence_beside(path)
+    if lic == "MIT" and path.name.startswith("SensorConnectData_"):
+        return {"licence": lic, "attribution": "llio-own walks (MicroStrain 3DM-GX5-25 via SensorConnect), (c) 2024 Tā-Hā"}
+    return {"licence": lic, "attribution": ""}
 
 
 def _stance_ends(t: np.ndarray, gyro: np.ndarray, threshold: float = 1.0) -> np.ndarray:

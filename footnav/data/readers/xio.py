@@ -35,7 +35,7 @@ import numpy as np
 
 from footnav.data.model import ImuStream, Recording, SourceInfo
 from footnav.data.readers import Reader, register
-from footnav.data.readers._common import G0, finish
+from footnav.data.readers._common import G0, finish, licence_beside
 from footnav.data.readers._fastcsv import head
 from footnav.data.readers._table import read_table
 from footnav.data.validation import merge_duplicate_times
@@ -87,8 +87,7 @@ def read_ngimu(path: Path, **options) -> Recording:
         mag=data[:, 6:9] if mag_cols else None, mag_unit="microtesla",
         placement="foot", nominal_rate_hz=NGIMU_RATE_HZ,
     )
-    src = SourceInfo(str(path), "xio-ngimu-csv", licence="MIT" if (path.parent / "LICENSE.md").exists() else "",
-                     attribution="x-io Technologies (Gait-Tracking)")
+    src = SourceInfo(str(path), "xio-ngimu-csv", licence=licence_beside(path), attribution="x-io Technologies NGIMU")
     meta = {"sensor_model": "ngimu", "duplicate_rows_merged": removed}
     return finish(Recording((stream,), source=src, metadata=meta), warnings)
 
@@ -118,7 +117,7 @@ def read_ximu(path: Path, **options) -> Recording:
         mag=data[:, 6:9] if mag_cols else None, mag_unit="gauss",
         placement="foot", nominal_rate_hz=rate,
     )
-    src = SourceInfo(str(path), "ximu-csv", licence="", attribution="x-io Technologies x-IMU example data (no licence stated)")
+    src = SourceInfo(str(path), "ximu-csv", licence=licence_beside(path), attribution="x-io Technologies x-IMU")
     meta = {"sensor_model": "x-imu", "packet_jumps": lost, "first_packet": float(packets[0])}
     return finish(Recording((stream,), source=src, metadata=meta), warnings)
 

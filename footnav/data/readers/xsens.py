@@ -14,7 +14,8 @@ the loss-free packet grid — they run past the number of rows in lossy files) a
 mapped to the nearest received sample; ``TrialBoundaries``, ``UTurnBoundaries`` and
 the subject fields are kept in the metadata.
 
-Licence AGPL-3.0: read only from the datasets folder, never shipped.
+The voisard-gait folder is AGPL-3.0 (read from its ``LICENSE.txt``): read only, never
+shipped.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import numpy as np
 
 from footnav.data.model import GroundTruth, ImuStream, Recording, SourceInfo
 from footnav.data.readers import Reader, register
-from footnav.data.readers._common import finish
+from footnav.data.readers._common import finish, licence_beside
 from footnav.data.readers._fastcsv import head
 from footnav.data.readers._table import read_table
 from footnav.errors import DataError
@@ -91,8 +92,10 @@ def read(path: Path, **options) -> Recording:
             grid = packets - packets[0]
             idx = np.clip(np.searchsorted(grid, ev), 0, len(grid) - 1).astype(np.int64)
             truth = GroundTruth(step_events=idx, frame="")
-    src = SourceInfo(";".join(files), FORMAT, licence="AGPL-3.0 (read only, never ship)",
-                     attribution="Voisard et al., reference gait data set (IPOL 2023), Xsens MTw Awinda")
+    lic = licence_beside(path)
+    voisard = lic.startswith("AGPL")
+    src = SourceInfo(";".join(files), FORMAT, licence=lic,
+                     attribution="Voisard et al., reference gait data set (IPOL 2023)" if voisard else "")
     return finish(Recording((stream,), truth=truth, source=src, metadata=meta), warnings)
 
 
