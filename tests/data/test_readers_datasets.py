@@ -74,7 +74,9 @@ def _expected(rel: str) -> dict:
         return {"n": len(ts), "duration": ts[-1] - ts[0], "rate": 200.0}
     if folder == "llio-own":
         t = pd.read_csv(p, usecols=["Time"])["Time"].to_numpy()
-        return {"n": len(t), "duration": t[-1] - t[0], "rate": 200.0 if p.stat().st_size and "scaledAccel" in open(p).readline() else 250.0}
+        with open(p, encoding="utf-8") as fh:
+            scaled = "scaledAccel" in fh.readline()
+        return {"n": len(t), "duration": t[-1] - t[0], "rate": 200.0 if scaled else 250.0}
     if folder == "xio-gait-tracking":
         t = np.unique(pd.read_csv(p)["Time (s)"].to_numpy())
         return {"n": len(t), "duration": t[-1] - t[0], "rate": 1 / np.median(np.diff(t))}
