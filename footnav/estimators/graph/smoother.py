@@ -37,7 +37,7 @@ from footnav.estimators.graph.builder import B, V, X, ImuNoise
 from footnav.estimators.graph.keyframes import Keyframes, select_keyframes
 from footnav.estimators.graph.reconstruct import interpolate_covariances, per_sample_states
 from footnav.estimators.graph.initialise import initial_states
-from footnav.estimators.graph.solve import solve_batch
+from footnav.estimators.graph.solve import batch_marginals, solve_batch
 from footnav.estimators.graph.stance import stance_model
 from footnav.rotations import matrix_to_quat, quat_to_matrix
 from footnav.sensors import SENSOR_MODELS, sensor_model
@@ -78,6 +78,8 @@ class GraphSmoother(Estimator):
     bias_rw_scale: multiplies the sensor model's bias random walks.
     zupt_sigma, zupt_lever, zupt_huber: stance velocity model
         (:mod:`~footnav.estimators.graph.stance`); ``zupt_huber`` 0 disables Huber.
+    zupt_reject: after a first solve, drop the ZUPTs whose solved speed exceeds
+        this many σ and solve again (0 disables); ``reject_rounds`` times at most.
     still_gyro, still_accel: stationarity for the no-motion factor, rad/s and m/s².
     still_sigma_rot, still_sigma_pos: no-motion factor sigmas, rad and m.
     initial_yaw: heading of the first pose, rad (the gauge prior).
@@ -112,8 +114,10 @@ class GraphSmoother(Estimator):
     bias_prior_scale: float = 0.1
     bias_rw_scale: float = 1.0
     zupt_sigma: float = 0.01
-    zupt_lever: float = 0.05
+    zupt_lever: float = 0.0
     zupt_huber: float = 0.0
+    zupt_reject: float = 4.0
+    reject_rounds: int = 1
     still_gyro: float = 0.3
     still_accel: float = 1.0
     still_sigma_rot: float = 2e-3
@@ -209,7 +213,7 @@ class GraphSmoother(Estimator):
             result = solve_incremental(setup["graph"], setup["values"], kfs.n, len(streams))
             marginals = None
         else:
-            result, marginals = self._solve(setup["graph"], setup["values"], recording)
+            result, marginals = self._solve_with_rejection(setup, recording)
         timing["solve"] = time.perf_counter() - t1
         t2 = time.perf_counter()
         traj = self._output(recording, streams, t, stance, kfs, g, result, marginals, setup)
@@ -274,8 +278,10 @@ class GraphSmoother(Estimator):
         graph.add(gtsam.PriorFactorVector(V(0), v_b[0].copy(), gtsam.noiseModel.Isotropic.Sigma(3, 1.0)))
         sm = stance_model(kfs, prim.gyro, prim.accel, g, self.zupt_sigma, self.zupt_lever, self.still_gyro, self.still_accel, max(1, int(round(0.5 * self.stance_dt / max(np.median(np.diff(t)), 1e-6)))))
         zero = np.zeros(3)
+        zupt_factor = {}
         for k in np.flatnonzero(kfs.in_stance):
             nm = builder.huber(gtsam.noiseModel.Isotropic.Sigma(3, float(sm.zupt_sigma[k])), self.zupt_huber)
+            zupt_factor[int(k)] = graph.size()
             graph.add(gtsam.PriorFactorVector(V(int(k)), zero, nm))
         still_nm = gtsam.noiseModel.Diagonal.Sigmas(np.r_[np.full(3, self.still_sigma_rot), np.full(3, self.still_sigma_pos)])
         for a, b in sm.still_pairs:
@@ -283,7 +289,7 @@ class GraphSmoother(Estimator):
         if self.use_magnetometer:
             self._add_heading_factors(graph, prim, kfs)
         timing["build"] = time.perf_counter() - t0
-        return {"graph": graph, "values": values, "bias_of": bias_of, "stance_model": sm, "R_bs": R_bs, "levers": levers, "noise": noise}
+        return {"graph": graph, "values": values, "bias_of": bias_of, "stance_model": sm, "zupt_factor": zupt_factor, "R_bs": R_bs, "levers": levers, "noise": noise}
 
     def _bias_index(self, kfs: Keyframes) -> np.ndarray:
         """(K,) bias key index of each keyframe: the keyframe itself, or its gait
@@ -310,10 +316,29 @@ class GraphSmoother(Estimator):
             n_added += 1
         self.heading_factors_ = n_added
 
-    def _solve(self, graph, values, recording):
-        result, marginals, self.iterations_, self.final_error_ = solve_batch(
-            graph, values, recording.name, self.max_iterations, self.compute_covariance
-        )
+    def _solve_with_rejection(self, setup, recording):
+        """Solve; with ``zupt_reject`` drop the ZUPTs whose solved speed exceeds that
+        many σ (stance flags on a moving foot: the IMU factors contradict them) and
+        solve again from the previous solution, up to ``reject_rounds`` times. Then
+        the marginals of the final solution."""
+        graph = setup["graph"]
+        result, self.iterations_, self.final_error_ = solve_batch(graph, setup["values"], recording.name, self.max_iterations)
+        sig = setup["stance_model"].zupt_sigma
+        active = dict(setup["zupt_factor"])
+        rejected: list[int] = []
+        for _ in range(max(1, int(self.reject_rounds)) if self.zupt_reject > 0 else 0):
+            drop = [k for k in active if np.linalg.norm(result.atVector(V(k))) > self.zupt_reject * sig[k]]
+            if not drop:
+                break
+            if len(drop) == len(active):
+                raise EstimationError(f"graph: every zero-velocity keyframe of {recording.name!r} contradicts the IMU")
+            for k in drop:
+                graph.remove(active.pop(k))
+            rejected += drop
+            result, its, self.final_error_ = solve_batch(graph, result, recording.name, self.max_iterations)
+            self.iterations_ += its
+        self.rejected_zupts_ = np.array(sorted(rejected), dtype=np.int64)
+        marginals = batch_marginals(graph, result, recording.name) if self.compute_covariance else None
         return result, marginals
 
     def _output(self, recording, streams, t, stance, kfs: Keyframes, g, result, marginals, setup) -> Trajectory:

@@ -34,9 +34,9 @@ def regularised_linearisation(graph, result) -> gtsam.GaussianFactorGraph:
     return lin
 
 
-def solve_batch(graph, values, name: str, max_iterations: int, compute_covariance: bool):
-    """Levenberg-Marquardt from ``values``; returns (result, marginals or None,
-    iterations, final error). gtsam failures become :class:`EstimationError`."""
+def solve_batch(graph, values, name: str, max_iterations: int):
+    """Levenberg-Marquardt from ``values``; returns (result, iterations, final
+    error). gtsam failures become :class:`EstimationError`."""
     params = gtsam.LevenbergMarquardtParams()
     params.setMaxIterations(int(max_iterations))
     params.setRelativeErrorTol(RELATIVE_ERROR_TOL)
@@ -52,13 +52,15 @@ def solve_batch(graph, values, name: str, max_iterations: int, compute_covarianc
     err = graph.error(result)
     if not np.isfinite(err):
         raise EstimationError(f"graph: the solve for {name!r} diverged (non-finite error)")
-    marginals = None
-    if compute_covariance:
-        try:
-            marginals = gtsam.Marginals(regularised_linearisation(graph, result), result)
-        except RuntimeError as exc:
-            raise EstimationError(
-                f"graph: covariance of {name!r} is indeterminate ({type(exc).__name__}); "
-                "some state is unconstrained, e.g. no stance in part of the walk"
-            ) from None
-    return result, marginals, int(opt.iterations()), float(err)
+    return result, int(opt.iterations()), float(err)
+
+
+def batch_marginals(graph, result, name: str) -> gtsam.Marginals:
+    """Marginals of ``result`` on the regularised linearisation."""
+    try:
+        return gtsam.Marginals(regularised_linearisation(graph, result), result)
+    except RuntimeError as exc:
+        raise EstimationError(
+            f"graph: covariance of {name!r} is indeterminate ({type(exc).__name__}); "
+            "some state is unconstrained, e.g. no stance in part of the walk"
+        ) from None
