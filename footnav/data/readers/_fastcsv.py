@@ -170,6 +170,117 @@ def _parse_kernel(buf, pos, ncols, delim, alt_delim, out, pow10):
     return row, _OK, -1, -1, pos
 
 
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def _fast_rows(buf, end, ncols, delim, out, pow10):
+    """The common case, fast: plain rows (``-?digits[.digits][e±digits]`` fields
+    joined by exactly ``delim``, ``\\n`` or ``\\r\\n`` endings) of ``buf[:end]``, where
+    ``buf[end - 1]`` is a newline, so no scan needs a bounds check (every one stops
+    at the newline). Returns (rows, pos): it stops at the start of the first row
+    that is not plain, and :func:`_parse_kernel` takes over from there."""
+    pos = 0
+    row = 0
+    while pos < end:
+        start = pos
+        base = row * ncols
+        ok = True
+        for col in range(ncols):
+            c = buf[pos]
+            neg = c == 45
+            if neg:
+                pos += 1
+            mant = np.uint64(0)
+            digits = 0
+            exp10 = 0
+            while True:
+                d = np.uint8(buf[pos] - np.uint8(48))
+                if d > 9:
+                    break
+                if digits < 19:
+                    mant = mant * np.uint64(10) + np.uint64(d)
+                else:
+                    exp10 += 1
+                digits += 1
+                pos += 1
+            last = np.uint8(1)
+            if buf[pos] == 46:
+                pos += 1
+                while True:
+                    d = np.uint8(buf[pos] - np.uint8(48))
+                    if d > 9:
+                        break
+                    if digits < 19:
+                        mant = mant * np.uint64(10) + np.uint64(d)
+                        exp10 -= 1
+                        last = d
+                    digits += 1
+                    pos += 1
+            if digits == 0:
+                ok = False
+                break
+            if (buf[pos] | 32) == 101:
+                pos += 1
+                eneg = buf[pos] == 45
+                if eneg or buf[pos] == 43:
+                    pos += 1
+                e = 0
+                ed = 0
+                while True:
+                    d = np.uint8(buf[pos] - np.uint8(48))
+                    if d > 9:
+                        break
+                    if e < 10000:
+                        e = e * 10 + d
+                    ed += 1
+                    pos += 1
+                if ed == 0:
+                    ok = False
+                    break
+                exp10 += -e if eneg else e
+            if last == 0:
+                while mant != 0 and mant % np.uint64(10) == 0 and exp10 < 0:
+                    mant //= np.uint64(10)
+                    exp10 += 1
+            v = float(mant)
+            if exp10 < 0:
+                if exp10 < -308:
+                    ok = False
+                    break
+                v /= pow10[-exp10]
+            elif exp10 > 0:
+                if exp10 > 308:
+                    ok = False
+                    break
+                v *= pow10[exp10]
+            out[base + col] = -v if neg else v
+            c = buf[pos]
+            if col < ncols - 1:
+                if c != delim:
+                    ok = False
+                    break
+                pos += 1
+            else:
+                if c == 13:
+                    pos += 1
+                    c = buf[pos]
+                if c != 10:
+                    ok = False
+                    break
+                pos += 1
+        if not ok:
+            return row, start
+        row += 1
+    return row, pos
+
+
+@numba.njit(cache=True, nogil=True)
+def _last_newline_end(buf) -> int:
+    """Index just past the last ``\\n`` (0 if none)."""
+    i = buf.shape[0]
+    while i > 0 and buf[i - 1] != 10:
+        i -= 1
+    return i
+
+
 @numba.njit(cache=True, nogil=True)
 def count_newlines(buf) -> int:
     """Number of ``\n`` bytes (without allocating a mask as ``buf == 10`` would)."""
@@ -203,7 +314,11 @@ def parse_numeric(
     a = ord(alt_delimiter) if alt_delimiter else d
     nlines = int(count_newlines(buf)) + 1
     out = np.empty(nlines * ncols, dtype=np.float64)
-    nrows, status, erow, ecol, epos = _parse_kernel(buf, 0, ncols, d, a, out, _POW10)
+    fast, pos = 0, 0
+    if a == d:
+        fast, pos = _fast_rows(buf, _last_newline_end(buf), ncols, d, out, _POW10)
+    nrows, status, erow, ecol, epos = _parse_kernel(buf, pos, ncols, d, a, out[fast * ncols :], _POW10)
+    nrows += fast
     if status == _OK:
         return out[: nrows * ncols].reshape(nrows, ncols)
     if status != _OK:
