@@ -86,14 +86,14 @@ def main() -> None:
             return parse_numeric(body, 13)
 
         print(f"runs interleaved, best of {args.repeat}; both parsers single-threaded")
-        runs = {"parse": [], "load": [], "pandas": []}
+        fns = {"parse": parse_only, "load": lambda: load_recording(path), "pandas": lambda: pd.read_csv(path).to_numpy()}
+        best = {k: [float("inf"), float("inf"), None] for k in fns}
         for _ in range(args.repeat):  # interleaved, so load drifts on a shared machine hit all alike
-            runs["parse"].append(best_of(parse_only, 1))
-            runs["load"].append(best_of(lambda: load_recording(path), 1))
-            runs["pandas"].append(best_of(lambda: pd.read_csv(path).to_numpy(), 1))
-        (t_parse, c_parse, arr), (t_load, c_load, rec), (t_pd, c_pd, df) = (
-            (min(r[0] for r in v), min(r[1] for r in v), v[-1][2]) for v in runs.values()
-        )
+            for k, fn in fns.items():
+                best[k][2] = None  # keep one result at a time (memory)
+                w, c, out = best_of(fn, 1)
+                best[k] = [min(best[k][0], w), min(best[k][1], c), out]
+        (t_parse, c_parse, arr), (t_load, c_load, rec), (t_pd, c_pd, df) = (tuple(v) for v in best.values())
         assert rec.primary.n_samples == n == len(df)
         np.testing.assert_array_equal(arr, df)  # bit-identical numbers
         print(f"{'':30} {'wall s':>7} {'MB/s':>7}   {'cpu s':>7} {'MB/s':>7}")
