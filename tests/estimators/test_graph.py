@@ -178,3 +178,36 @@ def test_all_40_trials_pyshoe_error_below_authors():
     names = sorted(p.stem for p in root.glob("*.mat"))
     r = _compare(names)
     assert np.median(r[:, 2]) < 0.048
+
+
+# ---------------------------------------------------------------- kernels
+
+
+def test_strapdown_segments_follow_the_analytic_walk():
+    from tests.estimators.graph_synthetic import G, walk
+
+    from footnav.estimators.graph.strapdown import integrate_segments
+
+    t, p, v, R, w, f, _ = walk(n_steps=10)
+    kf = np.array([0, len(t) - 1])
+    z = np.zeros((2, 3))
+    Rs, vs, ps, Re, ve, pe = integrate_segments(t, w, f, kf, R[kf].copy(), v[kf].copy(), p[kf].copy(), z, z, G)
+    assert np.max(np.abs(ps - p)) < 0.01  # 12 s open loop
+    assert np.max(np.abs(vs - v)) < 0.01
+    # the bias argument is subtracted
+    Rs2, _, ps2, *_ = integrate_segments(t, w + 0.01, f, kf, R[kf].copy(), v[kf].copy(), p[kf].copy(), z + 0.01, z, G)
+    assert np.allclose(ps2, ps, atol=1e-9)
+
+
+def test_dead_reckoning_levels_a_wrongly_tilted_start():
+    from footnav.estimators.graph.strapdown import zupt_dead_reckoning
+    from footnav.rotations import quat_to_matrix
+
+    n = 4000
+    t = np.arange(n) / 200.0
+    accel = np.tile([0.0, 0.0, -9.81], (n, 1))
+    R0 = quat_to_matrix(euler_to_quat(0.05, -0.04, 0.3))
+    Rs, vs, ps = zupt_dead_reckoning(t, np.zeros((n, 3)), accel, np.ones(n, bool), R0, 9.81, 0.01)
+    assert np.allclose(Rs[-1] @ [0.0, 0.0, -9.81], [0.0, 0.0, -9.81], atol=1e-3)
+    assert np.all(vs == 0.0) and np.allclose(ps, 0.0, atol=1e-3)
+    assert abs(np.arctan2(Rs[-1][1, 0], Rs[-1][0, 0]) - 0.3) < 0.01  # the pull leaves heading alone

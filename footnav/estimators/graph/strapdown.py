@@ -17,21 +17,37 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
-def _expmap(w):
-    th = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-    K = np.zeros((3, 3))
-    K[0, 1] = -w[2]
-    K[0, 2] = w[1]
-    K[1, 0] = w[2]
-    K[1, 2] = -w[0]
-    K[2, 0] = -w[1]
-    K[2, 1] = w[0]
-    if th < 1e-9:
-        return np.eye(3) + K + 0.5 * (K @ K)
-    a = np.sin(th) / th
-    b = (1.0 - np.cos(th)) / (th * th)
-    return np.eye(3) + a * K + b * (K @ K)
+@njit(cache=True, inline="always")
+def _expmap_into(wx, wy, wz, E):
+    """Rodrigues' formula for the rotation vector (wx, wy, wz) into 3×3 ``E``."""
+    th2 = wx * wx + wy * wy + wz * wz
+    if th2 < 1e-18:
+        a = 1.0
+        b = 0.5
+    else:
+        th = np.sqrt(th2)
+        a = np.sin(th) / th
+        b = (1.0 - np.cos(th)) / th2
+    E[0, 0] = 1.0 - b * (wy * wy + wz * wz)
+    E[0, 1] = -a * wz + b * wx * wy
+    E[0, 2] = a * wy + b * wx * wz
+    E[1, 0] = a * wz + b * wx * wy
+    E[1, 1] = 1.0 - b * (wx * wx + wz * wz)
+    E[1, 2] = -a * wx + b * wy * wz
+    E[2, 0] = -a * wy + b * wx * wz
+    E[2, 1] = a * wx + b * wy * wz
+    E[2, 2] = 1.0 - b * (wx * wx + wy * wy)
+
+
+@njit(cache=True, inline="always")
+def _right_multiply(R, E, T):
+    """R ← R E (T is scratch)."""
+    for i in range(3):
+        for j in range(3):
+            T[i, j] = R[i, 0] * E[0, j] + R[i, 1] * E[1, j] + R[i, 2] * E[2, j]
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = T[i, j]
 
 
 @njit(cache=True)
@@ -51,30 +67,43 @@ def zupt_dead_reckoning(t, gyro, accel, stance, R0, g, tilt_gain):
     vs = np.zeros((n, 3))
     ps = np.zeros((n, 3))
     R = R0.copy()
+    E = np.empty((3, 3))
+    T = np.empty((3, 3))
     v = np.zeros(3)
     p = np.zeros(3)
-    gn = np.array([0.0, 0.0, g])
-    down = np.array([0.0, 0.0, -1.0])
+    a = np.empty(3)
     for k in range(n):
         if stance[k]:
             v[:] = 0.0
-            f = R @ accel[k]
-            nf = np.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+            fx = R[0, 0] * accel[k, 0] + R[0, 1] * accel[k, 1] + R[0, 2] * accel[k, 2]
+            fy = R[1, 0] * accel[k, 0] + R[1, 1] * accel[k, 1] + R[1, 2] * accel[k, 2]
+            fz = R[2, 0] * accel[k, 0] + R[2, 1] * accel[k, 1] + R[2, 2] * accel[k, 2]
+            nf = np.sqrt(fx * fx + fy * fy + fz * fz)
             if nf > 0.0:
-                f = f / nf
-                err = np.array([f[1] * down[2] - f[2] * down[1], f[2] * down[0] - f[0] * down[2], f[0] * down[1] - f[1] * down[0]])
-                R = _expmap(tilt_gain * err) @ R
+                # rotation taking the measured "up" (f/|f|) towards (0, 0, -1): axis f × down
+                fx, fy, fz = fx / nf, fy / nf, fz / nf
+                _expmap_into(-tilt_gain * fy, tilt_gain * fx, 0.0, E)
+                for i in range(3):
+                    for j in range(3):
+                        T[i, j] = E[i, 0] * R[0, j] + E[i, 1] * R[1, j] + E[i, 2] * R[2, j]
+                for i in range(3):
+                    for j in range(3):
+                        R[i, j] = T[i, j]
         Rs[k] = R
         vs[k] = v
         ps[k] = p
         if k + 1 < n:
             dt = t[k + 1] - t[k]
-            a = R @ accel[k] + gn
-            p = p + v * dt + 0.5 * a * dt * dt
-            v = v + a * dt
-            R = R @ _expmap(gyro[k] * dt)
-            if k % 64 == 0:
-                R = _orthonormalise(R)
+            for i in range(3):
+                a[i] = R[i, 0] * accel[k, 0] + R[i, 1] * accel[k, 1] + R[i, 2] * accel[k, 2]
+            a[2] += g
+            for i in range(3):
+                p[i] += v[i] * dt + 0.5 * a[i] * dt * dt
+                v[i] += a[i] * dt
+            _expmap_into(gyro[k, 0] * dt, gyro[k, 1] * dt, gyro[k, 2] * dt, E)
+            _right_multiply(R, E, T)
+            if k % 256 == 255:
+                R[:, :] = _orthonormalise(R)
     return Rs, vs, ps
 
 
@@ -94,20 +123,32 @@ def integrate_segments(t, gyro, accel, kf, R0, v0, p0, bg, ba, g):
     Re = np.empty((K - 1, 3, 3))
     ve = np.empty((K - 1, 3))
     pe = np.empty((K - 1, 3))
-    gn = np.array([0.0, 0.0, g])
+    E = np.empty((3, 3))
+    T = np.empty((3, 3))
+    R = np.empty((3, 3))
+    v = np.empty(3)
+    p = np.empty(3)
+    a = np.empty(3)
+    f = np.empty(3)
     for i in range(K - 1):
-        R = R0[i].copy()
-        v = v0[i].copy()
-        p = p0[i].copy()
+        R[:, :] = R0[i]
+        v[:] = v0[i]
+        p[:] = p0[i]
         for k in range(kf[i], kf[i + 1]):
             Rs[k] = R
             vs[k] = v
             ps[k] = p
             dt = t[k + 1] - t[k]
-            a = R @ (accel[k] - ba[i]) + gn
-            p = p + v * dt + 0.5 * a * dt * dt
-            v = v + a * dt
-            R = R @ _expmap((gyro[k] - bg[i]) * dt)
+            for j in range(3):
+                f[j] = accel[k, j] - ba[i, j]
+            for j in range(3):
+                a[j] = R[j, 0] * f[0] + R[j, 1] * f[1] + R[j, 2] * f[2]
+            a[2] += g
+            for j in range(3):
+                p[j] += v[j] * dt + 0.5 * a[j] * dt * dt
+                v[j] += a[j] * dt
+            _expmap_into((gyro[k, 0] - bg[i, 0]) * dt, (gyro[k, 1] - bg[i, 1]) * dt, (gyro[k, 2] - bg[i, 2]) * dt, E)
+            _right_multiply(R, E, T)
         Re[i] = R
         ve[i] = v
         pe[i] = p
