@@ -343,19 +343,15 @@ class GraphSmoother(Estimator):
 
     def _output(self, recording, streams, t, stance, kfs: Keyframes, g, result, marginals, setup) -> Trajectory:
         K = kfs.n
-        R_nb = np.empty((K, 3, 3))
-        p_b = np.empty((K, 3))
-        v_b = np.empty((K, 3))
-        for k in range(K):
-            pose = result.atPose3(X(k))
-            R_nb[k] = pose.rotation().matrix()
-            p_b[k] = pose.translation()
-            v_b[k] = result.atVector(V(k))
+        poses = gtsam.utilities.extractPose3(result)  # rows ordered by key: x0 … x(K-1)
+        R_nb = poses[:, :9].reshape(K, 3, 3)
+        p_b = poses[:, 9:].copy()
+        v_b = gtsam.utilities.extractVectors(result, "v")
+        bo = setup["bias_of"]
         biases = []
         for si in range(len(streams)):
-            bo = setup["bias_of"]
-            bv = np.array([result.atConstantBias(B(si, int(bo[k]))).vector() for k in range(K)])
-            biases.append(bv)
+            per_key = np.array([result.atConstantBias(B(si, b)).vector() for b in range(int(bo[-1]) + 1)])
+            biases.append(per_key[bo])
         if np.any(~np.isfinite(p_b)) or np.max(np.abs(v_b)) > 50.0:
             raise EstimationError(
                 f"graph: the solve for {recording.name!r} diverged (velocity {np.max(np.abs(v_b)):.1f} m/s); "
