@@ -38,7 +38,7 @@ from footnav.estimators.graph.keyframes import Keyframes, select_keyframes
 from footnav.estimators.graph.reconstruct import interpolate_covariances, per_sample_states
 from footnav.estimators.graph.initialise import initial_states
 from footnav.estimators.graph.solve import batch_marginals, solve_batch
-from footnav.estimators.graph.stance import stance_model
+from footnav.estimators.graph.stance import fill_missed_stances, stance_model
 from footnav.rotations import matrix_to_quat, quat_to_matrix
 from footnav.sensors import SENSOR_MODELS, sensor_model
 
@@ -70,6 +70,9 @@ class GraphSmoother(Estimator):
         when present, else ``"generic-mems"``.
     backend: ``"standard"`` (CombinedImuFactor) or ``"galilean"``
         (GalileanCombinedImuFactor) preintegration.
+    gap_fill: re-detect (10× threshold, twice) inside swings longer than this
+        multiple of the median swing (missed stances at a run); 0 disables
+        (:func:`~footnav.estimators.graph.stance.fill_missed_stances`).
     stance_dt, swing_dt: keyframe spacing in stance / swing, s.
     accel_noise, gyro_noise: white-noise densities of the IMU factors, m/s²/√Hz and
         rad/s/√Hz (model error; never below the sensor model's own).
@@ -106,6 +109,7 @@ class GraphSmoother(Estimator):
     detector: ZeroVelocityDetector = field(default_factory=_default_detector)
     sensor: str = "auto"
     backend: str = "galilean"
+    gap_fill: float = 3.5
     stance_dt: float = 0.05
     swing_dt: float = 0.15
     accel_noise: float = 0.035
@@ -193,6 +197,13 @@ class GraphSmoother(Estimator):
             raise DataError(f"stream {prim.name!r} has only {prim.n_samples} samples", path=recording.source.path or None)
         det = self.detector.prepare(recording)
         stance = np.asarray(det.detect(prim), bool)
+        if self.gap_fill > 0 and hasattr(det, "threshold"):
+            try:
+                statistic = det.statistic(prim)
+            except NotImplementedError:
+                statistic = None
+            if statistic is not None:
+                stance = fill_missed_stances(stance, statistic, det.threshold, self.gap_fill)
         timing["detection"] = time.perf_counter() - t0
         if not stance.any():
             raise EstimationError(

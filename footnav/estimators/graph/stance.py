@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from footnav.data.model import intervals
 from footnav.estimators.graph.keyframes import Keyframes
 
 
@@ -76,3 +77,29 @@ def stance_model(
         if best is not None and best_len >= 2:
             pairs.append((pos[best[0]], pos[best[1]]))
     return StanceModel(zupt_sigma=sig, still_pairs=np.array(pairs, dtype=np.int64).reshape(-1, 2), still=still)
+
+
+def fill_missed_stances(stance: np.ndarray, statistic: np.ndarray, threshold: float, gap_ratio: float,
+                        factor: float = 10.0, rounds: int = 2) -> np.ndarray:
+    """Look again, with a ``factor`` × higher threshold, inside every swing longer
+    than ``gap_ratio`` × the median swing: at a run the busy, short stances stay
+    above a threshold that suits walking, and a missed stance shows as a swing of
+    two strides. Repeated ``rounds`` times (×factor each). ``gap_ratio <= 0`` off."""
+    stance = np.asarray(stance, bool).copy()
+    if gap_ratio <= 0 or not stance.any():
+        return stance
+    stat = np.asarray(statistic, float)
+    thr = float(threshold)
+    for _ in range(rounds):
+        thr *= factor
+        gaps = intervals(~stance)
+        inner = gaps[(gaps[:, 0] > 0) & (gaps[:, 1] < len(stance))]  # swings between stances
+        if len(inner) < 3:
+            break
+        lengths = inner[:, 1] - inner[:, 0]
+        long = inner[lengths > gap_ratio * np.median(lengths)]
+        if not len(long):
+            break
+        for s, e in long:
+            stance[s:e] |= stat[s:e] < thr
+    return stance
