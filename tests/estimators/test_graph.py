@@ -211,3 +211,66 @@ def test_dead_reckoning_levels_a_wrongly_tilted_start():
     assert np.allclose(Rs[-1] @ [0.0, 0.0, -9.81], [0.0, 0.0, -9.81], atol=1e-3)
     assert np.all(vs == 0.0) and np.allclose(ps, 0.0, atol=1e-3)
     assert abs(np.arctan2(Rs[-1][1, 0], Rs[-1][0, 0]) - 0.3) < 0.01  # the pull leaves heading alone
+
+
+# ------------------------------------------------------------- stance model
+
+
+def test_fill_missed_stances_finds_a_busy_stance_in_a_double_swing():
+    from footnav.estimators.graph.stance import fill_missed_stances
+
+    stat = np.full(1000, 1000.0)
+    starts = np.arange(50, 1000, 100)
+    for s in starts:
+        stat[s : s + 40] = 1.0
+    stat[starts[5] : starts[5] + 40] = 50.0  # a running stance: busy, above the threshold
+    stance = stat < 10.0
+    assert len(intervals(stance)) == len(starts) - 1
+    filled = fill_missed_stances(stance, stat, 10.0, gap_ratio=1.5)
+    assert len(intervals(filled)) == len(starts)
+    assert np.all(filled[starts[5] : starts[5] + 40])
+    # ordinary swings are left alone
+    assert not np.any(filled & (stat >= 1000.0))
+    assert np.array_equal(fill_missed_stances(stance, stat, 10.0, gap_ratio=0.0), stance)
+
+
+@dataclass
+class FalseStance(ZeroVelocityDetector):
+    """Truth stance plus a false one in the middle of every 3rd swing."""
+
+    threshold: float = 0.0
+    name = "false-stance"
+
+    def prepare(self, recording):
+        d = FalseStance()
+        flags = recording.truth.zero_velocity["truth"].copy()
+        swings = intervals(~flags)
+        for s, e in swings[1:-1:3]:
+            m = (s + e) // 2
+            flags[m - 10 : m + 10] = True
+        d._flags = flags
+        return d
+
+    def detect(self, stream):
+        return self._flags
+
+
+def test_zupts_contradicted_by_the_imu_are_rejected(walk):
+    rec, _ = walk
+    true = rec.truth.position - rec.truth.position[0]
+
+    def rmse(est):
+        traj = est.estimate(rec)
+        return np.sqrt(np.mean(np.sum((traj.position - true) ** 2, axis=1))), est
+
+    kw = {"gravity": 9.80665, "backend": "standard", "compute_covariance": False, "gap_fill": 0.0}
+    plain, _ = rmse(GraphSmoother(detector=FalseStance(), zupt_reject=0.0, **kw))
+    robust, est = rmse(GraphSmoother(detector=FalseStance(), zupt_reject=4.0, **kw))
+    assert robust < 0.5 * plain, (robust, plain)
+    truth_flags = rec.truth.zero_velocity["truth"]
+    kf = est.keyframes_
+    false_kf = np.flatnonzero(kf.in_stance & ~truth_flags[kf.index])
+    assert len(false_kf) > 0
+    # every false ZUPT goes (true ones next to them may go too: the first solve is distorted)
+    assert np.all(np.isin(false_kf, est.rejected_zupts_))
+    assert len(est.rejected_zupts_) < 0.5 * np.count_nonzero(kf.in_stance)
