@@ -172,7 +172,7 @@ def test_all_40_trials_ate_vs_ekf():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="measured 0.117 m median over the 40 (target < 0.048 m): open problem", strict=False)
+@pytest.mark.xfail(reason="measured 0.067 m median over the 40 (target < 0.048 m): open problem", strict=False)
 def test_all_40_trials_pyshoe_error_below_authors():
     root = require_dataset("pyshoe-vicon")
     names = sorted(p.stem for p in root.glob("*.mat"))

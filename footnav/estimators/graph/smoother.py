@@ -197,13 +197,14 @@ class GraphSmoother(Estimator):
             raise DataError(f"stream {prim.name!r} has only {prim.n_samples} samples", path=recording.source.path or None)
         det = self.detector.prepare(recording)
         stance = np.asarray(det.detect(prim), bool)
-        if self.gap_fill > 0 and hasattr(det, "threshold"):
+        threshold = getattr(det, "threshold", None)
+        if self.gap_fill > 0 and threshold is not None:
             try:
-                statistic = det.statistic(prim)
+                statistic = np.asarray(det.statistic(prim), float)
             except NotImplementedError:
                 statistic = None
             if statistic is not None:
-                stance = fill_missed_stances(stance, statistic, det.threshold, self.gap_fill)
+                stance = fill_missed_stances(stance, statistic, threshold, self.gap_fill)
         timing["detection"] = time.perf_counter() - t0
         if not stance.any():
             raise EstimationError(
