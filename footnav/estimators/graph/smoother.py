@@ -46,6 +46,9 @@ from footnav.sensors import SENSOR_MODELS, sensor_model
 #: smallest bias change allowed between gait cycles (accel m/s², gyro rad/s), 1 σ
 BIAS_STEP_FLOOR = (1e-4, 1e-5)
 
+#: most stances at which biases (and their marginal sigmas) are reported
+MAX_BIAS_REPORTS = 64
+
 #: SHOE threshold of the default detector. Higher than the EKF's (3.9e7): the
 #: smoother tolerates false stances through its rate-dependent ZUPT sigma better
 #: than it tolerates missed stances at a run (measured on pyshoe-vicon).
@@ -384,14 +387,17 @@ class GraphSmoother(Estimator):
             if len(pos):
                 rep.append(int(pos[len(pos) // 2]))
         rep = np.unique(np.array(rep, dtype=np.int64))
+        # biases drift slowly: at most MAX_BIAS_REPORTS evenly spread stances (their
+        # marginals are the costly part of the output)
+        rep_b = np.unique(rep[np.round(np.linspace(0, len(rep) - 1, min(len(rep), MAX_BIAS_REPORTS))).astype(int)])
         for si, s in enumerate(streams):
-            extras[f"accel_bias/{s.name}"] = biases[si][rep, :3]
-            extras[f"gyro_bias/{s.name}"] = biases[si][rep, 3:]
-            extras[f"bias_t/{s.name}"] = prim.t[kfs.index[rep]]
+            extras[f"accel_bias/{s.name}"] = biases[si][rep_b, :3]
+            extras[f"gyro_bias/{s.name}"] = biases[si][rep_b, 3:]
+            extras[f"bias_t/{s.name}"] = prim.t[kfs.index[rep_b]]
         position_cov = None
         if marginals is not None:
             try:
-                position_cov = self._marginals(recording, streams, kfs, R_nb, rep, marginals, setup, extras, len(t))
+                position_cov = self._marginals(streams, kfs, R_nb, rep, rep_b, marginals, setup, extras, len(t))
             except RuntimeError as exc:
                 raise EstimationError(
                     f"graph: covariance of {recording.name!r} is indeterminate ({type(exc).__name__}); "
@@ -409,7 +415,7 @@ class GraphSmoother(Estimator):
             extras=extras,
         )
 
-    def _marginals(self, recording, streams, kfs, R_nb, rep, marginals, setup, extras, n):
+    def _marginals(self, streams, kfs, R_nb, rep, rep_b, marginals, setup, extras, n):
         """Marginal position covariance (NED) at the report keyframes, interpolated to
         every sample, and the bias sigmas; fills ``extras``."""
         covs = []
@@ -422,11 +428,11 @@ class GraphSmoother(Estimator):
         bo = setup["bias_of"]
         for si, s in enumerate(streams):
             cache: dict[int, np.ndarray] = {}
-            for k in rep:
+            for k in rep_b:
                 b = int(bo[k])
                 if b not in cache:
                     cache[b] = np.sqrt(np.diag(marginals.marginalCovariance(B(si, b))))
-            sig = np.array([cache[int(bo[k])] for k in rep])
+            sig = np.array([cache[int(bo[k])] for k in rep_b])
             extras[f"accel_bias_sigma/{s.name}"] = sig[:, :3]
             extras[f"gyro_bias_sigma/{s.name}"] = sig[:, 3:]
         return position_cov
