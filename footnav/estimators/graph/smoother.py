@@ -104,6 +104,12 @@ class GraphSmoother(Estimator):
     mode: ``"batch"`` or ``"incremental"`` (ISAM2, keyframe by keyframe).
     compute_covariance: marginal position covariance at each stance, bias sigmas.
     max_iterations: Levenberg-Marquardt iteration limit.
+
+    Results (after :meth:`estimate`): ``timing_`` (s per stage: detection,
+    initialise, preintegration, build, solve, output), ``keyframes_``
+    (:class:`~footnav.estimators.graph.keyframes.Keyframes`), ``iterations_``,
+    ``final_error_`` (½ Σ whitened residual²), ``rejected_zupts_`` (keyframe
+    positions whose ZUPT was dropped), ``heading_factors_`` (with the magnetometer).
     """
 
     name: ClassVar[str] = "graph"
