@@ -233,6 +233,9 @@ class GraphSmoother(Estimator):
 
             result = solve_incremental(setup["graph"], setup["values"], kfs.n, len(streams))
             marginals = None
+            self.iterations_ = 0
+            self.final_error_ = float(setup["graph"].error(result))
+            self.rejected_zupts_ = np.zeros(0, dtype=np.int64)
         else:
             result, marginals = self._solve_with_rejection(setup, recording)
         timing["solve"] = time.perf_counter() - t1
