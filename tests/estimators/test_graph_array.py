@@ -95,3 +95,22 @@ def test_array_output_attitude_is_the_body_frame(array_run):
     dot = np.abs(np.sum(traj.attitude * truth["q"], axis=1))
     ang = 2 * np.arccos(np.clip(dot, 0, 1))
     assert np.percentile(ang, 95) < 0.02
+
+
+def test_streams_on_another_time_grid_are_resampled_or_refused():
+    import dataclasses
+
+    from footnav.errors import DataError
+
+    rec, _ = array_recording(MOUNTINGS[:2], GYRO_BIAS[:2], ACCEL_BIAS[:2], seed=2, n_steps=6)
+    a, b = rec.streams
+    # the second unit sampled 1 ms later: interpolated onto the primary's instants
+    shifted = dataclasses.replace(b, t=b.t + 0.001)
+    est = _smoother()
+    same = est.estimate(rec)
+    moved = _smoother().estimate(rec.with_streams([a, shifted]))
+    assert np.max(np.abs(moved.position - same.position)) < 0.02
+    # a unit that stops early cannot be aligned by interpolation
+    short = b.slice(0, b.n_samples // 2)
+    with pytest.raises(DataError, match="align the array first"):
+        _smoother().estimate(rec.with_streams([a, short]))
