@@ -117,6 +117,8 @@ def _truth_expected(rel: str) -> set[str]:
         return {"step_events"}
     if folder == "voisard-gait" and not rel.endswith("_lb.txt"):
         return {"step_events"}
+    if rel == "xio-gait-tracking/short_walk.csv":
+        return {"closed_loop"}
     return set()
 
 
@@ -197,6 +199,7 @@ def test_ngimu_duplicates_merged_and_reported():
     assert any("merged" in w for w in rec.metadata["warnings"])
     warnings = validate_recording(rec)
     assert any("gap" in w for w in warnings)
+    assert rec.truth is not None and rec.truth.closed_loop  # published as a closed loop
 
 
 def test_voisard_step_events_follow_packet_counter():

@@ -20,6 +20,10 @@ it cannot place samples); a jump above 2 means lost packets and is reported.
 Time is therefore ``row / 256`` s (option ``rate_hz``). A first row that repeats the next one exactly
 is a logger artefact and dropped.
 
+Truth: the x-io Gait-Tracking example walk ``short_walk.csv`` is published as a
+closed loop (the foot ends where it started, ~25 m; the publisher reports an
+82 mm end error), so a file of that name gets ``GroundTruth(closed_loop=True)``.
+
 Conversions: gyro deg/s → rad/s, accelerometer g × 9.80665 → m/s², magnetometer
 Gauss (x-IMU) or µT (NGIMU) kept in its unit. Sensor frame as printed on the
 devices, z up: at rest and level the accelerometer reads about +1 g on z, which is
@@ -33,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from footnav.data.model import ImuStream, Recording, SourceInfo
+from footnav.data.model import GroundTruth, ImuStream, Recording, SourceInfo
 from footnav.data.readers import Reader, register
 from footnav.data.readers._common import G0, finish, licence_beside
 from footnav.data.readers._fastcsv import head
@@ -56,6 +60,9 @@ def _first_line(path: Path) -> bytes:
 
 def sniff_ngimu(path: Path) -> bool:
     return path.suffix.lower() == ".csv" and _first_line(path).startswith(b"Time (s),Gyroscope X (deg/s)")
+
+
+PUBLISHED_CLOSED_LOOP = "short_walk.csv"
 
 
 def sniff_ximu(path: Path) -> bool:
@@ -89,7 +96,8 @@ def read_ngimu(path: Path, **options) -> Recording:
     )
     src = SourceInfo(str(path), "xio-ngimu-csv", licence=licence_beside(path), attribution="x-io Technologies NGIMU")
     meta = {"sensor_model": "ngimu", "duplicate_rows_merged": removed}
-    return finish(Recording((stream,), source=src, metadata=meta), warnings)
+    truth = GroundTruth(closed_loop=True) if path.name == PUBLISHED_CLOSED_LOOP else None
+    return finish(Recording((stream,), truth=truth, source=src, metadata=meta), warnings)
 
 
 def read_ximu(path: Path, **options) -> Recording:
