@@ -96,3 +96,22 @@ def array_recording(mountings, gyro_biases, accel_biases, gyro_noise=1e-3, accel
     truth = GroundTruth(position_t=t, position=p, zero_velocity={"truth": stance})
     rec = Recording(tuple(streams), truth=truth, source=SourceInfo(path="synthetic", format="test"))
     return rec, {"R": R, "v": v, "q": matrix_to_quat(R)}
+
+
+def with_magnetometer(rec, R_walk, north_offset, dip=1.2, noise=2e-3, disturbed=(), seed=0):
+    """``rec`` with a magnetometer (gauss, 0.5 G earth field of ``dip`` rad) on its
+    primary stream for a walk whose frame is turned by ``north_offset`` rad from
+    true north: the true body attitude is ``Rz(north_offset) R_walk``. Samples in
+    the [start, stop) ranges ``disturbed`` read a field 1.5× stronger (an iron
+    disturbance the gate must reject)."""
+    import dataclasses
+
+    rng = np.random.default_rng(seed)
+    m_n = 0.5 * np.array([np.cos(dip), 0.0, np.sin(dip)])
+    R_true = _rz(np.array(north_offset)) @ R_walk
+    prim = rec.primary
+    R_bs = quat_to_matrix(np.asarray(prim.mounting, float))
+    mag = np.einsum("kji,j->ki", R_true @ R_bs, m_n) + rng.normal(0, noise, (prim.n_samples, 3))
+    for s, e in disturbed:
+        mag[s:e] *= 1.5
+    return rec.with_streams([dataclasses.replace(prim, mag=mag)] + list(rec.streams[1:]))

@@ -13,9 +13,9 @@ from footnav.errors import ConfigError, EstimationError
 from footnav.estimators import make_estimator
 from footnav.estimators.graph import GraphSmoother
 from footnav.estimators.graph.keyframes import select_keyframes
-from footnav.rotations import euler_to_quat
+from footnav.rotations import euler_to_quat, quat_to_matrix
 from tests.conftest import require_dataset
-from tests.estimators.graph_synthetic import array_recording
+from tests.estimators.graph_synthetic import array_recording, with_magnetometer
 
 # ------------------------------------------------------------------ keyframes
 
@@ -123,6 +123,33 @@ def test_galilean_backend_runs(walk):
     traj = _smoother(backend="galilean", compute_covariance=False).estimate(rec)
     true = rec.truth.position - rec.truth.position[0]
     assert np.sqrt(np.mean(np.sum((traj.position - true) ** 2, axis=1))) < 0.3
+
+
+def test_magnetic_heading_puts_the_walk_in_true_north_despite_a_rejected_first_stance(walk):
+    """The walk's frame is 0.6 rad off magnetic north, declination 0.1 rad, and the
+    first stance's field is disturbed (rejected by the gate): the output must be in
+    true north (yaw +0.7 rad everywhere, positions turned by it), the first yaw
+    following the headings rather than ``initial_yaw``."""
+    rec, truth = walk
+    st = intervals(rec.truth.zero_velocity["truth"])
+    mrec = with_magnetometer(rec, truth["R"], 0.6, disturbed=[tuple(st[0])])
+    est = _smoother(use_magnetometer=True, declination=0.1, compute_covariance=False)
+    traj = est.estimate(mrec)
+    assert est.heading_factors_ == len(st) - 1
+    R = quat_to_matrix(traj.attitude)
+    true_R = truth["R"]
+    dyaw = np.arctan2(R[:, 1, 0], R[:, 0, 0]) - np.arctan2(true_R[:, 1, 0], true_R[:, 0, 0])
+    dyaw = np.angle(np.exp(1j * (dyaw - 0.7)))
+    assert np.max(np.abs(dyaw)) < np.radians(1.0)
+    c, s = np.cos(0.7), np.sin(0.7)
+    true = (rec.truth.position - rec.truth.position[0]) @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]]).T
+    # the accelerometer bias tilts the levelled field: ~0.4° heading error at a 69° dip
+    assert np.sqrt(np.mean(np.sum((traj.position - true) ** 2, axis=1))) < 0.08
+    # without the magnetometer the gauge keeps initial_yaw (0): the walk's own frame
+    plain = _smoother(compute_covariance=False).estimate(mrec)
+    assert np.sqrt(np.mean(np.sum((plain.position - rec.truth.position + rec.truth.position[0]) ** 2, axis=1))) < 0.05
+    with pytest.raises(ConfigError, match="no magnetometer"):
+        _smoother(use_magnetometer=True).estimate(rec)
 
 
 # --------------------------------------------------------------- real data

@@ -11,7 +11,7 @@ Model (see :mod:`~footnav.estimators.graph.builder` for the factors)::
     ZUPT        v_k ~ N(0, σ_v,k² I)                 (stance keyframes, σ grows with |ω|)
     no motion   x_a⁻¹ x_b ~ N(I, Σ_still)            (still part of a stance)
     heading     wrap(ψ(R_k) − ψ_mag) ~ Huber(σ_mag)  (optional, use_magnetometer)
-    gauge       x_0 ~ N(x̂_0, Σ_0)                    (position, tilt and yaw)
+    gauge       x_0 ~ N(x̂_0, Σ_0)                    (position, tilt; yaw unless heading)
 
 solved by Levenberg-Marquardt from ZUPT-reset dead reckoning. The IMU white-noise
 densities are *model-error* densities (foot impacts, vibration, discretisation),
@@ -34,11 +34,13 @@ from footnav.errors import ConfigError, DataError, EstimationError
 from footnav.estimators.base import Estimator
 from footnav.estimators.graph import builder
 from footnav.estimators.graph.builder import B, V, X, ImuNoise
+from footnav.estimators.graph.heading import add_heading_factors, magnetic_headings, rotate_about_vertical
 from footnav.estimators.graph.keyframes import Keyframes, select_keyframes
 from footnav.estimators.graph.reconstruct import interpolate_covariances, per_sample_states
 from footnav.estimators.graph.initialise import initial_states
 from footnav.estimators.graph.solve import batch_marginals, solve_batch
 from footnav.estimators.graph.stance import fill_missed_stances, stance_model
+from footnav.factors.yaw import yaw_free_pose_prior_noise
 from footnav.rotations import matrix_to_quat, quat_to_matrix
 from footnav.sensors import SENSOR_MODELS, sensor_model
 
@@ -88,13 +90,18 @@ class GraphSmoother(Estimator):
         this many σ and solve again (0 disables); ``reject_rounds`` times at most.
     still_gyro, still_accel: stationarity for the no-motion factor, rad/s and m/s².
     still_sigma_rot, still_sigma_pos: no-motion factor sigmas, rad and m.
-    initial_yaw: heading of the first pose, rad (the gauge prior).
-    use_magnetometer: add a Huber-robust exact yaw factor
-        (:func:`footnav.factors.yaw.make_yaw_factor`) at the middle keyframe of each
-        stance whose tilt-compensated field passes the disturbance gate
-        (:func:`footnav.factors.magnetometer.stream_headings`, headings relative to
-        the first stance, shifted by ``initial_yaw``). mag_sigma: rad.
-        declination: rad, east positive (only matters for a north reference).
+    initial_yaw: heading of the first pose, rad (the gauge prior; unused when
+        magnetic headings are used).
+    use_magnetometer: add a Huber-robust yaw measurement
+        (:func:`footnav.factors.yaw.make_yaw_prior`, a built-in factor: a Python
+        ``CustomFactor`` costs ~10× per iteration on a long walk) at the middle
+        keyframe of each stance whose tilt-compensated field passes the disturbance
+        gate (:func:`footnav.factors.magnetometer.stream_headings`, true-north
+        headings: magnetic + ``declination``). The initial path is turned onto them
+        (:func:`~footnav.factors.magnetometer.heading_offset`) and the gauge prior
+        leaves the first yaw free (:func:`~footnav.factors.yaw.yaw_free_pose_prior_noise`),
+        so the output is in true north. With no accepted stance the walk is
+        solved as without. mag_sigma: rad. declination: rad, east positive.
     gravity: m/s², ``None`` → median specific-force norm over stance samples.
     bias_chain: ``"keyframe"``: a bias per keyframe, ``CombinedImuFactor`` between
         keyframes (random walk inside the factor); ``"stance"``: one bias per gait
@@ -255,6 +262,11 @@ class GraphSmoother(Estimator):
         levers = [np.asarray(s.lever_arm, float) for s in streams]
         idx = kfs.index
         R_nb, p_b, v_b = initial_states(prim, t, stance, g, R_bs[0], levers[0], self.initial_yaw, idx)
+        headings = None
+        if self.use_magnetometer:
+            headings = magnetic_headings(prim, kfs, R_nb, self.declination, self.mag_sigma)
+        if headings is not None:
+            R_nb, p_b, v_b = rotate_about_vertical(headings[1], R_nb, p_b, v_b)
         timing["initialise"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
@@ -297,8 +309,13 @@ class GraphSmoother(Estimator):
                     graph.add(gtsam.BetweenFactorConstantBias(B(si, b), B(si, b + 1), gtsam.imuBias.ConstantBias(), gtsam.noiseModel.Diagonal.Sigmas(sig)))
             bsig = np.r_[np.full(3, noise.accel_bias_sigma), np.full(3, noise.gyro_bias_sigma)]
             graph.add(gtsam.PriorFactorConstantBias(B(si, 0), gtsam.imuBias.ConstantBias(), gtsam.noiseModel.Diagonal.Sigmas(bsig)))
-        # gauge: first pose (tilt from gravity is observable, keep it loose; yaw, position fixed)
-        graph.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(gtsam.Rot3(R_nb[0]), p_b[0]), gtsam.noiseModel.Diagonal.Sigmas(np.array([0.05, 0.05, 1e-3, 1e-3, 1e-3, 1e-3]))))
+        # gauge: first pose (tilt from gravity is observable, keep it loose; position
+        # fixed; yaw fixed unless the magnetometer gives the heading)
+        if headings is not None:
+            gauge_nm = yaw_free_pose_prior_noise(R_nb[0], 0.05, 1e-3)
+        else:
+            gauge_nm = gtsam.noiseModel.Diagonal.Sigmas(np.array([0.05, 0.05, 1e-3, 1e-3, 1e-3, 1e-3]))
+        graph.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(gtsam.Rot3(R_nb[0]), p_b[0]), gauge_nm))
         graph.add(gtsam.PriorFactorVector(V(0), v_b[0].copy(), gtsam.noiseModel.Isotropic.Sigma(3, 1.0)))
         sm = stance_model(kfs, prim.gyro, prim.accel, g, self.zupt_sigma, self.zupt_lever, self.still_gyro, self.still_accel, max(1, int(round(0.5 * self.stance_dt / max(np.median(np.diff(t)), 1e-6)))))
         zero = np.zeros(3)
@@ -310,8 +327,9 @@ class GraphSmoother(Estimator):
         still_nm = gtsam.noiseModel.Diagonal.Sigmas(np.r_[np.full(3, self.still_sigma_rot), np.full(3, self.still_sigma_pos)])
         for a, b in sm.still_pairs:
             graph.add(gtsam.BetweenFactorPose3(X(int(a)), X(int(b)), gtsam.Pose3(), still_nm))
-        if self.use_magnetometer:
-            self._add_heading_factors(graph, prim, kfs)
+        self.heading_factors_ = 0
+        if headings is not None:
+            self.heading_factors_ = add_heading_factors(graph, values, kfs, headings[0])
         timing["build"] = time.perf_counter() - t0
         return {"graph": graph, "values": values, "bias_of": bias_of, "stance_model": sm, "zupt_factor": zupt_factor, "R_bs": R_bs, "levers": levers, "noise": noise}
 
@@ -322,23 +340,6 @@ class GraphSmoother(Estimator):
             return np.arange(kfs.n)
         starts = kfs.stances[:, 0]
         return np.searchsorted(starts, kfs.index, side="right").astype(np.int64)
-
-    def _add_heading_factors(self, graph, prim, kfs: Keyframes) -> None:
-        from footnav.factors.magnetometer import stream_headings
-        from footnav.factors.yaw import make_yaw_factor
-
-        if not prim.has_mag:
-            raise ConfigError(f"graph: use_magnetometer is set but stream {prim.name!r} has no magnetometer")
-        hm = stream_headings(prim, kfs.stances, reference="first", declination_rad=self.declination, sigma_rad=self.mag_sigma)
-        n_added = 0
-        for sid in np.flatnonzero(hm.accepted):
-            pos = np.flatnonzero(kfs.stance_id == sid)
-            if len(pos) == 0:
-                continue
-            k = int(pos[len(pos) // 2])
-            graph.add(make_yaw_factor(X(k), float(hm.heading[sid]) + self.initial_yaw, float(hm.sigma[sid]), robust="huber"))
-            n_added += 1
-        self.heading_factors_ = n_added
 
     def _solve_with_rejection(self, setup, recording):
         """Solve; with ``zupt_reject`` drop the ZUPTs whose solved speed exceeds that
@@ -445,3 +446,4 @@ class GraphSmoother(Estimator):
             extras[f"accel_bias_sigma/{s.name}"] = sig[:, :3]
             extras[f"gyro_bias_sigma/{s.name}"] = sig[:, 3:]
         return position_cov
+

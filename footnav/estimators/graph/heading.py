@@ -1,0 +1,79 @@
+"""Magnetic heading in the smoother: gated per-stance headings as yaw factors.
+
+Each stance whose tilt-compensated field passes the disturbance gate
+(:func:`footnav.factors.magnetometer.stream_headings`, true north: magnetic
+heading + declination) gives one Huber-robust yaw measurement on its middle
+keyframe, as the built-in rank-one ``PriorFactorPose3`` of
+:func:`footnav.factors.yaw.make_yaw_prior` (a Python ``CustomFactor`` costs ~10×
+per Levenberg-Marquardt iteration on a long walk, its callback copying the
+values). The headings are in true north, so the dead-reckoned initial path is
+first turned about the vertical onto them
+(:func:`footnav.factors.magnetometer.heading_offset`) and the smoother's gauge
+prior then leaves the first yaw free: otherwise a fixed first yaw and the
+magnetic headings pull against each other (and with headings relative to the
+first stance, a rejected first stance shifts the reference).
+"""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+
+from footnav.errors import ConfigError
+from footnav.estimators.graph.builder import X
+from footnav.estimators.graph.keyframes import Keyframes
+from footnav.factors.magnetometer import HeadingMeasurements, heading_offset, stream_headings
+from footnav.factors.yaw import make_yaw_prior
+
+
+def stance_middle_keyframes(kfs: Keyframes) -> np.ndarray:
+    """(S,) keyframe position of the middle keyframe of each stance, -1 for none."""
+    out = np.full(len(kfs.stances), -1, dtype=np.int64)
+    pos = np.flatnonzero(kfs.in_stance)
+    if len(pos):
+        sid = kfs.stance_id[pos]  # ascending: keyframes and stances are sorted
+        ids = np.arange(len(kfs.stances))
+        first = np.searchsorted(sid, ids, side="left")
+        last = np.searchsorted(sid, ids, side="right")
+        has = last > first
+        out[has] = pos[first[has] + (last[has] - first[has]) // 2]
+    return out
+
+
+def magnetic_headings(prim, kfs: Keyframes, R_nb: np.ndarray, declination: float, sigma: float):
+    """``(measurements, offset)``: the gated true-north stance headings of stream
+    ``prim`` and the rotation about the vertical (rad) taking the initial stance
+    yaws (keyframe body attitudes ``R_nb``) onto them; ``None`` when no stance
+    passes the gate. :class:`ConfigError` when the stream has no magnetometer."""
+    if not prim.has_mag:
+        raise ConfigError(f"graph: use_magnetometer is set but stream {prim.name!r} has no magnetometer")
+    hm = stream_headings(prim, kfs.stances, reference="north", declination_rad=declination, sigma_rad=sigma)
+    mid = stance_middle_keyframes(kfs)
+    yaw = np.full(len(kfs.stances), np.nan)
+    ok = mid >= 0
+    yaw[ok] = np.arctan2(R_nb[mid[ok], 1, 0], R_nb[mid[ok], 0, 0])
+    offset = heading_offset(hm, yaw)
+    if not np.isfinite(offset):
+        return None
+    return hm, offset
+
+
+def add_heading_factors(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, kfs: Keyframes,
+                        hm: HeadingMeasurements) -> int:
+    """Add a yaw prior (tilt reference: the keyframe's value in ``values``) at the
+    middle keyframe of each accepted stance; returns how many were added."""
+    mid = stance_middle_keyframes(kfs)
+    n = 0
+    for sid in np.flatnonzero(hm.accepted & (mid >= 0)):
+        k = int(mid[sid])
+        graph.add(make_yaw_prior(X(k), float(hm.heading[sid]), float(hm.sigma[sid]), values.atPose3(X(k)), robust="huber"))
+        n += 1
+    return n
+
+
+def rotate_about_vertical(angle: float, R_nb: np.ndarray, p_b: np.ndarray, v_b: np.ndarray):
+    """Keyframe states turned by ``angle`` (rad) about the NED z axis through the
+    first position."""
+    c, s = np.cos(angle), np.sin(angle)
+    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return Rz @ R_nb, (p_b - p_b[0]) @ Rz.T + p_b[0], v_b @ Rz.T
