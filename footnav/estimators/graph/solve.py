@@ -11,6 +11,12 @@ from footnav.errors import EstimationError
 #: moves by far less than its uncertainty; measured on pyshoe-vicon)
 RELATIVE_ERROR_TOL = 1e-3
 
+#: initial Levenberg-Marquardt damping. GTSAM's 1e-5 is too small for a walk
+#: started from dead reckoning: the first iteration's trials at 1e-5 and 1e-4
+#: meet an indeterminate system and are thrown away (~0.2 s on a 5-minute 4-IMU
+#: walk); from 1e-3 the solution is the same (benchmarks/bench_graph.py).
+LAMBDA_INITIAL = 1e-3
+
 #: 1-σ of the weak regulariser added to every variable before the marginals
 #: (rotation rad / position m, velocity m/s, bias): well-posed walks have
 #: covariances far below these (position σ ≲ 1 m → < 1 % change), but a long walk's
@@ -41,6 +47,7 @@ def solve_batch(graph, values, name: str, max_iterations: int):
     params.setMaxIterations(int(max_iterations))
     params.setRelativeErrorTol(RELATIVE_ERROR_TOL)
     params.setAbsoluteErrorTol(1e-6)
+    params.setlambdaInitial(LAMBDA_INITIAL)
     try:
         opt = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
         result = opt.optimize()
