@@ -40,6 +40,7 @@ from footnav.estimators.graph.reconstruct import interpolate_covariances, per_sa
 from footnav.estimators.graph.initialise import initial_states
 from footnav.estimators.graph.solve import batch_marginals, solve_batch
 from footnav.estimators.graph.stance import fill_missed_stances, stance_model
+from footnav.estimators.graph.unit_noise import BIAS_INITS, unit_models
 from footnav.factors.yaw import yaw_free_pose_prior_noise
 from footnav.rotations import matrix_to_quat, quat_to_matrix
 from footnav.sensors import SENSOR_MODELS, sensor_model
@@ -50,7 +51,6 @@ BIAS_STEP_FLOOR = (1e-4, 1e-5)
 
 #: most stances at which biases (and their marginal sigmas) are reported
 MAX_BIAS_REPORTS = 64
-
 #: SHOE threshold of the default detector. Higher than the EKF's (3.9e7): the
 #: smoother tolerates false stances through its rate-dependent ZUPT sigma better
 #: than it tolerates missed stances at a run (measured on pyshoe-vicon).
@@ -108,6 +108,11 @@ class GraphSmoother(Estimator):
         cycle (from a stance start to the next), ``ImuFactor`` between keyframes and
         ``BetweenFactorConstantBias`` (σ = random walk · √Δt) between cycles —
         several times faster to solve, as accurate on pyshoe-vicon.
+    per_unit_noise: scale each array member's densities by its stance noise
+        relative to its peers (:mod:`~footnav.estimators.graph.unit_noise`).
+    bias_init: ``"stance"``: each unit's turn-on bias estimated from its still
+        stance samples is its initial value and prior centre, the prior σ its
+        uncertainty (:mod:`~footnav.estimators.graph.bias_init`); ``"none"``: zero.
     mode: ``"batch"`` or ``"incremental"`` (ISAM2, keyframe by keyframe).
     compute_covariance: marginal position covariance at each stance, bias sigmas.
     max_iterations: Levenberg-Marquardt iteration limit.
@@ -148,6 +153,8 @@ class GraphSmoother(Estimator):
     declination: float = 0.0
     gravity: float | None = None
     bias_chain: str = "stance"
+    per_unit_noise: bool = True
+    bias_init: str = "stance"
     mode: str = "batch"
     compute_covariance: bool = True
     max_iterations: int = 50
@@ -157,6 +164,8 @@ class GraphSmoother(Estimator):
             raise ConfigError(f"graph: backend must be one of {builder.BACKENDS}, got {self.backend!r}")
         if self.bias_chain not in ("keyframe", "stance"):
             raise ConfigError(f"graph: bias_chain must be 'keyframe' or 'stance', got {self.bias_chain!r}")
+        if self.bias_init not in BIAS_INITS:
+            raise ConfigError(f"graph: bias_init must be one of {BIAS_INITS}, got {self.bias_init!r}")
         if self.mode not in ("batch", "incremental"):
             raise ConfigError(f"graph: mode must be 'batch' or 'incremental', got {self.mode!r}")
         if self.sensor != "auto" and self.sensor not in SENSOR_MODELS:
@@ -261,7 +270,9 @@ class GraphSmoother(Estimator):
         R_bs = [quat_to_matrix(s.mounting) for s in streams]
         levers = [np.asarray(s.lever_arm, float) for s in streams]
         idx = kfs.index
-        R_nb, p_b, v_b = initial_states(prim, t, stance, g, R_bs[0], levers[0], self.initial_yaw, idx)
+        units = unit_models(streams, stance, g, noise, self.per_unit_noise, self.bias_init, self.still_gyro)
+        prim_c = dataclasses.replace(prim, gyro=prim.gyro - units[0].bias[3:], accel=prim.accel - units[0].bias[:3])
+        R_nb, p_b, v_b = initial_states(prim_c, t, stance, g, R_bs[0], levers[0], self.initial_yaw, idx)
         headings = None
         if self.use_magnetometer:
             headings = magnetic_headings(prim, kfs, R_nb, self.declination, self.mag_sigma)
@@ -278,7 +289,7 @@ class GraphSmoother(Estimator):
             if not (np.allclose(s.mounting, [1, 0, 0, 0]) and not np.any(s.lever_arm)):
                 bps = gtsam.Pose3(gtsam.Rot3(R_bs[si]), levers[si])
             combined = self.bias_chain == "keyframe"
-            params = builder.preintegration_params(noise, g, bps, combined)
+            params = builder.preintegration_params(units[si].noise, g, bps, combined)
             pims.append(builder.preintegrate(params, self.backend, t, s.gyro, s.accel, idx, combined=combined))
         timing["preintegration"] = time.perf_counter() - t0
 
@@ -290,8 +301,9 @@ class GraphSmoother(Estimator):
             values.insert(V(k), v_b[k].copy())
         for si in range(len(streams)):
             for b in range(n_bias):
-                values.insert(B(si, b), gtsam.imuBias.ConstantBias())
+                values.insert(B(si, b), gtsam.imuBias.ConstantBias(units[si].bias[:3], units[si].bias[3:]))
         for si in range(len(streams)):
+            noise = units[si].noise
             if self.bias_chain == "keyframe":
                 for k in range(kfs.n - 1):
                     graph.add(builder.imu_factor(self.backend, k, k + 1, si, pims[si][k]))
@@ -307,8 +319,8 @@ class GraphSmoother(Estimator):
                     sig = np.maximum(np.r_[np.full(3, noise.accel_bias_rw), np.full(3, noise.gyro_bias_rw)] * np.sqrt(dtb),
                                      np.r_[np.full(3, BIAS_STEP_FLOOR[0]), np.full(3, BIAS_STEP_FLOOR[1])])
                     graph.add(gtsam.BetweenFactorConstantBias(B(si, b), B(si, b + 1), gtsam.imuBias.ConstantBias(), gtsam.noiseModel.Diagonal.Sigmas(sig)))
-            bsig = np.r_[np.full(3, noise.accel_bias_sigma), np.full(3, noise.gyro_bias_sigma)]
-            graph.add(gtsam.PriorFactorConstantBias(B(si, 0), gtsam.imuBias.ConstantBias(), gtsam.noiseModel.Diagonal.Sigmas(bsig)))
+            b0 = gtsam.imuBias.ConstantBias(units[si].bias[:3], units[si].bias[3:])
+            graph.add(gtsam.PriorFactorConstantBias(B(si, 0), b0, gtsam.noiseModel.Gaussian.Covariance(units[si].bias_cov)))
         # gauge: first pose (tilt from gravity is observable, keep it loose; position
         # fixed; yaw fixed unless the magnetometer gives the heading)
         if headings is not None:
