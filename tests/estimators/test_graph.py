@@ -199,7 +199,12 @@ def test_all_40_trials_ate_vs_ekf():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="measured 0.067 m median over the 40 (target < 0.048 m): open problem", strict=False)
+@pytest.mark.xfail(
+    reason="measured 0.0669 m median over the 40 (target < 0.048 m): open problem. With a best-fit "
+    "whole-path yaw the same per-sample error is 0.046 m: the first-0.8 m alignment costs a median 2.5° "
+    "of heading (the early heading differs from the later one; the EKF's differs the same way)",
+    strict=False,
+)
 def test_all_40_trials_pyshoe_error_below_authors():
     root = require_dataset("pyshoe-vicon")
     names = sorted(p.stem for p in root.glob("*.mat"))
