@@ -98,10 +98,11 @@ def test_noise_scales_single_out_the_noisy_unit_wherever_it_is():
     stance = rec.truth.zero_velocity["truth"]
     s = noise_scales(rec.streams, stance)
     assert np.allclose(s[[0, 1, 3]], 1.0)
-    assert np.all((s[2] > 3.5) & (s[2] < 6.5)), s
+    # 5× noisier: densities × 5² (3.5² … 6.5² allows for the estimate's scatter)
+    assert np.all((s[2] > 3.5**2) & (s[2] < 6.5**2)), s
     # the noisy unit as the primary: same verdict
     s2 = noise_scales([rec.streams[2], *rec.streams[:2]], stance)
-    assert np.all(s2[0] > 3.5) and np.allclose(s2[1:], 1.0)
+    assert np.all(s2[0] > 3.5**2) and np.allclose(s2[1:], 1.0)
     # a lone unit keeps the shared densities
     assert np.all(noise_scales(rec.streams[2:3], stance) == 1.0)
 
@@ -111,10 +112,20 @@ def test_unit_models_scale_densities_and_centre_priors():
     stance = rec.truth.zero_velocity["truth"]
     base = GraphSmoother(sensor="yei-3space")._noise(rec)
     units = unit_models(rec.streams, stance, G, base)
-    assert units[0].noise == base
-    k = units[1].scale[0]
-    assert k > 3 and np.isclose(units[1].noise.gyro_density, base.gyro_density * k)
-    assert np.isclose(units[1].noise.gyro_bias_rw, base.gyro_bias_rw * k)
+    assert units[0].noise.gyro_density == base.gyro_density and units[0].noise.accel_bias_rw == base.accel_bias_rw
+    kg, ka = units[1].scale
+    assert kg > 9 and np.isclose(units[1].noise.gyro_density, base.gyro_density * kg)
+    assert np.isclose(units[1].noise.gyro_bias_rw, base.gyro_bias_rw * kg)
+    # accelerometer densities × the effective number of units (the noisy one hardly counts)
+    m_eff = 1.0 + 1.0 / ka**2
+    assert np.isclose(units[0].noise.accel_density, base.accel_density * m_eff)
+    assert np.isclose(units[1].noise.accel_density, base.accel_density * ka * m_eff)
+    # three equal units: accelerometer densities × 3, gyro unchanged
+    rec3, _, _ = _array([1, 1, 1])
+    equal = unit_models(rec3.streams, rec3.truth.zero_velocity["truth"], G, base)
+    for u in equal:
+        assert u.scale == (1.0, 1.0)
+        assert np.isclose(u.noise.accel_density, 3 * base.accel_density) and u.noise.gyro_density == base.gyro_density
     for u, b in zip(units, gb):
         assert np.all(np.abs(u.bias[3:] - b) < 1e-3)
     off = unit_models(rec.streams, stance, G, base, per_unit_noise=False, bias_init="none")
