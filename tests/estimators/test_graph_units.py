@@ -94,27 +94,33 @@ def _array(noise_factors, seed=1, n_steps=12):
 
 
 def test_noise_scales_single_out_the_noisy_unit_wherever_it_is():
-    rec, _, _ = _array([1, 1, 5, 1])
+    from footnav.estimators.graph.unit_noise import DROPPED_SCALE
+
+    rec, _, _ = _array([1, 1, 2, 1])
     stance = rec.truth.zero_velocity["truth"]
     s = noise_scales(rec.streams, stance)
     assert np.allclose(s[[0, 1, 3]], 1.0)
-    # 5× noisier: densities × 5² (3.5² … 6.5² allows for the estimate's scatter)
-    assert np.all((s[2] > 3.5**2) & (s[2] < 6.5**2)), s
+    # 2× noisier: densities × 2² (1.6² … 2.5² allows for the estimate's scatter)
+    assert np.all((s[2] > 1.6**2) & (s[2] < 2.5**2)), s
     # the noisy unit as the primary: same verdict
     s2 = noise_scales([rec.streams[2], *rec.streams[:2]], stance)
-    assert np.all(s2[0] > 3.5**2) and np.allclose(s2[1:], 1.0)
+    assert np.all(s2[0] > 1.6**2) and np.allclose(s2[1:], 1.0)
+    # 5× noisier: in effect dropped
+    rec5, _, _ = _array([1, 1, 5, 1])
+    s5 = noise_scales(rec5.streams, rec5.truth.zero_velocity["truth"])
+    assert np.all(s5[2] == DROPPED_SCALE) and np.allclose(s5[[0, 1, 3]], 1.0)
     # a lone unit keeps the shared densities
     assert np.all(noise_scales(rec.streams[2:3], stance) == 1.0)
 
 
 def test_unit_models_scale_densities_and_centre_priors():
-    rec, _, gb = _array([1, 5])
+    rec, _, gb = _array([1, 2])
     stance = rec.truth.zero_velocity["truth"]
     base = GraphSmoother(sensor="yei-3space")._noise(rec)
     units = unit_models(rec.streams, stance, G, base)
     assert units[0].noise.gyro_density == base.gyro_density and units[0].noise.accel_bias_rw == base.accel_bias_rw
     kg, ka = units[1].scale
-    assert kg > 9 and np.isclose(units[1].noise.gyro_density, base.gyro_density * kg)
+    assert kg > 2.5 and np.isclose(units[1].noise.gyro_density, base.gyro_density * kg)
     assert np.isclose(units[1].noise.gyro_bias_rw, base.gyro_bias_rw * kg)
     # accelerometer densities × the effective number of units (the noisy one hardly counts)
     m_eff = 1.0 + 1.0 / ka**2
@@ -167,3 +173,19 @@ def test_real_stances_with_foot_motion_leave_single_unit_results_unchanged():
     a = GraphSmoother(compute_covariance=False).estimate(rec)
     b = GraphSmoother(compute_covariance=False, bias_init="none", per_unit_noise=False).estimate(rec)
     assert np.array_equal(a.position, b.position)
+
+
+def test_a_far_noisier_unit_does_not_move_the_array_solution():
+    # the third unit is 5× noisier: in effect dropped, so the 3-unit walk is the 2-unit walk
+    rec, _, _ = _array([1, 1, 5], n_steps=8)
+
+    def run(r, **kw):
+        return GraphSmoother(detector=TruthStance(), sensor="yei-3space", gravity=G, compute_covariance=False,
+                             **kw).estimate(r)
+
+    two = run(rec.with_streams(rec.streams[:2]))
+    three = run(rec)
+    assert np.max(np.abs(three.position - two.position)) < 1e-3
+    # with one shared noise model it does move the solution
+    flat = run(rec, per_unit_noise=False)
+    assert np.max(np.abs(flat.position - run(rec.with_streams(rec.streams[:2]), per_unit_noise=False).position)) > 1e-3

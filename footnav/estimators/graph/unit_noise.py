@@ -19,8 +19,11 @@ than its peers, measured on stance data:
   non-linearity) are correlated over a swing and do not average down like white
   noise; with ``k_s`` alone the degraded unit of the simulated YEI array still
   made the 4-unit result worse than the 3-unit one in the variant without
-  turn-on biases (seeds 0-3: 3.5 vs 2.9 m; squared 2.9 vs 2.9 m). A unit as good
-  as its peers keeps the shared densities exactly; a single unit always does.
+  turn-on biases (seeds 0-3: 3.5 vs 2.9 m; squared 2.9 vs 2.9 m). Beyond
+  ``k_s`` > :data:`DROP_RATIO` (either sensor) the unit is in effect dropped
+  (:data:`DROPPED_SCALE`): it would add only its deterministic errors (20 seeds,
+  squared weights: 4-unit 3.98 m vs 3-unit 3.96 m). A unit as good as its peers
+  keeps the shared densities exactly; a single unit always does.
 
 The unit's white-noise densities and bias random walks are multiplied by its
 scale (gyro scale for the gyro terms, accelerometer scale for the accelerometer
@@ -61,6 +64,12 @@ BIAS_INITS = ("none", "stance")
 #: noise ratios up to this count as "as good as its peers" (estimation scatter,
 #: deterministic differences between good units): scale 1
 SCALE_DEADBAND = 1.5
+
+#: noise ratio beyond which a unit is in effect dropped: its densities are
+#: multiplied by DROPPED_SCALE (its factors keep the graph well posed but carry
+#: ~1e-8 of a good unit's information)
+DROP_RATIO = 3.0
+DROPPED_SCALE = 1e4
 
 #: an M-unit array's accelerometer densities are multiplied by M ** this
 ARRAY_ACCEL_EXPONENT = 1.0
@@ -105,6 +114,8 @@ def noise_scales(streams, stance: np.ndarray, still_gyro: float = 0.3, min_still
         ref = np.sort(sig)[(M - 1) // 2]
         ratio = sig / ref if ref > 0 else np.ones(M)
         out[:, col] = np.where(ratio > SCALE_DEADBAND, ratio**2, 1.0)
+    # a unit far noisier than its peers (either sensor) is in effect dropped
+    out[np.max(out, axis=1) > DROP_RATIO**2] = DROPPED_SCALE
     return out
 
 
