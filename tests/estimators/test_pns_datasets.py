@@ -94,11 +94,10 @@ def test_llio_all_walks(preset, bound):
         traj = PNS.from_preset(preset).estimate(rec)
         assert np.all(np.isfinite(traj.position))
         r = M.footprint_rmse(traj, rec.truth)
-        if r is not None:
-            rmse.append(r)
-        else:  # exp 15: closed loop on the tile grid, no footprints
-            assert rec.truth.closed_loop
+        assert r is not None, f"{f.name}: no footprint truth"
+        rmse.append(r)
+        if rec.truth.closed_loop:  # exp 15: closed loop on the tile grid (its corners are the footprints)
             err, pct = M.end_error(traj, rec.truth.path_length_m)
             assert pct < 7.0, pct
-    assert len(rmse) == 10
+    assert len(rmse) == 11
     assert np.median(rmse) < bound, np.median(rmse)
