@@ -13,6 +13,7 @@ from footnav.errors import ConfigError, EstimationError
 from footnav.estimators import make_estimator
 from footnav.estimators.graph import GraphSmoother
 from footnav.estimators.graph.keyframes import select_keyframes
+from footnav.detectors.labels import LabelDetector
 from footnav.rotations import euler_to_quat, quat_to_matrix
 from tests.conftest import require_dataset
 from tests.estimators.graph_synthetic import array_recording, with_magnetometer
@@ -41,18 +42,6 @@ def test_keyframes_bracket_every_stance_and_respect_spacing():
 # --------------------------------------------------------------- synthetic
 
 
-@dataclass
-class TruthStance(ZeroVelocityDetector):
-    threshold: float = 0.0
-    name = "truth-stance"
-
-    def prepare(self, recording):
-        d = TruthStance()
-        d._flags = recording.truth.zero_velocity["truth"]
-        return d
-
-    def detect(self, stream):
-        return self._flags
 
 
 @dataclass
@@ -73,7 +62,7 @@ def walk():
 
 def _smoother(**kw):
     kw = {"gravity": 9.80665, "backend": "standard", **kw}
-    return GraphSmoother(detector=TruthStance(), **kw)
+    return GraphSmoother(detector=LabelDetector(label="truth"), **kw)
 
 
 def test_synthetic_walk_is_tracked_and_passes_through_stances(walk):

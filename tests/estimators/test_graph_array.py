@@ -7,26 +7,12 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from footnav.detectors.base import ZeroVelocityDetector
 from footnav.estimators.graph import GraphSmoother
+from footnav.detectors.labels import LabelDetector
 from footnav.rotations import euler_to_quat
 from tests.estimators.graph_synthetic import array_recording
 
 
-@dataclass
-class TruthStance(ZeroVelocityDetector):
-    """The simulator's stance flags (test-only detector)."""
-
-    threshold: float = 0.0
-    name = "truth-stance"
-
-    def prepare(self, recording):
-        d = TruthStance()
-        d._flags = recording.truth.zero_velocity["truth"]
-        return d
-
-    def detect(self, stream):
-        return self._flags
 
 
 MOUNTINGS = [
@@ -49,7 +35,7 @@ def _smoother():
     # within them. Gravity is given (estimating it from the stance norm absorbs the
     # z accel bias); the standard backend matches the simulator's first-order
     # mechanisation (the Galilean one integrates differently and is biased here).
-    return GraphSmoother(detector=TruthStance(), sensor="generic-mems", bias_prior_scale=1.0, accel_noise=0.01,
+    return GraphSmoother(detector=LabelDetector(label="truth"), sensor="generic-mems", bias_prior_scale=1.0, accel_noise=0.01,
                          gyro_noise=GYRO_NOISE / np.sqrt(200.0), gravity=9.80665, backend="standard")
 
 

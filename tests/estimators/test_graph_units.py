@@ -12,7 +12,7 @@ from footnav.estimators.graph.unit_noise import noise_scales, unit_models
 from footnav.rotations import euler_to_quat
 from tests.conftest import require_dataset
 from tests.estimators.graph_synthetic import array_recording
-from tests.estimators.test_graph_array import TruthStance
+from footnav.detectors.labels import LabelDetector
 
 G = 9.80665
 
@@ -148,7 +148,7 @@ def test_graph_copes_with_turn_on_biases_through_the_stance_estimate():
     rec, _, _ = _array([1, 1], n_steps=16)
 
     def run(**kw):
-        est = GraphSmoother(detector=TruthStance(), sensor="yei-3space", gravity=G, backend="standard",
+        est = GraphSmoother(detector=LabelDetector(label="truth"), sensor="yei-3space", gravity=G, backend="standard",
                             compute_covariance=False, **kw)
         return _err(est.estimate(rec), rec)
 
@@ -180,7 +180,7 @@ def test_a_far_noisier_unit_does_not_move_the_array_solution():
     rec, _, _ = _array([1, 1, 5], n_steps=8)
 
     def run(r, **kw):
-        return GraphSmoother(detector=TruthStance(), sensor="yei-3space", gravity=G, compute_covariance=False,
+        return GraphSmoother(detector=LabelDetector(label="truth"), sensor="yei-3space", gravity=G, compute_covariance=False,
                              **kw).estimate(r)
 
     two = run(rec.with_streams(rec.streams[:2]))
