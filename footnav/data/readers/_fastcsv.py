@@ -291,6 +291,90 @@ def count_newlines(buf) -> int:
     return c
 
 
+@numba.njit(cache=True, nogil=True)
+def _next_line_start(buf, i) -> int:
+    """Index just past the first ``\\n`` at or after ``i`` (``len(buf)`` if none)."""
+    n = buf.shape[0]
+    while i < n and buf[i] != 10:
+        i += 1
+    return min(i + 1, n)
+
+
+@numba.njit(cache=True, nogil=True)
+def _parse_chunk(buf, lo, hi, ncols, delim, alt_delim, out, pow10):
+    """Rows of ``buf[lo:hi]`` (a run of whole lines) into ``out``: the fast path,
+    then :func:`_parse_kernel` from the first row that is not plain. Returns
+    (n_rows, status)."""
+    sub = buf[lo:hi]
+    fast, pos = 0, 0
+    if alt_delim == delim:
+        fast, pos = _fast_rows(sub, _last_newline_end(sub), ncols, delim, out, pow10)
+    nrows, status, erow, ecol, epos = _parse_kernel(sub, pos, ncols, delim, alt_delim, out[fast * ncols :], pow10)
+    return nrows + fast, status
+
+
+PARALLEL_MIN_BYTES = 8 << 20
+_POOL = None
+
+
+def _workers() -> int:
+    import os
+
+    try:
+        n = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        n = os.cpu_count() or 1
+    return max(1, min(n, 8))
+
+
+def _pool():
+    global _POOL
+    if _POOL is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL = ThreadPoolExecutor(max_workers=_workers(), thread_name_prefix="footnav-csv")
+    return _POOL
+
+
+def _parse_parallel(buf, ncols: int, d: int, a: int, nworkers: int):
+    """The numeric block parsed in ``nworkers`` newline-aligned chunks on threads
+    (the numba kernels release the GIL), or ``None`` if any chunk is not clean
+    (bad row, lone-CR line endings): the caller then runs the serial parser, which
+    also produces the error message, so errors read exactly as without threads.
+
+    Chunk ``i`` writes its rows from output row ``sum(newlines of chunks < i)``;
+    each chunk but the last ends in ``\\n`` so it has at most as many rows as
+    newlines, and blank lines leave gaps that are closed afterwards."""
+    n = buf.shape[0]
+    bounds = [0]
+    for k in range(1, nworkers):
+        b = int(_next_line_start(buf, max(bounds[-1], n * k // nworkers)))
+        if b > bounds[-1] and b < n:
+            bounds.append(b)
+    bounds.append(n)
+    chunks = list(zip(bounds[:-1], bounds[1:]))
+    pool = _pool()
+    counts = list(pool.map(lambda c: int(count_newlines(buf[c[0] : c[1]])), chunks))
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    out = np.empty((int(offsets[-1]) + 1) * ncols, dtype=np.float64)
+
+    def work(i):
+        lo, hi = chunks[i]
+        dest = out[offsets[i] * ncols : (offsets[i] + counts[i] + 1) * ncols]
+        return _parse_chunk(buf, lo, hi, ncols, d, a, dest, _POW10)
+
+    results = list(pool.map(work, range(len(chunks))))
+    last = len(chunks) - 1
+    if any(st != _OK for _, st in results) or any(r > counts[i] for i, (r, _) in enumerate(results) if i < last):
+        return None
+    row = 0
+    for i, (r, _) in enumerate(results):  # close gaps left by blank lines (rare)
+        if row != offsets[i] and r:
+            out[row * ncols : (row + r) * ncols] = out[offsets[i] * ncols : (offsets[i] + r) * ncols].copy()
+        row += r
+    return out[: row * ncols].reshape(row, ncols)
+
+
 def parse_numeric(
     data: bytes,
     ncols: int,
@@ -300,18 +384,30 @@ def parse_numeric(
     path: str | Path | None = None,
     first_line: int = 1,
     columns: list[str] | None = None,
+    parallel: bool | None = None,
 ) -> np.ndarray:
     """Parse a block of numeric text rows into an ``(N, ncols)`` float64 array.
 
     ``first_line`` is the 1-based file line number of the first byte of ``data``
     (for error messages); ``columns`` their names (ditto). Blank lines are skipped.
     Raises :class:`DataError` naming the line and column of the first bad field.
+
+    ``parallel`` (default: from :data:`PARALLEL_MIN_BYTES` = 8 MiB up) parses
+    newline-aligned chunks on one thread per core; the result and any error are
+    identical to the serial parse (``parallel=False``).
     """
     buf = np.frombuffer(data, dtype=np.uint8)
     if ncols < 1:
         raise DataError("no columns to read", path=path)
     d = ord(delimiter)
     a = ord(alt_delimiter) if alt_delimiter else d
+    if parallel is None:
+        parallel = buf.shape[0] >= PARALLEL_MIN_BYTES
+    nworkers = _workers() if parallel else 1
+    if nworkers > 1:
+        values = _parse_parallel(buf, ncols, d, a, nworkers)
+        if values is not None:
+            return values
     nlines = int(count_newlines(buf)) + 1
     out = np.empty(nlines * ncols, dtype=np.float64)
     fast, pos = 0, 0
