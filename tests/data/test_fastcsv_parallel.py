@@ -91,3 +91,15 @@ def test_parallel_mixed_cr_endings_inside_a_chunk_match_serial():
     lines = _lines()
     body = "\n".join(lines[:3000]) + "\r" + "\r".join(lines[3000:6000]) + "\n" + "\n".join(lines[6000:]) + "\n"
     _same(body.encode())  # chunk 1 has more rows than newlines: serial decides
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork")
+def test_parallel_parse_works_in_a_forked_child():
+    import multiprocessing as mp
+
+    body = ("\n".join(_lines(4000)) + "\n").encode()
+    want = parse_numeric(body, 6, parallel=True)  # the parent's pool exists now
+    ctx = mp.get_context("fork")
+    with ctx.Pool(1) as pool:
+        got = pool.apply_async(parse_numeric, (body, 6), {"parallel": True}).get(timeout=60)
+    assert got.tobytes() == want.tobytes()

@@ -16,6 +16,7 @@ name the sample; an empty field is an error.
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 import numba
@@ -314,7 +315,9 @@ def _parse_chunk(buf, lo, hi, ncols, delim, alt_delim, out, pow10):
 
 
 PARALLEL_MIN_BYTES = 8 << 20
-_POOL = None
+PARALLEL_CHUNK_BYTES = 4 << 20
+_POOL = None  # (pid, ThreadPoolExecutor)
+_POOL_LOCK = threading.Lock()
 
 
 def _workers() -> int:
@@ -328,16 +331,21 @@ def _workers() -> int:
 
 
 def _pool():
+    """The reader's thread pool, made on first use and again in a forked child
+    (whose copy of the parent's pool has no threads and would never run a job)."""
     global _POOL
-    if _POOL is None:
-        from concurrent.futures import ThreadPoolExecutor
+    import os
 
-        _POOL = ThreadPoolExecutor(max_workers=_workers(), thread_name_prefix="footnav-csv")
-    return _POOL
+    with _POOL_LOCK:
+        if _POOL is None or _POOL[0] != os.getpid():
+            from concurrent.futures import ThreadPoolExecutor
+
+            _POOL = (os.getpid(), ThreadPoolExecutor(max_workers=_workers(), thread_name_prefix="footnav-csv"))
+        return _POOL[1]
 
 
-def _parse_parallel(buf, ncols: int, d: int, a: int, nworkers: int):
-    """The numeric block parsed in ``nworkers`` newline-aligned chunks on threads
+def _parse_parallel(buf, ncols: int, d: int, a: int, nchunks: int):
+    """The numeric block parsed in ``nchunks`` newline-aligned chunks on the pool's threads
     (the numba kernels release the GIL), or ``None`` if any chunk is not clean
     (bad row, lone-CR line endings): the caller then runs the serial parser, which
     also produces the error message, so errors read exactly as without threads.
@@ -347,8 +355,8 @@ def _parse_parallel(buf, ncols: int, d: int, a: int, nworkers: int):
     newlines, and blank lines leave gaps that are closed afterwards."""
     n = buf.shape[0]
     bounds = [0]
-    for k in range(1, nworkers):
-        b = int(_next_line_start(buf, max(bounds[-1], n * k // nworkers)))
+    for k in range(1, nchunks):
+        b = int(_next_line_start(buf, max(bounds[-1], n * k // nchunks)))
         if b > bounds[-1] and b < n:
             bounds.append(b)
     bounds.append(n)
@@ -404,8 +412,9 @@ def parse_numeric(
     if parallel is None:
         parallel = buf.shape[0] >= PARALLEL_MIN_BYTES
     nworkers = _workers() if parallel else 1
-    if nworkers > 1:
-        values = _parse_parallel(buf, ncols, d, a, nworkers)
+    if nworkers > 1:  # more chunks than threads: a core busy elsewhere slows only its share
+        nchunks = max(nworkers, min(64, buf.shape[0] // PARALLEL_CHUNK_BYTES))
+        values = _parse_parallel(buf, ncols, d, a, nchunks)
         if values is not None:
             return values
     nlines = int(count_newlines(buf)) + 1
