@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from footnav.data.readers import load_recording
-from footnav.data.readers._fastcsv import parse_numeric, split_header
+from footnav.data.readers._fastcsv import parse_numeric, read_bytes, split_header
 
 PREFIX = "inertial-6253.76535:"
 CHANNELS = ["scaledAccelX", "scaledAccelY", "scaledAccelZ", "scaledGyroX", "scaledGyroY", "scaledGyroZ",
@@ -83,7 +83,7 @@ def main() -> None:
         load_recording(path)  # numba compile / cache load outside the timing
 
         def parse_only(parallel=None):
-            data = path.read_bytes()
+            data = read_bytes(path)  # footnav's: a memory map from 1 MiB, as load_recording reads
             (header,), body = split_header(data, 1)
             return parse_numeric(body, 13, parallel=parallel)
 
