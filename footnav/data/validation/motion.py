@@ -140,6 +140,8 @@ def check_units(stream: ImuStream, path=None, rest: float | None | str = "comput
         else:
             hint = "expected about 9.81 m/s² (wrong scale or unit?)"
         raise DataError(f"{where}: accelerometer magnitude at rest is {g:.3g}; {hint}", path=path)
+    if len(stream.gyro) and np.abs(stream.gyro).max() * np.sqrt(3.0) <= 60.0:
+        return  # every |ω| ≤ √3·max|ω_i| ≤ 60 rad/s, so its 99.5th percentile is too (no sort needed)
     peak = float(np.percentile(np.linalg.norm(stream.gyro, axis=1), 99.5))
     if peak > 60.0:
         raise DataError(
