@@ -82,7 +82,11 @@ def timing_report(t: np.ndarray, nominal_rate_hz: float | None = None) -> dict:
     dt = np.diff(t)
     if len(dt) == 0:
         return {"rate_hz": {"median": float("nan"), "min": float("nan"), "max": float("nan")}, "gaps": []}
-    med = float(np.median(dt))
+    return _timing_report(t, dt, float(np.median(dt)), nominal_rate_hz)
+
+
+def _timing_report(t: np.ndarray, dt: np.ndarray, med: float, nominal_rate_hz: float | None) -> dict:
+    """:func:`timing_report` given ``dt = diff(t)`` (non-empty) and its median."""
     period = 1.0 / nominal_rate_hz if nominal_rate_hz else med
     gap_idx = np.flatnonzero(dt > 1.75 * max(period, med))
     gaps = [{"sample": int(i + 1), "t": float(t[i + 1]), "dt": float(dt[i])} for i in gap_idx]
@@ -100,7 +104,10 @@ def timing_report(t: np.ndarray, nominal_rate_hz: float | None = None) -> dict:
 
 def timing_warnings(stream: ImuStream) -> list[str]:
     """Gaps and a measured rate far from the nominal one."""
-    rep = timing_report(stream.t, stream.nominal_rate_hz)
+    t = np.asarray(stream.t, float)
+    dt = np.diff(t)
+    period = np.median(dt) if len(dt) else None
+    rep = _timing_report(t, dt, float(period), stream.nominal_rate_hz) if len(dt) else timing_report(t)
     out = []
     gaps = rep["gaps"]
     if gaps:
@@ -109,9 +116,7 @@ def timing_warnings(stream: ImuStream) -> list[str]:
             f"stream {stream.name!r}: {len(gaps)} timestamp gap(s), longest {worst['dt']:.3f} s "
             f"before sample {worst['sample']} (t={worst['t']:.3f} s); resample_uniform() can regrid"
         )
-    dt = np.diff(stream.t)
     if len(dt):
-        period = np.median(dt)
         slow = (dt > 1.2 * period) & (dt <= 1.75 * period)
         runs = intervals(slow)
         runs = runs[(runs[:, 1] - runs[:, 0]) >= 3]
