@@ -53,12 +53,7 @@ def step_plot(traj: Trajectory, path: str | Path, title: str = "PNS step-plot",
     ax.grid(True, alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
     ax.set_title(title)
-    fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path, force=force, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path, force)
 
 
 def gait_phase_plot(t: np.ndarray, metric: np.ndarray, stance: np.ndarray, threshold: float | None,
@@ -92,6 +87,11 @@ def gait_phase_plot(t: np.ndarray, metric: np.ndarray, stance: np.ndarray, thres
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title(title)
+    return _save(plt, fig, path, force)
+
+
+def _save(plt, fig, path: str | Path, force: bool) -> Path:
+    """Lay out ``fig``, write it atomically as PNG to ``path`` and close it."""
     fig.tight_layout()
     path = Path(path)
     with atomic_path(path, force=force, suffix=".png") as tmp:
