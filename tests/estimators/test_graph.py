@@ -255,6 +255,31 @@ def test_fill_missed_stances_finds_a_busy_stance_in_a_double_swing():
     assert np.array_equal(fill_missed_stances(stance, stat, 10.0, gap_ratio=0.0), stance)
 
 
+
+def test_fill_missed_stances_leaves_a_slow_movement_alone():
+    """A long swing whose statistic stays low throughout is slow motion (a crawl,
+    a dragged foot), not a missed stance: re-detecting it would flag it all."""
+    from footnav.estimators.graph.stance import fill_missed_stances
+
+    stat = np.full(1000, 1000.0)
+    starts = np.arange(50, 1000, 100)
+    for s in starts:
+        stat[s : s + 40] = 1.0
+    slow = slice(starts[4] + 40, starts[6])  # 160 samples between two stances
+    stat[starts[5] : starts[5] + 40] = 1000.0  # no stance here ...
+    stat[slow] = 50.0  # ... but the whole stretch moves slowly
+    stance = stat < 10.0
+    filled = fill_missed_stances(stance, stat, 10.0, gap_ratio=1.5)
+    assert np.array_equal(filled, stance)
+    # the same stretch with only a short dip is filled (the running case)
+    stat[slow] = 1000.0
+    stat[starts[5] : starts[5] + 40] = 50.0
+    filled = fill_missed_stances(stat < 10.0, stat, 10.0, gap_ratio=1.5)
+    assert np.all(filled[starts[5] : starts[5] + 40])
+    # and with max_fraction=1 the slow stretch is filled as before
+    stat[slow] = 50.0
+    assert np.all(fill_missed_stances(stat < 10.0, stat, 10.0, gap_ratio=1.5, max_fraction=1.0)[slow])
+
 @dataclass
 class FalseStance(ZeroVelocityDetector):
     """Truth stance plus a false one in the middle of every 3rd swing."""

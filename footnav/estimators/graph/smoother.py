@@ -76,8 +76,9 @@ class GraphSmoother(Estimator):
     backend: ``"standard"`` (CombinedImuFactor) or ``"galilean"``
         (GalileanCombinedImuFactor) preintegration.
     gap_fill: re-detect (10× threshold, twice) inside swings longer than this
-        multiple of the median swing (missed stances at a run); 0 disables
-        (:func:`~footnav.estimators.graph.stance.fill_missed_stances`).
+        multiple of the median swing (missed stances at a run), except where
+        more than half of the swing would become stance (slow movement); 0
+        disables (:func:`~footnav.estimators.graph.stance.fill_missed_stances`).
     stance_dt, swing_dt: keyframe spacing in stance / swing, s.
     accel_noise, gyro_noise: white-noise densities of the IMU factors, m/s²/√Hz and
         rad/s/√Hz (model error; never below the sensor model's own).

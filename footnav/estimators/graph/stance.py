@@ -80,11 +80,18 @@ def stance_model(
 
 
 def fill_missed_stances(stance: np.ndarray, statistic: np.ndarray, threshold: float, gap_ratio: float,
-                        factor: float = 10.0, rounds: int = 2) -> np.ndarray:
+                        factor: float = 10.0, rounds: int = 2, max_fraction: float = 0.5) -> np.ndarray:
     """Look again, with a ``factor`` × higher threshold, inside every swing longer
     than ``gap_ratio`` × the median swing: at a run the busy, short stances stay
     above a threshold that suits walking, and a missed stance shows as a swing of
-    two strides. Repeated ``rounds`` times (×factor each). ``gap_ratio <= 0`` off."""
+    two strides. Repeated ``rounds`` times (×factor each). ``gap_ratio <= 0`` off.
+
+    A swing whose samples would turn to stance for more than ``max_fraction`` of
+    its length is left alone: a missed stance at a run is a short dip between two
+    bursts, whereas a slow movement (crawling, shuffling, a foot dragged) keeps
+    the statistic low throughout, and filling it would call the whole movement a
+    stance (on pyshoe-vicon's slow trials that turned 0.41 of the samples into
+    0.80 and a 0.03 m error into 0.37 m)."""
     stance = np.asarray(stance, bool).copy()
     if gap_ratio <= 0 or not stance.any():
         return stance
@@ -101,5 +108,7 @@ def fill_missed_stances(stance: np.ndarray, statistic: np.ndarray, threshold: fl
         if not len(long):
             break
         for s, e in long:
-            stance[s:e] |= stat[s:e] < thr
+            candidate = stat[s:e] < thr
+            if candidate.mean() <= max_fraction:
+                stance[s:e] |= candidate
     return stance
