@@ -26,6 +26,9 @@ metric                 definition
 ``footprint_rmse``     RMSE of the estimate at the footprint samples (the mean position of
                        the stance containing the sample, else the sample) against the
                        measured footprints, after yaw + translation alignment
+``pyshoe_yaw_offset``  the pyshoe alignment's yaw minus the whole-path (Umeyama) yaw, rad in
+                       (-π, π]: how far the early path's heading differs from the path's
+                       overall heading. Explains a pyshoe error far above the ATE
 ``heading_drift``      slope (rad/s) of the heading difference between estimated and true
                        displacement directions over ~1 m stretches, Theil-Sen line
 ``step_count_error``   estimated number of stances minus the truth's number of steps
@@ -60,6 +63,17 @@ def pyshoe_error(est, true, distance_m: float = PYSHOE_ALIGN_DISTANCE_M) -> floa
     aligned = align_first_distance(e, g, distance_m).apply(e)
     d = aligned[:, :2] - g[:, :2]
     return float(np.mean(np.sqrt(np.mean(d**2, axis=1))))
+
+
+def pyshoe_yaw_offset(est, true, distance_m: float = PYSHOE_ALIGN_DISTANCE_M) -> float:
+    """Yaw of :func:`pyshoe_error`'s first-``distance_m`` alignment minus the yaw of
+    the whole-path least-squares alignment, rad, wrapped to (-π, π]. Zero when the
+    estimate is a rigid copy of the truth; a gradual heading drift shows as an
+    offset of the early heading, which the pyshoe error then spreads over the
+    whole path (≈ offset × distance from the start)."""
+    e, g = _paired(est, true)
+    d = align_first_distance(e, g, distance_m).yaw - align_yaw_translation(e, g).yaw
+    return float(np.arctan2(np.sin(d), np.cos(d)))
 
 
 def horizontal_errors(est, true) -> np.ndarray:
@@ -287,7 +301,8 @@ def evaluate(traj: Trajectory, recording: Recording) -> dict[str, Any]:
     distance when known, else the estimate's; ``distance_source``),
     ``path_length_m`` (the estimate's), ``steps``, ``steps_true``,
     ``step_count_error``, ``heading_drift_deg_per_min``, ``n_samples``,
-    ``duration_s``, ``frame_warning`` (a message when the estimate's mirror image fits
+    ``duration_s``, ``pyshoe_yaw_offset_deg`` (:func:`pyshoe_yaw_offset`),
+    ``frame_warning`` (a message when the estimate's mirror image fits
     the truth far better: a handedness error in a reader; else None).
     """
     if traj.n_samples != recording.primary.n_samples:
@@ -297,7 +312,8 @@ def evaluate(traj: Trajectory, recording: Recording) -> dict[str, Any]:
     truth = recording.truth
     out: dict[str, Any] = dict.fromkeys(
         ["ate_m", "ate_source", "pyshoe_m", "rpe_5m_m", "footprint_rmse_m", "end_error_m",
-         "end_error_pct", "end_error_kind", "steps_true", "step_count_error", "heading_drift_deg_per_min"])
+         "end_error_pct", "end_error_kind", "steps_true", "step_count_error", "heading_drift_deg_per_min",
+         "pyshoe_yaw_offset_deg"])
     dist, source = truth_distance(recording)
     out["path_length_m"] = path_length(traj)
     if dist is None:
@@ -313,6 +329,7 @@ def evaluate(traj: Trajectory, recording: Recording) -> dict[str, Any]:
         tt, est, true = estimate_at_truth(traj, truth)
         out["ate_m"], out["ate_source"] = ate_horizontal(est, true), "position"
         out["pyshoe_m"] = pyshoe_error(est, true)
+        out["pyshoe_yaw_offset_deg"] = float(np.degrees(pyshoe_yaw_offset(est, true)))
         out["rpe_5m_m"] = relative_error(est, true, RELATIVE_ERROR_DISTANCE_M)
         drift = heading_drift(est, true, tt)
         if not truth.closed_loop:
@@ -369,7 +386,7 @@ def _handedness_warning(traj: Trajectory, truth: GroundTruth | None, ate: float 
 
 
 __all__ = [
-    "pyshoe_error", "ate_horizontal", "horizontal_errors", "relative_error", "heading_drift",
+    "pyshoe_error", "pyshoe_yaw_offset", "ate_horizontal", "horizontal_errors", "relative_error", "heading_drift",
     "path_length", "end_error", "footprint_rmse", "stance_positions_at", "true_step_count",
     "step_count_error", "estimate_at_truth", "mirrored_ate", "error_over_time", "truth_distance", "evaluate",
 ]

@@ -6,7 +6,7 @@ import pytest
 from footnav.data.model import GroundTruth, ImuStream, Recording, SourceInfo, Trajectory
 from footnav.errors import DataError
 from footnav.eval import metrics as M
-from footnav.eval.alignment import YawTransform
+from footnav.eval.alignment import YawTransform, first_index_beyond
 
 
 def _walk(n=600, seed=1):
@@ -60,6 +60,21 @@ def test_pyshoe_error_of_a_lateral_offset_after_alignment_is_offset_over_root_tw
     est[500:, 1] += 0.3  # a sideways jump well after the 0.8 m alignment sample
     expected = 0.3 / np.sqrt(2) * 501 / 1001
     assert M.pyshoe_error(est, truth) == pytest.approx(expected, rel=1e-12)
+
+
+def test_pyshoe_yaw_offset_is_the_early_heading_error_and_ignores_rigid_motion():
+    n = 1001
+    true = np.column_stack([np.linspace(0, 10, n), np.zeros(n), np.zeros(n)])
+    assert M.pyshoe_yaw_offset(YawTransform(1.1, np.array([3, -2, 0.0])).apply(true), true) == pytest.approx(0, abs=1e-12)
+    est = true.copy()
+    i = first_index_beyond(est, 0.8)
+    est[i, 1] = est[i, 0] * np.tan(np.radians(2.0))  # only the alignment sample points 2° off
+    off = np.degrees(M.pyshoe_yaw_offset(est, true))
+    assert off == pytest.approx(-2.0, abs=0.02)  # the whole-path fit barely moves (1 of 1001 samples)
+    moved = YawTransform(-0.4, np.array([1, 1, 0.0])).apply(est)
+    assert np.degrees(M.pyshoe_yaw_offset(moved, true)) == pytest.approx(off, abs=1e-9)
+    # the offset is what makes the pyshoe error exceed the rigid-fit error
+    assert M.pyshoe_error(est, true) > 5 * np.mean(M.horizontal_errors(est, true))
 
 
 def test_pyshoe_error_matches_an_independent_implementation():
@@ -181,6 +196,7 @@ def test_evaluate_with_position_truth_gives_zero_for_a_moved_copy():
     out = M.evaluate(traj, _recording(traj.n_samples, truth))
     assert out["ate_m"] == pytest.approx(0, abs=1e-9)
     assert out["pyshoe_m"] == pytest.approx(0, abs=1e-9)
+    assert out["pyshoe_yaw_offset_deg"] == pytest.approx(0, abs=1e-7)
     assert out["end_error_m"] == pytest.approx(0, abs=1e-9)
     assert out["ate_source"] == "position"
     assert out["distance_m"] == pytest.approx(traj.path_length(), rel=0.05)
@@ -207,7 +223,7 @@ def test_evaluate_with_footprints_and_closed_loop():
 def test_evaluate_without_truth_fills_none():
     traj = _stepping_traj(np.array([[0, 0, 0], [1, 0, 0]], float))
     out = M.evaluate(traj, _recording(traj.n_samples, None))
-    for key in ("ate_m", "pyshoe_m", "end_error_m", "end_error_pct", "footprint_rmse_m", "steps_true"):
+    for key in ("ate_m", "pyshoe_m", "pyshoe_yaw_offset_deg", "end_error_m", "end_error_pct", "footprint_rmse_m", "steps_true"):
         assert out[key] is None
     assert out["distance_source"] == "estimate" and out["distance_m"] == pytest.approx(1.0)
     with pytest.raises(DataError, match="primary"):
