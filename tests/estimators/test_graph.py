@@ -191,7 +191,9 @@ def test_all_40_trials_ate_vs_ekf():
 @pytest.mark.xfail(
     reason="measured 0.0669 m median over the 40 (target < 0.048 m): open problem. With a best-fit "
     "whole-path yaw the same per-sample error is 0.046 m: the first-0.8 m alignment costs a median 2.5° "
-    "of heading (the early heading differs from the later one; the EKF's differs the same way)",
+    "of heading (the early heading differs from the later one; the EKF's differs the same way). Even the "
+    "best SHOE threshold per trial gives 0.053 m, and on the authors' optimal labels the graph gives "
+    "0.061 m (EKF 0.050 m)",
     strict=False,
 )
 def test_all_40_trials_pyshoe_error_below_authors():
