@@ -43,6 +43,7 @@ from footnav.detectors.base import ZeroVelocityDetector
 from footnav.detectors.inertial import PYSHOE_ACCEL_SIGMA, PYSHOE_GRAVITY, PYSHOE_GYRO_SIGMA, SHOE
 from footnav.errors import ConfigError, DataError, EstimationError
 from footnav.estimators.base import Estimator
+from footnav.preprocessing.saturation import GyroDesaturation, as_desaturation, desaturate_recording
 from footnav.rotations import level_attitude, quat_to_matrix
 from footnav.sensors import DEG, G0, sensor_model as lookup_sensor_model
 
@@ -92,6 +93,9 @@ class ZuptEKF(Estimator):
     Parameters
     ----------
     detector: zero-velocity detector object (default SHOE, sliding window of 5).
+    desaturation: restore gyro peaks clipped at the sensor's range before
+        estimating (:class:`~footnav.preprocessing.GyroDesaturation`; ``true`` or
+        a dict of its settings from the command line); None (default) off.
     sensor_model: name in :data:`footnav.sensors.SENSOR_MODELS` supplying the noise
         terms left as ``None`` below; ``None`` uses the foot-mounted defaults
         (white noise as pyshoe's tuning, bias terms of ``generic-mems``).
@@ -131,6 +135,7 @@ class ZuptEKF(Estimator):
     presets: ClassVar[dict] = {"pyshoe": PYSHOE_PRESET}
 
     detector: ZeroVelocityDetector = field(default_factory=_default_detector)
+    desaturation: GyroDesaturation | None = None
     sensor_model: str | None = None
     accel_noise_density: float | None = None
     gyro_noise_density: float | None = None
@@ -159,6 +164,7 @@ class ZuptEKF(Estimator):
     _smooth: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
+        self.desaturation = as_desaturation(self.desaturation, self.name)
         if self.backend not in BACKENDS:
             raise ConfigError(f"{self.name}: backend must be one of {BACKENDS}, got {self.backend!r}")
         if self.position_update not in POSITION_UPDATES:
@@ -273,6 +279,7 @@ class ZuptEKF(Estimator):
 
     # -------------------------------------------------------------- estimate
     def estimate(self, recording: Recording) -> Trajectory:
+        recording = desaturate_recording(recording, self.desaturation)
         inp = self._inputs(recording)
         cut, max_seg = self._segment_params(inp["period"])
         args = (

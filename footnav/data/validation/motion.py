@@ -167,7 +167,36 @@ def unit_warnings(stream: ImuStream, rest: float | None | str = "compute") -> li
 
 def saturation_warnings(stream: ImuStream, min_run: int = 3) -> list[str]:
     """Flat-topped channels: runs of ≥ ``min_run`` equal samples at the channel's
-    extreme value, when the extreme is reached repeatedly (a clipped range)."""
+    extreme value, when the extreme is reached repeatedly (a clipped range); and
+    gyro channels whose peaks pile up just below their extreme, the softer clip of
+    a calibrated sensor (:func:`footnav.preprocessing.saturation.clip_level`)."""
+    out = _flat_top_warnings(stream, min_run)
+    flagged = {w.split(" axis ")[1][0] for w in out if "gyro axis" in w}
+    return out + _gyro_pile_up_warnings(stream, skip=flagged)
+
+
+def _gyro_pile_up_warnings(stream: ImuStream, skip=()) -> list[str]:
+    from footnav.preprocessing.saturation import CHANNELS, GyroDesaturation, clip_level
+
+    d = GyroDesaturation()
+    out = []
+    gyro = np.asarray(stream.gyro, float)
+    for axis, sign in CHANNELS:
+        if "xyz"[axis] in skip:
+            continue
+        x = sign * gyro[:, axis]
+        level = clip_level(x, d.band, d.min_peaks, d.pile_ratio, d.min_level)
+        if level is not None:
+            n = int(np.count_nonzero(x > level))
+            out.append(
+                f"stream {stream.name!r}: gyro axis {'xyz'[axis]} piles up beyond {sign * level:+.3g} rad/s "
+                f"({n} samples within {d.band:g} rad/s of its extreme): clipped at the sensor's range? "
+                "the estimators' --set desaturation=true restores the peaks"
+            )
+    return out
+
+
+def _flat_top_warnings(stream: ImuStream, min_run: int) -> list[str]:
     out = []
     for what, data, unit in (("accelerometer", stream.accel, "m/s²"), ("gyro", stream.gyro, "rad/s")):
         for axis in range(3):

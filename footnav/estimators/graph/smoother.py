@@ -32,6 +32,7 @@ from footnav.data.model import Recording, Trajectory
 from footnav.detectors.base import ZeroVelocityDetector
 from footnav.errors import ConfigError, DataError, EstimationError
 from footnav.estimators.base import Estimator
+from footnav.preprocessing.saturation import GyroDesaturation, as_desaturation, desaturate_recording
 from footnav.estimators.graph import builder
 from footnav.estimators.graph.builder import B, V, X, ImuNoise
 from footnav.estimators.graph.heading import add_heading_factors, magnetic_headings, rotate_about_vertical
@@ -70,6 +71,9 @@ class GraphSmoother(Estimator):
     Settings
     --------
     detector: zero-velocity detector run on the primary stream.
+    desaturation: restore gyro peaks clipped at the sensor's range before
+        estimating (:class:`~footnav.preprocessing.GyroDesaturation`; ``true`` or
+        a dict of its settings from the command line); None (default) off.
     sensor: sensor model name in :data:`footnav.sensors.SENSOR_MODELS` for bias
         priors and random walks; ``"auto"`` uses ``recording.metadata["sensor_model"]``
         when present, else ``"generic-mems"``.
@@ -129,6 +133,7 @@ class GraphSmoother(Estimator):
     supports_arrays: ClassVar[bool] = True
 
     detector: ZeroVelocityDetector = field(default_factory=_default_detector)
+    desaturation: GyroDesaturation | None = None
     sensor: str = "auto"
     backend: str = "galilean"
     gap_fill: float = 3.5
@@ -161,6 +166,7 @@ class GraphSmoother(Estimator):
     max_iterations: int = 50
 
     def __post_init__(self) -> None:
+        self.desaturation = as_desaturation(self.desaturation, self.name)
         if self.backend not in builder.BACKENDS:
             raise ConfigError(f"graph: backend must be one of {builder.BACKENDS}, got {self.backend!r}")
         if self.bias_chain not in ("keyframe", "stance"):
@@ -217,6 +223,7 @@ class GraphSmoother(Estimator):
         import time
 
         t0 = time.perf_counter()
+        recording = desaturate_recording(recording, self.desaturation)
         streams = self._streams(recording)
         prim = streams[0]
         if prim.n_samples < 10:

@@ -18,6 +18,7 @@ from footnav.detectors.angular_rate import AngularRateDetector, angular_rate_met
 from footnav.detectors.base import ZeroVelocityDetector
 from footnav.errors import ConfigError, DataError, EstimationError
 from footnav.estimators.base import Estimator
+from footnav.preprocessing.saturation import GyroDesaturation, as_desaturation, desaturate_recording
 from footnav.estimators.pns.complementary import BLENDS, RATE_PRODUCTS, attitude_loop
 from footnav.estimators.pns.fqa import ORDERS, fqa, level_field_direction
 from footnav.estimators.pns.presets import PRESETS
@@ -53,6 +54,9 @@ class PNS(Estimator):
     Parameters
     ----------
     detector: zero-velocity detector (any :class:`ZeroVelocityDetector`).
+    desaturation: restore gyro peaks clipped at the sensor's range before
+        estimating (:class:`~footnav.preprocessing.GyroDesaturation`; ``true`` or
+        a dict of its settings from the command line); None (default) off.
     cf_threshold: complementary-filter angular-rate threshold, in ``cf_metric``'s
         unit.
     cf_metric: metric compared with ``cf_threshold``: ``"xy"`` (3.13, rad/s; the
@@ -89,6 +93,7 @@ class PNS(Estimator):
     supports_arrays: ClassVar[bool] = False
 
     detector: ZeroVelocityDetector = field(default_factory=AngularRateDetector)
+    desaturation: GyroDesaturation | None = None
     cf_threshold: float = 0.35
     cf_metric: str = "xy"
     cf_n_consecutive: int | None = None
@@ -105,6 +110,7 @@ class PNS(Estimator):
     fit_path_length: bool = False
 
     def __post_init__(self) -> None:
+        self.desaturation = as_desaturation(self.desaturation, self.name)
         if not isinstance(self.detector, ZeroVelocityDetector):
             raise ConfigError(f"detector must be a zero-velocity detector, got {self.detector!r}")
         for name, options in (("cf_metric", CF_METRICS), ("blend", tuple(BLENDS)),
@@ -161,6 +167,7 @@ class PNS(Estimator):
 
     # --------------------------------------------------------------- interface
     def estimate(self, recording: Recording) -> Trajectory:
+        recording = desaturate_recording(recording, self.desaturation)
         s = self._check(recording)
         det = self.detector.prepare(recording)
         metric = np.asarray(det.statistic(s), dtype=float)
