@@ -1,0 +1,87 @@
+"""Per-trial accuracy on pyshoe-vicon: the graph smoother against the EKF and the
+authors' best detector, and the effect of gyro desaturation on every estimator.
+
+Run: python benchmarks/eval_pyshoe_trials.py [--workers 2] [--desaturation]
+
+Every estimator runs at its defaults (one configuration for all 40 trials). The
+table lists, per trial, the pyshoe-style error (``footnav.eval.metrics.pyshoe_error``:
+the authors' evaluation, aligned on the first 0.8 m) and the horizontal ATE (whole-
+path yaw + translation), with the authors' own best-detector error (``trial_error``,
+their per-trial optimal threshold) beside them, then medians and means. With
+``--desaturation`` it also prints, for each estimator, medians and means with
+``desaturation=true`` (``footnav.preprocessing.GyroDesaturation``) and the
+llio-own footprint RMSE of exps 31-38 both ways.
+"""
+
+from __future__ import annotations
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import scipy.io
+
+from footnav.data import load_recording
+from footnav.data.datasets import dataset_dir
+from footnav.estimators import make_estimator
+from footnav.eval.metrics import ate_horizontal, estimate_at_truth, footprint_rmse, pyshoe_error
+
+ESTIMATORS = ("pns", "ekf", "ekf-rts", "graph")
+LLIO_WALKS = (31, 32, 33, 34, 35, 36, 38)
+
+
+def _errors(task) -> tuple[float, float]:
+    path, name, desaturation = task
+    rec = load_recording(path)
+    traj = make_estimator(name, desaturation=desaturation).estimate(rec)
+    if rec.truth.position is None:
+        return footprint_rmse(traj, rec.truth), float("nan")
+    _, est, true = estimate_at_truth(traj, rec.truth)
+    return pyshoe_error(est, true), ate_horizontal(est, true)
+
+
+def _run(pool, paths, name, desaturation) -> np.ndarray:
+    return np.array(list(pool.map(_errors, [(p, name, desaturation) for p in paths])))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--desaturation", action="store_true", help="also compare desaturation on/off")
+    args = ap.parse_args()
+    root = dataset_dir("pyshoe-vicon")
+    if root is None:
+        raise SystemExit("pyshoe-vicon dataset not found")
+    paths = sorted(root.glob("*.mat"))
+    authors = np.array([np.min(scipy.io.loadmat(p, variable_names=["trial_error"])["trial_error"]) for p in paths])
+    with ProcessPoolExecutor(args.workers) as pool:
+        graph = _run(pool, paths, "graph", None)
+        ekf = _run(pool, paths, "ekf", None)
+        print("| trial | graph pyshoe-style | EKF pyshoe-style | authors' best | graph ATE | EKF ATE |")
+        print("|---|---|---|---|---|---|")
+        for p, g, e, a in zip(paths, graph, ekf, authors):
+            print(f"| {p.stem} | {g[0]:.3f} | {e[0]:.3f} | {a:.3f} | {g[1]:.3f} | {e[1]:.3f} |")
+        for label, f in (("median", np.median), ("mean", np.mean)):
+            print(f"| **{label}** | {f(graph[:, 0]):.4f} | {f(ekf[:, 0]):.4f} | {f(authors):.4f} | "
+                  f"{f(graph[:, 1]):.4f} | {f(ekf[:, 1]):.4f} |")
+        print(f"\ngraph below the authors' best on {int(np.sum(graph[:, 0] < authors))} of {len(paths)} trials; "
+              f"graph ATE below the EKF's on {int(np.sum(graph[:, 1] < ekf[:, 1]))}; "
+              f"ATE median ratio {np.median(graph[:, 1]) / np.median(ekf[:, 1]):.2f}")
+        if not args.desaturation:
+            return
+        llio = dataset_dir("llio-own")
+        walks = [llio / f"SensorConnectData_{w}.csv" for w in LLIO_WALKS] if llio is not None else []
+        print("\n| estimator | desaturation | pyshoe-style median / mean | ATE median / mean | llio-own footprint RMSE, exps "
+              + " ".join(map(str, LLIO_WALKS)) + " |")
+        print("|---|---|---|---|---|")
+        for name in ESTIMATORS:
+            for d in (None, True):
+                r = _run(pool, paths, name, d)
+                fp = _run(pool, walks, name, d)[:, 0] if walks else []
+                print(f"| {name} | {'on' if d else 'off'} | {np.median(r[:, 0]):.4f} / {np.mean(r[:, 0]):.3f} | "
+                      f"{np.median(r[:, 1]):.4f} / {np.mean(r[:, 1]):.3f} | {' '.join(f'{x:.2f}' for x in fp)} |")
+
+
+if __name__ == "__main__":
+    main()
