@@ -73,13 +73,10 @@ def clip_level(x: np.ndarray, band: float, min_peaks: int, pile_ratio: float, mi
     if len(runs) < min_peaks or n_band < pile_ratio * max(below, 1):
         return None
     excess = []
-    n = x.shape[0]
     for s, e in runs:
-        idx = np.r_[max(0, s - neighbours):s, e:min(n, e + neighbours)]
-        if len(idx) < (degree if shape == "polynomial" else 2) + 2:
-            continue
-        fit = _extrapolate(idx, x[idx], np.arange(s, e, dtype=float), degree, shape)
-        excess.append(-np.inf if fit is None else float(np.max(fit) - np.max(x[s:e])))
+        fit = _flank_fit(x, s, e, neighbours, degree, shape)
+        if fit is not False:
+            excess.append(-np.inf if fit is None else float(np.max(fit) - np.max(x[s:e])))
     if len(excess) < min_peaks or not np.median(excess) >= min_excess:
         return None
     return level
@@ -101,19 +98,26 @@ def _extrapolate(idx: np.ndarray, y: np.ndarray, at: np.ndarray, degree: int, sh
     return np.exp(np.polyval(c, at))
 
 
+def _flank_fit(x: np.ndarray, s: int, e: int, neighbours: int, degree: int, shape: str):
+    """The curve fitted to the ``neighbours`` samples on each side of the run
+    ``x[s:e]``, evaluated on the run: an array, None when the shape does not fit
+    (:func:`_extrapolate`), False when the run has too few neighbours (at the very
+    start or end of the recording)."""
+    idx = np.r_[max(0, s - neighbours):s, e:min(x.shape[0], e + neighbours)]
+    if len(idx) < (degree if shape == "polynomial" else 2) + 2:
+        return False
+    return _extrapolate(idx, x[idx], np.arange(s, e, dtype=float), degree, shape)
+
+
 def _restore_runs(x: np.ndarray, level: float, neighbours: int, degree: int, cap: float,
                   shape: str = "gaussian") -> tuple[np.ndarray, int]:
     """``x`` (signed so the clip is at +level) with every run beyond ``level``
     re-fitted; returns the new channel and the number of samples raised."""
     out = x.copy()
-    n = x.shape[0]
     raised = 0
     for s, e in intervals(x > level):
-        idx = np.r_[max(0, s - neighbours):s, e:min(n, e + neighbours)]
-        if len(idx) < (degree if shape == "polynomial" else 2) + 2:  # a run at the very start or end
-            continue
-        fit = _extrapolate(idx, x[idx], np.arange(s, e, dtype=float), degree, shape)
-        if fit is None:
+        fit = _flank_fit(x, s, e, neighbours, degree, shape)
+        if fit is None or fit is False:
             continue
         fit = np.minimum(fit, cap)
         up = fit > out[s:e]
@@ -241,7 +245,8 @@ def as_desaturation(value, owner: str) -> GyroDesaturation | None:
 
 def desaturate_recording(recording, desaturation: GyroDesaturation | None):
     """``recording`` with every stream's gyro restored by ``desaturation`` (the
-    recording itself when None or when nothing was clipped)."""
+    recording itself when None or when nothing was clipped). The object's results
+    (``levels_``, ...) then describe the last stream."""
     if desaturation is None:
         return recording
     streams = [desaturation.apply(s) for s in recording.streams]

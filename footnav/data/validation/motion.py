@@ -170,9 +170,9 @@ def saturation_warnings(stream: ImuStream, min_run: int = 3) -> list[str]:
     extreme value, when the extreme is reached repeatedly (a clipped range); and
     gyro channels whose peaks pile up just below their extreme, the softer clip of
     a calibrated sensor (:func:`footnav.preprocessing.saturation.clip_level`)."""
-    out = _flat_top_warnings(stream, min_run)
-    flagged = {w.split(" axis ")[1][0] for w in out if "gyro axis" in w}
-    return out + _gyro_pile_up_warnings(stream, skip=flagged)
+    flat = _flat_top_warnings(stream, min_run)
+    flat_gyro_axes = {axis for what, axis, _ in flat if what == "gyro"}
+    return [message for *_, message in flat] + _gyro_pile_up_warnings(stream, skip=flat_gyro_axes)
 
 
 def _gyro_pile_up_warnings(stream: ImuStream, skip=()) -> list[str]:
@@ -182,7 +182,7 @@ def _gyro_pile_up_warnings(stream: ImuStream, skip=()) -> list[str]:
     out = []
     gyro = np.asarray(stream.gyro, float)
     for axis, sign in CHANNELS:
-        if "xyz"[axis] in skip:
+        if axis in skip:
             continue
         x = sign * gyro[:, axis]
         level = clip_level(x, d.band, d.min_peaks, d.pile_ratio, d.min_level)
@@ -196,7 +196,8 @@ def _gyro_pile_up_warnings(stream: ImuStream, skip=()) -> list[str]:
     return out
 
 
-def _flat_top_warnings(stream: ImuStream, min_run: int) -> list[str]:
+def _flat_top_warnings(stream: ImuStream, min_run: int) -> list[tuple[str, int, str]]:
+    """(sensor, axis, message) of each channel sitting on its extreme value."""
     out = []
     for what, data, unit in (("accelerometer", stream.accel, "m/s²"), ("gyro", stream.gyro, "rad/s")):
         for axis in range(3):
@@ -210,10 +211,10 @@ def _flat_top_warnings(stream: ImuStream, min_run: int) -> list[str]:
                 runs = intervals(at)
                 long_runs = runs[(runs[:, 1] - runs[:, 0]) >= min_run]
                 if len(long_runs):
-                    out.append(
+                    out.append((what, axis,
                         f"stream {stream.name!r}: {what} axis {'xyz'[axis]} is flat at {extreme:.4g} {unit} "
                         f"for {int(at.sum())} samples from sample {int(long_runs[0, 0])}: saturated?"
-                    )
+                    ))
     return out
 
 
