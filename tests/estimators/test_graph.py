@@ -282,6 +282,58 @@ def test_fill_missed_stances_leaves_a_slow_movement_alone():
     stat[slow] = 50.0
     assert np.all(fill_missed_stances(stat < 10.0, stat, 10.0, gap_ratio=1.5, max_fraction=1.0)[slow])
 
+def test_typical_swing_is_the_swing_a_typical_sample_is_in():
+    from footnav.estimators.graph.stance import typical_swing
+
+    # three 60-sample swings, then a slow stretch that chatters: eight 1-sample swings
+    st = [[0, 40], [100, 140], [200, 240], [300, 340]]
+    for k in range(8):
+        st.append([341 + 2 * k, 342 + 2 * k])
+    st = np.array(st)
+    lengths = st[1:, 0] - st[:-1, 1]
+    assert np.median(lengths) == 1  # the plain median sees the chatter
+    assert typical_swing(st) == 60
+    assert typical_swing(np.array([[0, 40]])) == 0.0
+
+
+def test_protect_stances_keeps_a_real_stance_and_drops_a_false_one():
+    from footnav.estimators.graph.stance import protect_stances
+
+    # stances 0..4 with 60-sample swings; stance 2 a real one (40 samples),
+    # and a variant where stance 2 is a 4-sample fragment inside a swing
+    real = np.array([[0, 40], [100, 140], [200, 240], [300, 340], [400, 440]])
+    stance_id = np.array([0, 0, 1, 1, 2, 2, 3, 3, 4, 4])
+    active = list(range(10))
+    z = {k: 10.0 for k in active}
+    z[5] = 6.0  # the more consistent ZUPT of stance 2
+    assert protect_stances([4, 5], active, z, stance_id, real, 2.0) == [4]  # 60 + 40 + 60 > 2 × 60
+    assert protect_stances([4, 5], active, z, stance_id, real, 0.0) == [4, 5]  # disabled
+    assert protect_stances([4], active, z, stance_id, real, 2.0) == [4]  # stance 2 keeps ZUPT 5 anyway
+    assert protect_stances([0, 1], active, z, stance_id, real, 2.0) == [0, 1]  # the first stance: one swing only
+    false = np.array([[0, 40], [100, 140], [168, 172], [200, 240], [300, 340], [400, 440]])
+    sid = np.array([0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5, 5])
+    act = list(range(12))
+    zz = {k: 10.0 for k in act}
+    assert protect_stances([4, 5], act, zz, sid, false, 2.0) == [4, 5]  # dropping it leaves a 60-sample swing
+
+
+def test_rejection_keeps_the_brief_stances_of_a_run():
+    """On a pyshoe-vicon run, residual rejection used to drop every ZUPT of five
+    real, rolling stances (0.02-0.06 s), leaving double strides: 1.19 m error."""
+    from footnav.eval.metrics import estimate_at_truth, pyshoe_error
+
+    root = require_dataset("pyshoe-vicon")
+    from footnav.data import load_recording
+
+    rec = load_recording(root / "2017-11-27-11-13-41.mat")
+    errs = []
+    for ratio in (0.0, 2.0):
+        traj = GraphSmoother(compute_covariance=False, reject_keep_ratio=ratio).estimate(rec)
+        _, est, true = estimate_at_truth(traj, rec.truth)
+        errs.append(pyshoe_error(est, true))
+    assert errs[0] > 0.8 and errs[1] < 0.35, errs
+
+
 @dataclass
 class FalseStance(ZeroVelocityDetector):
     """Truth stance plus a false one in the middle of every 3rd swing."""

@@ -40,7 +40,7 @@ from footnav.estimators.graph.keyframes import Keyframes, select_keyframes
 from footnav.estimators.graph.reconstruct import interpolate_covariances, per_sample_states
 from footnav.estimators.graph.initialise import initial_states
 from footnav.estimators.graph.solve import batch_marginals, solve_batch
-from footnav.estimators.graph.stance import fill_missed_stances, stance_model
+from footnav.estimators.graph.stance import fill_missed_stances, protect_stances, stance_model
 from footnav.estimators.graph.unit_noise import BIAS_INITS, unit_models
 from footnav.factors.yaw import yaw_free_pose_prior_noise
 from footnav.rotations import matrix_to_quat, quat_to_matrix
@@ -93,6 +93,11 @@ class GraphSmoother(Estimator):
         (:mod:`~footnav.estimators.graph.stance`); ``zupt_huber`` 0 disables Huber.
     zupt_reject: after a first solve, drop the ZUPTs whose solved speed exceeds
         this many σ and solve again (0 disables); ``reject_rounds`` times at most.
+        A stance that would lose every ZUPT keeps its most consistent one when
+        its neighbouring swings would otherwise join into one longer than
+        ``reject_keep_ratio`` × the typical swing (a run's brief, rolling stance
+        is real; :func:`~footnav.estimators.graph.stance.protect_stances`; 0
+        disables).
     still_gyro, still_accel: stationarity for the no-motion factor, rad/s and m/s².
     still_sigma_rot, still_sigma_pos: no-motion factor sigmas, rad and m.
     initial_yaw: heading of the first pose, rad (the gauge prior; unused when
@@ -149,6 +154,7 @@ class GraphSmoother(Estimator):
     zupt_huber: float = 0.0
     zupt_reject: float = 4.0
     reject_rounds: int = 1
+    reject_keep_ratio: float = 2.0
     still_gyro: float = 0.3
     still_accel: float = 1.0
     still_sigma_rot: float = 2e-3
@@ -177,6 +183,8 @@ class GraphSmoother(Estimator):
             raise ConfigError(f"graph: mode must be 'batch' or 'incremental', got {self.mode!r}")
         if self.sensor != "auto" and self.sensor not in SENSOR_MODELS:
             raise ConfigError(f"graph: unknown sensor model {self.sensor!r}; known: auto, {', '.join(SENSOR_MODELS)}")
+        if not self.reject_keep_ratio >= 0:
+            raise ConfigError(f"graph: reject_keep_ratio must be >= 0, got {self.reject_keep_ratio!r}")
         for name in ("stance_dt", "swing_dt", "accel_noise", "gyro_noise", "integration_sigma", "zupt_sigma", "still_sigma_rot", "still_sigma_pos"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"graph: {name} must be > 0, got {getattr(self, name)!r}")
@@ -261,7 +269,7 @@ class GraphSmoother(Estimator):
             self.final_error_ = float(setup["graph"].error(result))
             self.rejected_zupts_ = np.zeros(0, dtype=np.int64)
         else:
-            result, marginals = self._solve_with_rejection(setup, recording)
+            result, marginals = self._solve_with_rejection(setup, recording, kfs)
         timing["solve"] = time.perf_counter() - t1
         t2 = time.perf_counter()
         traj = self._output(recording, streams, t, stance, kfs, g, result, marginals, setup)
@@ -361,7 +369,7 @@ class GraphSmoother(Estimator):
         starts = kfs.stances[:, 0]
         return np.searchsorted(starts, kfs.index, side="right").astype(np.int64)
 
-    def _solve_with_rejection(self, setup, recording):
+    def _solve_with_rejection(self, setup, recording, kfs: Keyframes):
         """Solve; with ``zupt_reject`` drop the ZUPTs whose solved speed exceeds that
         many σ (stance flags on a moving foot: the IMU factors contradict them) and
         solve again from the previous solution, up to ``reject_rounds`` times. Then
@@ -372,7 +380,9 @@ class GraphSmoother(Estimator):
         active = dict(setup["zupt_factor"])
         rejected: list[int] = []
         for _ in range(max(1, int(self.reject_rounds)) if self.zupt_reject > 0 else 0):
-            drop = [k for k in active if np.linalg.norm(result.atVector(V(k))) > self.zupt_reject * sig[k]]
+            z = {k: np.linalg.norm(result.atVector(V(k))) / sig[k] for k in active}
+            drop = [k for k in active if z[k] > self.zupt_reject]
+            drop = protect_stances(drop, active, z, kfs.stance_id, kfs.stances, self.reject_keep_ratio)
             if not drop:
                 break
             if len(drop) == len(active):

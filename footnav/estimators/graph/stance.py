@@ -12,6 +12,10 @@ because it forgets). So:
 * **No motion** (identity ``BetweenFactorPose3``) only over the longest run of
   *still* keyframes of a stance: mean gyro norm below ``still_gyro`` rad/s and
   specific-force norm within ``still_accel`` m/s² of gravity.
+* **Rejection** of improbable ZUPTs after a first solve never removes a stance
+  whose removal would join its two swings into one far longer than usual
+  (:func:`protect_stances`): at a run the real stances are brief and rolling, and
+  losing one leaves a double stride without any velocity constraint.
 """
 
 from __future__ import annotations
@@ -112,3 +116,45 @@ def fill_missed_stances(stance: np.ndarray, statistic: np.ndarray, threshold: fl
             if candidate.mean() <= max_fraction:
                 stance[s:e] |= candidate
     return stance
+
+
+def typical_swing(stances: np.ndarray) -> float:
+    """Length-weighted median of the swings between ``stances`` ((S, 2) sample
+    intervals), samples: the swing a typical swing *sample* is in, so a few
+    fragments of stance chattering inside a slow movement do not make it short."""
+    lengths = np.sort(stances[1:, 0] - stances[:-1, 1])
+    if not len(lengths):
+        return 0.0
+    c = np.cumsum(lengths)
+    return float(lengths[np.searchsorted(c, c[-1] / 2)])
+
+
+def protect_stances(drop, active, normalised_speed, stance_id: np.ndarray, stances: np.ndarray, ratio: float) -> list:
+    """The ZUPT keyframes ``drop`` minus those that keep a stance alive.
+
+    Rejection drops the ZUPTs whose solved speed is improbable. When it would drop
+    *every* remaining ZUPT of a stance whose two neighbouring swings would then
+    form one swing longer than ``ratio`` × :func:`typical_swing`, the stance is
+    real but moving (a run's brief, rolling stance; the first solve distorted it
+    because a stride nearby was poorly constrained): its most consistent ZUPT, the
+    lowest ``normalised_speed`` (solved speed over σ, by keyframe), is kept. A
+    false stance inside a swing splits that swing, so dropping it leaves a swing of
+    ordinary length and it is dropped as before. ``ratio <= 0`` keeps ``drop``.
+
+    ``active``: the keyframe positions whose ZUPT is still in the graph;
+    ``stance_id``: (K,) stance of each keyframe (-1 in swing); ``stances``: (S, 2).
+    """
+    if ratio <= 0 or not len(drop) or len(stances) < 3:
+        return list(drop)
+    limit = ratio * typical_swing(stances)
+    dropped = set(drop)
+    keep = set()
+    for sid in sorted({int(stance_id[k]) for k in drop}):
+        if sid <= 0 or sid >= len(stances) - 1:
+            continue  # the first and last stances have a swing on one side only
+        members = [k for k in active if stance_id[k] == sid]
+        if not all(k in dropped for k in members):
+            continue
+        if stances[sid + 1, 0] - stances[sid - 1, 1] > limit:
+            keep.add(min(members, key=lambda k: normalised_speed[k]))
+    return [k for k in drop if k not in keep]
