@@ -9,8 +9,9 @@ the authors' evaluation, aligned on the first 0.8 m) and the horizontal ATE (who
 path yaw + translation), with the authors' own best-detector error (``trial_error``,
 their per-trial optimal threshold) beside them, then medians and means. With
 ``--desaturation`` it also prints, for each estimator, medians and means with
-``desaturation=true`` (``footnav.preprocessing.GyroDesaturation``) and the
-llio-own footprint RMSE of exps 31-38 both ways.
+``desaturation=true`` (``footnav.preprocessing.GyroDesaturation``), and for the
+graph with ``accel_rotation=midpoint``, with the llio-own footprint RMSE of exps
+31-38 for each.
 """
 
 from __future__ import annotations
@@ -32,23 +33,24 @@ LLIO_WALKS = (31, 32, 33, 34, 35, 36, 38)
 
 
 def _errors(task) -> tuple[float, float]:
-    path, name, desaturation = task
+    path, name, settings = task
     rec = load_recording(path)
-    traj = make_estimator(name, desaturation=desaturation).estimate(rec)
+    traj = make_estimator(name, **settings).estimate(rec)
     if rec.truth.position is None:
         return footprint_rmse(traj, rec.truth), float("nan")
     _, est, true = estimate_at_truth(traj, rec.truth)
     return pyshoe_error(est, true), ate_horizontal(est, true)
 
 
-def _run(pool, paths, name, desaturation) -> np.ndarray:
-    return np.array(list(pool.map(_errors, [(p, name, desaturation) for p in paths])))
+def _run(pool, paths, name, settings=None) -> np.ndarray:
+    return np.array(list(pool.map(_errors, [(p, name, settings or {}) for p in paths])))
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--desaturation", action="store_true", help="also compare desaturation on/off")
+    ap.add_argument("--desaturation", action="store_true",
+                    help="also compare desaturation on/off (and the graph's accel_rotation=midpoint)")
     args = ap.parse_args()
     root = dataset_dir("pyshoe-vicon")
     if root is None:
@@ -56,8 +58,8 @@ def main() -> None:
     paths = sorted(root.glob("*.mat"))
     authors = np.array([np.min(scipy.io.loadmat(p, variable_names=["trial_error"])["trial_error"]) for p in paths])
     with ProcessPoolExecutor(args.workers) as pool:
-        graph = _run(pool, paths, "graph", None)
-        ekf = _run(pool, paths, "ekf", None)
+        graph = _run(pool, paths, "graph")
+        ekf = _run(pool, paths, "ekf")
         print("| trial | graph pyshoe-style | EKF pyshoe-style | authors' best | graph ATE | EKF ATE |")
         print("|---|---|---|---|---|---|")
         for p, g, e, a in zip(paths, graph, ekf, authors):
@@ -72,15 +74,17 @@ def main() -> None:
             return
         llio = dataset_dir("llio-own")
         walks = [llio / f"SensorConnectData_{w}.csv" for w in LLIO_WALKS] if llio is not None else []
-        print("\n| estimator | desaturation | pyshoe-style median / mean | ATE median / mean | llio-own footprint RMSE, exps "
+        print("\n| estimator | settings | pyshoe-style median / mean | ATE median / mean | llio-own footprint RMSE, exps "
               + " ".join(map(str, LLIO_WALKS)) + " |")
         print("|---|---|---|---|---|")
-        for name in ESTIMATORS:
-            for d in (None, True):
-                r = _run(pool, paths, name, d)
-                fp = _run(pool, walks, name, d)[:, 0] if walks else []
-                print(f"| {name} | {'on' if d else 'off'} | {np.median(r[:, 0]):.4f} / {np.mean(r[:, 0]):.3f} | "
-                      f"{np.median(r[:, 1]):.4f} / {np.mean(r[:, 1]):.3f} | {' '.join(f'{x:.2f}' for x in fp)} |")
+        variants = [(name, {}) for name in ESTIMATORS] + [(name, {"desaturation": True}) for name in ESTIMATORS]
+        variants += [("graph", {"accel_rotation": "midpoint"}), ("graph", {"accel_rotation": "midpoint", "desaturation": True})]
+        for name, settings in sorted(variants, key=lambda v: ESTIMATORS.index(v[0])):
+            r = _run(pool, paths, name, settings)
+            fp = _run(pool, walks, name, settings)[:, 0] if walks else []
+            label = ", ".join(f"{k}={v}" for k, v in settings.items()) or "defaults"
+            print(f"| {name} | {label} | {np.median(r[:, 0]):.4f} / {np.mean(r[:, 0]):.3f} | "
+                  f"{np.median(r[:, 1]):.4f} / {np.mean(r[:, 1]):.3f} | {' '.join(f'{x:.2f}' for x in fp)} |")
 
 
 if __name__ == "__main__":

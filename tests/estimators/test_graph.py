@@ -236,6 +236,36 @@ def test_dead_reckoning_levels_a_wrongly_tilted_start():
     assert abs(np.arctan2(Rs[-1][1, 0], Rs[-1][0, 0]) - 0.3) < 0.01  # the pull leaves heading alone
 
 
+# ------------------------------------------------------- specific-force timing
+
+
+def test_midpoint_accel_turns_each_sample_by_half_its_interval_rotation():
+    from footnav.estimators.graph.builder import midpoint_accel
+    from footnav.rotations import quat_from_rotvec, rotate
+
+    rng = np.random.default_rng(0)
+    t = np.cumsum(rng.uniform(0.004, 0.006, 50))
+    gyro = rng.normal(0, 5.0, (50, 3))
+    accel = rng.normal(0, 10.0, (50, 3))
+    out = midpoint_accel(t, gyro, accel)
+    dt = np.append(np.diff(t), t[-1] - t[-2])
+    for k in (0, 17, 49):  # an independent rotation: quaternion of the half rotation vector
+        assert np.allclose(out[k], rotate(quat_from_rotvec(0.5 * gyro[k] * dt[k]), accel[k]), atol=1e-12)
+    assert np.allclose(np.linalg.norm(out, axis=1), np.linalg.norm(accel, axis=1))
+    assert np.array_equal(midpoint_accel(t, np.zeros_like(gyro), accel), accel)
+
+
+def test_accel_rotation_setting_is_checked_and_changes_the_solution():
+    with pytest.raises(ConfigError, match="accel_rotation"):
+        GraphSmoother(accel_rotation="end")
+    from tests.estimators.graph_synthetic import array_recording
+
+    rec, _ = array_recording([euler_to_quat(0.0, 0.0, 0.0)], [[0.0] * 3], [[0.0] * 3], seed=1, n_steps=6)
+    a = _smoother().estimate(rec).position
+    b = _smoother(accel_rotation="midpoint").estimate(rec).position
+    assert 1e-4 < np.max(np.abs(a - b)) < 0.2
+
+
 # ------------------------------------------------------------- stance model
 
 

@@ -72,6 +72,32 @@ def preintegration_params(noise: ImuNoise, gravity: float, body_P_sensor: gtsam.
     return p
 
 
+def midpoint_accel(t: np.ndarray, gyro: np.ndarray, accel: np.ndarray) -> np.ndarray:
+    """(N, 3) each specific-force sample turned into the body frame at the middle
+    of its interval ``[t_k, t_k+1)``: ``Exp(½ ω_k Δt_k) f_k`` (Rodrigues, the last
+    sample with the previous interval).
+
+    GTSAM's preintegration (and :mod:`~footnav.estimators.graph.strapdown`, which
+    reproduces it sample by sample) rotates ``f_k`` with the attitude at the
+    *start* of the interval, then turns by ``ω_k Δt_k``; at a swing's 10 rad/s and
+    200 Hz that is a 1.4° lag of the specific force. Fed the turned samples, the
+    same update rotates them with the interval's mean attitude (second order). On
+    the real recordings (3DM-GX3-25 and 3DM-GX5-25) it lowers the smoother's
+    errors; on the simulator's instantaneous samples it raises them, so whether it
+    corrects the integration or a lag of these devices' accelerometers is open,
+    and the smoother uses it only on request (``accel_rotation="midpoint"``)."""
+    t = np.asarray(t, float)
+    dt = np.diff(t)
+    dt = np.append(dt, dt[-1] if len(dt) else 0.0)
+    theta = 0.5 * np.asarray(gyro, float) * dt[:, None]
+    f = np.asarray(accel, float)
+    angle = np.linalg.norm(theta, axis=1)
+    small = angle < 1e-12
+    k = np.where(small[:, None], 0.0, theta / np.where(small, 1.0, angle)[:, None])
+    c, s_ = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    return f * c + np.cross(k, f) * s_ + k * np.einsum("ij,ij->i", k, f)[:, None] * (1.0 - c)
+
+
 def preintegrate(params, backend: str, t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, kf: np.ndarray, bias_hat=None, combined: bool = True):
     """One preintegrated measurement per keyframe interval ``[kf[i], kf[i+1])``."""
     if backend not in BACKENDS:

@@ -79,6 +79,11 @@ class GraphSmoother(Estimator):
         when present, else ``"generic-mems"``.
     backend: ``"standard"`` (CombinedImuFactor) or ``"galilean"``
         (GalileanCombinedImuFactor) preintegration.
+    accel_rotation: ``"start"`` (GTSAM's update: each specific-force sample
+        rotated with the attitude at the start of its interval) or ``"midpoint"``
+        (samples first turned by half their interval's rotation,
+        :func:`~footnav.estimators.graph.builder.midpoint_accel`; on pyshoe-vicon
+        the ATE median falls 0.077 → 0.074 m, on llio-own 4 of 7 walks improve).
     gap_fill: re-detect (10× threshold, twice) inside swings longer than this
         multiple of the median swing (missed stances at a run), except where
         more than half of the swing would become stance (slow movement); 0
@@ -141,6 +146,7 @@ class GraphSmoother(Estimator):
     desaturation: GyroDesaturation | None = None
     sensor: str = "auto"
     backend: str = "galilean"
+    accel_rotation: str = "start"
     gap_fill: float = 3.5
     stance_dt: float = 0.05
     swing_dt: float = 0.15
@@ -175,6 +181,8 @@ class GraphSmoother(Estimator):
         self.desaturation = as_desaturation(self.desaturation, self.name)
         if self.backend not in builder.BACKENDS:
             raise ConfigError(f"graph: backend must be one of {builder.BACKENDS}, got {self.backend!r}")
+        if self.accel_rotation not in ("start", "midpoint"):
+            raise ConfigError(f"graph: accel_rotation must be 'start' or 'midpoint', got {self.accel_rotation!r}")
         if self.bias_chain not in ("keyframe", "stance"):
             raise ConfigError(f"graph: bias_chain must be 'keyframe' or 'stance', got {self.bias_chain!r}")
         if self.bias_init not in BIAS_INITS:
@@ -247,6 +255,9 @@ class GraphSmoother(Estimator):
             if statistic is not None:
                 stance = fill_missed_stances(stance, statistic, threshold, self.gap_fill)
         timing["detection"] = time.perf_counter() - t0
+        if self.accel_rotation == "midpoint":
+            streams = [dataclasses.replace(s, accel=builder.midpoint_accel(s.t, s.gyro, s.accel)) for s in streams]
+            prim = streams[0]
         if not stance.any():
             raise EstimationError(
                 f"graph: no stance detected in {recording.name!r} (detector {det.name!r}, threshold "
