@@ -22,10 +22,11 @@ horizontal distance between the estimated start and end of the closed lap.
 Usage::
 
     python benchmarks/montecarlo_arrays.py --seeds 20 [--strategies average,weighted,robust,graph]
-        [--cache /tmp/mc.jsonl] [--plot docs/array-montecarlo.png] [--table docs/array-montecarlo.md]
+        [--cache /tmp/mc.jsonl] [--plot fig.png] [--table table.md] [--force]
 
 Results are appended to the cache (JSON lines) as they come, so an interrupted run
-resumes; the plot and table are made from everything in the cache.
+resumes; the plot and table (only where --plot / --table name a file; an existing one
+only with --force) are made from everything in the cache.
 """
 
 from __future__ import annotations
@@ -130,7 +131,7 @@ def table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def plot(summary: dict, path: Path) -> None:
+def plot(summary: dict, path: Path, force: bool = False) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -152,7 +153,7 @@ def plot(summary: dict, path: Path) -> None:
     fig.tight_layout()
     from footnav.outputs import atomic_path
 
-    with atomic_path(path, force=True, suffix=".png") as tmp:
+    with atomic_path(path, force=force, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=120)
     plt.close(fig)
 
@@ -164,8 +165,9 @@ def main(argv=None) -> int:
     p.add_argument("--strategies", default=",".join(STRATEGIES))
     p.add_argument("--rates", default="215,240", help="logger rate clusters, Hz (61.5,63.3: with drops to 45/25 Hz)")
     p.add_argument("--cache", default="/tmp/footnav-montecarlo-arrays.jsonl")
-    p.add_argument("--plot", default=str(ROOT / "docs" / "array-montecarlo.png"))
-    p.add_argument("--table", default=str(ROOT / "docs" / "array-montecarlo.md"))
+    p.add_argument("--plot", default=None, help="write the figure here (PNG)")
+    p.add_argument("--table", default=None, help="write the table here (Markdown)")
+    p.add_argument("--force", action="store_true", help="replace an existing --plot/--table file")
     p.add_argument("--report-only", action="store_true", help="only make the plot and table from the cache")
     p.add_argument("--no-turn-on-bias", action="store_true",
                    help="variant: units without turn-on biases (as after a start-up gyro/accel calibration)")
@@ -192,16 +194,24 @@ def main(argv=None) -> int:
     print(text)
     from footnav.outputs import atomic_output
 
-    with atomic_output(args.table, force=True) as fh:
-        fh.write("# Co-located IMU arrays: Monte Carlo on the simulated track lap\n\n")
-        variant = " --no-turn-on-bias" if args.no_turn_on_bias else ""
-        fh.write(f"Produced by `python benchmarks/montecarlo_arrays.py --seeds {args.seeds}{variant}` "
-                 "(see its docstring for the setup).\n\n")
-        fh.write(text + "\n")
-    plot(summary, Path(args.plot))
-    print(f"wrote {args.table} and {args.plot}")
+    if args.table:
+        with atomic_output(args.table, force=args.force) as fh:
+            fh.write("# Co-located IMU arrays: Monte Carlo on the simulated track lap\n\n")
+            variant = " --no-turn-on-bias" if args.no_turn_on_bias else ""
+            fh.write(f"Produced by `python benchmarks/montecarlo_arrays.py --seeds {args.seeds}{variant}` "
+                     "(see its docstring for the setup).\n\n")
+            fh.write(text + "\n")
+        print(f"wrote {args.table}")
+    if args.plot:
+        plot(summary, Path(args.plot), force=args.force)
+        print(f"wrote {args.plot}")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from footnav.errors import FootnavError
+
+    try:
+        sys.exit(main())
+    except FootnavError as exc:
+        sys.exit(f"montecarlo_arrays: error: {exc}")
