@@ -13,6 +13,7 @@ from footnav.errors import ConfigError
 
 REGISTRY: dict[str, str] = {
     "shoe": "footnav.detectors.inertial:SHOE",
+    "shoe-adaptive": "footnav.detectors.adaptive:AdaptiveSHOE",
     "ared": "footnav.detectors.inertial:ARED",
     "amvd": "footnav.detectors.inertial:AMVD",
     "mbgtd": "footnav.detectors.inertial:MBGTD",

@@ -27,6 +27,12 @@ class ZeroVelocityDetector(Algorithm):
         """(N,) bool, True in stance."""
         raise NotImplementedError
 
+    def applied_threshold(self, stream: ImuStream):
+        """The threshold :meth:`detect` compares the statistic with on ``stream``:
+        ``threshold`` for most detectors, None for those without one; a detector
+        that adapts it to the recording returns the adapted value."""
+        return getattr(self, "threshold", None)
+
     def prepare(self, recording) -> "ZeroVelocityDetector":
         """A detector ready for ``recording``'s primary stream. Most detectors need
         nothing and return ``self``; one that uses the recording's labels (``labels``)

@@ -189,11 +189,10 @@ def test_all_40_trials_ate_vs_ekf():
 
 @pytest.mark.slow
 @pytest.mark.xfail(
-    reason="measured 0.0669 m median over the 40 (target < 0.048 m): open problem. With a best-fit "
-    "whole-path yaw the same per-sample error is 0.046 m: the first-0.8 m alignment costs a median 2.5° "
-    "of heading (the early heading differs from the later one; the EKF's differs the same way). Even the "
-    "best SHOE threshold per trial gives 0.053 m, and on the authors' optimal labels the graph gives "
-    "0.061 m (EKF 0.050 m)",
+    reason="measured 0.0599 m median over the 40 (target < 0.048 m): open problem. The error is mostly "
+    "heading: aligned on the first 0.8 m the early heading differs from the whole path's by a median 2.6° "
+    "(the EKF's by 4.0°). The best SHOE threshold per trial gave 0.053 m (before the adaptive detector), "
+    "the authors' optimal labels 0.061 m (EKF 0.050 m); with desaturation=true 0.056 m",
     strict=False,
 )
 def test_all_40_trials_pyshoe_error_below_authors():
@@ -345,6 +344,25 @@ def test_protect_stances_keeps_a_real_stance_and_drops_a_false_one():
     act = list(range(12))
     zz = {k: 10.0 for k in act}
     assert protect_stances([4, 5], act, zz, sid, false, 2.0) == [4, 5]  # dropping it leaves a 60-sample swing
+
+
+def test_a_crawl_gets_the_adaptive_threshold_and_no_gap_fill():
+    """pyshoe-vicon's slow 2018-02-09 trials: the walking threshold marks 96 % of
+    11-19-39 as stance (0.35 m error); the default adaptive SHOE lowers it."""
+    from footnav.data import load_recording
+    from footnav.detectors import make_detector
+    from footnav.eval.metrics import estimate_at_truth, pyshoe_error
+
+    root = require_dataset("pyshoe-vicon")
+    rec = load_recording(root / "2018-02-09-11-19-39.mat")
+    errs = {}
+    for label, det in (("fixed", make_detector("shoe", threshold=1e8)), ("default", None)):
+        kw = {} if det is None else {"detector": det}
+        traj = GraphSmoother(compute_covariance=False, **kw).estimate(rec)
+        _, est, true = estimate_at_truth(traj, rec.truth)
+        errs[label] = (pyshoe_error(est, true), traj.stance.mean())
+    assert errs["fixed"][0] > 0.2 and errs["fixed"][1] > 0.9, errs
+    assert errs["default"][0] < 0.06 and errs["default"][1] < 0.6, errs
 
 
 def test_rejection_keeps_the_brief_stances_of_a_run():

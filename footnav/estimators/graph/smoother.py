@@ -52,8 +52,8 @@ BIAS_STEP_FLOOR = (1e-4, 1e-5)
 
 #: most stances at which biases (and their marginal sigmas) are reported
 MAX_BIAS_REPORTS = 64
-#: SHOE threshold of the default detector. Higher than the EKF's (3.9e7): the
-#: smoother tolerates false stances through its rate-dependent ZUPT sigma better
+#: walking SHOE threshold of the default detector (the adaptive SHOE's upper
+#: bound): the smoother tolerates false stances through its ZUPT rejection better
 #: than it tolerates missed stances at a run (measured on pyshoe-vicon).
 DEFAULT_SHOE_THRESHOLD = 1e8
 
@@ -61,7 +61,7 @@ DEFAULT_SHOE_THRESHOLD = 1e8
 def _default_detector() -> ZeroVelocityDetector:
     from footnav.detectors import make_detector
 
-    return make_detector("shoe", threshold=DEFAULT_SHOE_THRESHOLD)
+    return make_detector("shoe-adaptive", threshold=DEFAULT_SHOE_THRESHOLD)
 
 
 @dataclass
@@ -70,7 +70,9 @@ class GraphSmoother(Estimator):
 
     Settings
     --------
-    detector: zero-velocity detector run on the primary stream.
+    detector: zero-velocity detector run on the primary stream (default: SHOE
+        with the walking threshold 1e8, lowered for gentle motion such as a
+        crawl; :class:`~footnav.detectors.adaptive.AdaptiveSHOE`).
     desaturation: restore gyro peaks clipped at the sensor's range before
         estimating (:class:`~footnav.preprocessing.GyroDesaturation`; ``true`` or
         a dict of its settings from the command line); None (default) off.
@@ -86,8 +88,8 @@ class GraphSmoother(Estimator):
         the ATE median falls 0.077 → 0.074 m, on llio-own 4 of 7 walks improve).
     gap_fill: re-detect (10× threshold, twice) inside swings longer than this
         multiple of the median swing (missed stances at a run), except where
-        more than half of the swing would become stance (slow movement); 0
-        disables (:func:`~footnav.estimators.graph.stance.fill_missed_stances`).
+        more than half of the swing would become stance (slow movement) or the
+        detector lowered its threshold for gentle motion; 0 disables (:func:`~footnav.estimators.graph.stance.fill_missed_stances`).
     stance_dt, swing_dt: keyframe spacing in stance / swing, s.
     accel_noise, gyro_noise: white-noise densities of the IMU factors, m/s²/√Hz and
         rad/s/√Hz (model error; never below the sensor model's own).
@@ -246,8 +248,11 @@ class GraphSmoother(Estimator):
             raise DataError(f"stream {prim.name!r} has only {prim.n_samples} samples", path=recording.source.path or None)
         det = self.detector.prepare(recording)
         stance = np.asarray(det.detect(prim), bool)
-        threshold = getattr(det, "threshold", None)
-        if self.gap_fill > 0 and threshold is not None:
+        threshold = det.applied_threshold(prim)
+        # gap fill looks for the missed stances of a run; a threshold the detector
+        # lowered for gentle motion says there is no run here
+        lowered = threshold is not None and threshold < getattr(det, "threshold", threshold)
+        if self.gap_fill > 0 and threshold is not None and not lowered:
             try:
                 statistic = np.asarray(det.statistic(prim), float)
             except NotImplementedError:

@@ -1,0 +1,80 @@
+"""SHOE with a threshold that follows the recording's motion.
+
+One SHOE threshold cannot serve a walk and a crawl. The statistic of a stance is
+about the same in both (sensor noise, 1e4-1e6), but a swing's is not: ~1e10 in a
+walk or a run, ~1e8 in a crawl or a shuffle. A walking threshold (1e8) then calls
+most of a crawl a stance (on pyshoe-vicon's slow trials 75-96 % of the samples),
+and the pyshoe authors' optimal thresholds there are 5e5-7e6.
+
+:class:`AdaptiveSHOE` measures the swing level as the ``percentile`` (90th) of
+log10 of the statistic and sets the threshold ``margin`` decades below it, but
+never above ``threshold`` (the walking value): ``γ = min(threshold, 10^(P90 −
+margin))``. When ``γ`` comes out above ``snap`` × ``threshold``, the motion is a
+walk after all and ``γ = threshold`` exactly, so brisk recordings keep the
+walking threshold unchanged. :meth:`applied_threshold` gives the value used; an
+estimator that re-detects with raised thresholds at a run (the graph smoother's
+gap fill) leaves a lowered one alone.
+
+Defaults: ``margin`` 2.2 decades and ``snap`` 0.3, chosen on pyshoe-vicon by
+two-fold cross-validation over its 40 trials (both folds chose 2.2; held-out
+median pyshoe-style error 0.060 m against 0.067 m with the fixed threshold). Every
+llio-own walk keeps the walking threshold; margins of 2.6 and more lower it on
+brisk walks too and fail there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from footnav.data.model import ImuStream
+from footnav.detectors.inertial import SHOE
+from footnav.errors import ConfigError
+
+
+@dataclass
+class AdaptiveSHOE(SHOE):
+    """SHOE whose threshold is lowered for gentle motion (module docstring).
+
+    Parameters (besides SHOE's): ``threshold`` is the walking threshold and the
+    upper bound; ``margin`` decades below the statistic's ``percentile``;
+    ``snap``: a computed threshold above ``snap × threshold`` becomes
+    ``threshold``. After :meth:`run`, ``threshold_`` is the value applied.
+    """
+
+    name: ClassVar[str] = "shoe-adaptive"
+    margin: float = 2.2
+    percentile: float = 90.0
+    snap: float = 0.3
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not (np.isfinite(self.margin) and self.margin > 0):
+            raise ConfigError(f"shoe-adaptive: margin must be a positive number of decades, got {self.margin!r}")
+        if not 0 < self.percentile < 100:
+            raise ConfigError(f"shoe-adaptive: percentile must be in (0, 100), got {self.percentile!r}")
+        if not 0 < self.snap <= 1:
+            raise ConfigError(f"shoe-adaptive: snap must be in (0, 1], got {self.snap!r}")
+
+    def threshold_for(self, statistic: np.ndarray) -> float:
+        """The threshold applied to a recording with this statistic."""
+        level = float(np.percentile(np.log10(np.maximum(np.asarray(statistic, float), 1.0)), self.percentile))
+        gamma = min(float(self.threshold), 10.0 ** (level - self.margin))
+        return float(self.threshold) if gamma >= self.snap * self.threshold else gamma
+
+    def applied_threshold(self, stream: ImuStream) -> float:
+        return self.threshold_for(self.statistic(stream))
+
+    def detect(self, stream: ImuStream) -> np.ndarray:
+        stat = self.statistic(stream)
+        return stat < self.threshold_for(stat)
+
+    def run(self, stream: ImuStream):
+        super().run(stream)
+        self.threshold_ = self.threshold_for(self.metric_)
+        return self
+
+
+__all__ = ["AdaptiveSHOE"]
