@@ -9,8 +9,9 @@ and the pyshoe authors' optimal thresholds there are 5e5-7e6.
 :class:`AdaptiveSHOE` measures the swing level as the ``percentile`` (90th) of
 log10 of the statistic and sets the threshold ``margin`` decades below it, but
 never above ``threshold`` (the walking value): ``γ = min(threshold, 10^(P90 −
-margin))``. When ``γ`` comes out above ``snap`` × ``threshold``, the motion is a
-walk after all and ``γ = threshold`` exactly, so brisk recordings keep the
+margin))``, and never below ``floor`` (1e5, under every stance level seen; a
+recording at rest has no swing level). When ``γ`` comes out above ``snap`` ×
+``threshold``, the motion is a walk after all and ``γ = threshold`` exactly, so brisk recordings keep the
 walking threshold unchanged. :meth:`applied_threshold` gives the value used; an
 estimator that re-detects with raised thresholds at a run (the graph smoother's
 gap fill) leaves a lowered one alone.
@@ -41,13 +42,16 @@ class AdaptiveSHOE(SHOE):
     Parameters (besides SHOE's): ``threshold`` is the walking threshold and the
     upper bound; ``margin`` decades below the statistic's ``percentile``;
     ``snap``: a computed threshold above ``snap × threshold`` becomes
-    ``threshold``. After :meth:`run`, ``threshold_`` is the value applied.
+    ``threshold``; ``floor``: the lowest threshold (a recording that never moves
+    has no swing level to follow). After :meth:`run`, ``threshold_`` is the value
+    applied.
     """
 
     name: ClassVar[str] = "shoe-adaptive"
     margin: float = 2.2
     percentile: float = 90.0
     snap: float = 0.3
+    floor: float = 1e5
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -57,12 +61,14 @@ class AdaptiveSHOE(SHOE):
             raise ConfigError(f"shoe-adaptive: percentile must be in (0, 100), got {self.percentile!r}")
         if not 0 < self.snap <= 1:
             raise ConfigError(f"shoe-adaptive: snap must be in (0, 1], got {self.snap!r}")
+        if not 0 < self.floor <= self.threshold:
+            raise ConfigError(f"shoe-adaptive: floor must be in (0, threshold], got {self.floor!r}")
 
     def threshold_for(self, statistic: np.ndarray) -> float:
         """The threshold applied to a recording with this statistic."""
         level = float(np.percentile(np.log10(np.maximum(np.asarray(statistic, float), 1.0)), self.percentile))
         gamma = min(float(self.threshold), 10.0 ** (level - self.margin))
-        return float(self.threshold) if gamma >= self.snap * self.threshold else gamma
+        return float(self.threshold) if gamma >= self.snap * self.threshold else max(gamma, float(self.floor))
 
     def applied_threshold(self, stream: ImuStream) -> float:
         return self.threshold_for(self.statistic(stream))

@@ -18,6 +18,7 @@ Class attributes:
 
 from __future__ import annotations
 
+import copy
 from typing import Any, ClassVar, Mapping
 
 from footnav.base import Algorithm
@@ -45,7 +46,7 @@ class Estimator(Algorithm):
             known = ", ".join(sorted(cls.presets)) or "none"
             raise ConfigError(f"estimator {cls.name!r} has no preset {preset!r}; presets: {known}")
         est = cls()
-        est.set_params(**dict(cls.presets[preset]))
+        est.set_params(**copy.deepcopy(dict(cls.presets[preset])))  # a preset may hold parameter objects
         if overrides:
             est.set_params(**overrides)
         return est

@@ -62,6 +62,7 @@ DEFAULT_SHOE_THRESHOLD = 1e8
 #: noise 0.5 m/s² and 0.5 °/s per sample, ZUPT σ 0.01 m/s, roll/pitch from 20
 #: samples, g = 9.8029, their position order, SHOE in blocks of 5 with their σ's.
 PYSHOE_PRESET = {
+    "detector": SHOE(),  # the authors' plain SHOE (the default detector adapts its threshold)
     "estimate_biases": False,
     "accel_noise_density": PYSHOE_ACCEL_DENSITY,
     "gyro_noise_density": PYSHOE_GYRO_DENSITY,
@@ -83,7 +84,9 @@ PYSHOE_PRESET = {
 
 
 def _default_detector() -> ZeroVelocityDetector:
-    return SHOE(threshold=DEFAULT_SHOE_THRESHOLD)
+    from footnav.detectors.adaptive import AdaptiveSHOE
+
+    return AdaptiveSHOE(threshold=DEFAULT_SHOE_THRESHOLD)
 
 
 @dataclass
@@ -92,7 +95,10 @@ class ZuptEKF(Estimator):
 
     Parameters
     ----------
-    detector: zero-velocity detector object (default SHOE, sliding window of 5).
+    detector: zero-velocity detector object (default: SHOE, sliding window of 5,
+        walking threshold 1e8 lowered for gentle motion,
+        :class:`~footnav.detectors.adaptive.AdaptiveSHOE`; the ``pyshoe`` preset
+        uses the plain SHOE).
     desaturation: restore gyro peaks clipped at the sensor's range before
         estimating (:class:`~footnav.preprocessing.GyroDesaturation`; ``true`` or
         a dict of its settings from the command line); None (default) off.

@@ -54,9 +54,15 @@ def test_gentle_motion_lowers_the_threshold_by_the_formula():
     assert near.applied_threshold(crawl) == near.threshold
 
 
+def test_a_recording_at_rest_stays_in_stance(static_recording):
+    det = AdaptiveSHOE()
+    assert det.applied_threshold(static_recording.primary) == det.floor
+    assert det.detect(static_recording.primary).all()
+
+
 def test_registry_and_bad_settings():
     assert isinstance(make_detector("shoe-adaptive"), AdaptiveSHOE)
-    for kw in ({"margin": 0.0}, {"percentile": 100.0}, {"snap": 1.5}, {"threshold": -1.0}):
+    for kw in ({"margin": 0.0}, {"percentile": 100.0}, {"snap": 1.5}, {"threshold": -1.0}, {"floor": 2e8}):
         with pytest.raises(ConfigError):
             AdaptiveSHOE(**kw)
 
