@@ -85,7 +85,8 @@ class GraphSmoother(Estimator):
         rotated with the attitude at the start of its interval) or ``"midpoint"``
         (samples first turned by half their interval's rotation,
         :func:`~footnav.estimators.graph.builder.midpoint_accel`; on pyshoe-vicon
-        the ATE median falls 0.077 → 0.074 m, on llio-own 4 of 7 walks improve).
+        the ATE median goes 0.0656 → 0.0649 m, on llio-own 4 of 7 walks improve
+        and 2 get worse: not the default).
     gap_fill: re-detect (10× threshold, twice) inside swings longer than this
         multiple of the median swing (missed stances at a run), except where
         more than half of the swing would become stance (slow movement) or the
