@@ -176,23 +176,20 @@ def saturation_warnings(stream: ImuStream, min_run: int = 3) -> list[str]:
 
 
 def _gyro_pile_up_warnings(stream: ImuStream, skip=()) -> list[str]:
-    from footnav.preprocessing.saturation import CHANNELS, GyroDesaturation, clip_level
+    from footnav.preprocessing.saturation import CHANNELS, GyroDesaturation
 
     d = GyroDesaturation()
-    out = []
     gyro = np.asarray(stream.gyro, float)
-    for axis, sign in CHANNELS:
-        if axis in skip:
+    out = []
+    for (axis, sign), level in zip(CHANNELS, d.find_levels(gyro)):
+        if axis in skip or not np.isfinite(level):
             continue
-        x = sign * gyro[:, axis]
-        level = clip_level(x, d.band, d.min_peaks, d.pile_ratio, d.min_level)
-        if level is not None:
-            n = int(np.count_nonzero(x > level))
-            out.append(
-                f"stream {stream.name!r}: gyro axis {'xyz'[axis]} piles up beyond {sign * level:+.3g} rad/s "
-                f"({n} samples within {d.band:g} rad/s of its extreme): clipped at the sensor's range? "
-                "the estimators' --set desaturation=true restores the peaks"
-            )
+        n = int(np.count_nonzero(sign * gyro[:, axis] > level))
+        out.append(
+            f"stream {stream.name!r}: gyro axis {'xyz'[axis]} piles up beyond {sign * level:+.3g} rad/s "
+            f"({n} samples within {d.band:g} rad/s of its extreme): clipped at the sensor's range? "
+            "the estimators' --set desaturation=true restores the peaks"
+        )
     return out
 
 
