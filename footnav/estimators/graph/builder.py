@@ -53,20 +53,16 @@ class ImuNoise:
 
 
 def preintegration_params(noise: ImuNoise, gravity: float, body_P_sensor: gtsam.Pose3 | None, combined: bool = True):
-    if not combined:
-        p = gtsam.PreintegrationParams.MakeSharedD(gravity)
-        p.setGyroscopeCovariance(np.eye(3) * noise.gyro_density**2)
-        p.setAccelerometerCovariance(np.eye(3) * noise.accel_density**2)
-        p.setIntegrationCovariance(np.eye(3) * noise.integration_sigma**2)
-        if body_P_sensor is not None:
-            p.setBodyPSensor(body_P_sensor)
-        return p
-    p = gtsam.PreintegrationCombinedParams.MakeSharedD(gravity)
+    """GTSAM preintegration parameters (NED, gravity +z) with every noise set from
+    ``noise``; ``combined`` adds the bias random walks of ``CombinedImuFactor``."""
+    cls = gtsam.PreintegrationCombinedParams if combined else gtsam.PreintegrationParams
+    p = cls.MakeSharedD(gravity)
     p.setGyroscopeCovariance(np.eye(3) * noise.gyro_density**2)
     p.setAccelerometerCovariance(np.eye(3) * noise.accel_density**2)
     p.setIntegrationCovariance(np.eye(3) * noise.integration_sigma**2)
-    p.setBiasOmegaCovariance(np.eye(3) * noise.gyro_bias_rw**2)
-    p.setBiasAccCovariance(np.eye(3) * noise.accel_bias_rw**2)
+    if combined:
+        p.setBiasOmegaCovariance(np.eye(3) * noise.gyro_bias_rw**2)
+        p.setBiasAccCovariance(np.eye(3) * noise.accel_bias_rw**2)
     if body_P_sensor is not None:
         p.setBodyPSensor(body_P_sensor)
     return p
