@@ -175,7 +175,7 @@ def _compare(names):
 
 def test_real_subset_beats_the_ekf():
     """Three walking trials, both at their defaults (the same adaptive SHOE): the
-    graph's ATE median is below the EKF's (0.056 against 0.060 m). The issue's
+    graph's ATE median is below the EKF's (0.057 against 0.060 m). The issue's
     0.9× criterion is over all 40 trials (slow test below: 0.79×)."""
     r = _compare(SUBSET)
     assert np.median(r[:, 0]) < np.median(r[:, 1]), r
@@ -192,10 +192,11 @@ def test_all_40_trials_ate_vs_ekf():
 
 @pytest.mark.slow
 @pytest.mark.xfail(
-    reason="measured 0.0599 m median over the 40 (target < 0.048 m): open problem. The error is mostly "
-    "heading: aligned on the first 0.8 m the early heading differs from the whole path's by a median 2.6° "
-    "(the EKF's by 4.0°). The best SHOE threshold per trial gave 0.053 m (before the adaptive detector), "
-    "the authors' optimal labels 0.061 m (EKF 0.050 m); with desaturation=true 0.056 m",
+    reason="measured 0.0524 m median over the 40 (target < 0.048 m): open problem. The error is mostly "
+    "heading: aligned on the first 0.8 m the early heading differs from the whole path's by a median 2.0° "
+    "(the EKF's by 4.0°). The best SHOE threshold per trial gives 0.049 m, the authors' optimal labels "
+    "0.057 m (0.053 m without ZUPT rejection and gap fill, 0.047 m with accel_rotation=midpoint too; "
+    "their EKF 0.050 m); with desaturation=true 0.052 m",
     strict=False,
 )
 def test_all_40_trials_pyshoe_error_below_authors():

@@ -85,8 +85,9 @@ class GraphSmoother(Estimator):
         rotated with the attitude at the start of its interval) or ``"midpoint"``
         (samples first turned by half their interval's rotation,
         :func:`~footnav.estimators.graph.builder.midpoint_accel`; on pyshoe-vicon
-        the ATE median goes 0.0656 → 0.0649 m, on llio-own 4 of 7 walks improve
-        and 2 get worse: not the default).
+        the ATE median goes 0.0647 → 0.0635 m but the pyshoe-style median
+        0.0524 → 0.0548 m, on llio-own 4 of 7 walks improve and 2 get worse: not
+        the default).
     gap_fill: re-detect (10× threshold, twice) inside swings longer than this
         multiple of the median swing (missed stances at a run), except where
         more than half of the swing would become stance (slow movement) or the
@@ -106,7 +107,15 @@ class GraphSmoother(Estimator):
         ``reject_keep_ratio`` × the typical swing (a run's brief, rolling stance
         is real; :func:`~footnav.estimators.graph.stance.protect_stances`; 0
         disables).
-    still_gyro, still_accel: stationarity for the no-motion factor, rad/s and m/s².
+    still_gyro, still_accel: stationarity for the no-motion factor, rad/s and m/s²
+        (mean gyro norm over ±½ ``stance_dt`` at each keyframe). A stance that
+        still turns the foot makes the factor pull the gyro bias onto the turn
+        (gaitmap-example at 0.3 rad/s: z bias −8.7e-3 rad/s, ATE 0.84 m); 0.1
+        keeps only the quiet part (there 0.20 m; pyshoe-vicon pyshoe-style median
+        0.0599 → 0.0524 m, 28 of 40 trials better; xio-gait-tracking end error
+        0.136 → 0.081 m; llio-own within 2 cm on every walk). The units' bias and
+        noise estimates use their own criterion
+        (:func:`~footnav.estimators.graph.bias_init.still_runs`, 0.3 rad/s per sample).
     still_sigma_rot, still_sigma_pos: no-motion factor sigmas, rad and m.
     initial_yaw: heading of the first pose, rad (the gauge prior; unused when
         magnetic headings are used).
@@ -164,7 +173,7 @@ class GraphSmoother(Estimator):
     zupt_reject: float = 4.0
     reject_rounds: int = 1
     reject_keep_ratio: float = 2.0
-    still_gyro: float = 0.3
+    still_gyro: float = 0.1
     still_accel: float = 1.0
     still_sigma_rot: float = 2e-3
     still_sigma_pos: float = 2e-3
@@ -303,7 +312,7 @@ class GraphSmoother(Estimator):
         R_bs = [quat_to_matrix(s.mounting) for s in streams]
         levers = [np.asarray(s.lever_arm, float) for s in streams]
         idx = kfs.index
-        units = unit_models(streams, stance, g, noise, self.per_unit_noise, self.bias_init, self.still_gyro)
+        units = unit_models(streams, stance, g, noise, self.per_unit_noise, self.bias_init)
         prim_c = dataclasses.replace(prim, gyro=prim.gyro - units[0].bias[3:], accel=prim.accel - units[0].bias[:3])
         R_nb, p_b, v_b = initial_states(prim_c, t, stance, g, R_bs[0], levers[0], self.initial_yaw, idx)
         headings = None
