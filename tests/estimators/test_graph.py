@@ -182,6 +182,26 @@ def test_real_subset_beats_the_ekf():
     assert np.all(r[:, 0] < 0.15), r
 
 
+def test_no_motion_factor_spares_a_stance_that_still_turns():
+    """gaitmap-example's NilsPod walk: its stances keep turning the foot. With the
+    no-motion factor over every stance sample below 0.3 rad/s the factor pulled the
+    z gyro bias to -8.7e-3 rad/s and the ATE to 0.84 m; with the default quiet-part
+    criterion (0.1 rad/s) it is 0.20 m and the z bias stays within 3e-3 rad/s."""
+    from footnav.data import load_recording
+    from footnav.eval.metrics import ate_horizontal, estimate_at_truth
+
+    rec = load_recording(require_dataset("gaitmap-example") / "imu_sample.csv")
+    ates = {}
+    for still in (0.1, 0.3):
+        traj = GraphSmoother(still_gyro=still, compute_covariance=False).estimate(rec)
+        _, est, true = estimate_at_truth(traj, rec.truth)
+        ates[still] = ate_horizontal(est, true)
+        if still == GraphSmoother().still_gyro:
+            assert np.all(np.abs(traj.extras[f"gyro_bias/{rec.primary.name}"][:, 2]) < 3e-3)
+    assert GraphSmoother().still_gyro == 0.1
+    assert ates[0.1] < 0.3 < ates[0.3], ates
+
+
 @pytest.mark.slow
 def test_all_40_trials_ate_vs_ekf():
     root = require_dataset("pyshoe-vicon")
