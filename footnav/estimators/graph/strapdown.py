@@ -50,6 +50,17 @@ def _right_multiply(R, E, T):
             R[i, j] = T[i, j]
 
 
+@njit(cache=True, inline="always")
+def _left_multiply(E, R, T):
+    """R ← E R (T is scratch)."""
+    for i in range(3):
+        for j in range(3):
+            T[i, j] = E[i, 0] * R[0, j] + E[i, 1] * R[1, j] + E[i, 2] * R[2, j]
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = T[i, j]
+
+
 @njit(cache=True)
 def _orthonormalise(R):
     u, s, vt = np.linalg.svd(R)
@@ -83,12 +94,7 @@ def zupt_dead_reckoning(t, gyro, accel, stance, R0, g, tilt_gain):
                 # rotation taking the measured "up" (f/|f|) towards (0, 0, -1): axis f × down
                 fx, fy, fz = fx / nf, fy / nf, fz / nf
                 _expmap_into(-tilt_gain * fy, tilt_gain * fx, 0.0, E)
-                for i in range(3):
-                    for j in range(3):
-                        T[i, j] = E[i, 0] * R[0, j] + E[i, 1] * R[1, j] + E[i, 2] * R[2, j]
-                for i in range(3):
-                    for j in range(3):
-                        R[i, j] = T[i, j]
+                _left_multiply(E, R, T)
         Rs[k] = R
         vs[k] = v
         ps[k] = p
