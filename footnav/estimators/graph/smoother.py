@@ -17,6 +17,18 @@ solved by Levenberg-Marquardt from ZUPT-reset dead reckoning. The IMU white-nois
 densities are *model-error* densities (foot impacts, vibration, discretisation),
 well above a datasheet's sensor noise; the defaults were chosen on the
 pyshoe-vicon recordings (see the benchmark/test notes) and hold for all of them.
+
+Sample timing: the preintegration takes sample ``k`` over ``[t_k, t_k+1)`` (GTSAM's
+convention), so the state at ``t_k`` holds samples ``0 … k-1``; the EKF integrates
+sample ``k`` over ``(t_k-1, t_k]``. The smoother's output therefore sits one
+sample behind the EKF's. On pyshoe-vicon, scoring it one sample later lowers the
+pyshoe-style median from 0.0524 to 0.0509 m (``benchmarks/sensitivity_pyshoe.py``).
+Integrating each sample over the interval that ends at its stamp did not help:
+the exact form (each sample's step from the previous stamp) gave 0.0528 m, with
+ATE 0.0647 → 0.0680 m and xio-gait-tracking's end error 0.081 → 0.116 m. The
+stamps there carry about 0.1 ms of white jitter (lag-1 autocorrelation of the
+spacing −0.4 to −0.5), so which step a sample gets is noise. With uniform stamps
+both conventions give ATE 0.0658 m. So GTSAM's convention stays.
 """
 
 from __future__ import annotations
