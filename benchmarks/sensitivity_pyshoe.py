@@ -20,7 +20,7 @@ the spread of these medians is the resolution at which one configuration can be
 said to beat another on these trials. Then the 2.5-97.5 % bootstrap interval
 (trials resampled with replacement) of each median and of the paired difference
 between the graph's median and the authors' best-detector median (their per-trial
-optimal thresholds, ``trial_error``).
+optimal thresholds, ``trial_error``), by :func:`footnav.eval.statistics.bootstrap_interval`.
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ from footnav.data.datasets import dataset_dir
 from footnav.detectors.labels import GivenStance
 from footnav.estimators import make_estimator
 from footnav.eval.metrics import ate_horizontal, estimate_at_truth, pyshoe_error
+from footnav.eval.statistics import bootstrap_interval
 
 ESTIMATORS = ("graph", "ekf")
 FLAG_SHIFTS = (-1, 1)
@@ -78,12 +79,6 @@ def _trial(task) -> dict[str, tuple[float, float]]:
     return out
 
 
-def _bootstrap(values: np.ndarray, stat, resamples: int, rng: np.random.Generator) -> tuple[float, float]:
-    idx = rng.integers(0, len(values), size=(resamples, len(values)))
-    s = stat(values[idx])
-    return float(np.percentile(s, 2.5)), float(np.percentile(s, 97.5))
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
@@ -94,7 +89,6 @@ def main() -> None:
         raise SystemExit("pyshoe-vicon dataset not found")
     paths = sorted(root.glob("*.mat"))
     authors = np.array([np.min(scipy.io.loadmat(p, variable_names=["trial_error"])["trial_error"]) for p in paths])
-    rng = np.random.default_rng(0)
     results = {}
     with ProcessPoolExecutor(args.workers) as pool:
         for name in ESTIMATORS:
@@ -111,21 +105,19 @@ def main() -> None:
             print(f"| {name} | {variant} | {np.median(r[:, 0]):.4f} / {np.mean(r[:, 0]):.4f} | "
                   f"{np.median(r[:, 1]):.4f} / {np.mean(r[:, 1]):.4f} |")
     print(f"\n2.5-97.5 % bootstrap intervals over the {len(paths)} trials ({args.resamples} resamples):")
-    median = lambda x: np.median(x, axis=-1)  # noqa: E731
     for name, rows in results.items():
         r = np.array([row["defaults"] for row in rows])
-        lo, hi = _bootstrap(r[:, 0], median, args.resamples, rng)
-        alo, ahi = _bootstrap(r[:, 1], median, args.resamples, rng)
+        lo, hi = bootstrap_interval(r[:, 0], resamples=args.resamples)
+        alo, ahi = bootstrap_interval(r[:, 1], resamples=args.resamples)
         print(f"- {name}: pyshoe-style median {np.median(r[:, 0]):.4f} [{lo:.4f}, {hi:.4f}], "
               f"ATE median {np.median(r[:, 1]):.4f} [{alo:.4f}, {ahi:.4f}]")
-    lo, hi = _bootstrap(authors, median, args.resamples, rng)
+    lo, hi = bootstrap_interval(authors, resamples=args.resamples)
     print(f"- authors' best detector: median {np.median(authors):.4f} [{lo:.4f}, {hi:.4f}]")
     g = np.array([row["defaults"][0] for row in results["graph"]])
-    pair = np.stack([g, authors], axis=1)
-    idx = rng.integers(0, len(g), size=(args.resamples, len(g)))
-    diff = np.median(pair[idx, 0], axis=1) - np.median(pair[idx, 1], axis=1)
+    dlo, dhi = bootstrap_interval(np.stack([g, authors], axis=1), resamples=args.resamples,
+                                  statistic=lambda s: np.median(s[..., 0], axis=-1) - np.median(s[..., 1], axis=-1))
     print(f"- graph median minus authors' median: {np.median(g) - np.median(authors):+.4f} m "
-          f"[{np.percentile(diff, 2.5):+.4f}, {np.percentile(diff, 97.5):+.4f}] (paired resampling); "
+          f"[{dlo:+.4f}, {dhi:+.4f}] (paired resampling); "
           f"graph below the authors' best on {int(np.sum(g < authors))} of {len(g)} trials")
 
 

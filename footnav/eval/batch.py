@@ -35,6 +35,7 @@ import numpy as np
 
 from footnav.errors import ConfigError, DataError, FootnavError
 from footnav.outputs import atomic_output
+from footnav.eval.statistics import paired_gain
 
 TASKS_DIR = "tasks"
 MANIFEST = "bench.json"
@@ -228,10 +229,46 @@ def _metric_value(record, metric):
     return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
 
 
+#: the errors a bench's pairwise table compares estimators on (those that every
+#: estimator has on some recording of the dataset)
+PAIRWISE_METRICS = ("pyshoe_m", "ate_m", "footprint_rmse_m", "end_error_m")
+
+
+def _pairwise_lines(records: list[Mapping[str, Any]]) -> list[str]:
+    """Markdown lines: each estimator against each other on each of the dataset's
+    :data:`PAIRWISE_METRICS`, recording by recording
+    (:func:`footnav.eval.statistics.paired_gain`), the one with the lower median
+    first; none for a single estimator."""
+    ests = sorted({r["estimator"] for r in records})
+    ok = [r for r in records if r["status"] == "ok"]
+    metrics = [m for m in PAIRWISE_METRICS
+               if all(any(r["estimator"] == e and _metric_value(r, m) is not None for r in ok) for e in ests)]
+    if len(ests) < 2 or not metrics:
+        return []
+    recs = sorted({r["recording"] for r in ok})
+    lines = ["", "Pairwise, recording by recording: a's gain is the median of 100 (1 - a/b), with its 95 % "
+             "bootstrap interval and the sign test of a's wins against its losses.", "",
+             "| metric | a vs b | a better | median gain of a [%] | 95 % interval [%] | sign test p |",
+             "|---|---|---|---|---|---|"]
+    for metric in metrics:
+        by = {(r["recording"], r["estimator"]): _metric_value(r, metric) for r in ok}
+        # a is the one with the lower median, so a gain reads as how much better it is
+        ranked = sorted(ests, key=lambda e: spread(by.get((n, e)) for n in recs)[0])
+        for i, a in enumerate(ranked):
+            for b in ranked[i + 1:]:
+                p = paired_gain([by.get((n, a)) for n in recs], [by.get((n, b)) for n in recs])
+                if p is not None:
+                    lo, hi = p["gain_interval_pct"]
+                    lines.append(f"| {metric} | {a} vs {b} | {p['wins']}/{p['n']} | {p['median_gain_pct']:+.1f} | "
+                                 f"{lo:+.1f} to {hi:+.1f} | {p['sign_test_p']:.2g} |")
+    return lines
+
+
 def summary_markdown(records: list[Mapping[str, Any]], notes: Iterable[str] = (),
                      metrics: Iterable[str] = SUMMARY_METRICS) -> str:
     """Markdown table per dataset: per estimator, ``median [p25, p75]`` of each metric
-    over its recordings (n = finite values), failures counted."""
+    over its recordings (n = finite values), failures counted; then each pair of
+    estimators compared recording by recording (:func:`_pairwise_lines`)."""
     lines = ["# footnav bench", ""]
     metrics = [m for m in metrics if any(_metric_value(r, m) is not None for r in records)]
     for dataset in sorted({r["dataset"] for r in records}):
@@ -247,6 +284,7 @@ def summary_markdown(records: list[Mapping[str, Any]], notes: Iterable[str] = ()
                 s = spread(_metric_value(r, m) for r in ok)
                 cells.append("–" if s is None else f"{s[0]:.3g} [{s[1]:.3g}, {s[2]:.3g}] ({s[3]})")
             lines.append(f"| {est} | {len(ok)}/{len(er)} | " + " | ".join(cells) + " |")
+        lines += _pairwise_lines(rs)
         failures = [r for r in rs if r["status"] != "ok"]
         if failures:
             lines += ["", "Failures:", ""]

@@ -35,6 +35,7 @@ from footnav.data.model import Recording, Trajectory
 from footnav.errors import ConfigError, EstimationError
 from footnav.estimators.base import Estimator
 from footnav.eval.metrics import evaluate
+from footnav.eval.statistics import paired_gain
 
 DEFAULT_ESTIMATORS = ("pns", "ekf", "ekf-rts", "graph")
 DEFAULT_FUSION = "average"
@@ -213,20 +214,23 @@ def compare(
 
 def pairwise(comp: Comparison, a: str, b: str, key: str = "ate_m") -> dict[str, Any] | None:
     """How ``a`` fares against ``b`` on ``key`` over the recordings where both have it:
-    ``wins`` (a lower), ``n``, and ``median_gain_pct`` = median of ``100 (1 - a/b)``."""
-    gains, wins = [], 0
+    ``wins`` (a lower), ``losses`` (a higher), ``n``, ``median_gain_pct`` = median of
+    ``100 (1 - a/b)``, ``gain_interval_pct`` its 95 % bootstrap interval over the
+    recordings and ``sign_test_p`` the two-sided sign test of wins against losses
+    (:mod:`footnav.eval.statistics`)."""
+    va, vb = [], []
     for rname in comp.recordings:
         ra, rb = comp.run(rname, a), comp.run(rname, b)
-        if not ra or not rb or ra.status != "ok" or rb.status != "ok":
-            continue
-        va, vb = ra.metrics.get(key), rb.metrics.get(key)
-        if va is None or vb is None or not vb > 0:
-            continue
-        gains.append(100.0 * (1.0 - va / vb))
-        wins += int(va < vb)
-    if not gains:
-        return None
-    return {"a": a, "b": b, "key": key, "wins": wins, "n": len(gains), "median_gain_pct": float(np.median(gains))}
+        if ra and rb and ra.status == "ok" and rb.status == "ok":
+            va.append(ra.metrics.get(key))
+            vb.append(rb.metrics.get(key))
+    p = paired_gain(va, vb)
+    return None if p is None else {"a": a, "b": b, "key": key, **p}
+
+
+#: fewest recordings for which :func:`verdict` quotes the interval and the sign test
+#: (below 6 the sign test cannot reach p < 0.05 even when a wins every time)
+MIN_RECORDINGS_FOR_TESTS = 6
 
 
 def median_metric(comp: Comparison, estimator: str, key: str = "ate_m") -> float | None:
@@ -250,9 +254,14 @@ def verdict(comp: Comparison, key: str = "ate_m") -> str:
     if p is None:
         return f"{a} and {b} never have a {label} on the same recording."
     verb = "beats" if p["median_gain_pct"] >= 0 else "trails"
-    return (f"{a} {verb} {b} by {abs(p['median_gain_pct']):.1f} % in {label} on {p['wins']}/{p['n']} "
+    text = (f"{a} {verb} {b} by {abs(p['median_gain_pct']):.1f} % in {label} on {p['wins']}/{p['n']} "
             f"recordings (median per-recording gain; {a} is better on {p['wins']} of the {p['n']} "
-            f"recordings both were scored on).")
+            f"recordings both were scored on)")
+    if p["n"] < MIN_RECORDINGS_FOR_TESTS:
+        return text + "."
+    lo, hi = p["gain_interval_pct"]
+    return text + f"; 95 % bootstrap interval of the gain {lo:+.1f} to {hi:+.1f} %, sign test p = {p['sign_test_p']:.2g}."
 
 
-__all__ = ["Run", "Comparison", "compare", "pairwise", "median_metric", "verdict", "DEFAULT_ESTIMATORS"]
+__all__ = ["Run", "Comparison", "compare", "pairwise", "median_metric", "verdict", "DEFAULT_ESTIMATORS",
+           "MIN_RECORDINGS_FOR_TESTS"]

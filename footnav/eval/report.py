@@ -127,18 +127,22 @@ def _table(comp: Comparison) -> str:
 
 
 def _pairwise_table(comp: Comparison) -> str:
-    """Each estimator against each other: ATE wins and median per-recording gain."""
+    """Each estimator against each other: ATE wins, median per-recording gain with its
+    95 % bootstrap interval, and the sign test."""
     rows = []
     for i, a in enumerate(comp.estimators):
         for b in comp.estimators[i + 1:]:
             p = pairwise(comp, a, b)
             if p is not None:
                 rows.append(f'<tr><td class="l">{html.escape(a)} vs {html.escape(b)}</td>'
-                            f"<td>{p['wins']}/{p['n']}</td><td>{p['median_gain_pct']:+.1f}</td></tr>")
+                            f"<td>{p['wins']}/{p['n']}</td><td>{p['median_gain_pct']:+.1f}</td>"
+                            f"<td>{p['gain_interval_pct'][0]:+.1f} to {p['gain_interval_pct'][1]:+.1f}</td>"
+                            f"<td>{p['sign_test_p']:.2g}</td></tr>")
     if not rows:
         return ""
     return ('<table><tr><th class="l">pair (a vs b)</th><th>a better (ATE)</th>'
-            '<th>median gain of a [%]</th></tr>' + "".join(rows) + "</table>")
+            '<th>median gain of a [%]</th><th>95 % interval [%]</th><th>sign test p</th></tr>'
+            + "".join(rows) + "</table>")
 
 
 def _img(fig, kind: str, recording: str, caption: str) -> str:

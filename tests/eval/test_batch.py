@@ -119,6 +119,18 @@ def test_summary_statistics_known_answer():
     assert "r9 × pns: DataError: x" in md and "skipped estimator 'graph'" in md
     rows = list(csv.DictReader(results_csv_text(recs).splitlines()))
     assert rows[0]["ate_m"] == "1.0" and rows[4]["status"] == "error" and rows[4]["ate_m"] == ""
+    assert "Pairwise" not in md  # one estimator: nothing to pair
+
+
+def test_summary_pairs_estimators_recording_by_recording():
+    def rec(i, est, v):
+        return {"dataset": "d", "recording": f"r{i}", "estimator": est, "status": "ok", "error": None,
+                "runtime_s": 0.1, "path": f"/d/r{i}.mat", "key": f"{est}{i}", "metrics": {"ate_m": v}}
+
+    # graph halves the error on 6 recordings: gain 50 % everywhere, sign test 2/64
+    recs = [rec(i, "ekf", 1.0 + i) for i in range(6)] + [rec(i, "graph", 0.5 * (1.0 + i)) for i in range(6)]
+    md = summary_markdown(recs)
+    assert "| ate_m | graph vs ekf | 6/6 | +50.0 | +50.0 to +50.0 | 0.031 |" in md
 
 
 def test_bench_local_then_resume_then_external_scheduler(tmp_path):

@@ -139,3 +139,16 @@ def test_non_finite_positions_are_a_failed_run():
     comp = compare([walking_recording()], [NaNGraph()])
     assert comp.run("walk", "graph").status == "failed"
     assert "sample 100" in comp.run("walk", "graph").note
+
+
+def test_verdict_quotes_the_interval_and_sign_test_from_six_recordings():
+    recs = [walking_recording(name=f"w{i}") for i in range(6)]
+    comp = compare(recs, [FakeEKF(), FakeGraph()])
+    p = pairwise(comp, "graph", "ekf")
+    assert (p["wins"], p["losses"], p["n"]) == (6, 0, 6)
+    assert p["sign_test_p"] == pytest.approx(2 / 64)
+    lo, hi = p["gain_interval_pct"]
+    assert lo <= p["median_gain_pct"] <= hi
+    assert verdict(comp).endswith(f"95 % bootstrap interval of the gain {lo:+.1f} to {hi:+.1f} %, sign test p = 0.031.")
+    # with fewer recordings the sentence stops before the tests
+    assert verdict(compare(recs[:2], [FakeEKF(), FakeGraph()])).endswith("both were scored on).")
