@@ -34,8 +34,8 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from footnav.errors import ConfigError, DataError, FootnavError
-from footnav.outputs import atomic_output
 from footnav.eval.statistics import paired_gain
+from footnav.outputs import atomic_output
 
 TASKS_DIR = "tasks"
 MANIFEST = "bench.json"
