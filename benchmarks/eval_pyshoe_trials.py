@@ -24,10 +24,10 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-import scipy.io
 
 from footnav.data import load_recording
 from footnav.data.datasets import dataset_dir
+from footnav.data.readers.pyshoe import published_best_error
 from footnav.estimators import make_estimator
 from footnav.eval.metrics import ate_horizontal, estimate_at_truth, footprint_rmse, pyshoe_error
 
@@ -61,7 +61,7 @@ def main() -> None:
     if root is None:
         raise SystemExit("pyshoe-vicon dataset not found")
     paths = sorted(root.glob("*.mat"))
-    authors = np.array([np.min(scipy.io.loadmat(p, variable_names=["trial_error"])["trial_error"]) for p in paths])
+    authors = np.array([published_best_error(p) for p in paths])
     with ProcessPoolExecutor(args.workers) as pool:
         graph = _run(pool, paths, "graph")
         ekf = _run(pool, paths, "ekf")

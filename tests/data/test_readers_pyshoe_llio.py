@@ -7,6 +7,8 @@ import pytest
 import scipy.io
 
 from footnav.data.readers import detect_format, load_recording
+from footnav.data.readers.pyshoe import published_best_error
+from footnav.errors import DataError
 from footnav.data.validation import GRAVITY, find_static_periods, rest_gravity
 from tests.conftest import require_dataset
 
@@ -38,6 +40,7 @@ def test_pyshoe_trial_units_truth_and_metadata():
     np.testing.assert_allclose(tr.position[:, 0], raw["gt"][:, 0])
     np.testing.assert_allclose(tr.position[:, 2], -raw["gt"][:, 2])
     assert rec.metadata["trial_error"] == pytest.approx(list(raw["trial_error"].ravel()))
+    assert published_best_error(path) == pytest.approx(min(rec.metadata["trial_error"])) == pytest.approx(0.032)
     assert rec.metadata["G_shoe_opt"] == pytest.approx(2.75e6)
     assert rec.metadata["best_detector"] == "shoe"
     assert rec.metadata["sensor_model"] == "3dm-gx3-25"
@@ -47,6 +50,13 @@ def test_pyshoe_trial_units_truth_and_metadata():
     np.testing.assert_array_equal(tr.footprint_indices, side[:, 0].astype(int))
     assert st[tr.footprint_indices].mean() > 0.9
     np.testing.assert_allclose(tr.footprints, tr.position[tr.footprint_indices])
+
+
+def test_published_best_error_names_a_missing_variable(tmp_path):
+    path = tmp_path / "no_errors.mat"
+    scipy.io.savemat(path, {"imu": np.zeros((3, 6))})
+    with pytest.raises(DataError, match="'trial_error' missing"):
+        published_best_error(path)
 
 
 @pytest.mark.parametrize("exp", ["31", "42"])

@@ -16,12 +16,13 @@ from footnav.errors import DataError
 G0 = 9.80665
 
 
-def load_mat(path: Path) -> dict:
-    """A MATLAB v5 file's variables (``scipy.io.loadmat``), errors as DataError."""
+def load_mat(path: Path, variable_names: list[str] | None = None) -> dict:
+    """A MATLAB v5 file's variables (``scipy.io.loadmat``; only ``variable_names``
+    when given), errors as DataError."""
     import scipy.io
 
     try:
-        return scipy.io.loadmat(str(path))
+        return scipy.io.loadmat(str(path), variable_names=variable_names)
     except NotImplementedError:
         raise DataError("MATLAB v7.3 (HDF5) .mat files are not supported; save as v7", path=path) from None
     except Exception as exc:  # scipy raises ValueError, TypeError, OSError, ... for corrupt files

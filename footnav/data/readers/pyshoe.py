@@ -142,4 +142,15 @@ def read(path: Path, **options) -> Recording:
     return finish(Recording((stream,), truth=truth, source=source, metadata=meta))
 
 
+def published_best_error(path) -> float:
+    """The authors' best-detector error of one trial, m: the smallest of its
+    ``trial_error`` (their RMSE per detector, each at the trial's optimal threshold),
+    read without loading the rest of the file."""
+    path = Path(path)
+    te = mat_array(load_mat(path, ["trial_error"]), "trial_error", path).ravel()
+    if len(te) != len(DETECTORS):
+        raise DataError(f"'trial_error' has {len(te)} values, expected 5", path=path, column="trial_error")
+    return float(te.min())
+
+
 register(Reader(FORMAT, "pyshoe-vicon MATLAB trial (imu, ts, gt, zv_*_opt)", sniff, read))
