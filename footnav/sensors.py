@@ -8,6 +8,10 @@ carries magic numbers:
 * ``gyro_bias_instability``: rad/s (Allan-deviation floor); ``accel_bias_instability``: m/s².
 * ``gyro_bias_rw`` / ``accel_bias_rw``: bias random walk, rad/s/√s and m/s²/√s.
 * ``gyro_bias_sigma`` / ``accel_bias_sigma``: turn-on bias 1-σ, the prior of a filter.
+* ``gyro_trust_limit``: rad/s per axis above which the device's gyro output is not
+  trusted (it piles up or flattens near its range), or None. The graph smoother
+  loosens its rotation model on that axis wherever a sample goes beyond it
+  (:mod:`footnav.estimators.graph.gyro_limit`).
 
 For a discrete filter at rate ``fs`` the per-sample white-noise standard deviation
 is ``density * sqrt(fs)``.
@@ -38,6 +42,7 @@ class ImuNoiseModel:
     accel_bias_rw: float
     gyro_bias_sigma: float
     accel_bias_sigma: float
+    gyro_trust_limit: float | None = None
 
     def scaled(self, factor: float) -> "ImuNoiseModel":
         """All white-noise and random-walk terms multiplied by ``factor`` (a degraded unit)."""
@@ -87,6 +92,10 @@ SENSOR_MODELS: dict[str, ImuNoiseModel] = {
         accel_bias_rw=0.04e-3 * G0 / 30.0,
         gyro_bias_sigma=0.25 * DEG,
         accel_bias_sigma=3e-3 * G0,
+        # pyshoe-vicon's units pile up near -8.9 rad/s on y and top out at 9.2-9.8
+        # rad/s on every axis; beyond 9 rad/s a swing's heading goes wrong (see
+        # footnav.estimators.graph.gyro_limit for the measurement)
+        gyro_trust_limit=9.0,
     ),
     # YEI 3-Space (thesis Table 1): bias stability 4 °/h, ARW 0.45 °/√h; MMA8451Q
     # accelerometer ~99 µg/√Hz, turn-on offset ±17 mg.

@@ -211,15 +211,9 @@ def test_all_40_trials_ate_vs_ekf():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    reason="measured 0.0524 m median over the 40 (target < 0.048 m): open problem. The error is mostly "
-    "heading: aligned on the first 0.8 m the early heading differs from the whole path's by a median 2.0° "
-    "(the EKF's by 4.0°). The best SHOE threshold per trial gives 0.049 m, the authors' optimal labels "
-    "0.057 m (0.053 m without ZUPT rejection and gap fill, 0.047 m with accel_rotation=midpoint too; "
-    "their EKF 0.050 m); with desaturation=true 0.052 m",
-    strict=False,
-)
 def test_all_40_trials_pyshoe_error_below_authors():
+    """Median 0.0431 m over the 40 (the authors' best-detector median is 0.048 m);
+    0.0524 m without the gyro trust limit (footnav.estimators.graph.gyro_limit)."""
     root = require_dataset("pyshoe-vicon")
     names = sorted(p.stem for p in root.glob("*.mat"))
     r = _compare(names)
@@ -391,19 +385,25 @@ def test_a_crawl_gets_the_adaptive_threshold_and_no_gap_fill():
 
 def test_rejection_keeps_the_brief_stances_of_a_run():
     """On a pyshoe-vicon run, residual rejection used to drop every ZUPT of five
-    real, rolling stances (0.02-0.06 s), leaving double strides: 1.19 m error."""
+    real, rolling stances (0.02-0.06 s), leaving double strides: 1.19 m error.
+    The gyro trust limit (on by default for this sensor) removes the conflict that
+    made those ZUPTs look wrong (0.108 m with either ratio), so the protection is
+    exercised without it."""
     from footnav.eval.metrics import estimate_at_truth, pyshoe_error
 
     root = require_dataset("pyshoe-vicon")
     from footnav.data import load_recording
 
     rec = load_recording(root / "2017-11-27-11-13-41.mat")
-    errs = []
-    for ratio in (0.0, 2.0):
-        traj = GraphSmoother(compute_covariance=False, reject_keep_ratio=ratio).estimate(rec)
+
+    def error(**settings):
+        traj = GraphSmoother(compute_covariance=False, **settings).estimate(rec)
         _, est, true = estimate_at_truth(traj, rec.truth)
-        errs.append(pyshoe_error(est, true))
+        return pyshoe_error(est, true)
+
+    errs = [error(reject_keep_ratio=ratio, gyro_trust_limit=None) for ratio in (0.0, 2.0)]
     assert errs[0] > 0.8 and errs[1] < 0.35, errs
+    assert error() < 0.2
 
 
 def test_zupts_contradicted_by_the_imu_are_rejected(walk):

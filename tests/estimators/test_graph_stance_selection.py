@@ -141,9 +141,10 @@ def test_footnav_run_says_what_the_selection_chose(walk, tmp_path, capsys):
 
 
 def test_a_run_gets_the_stances_the_walking_threshold_missed():
-    """pyshoe-vicon 2017-11-27-11-13-41, a run: with the default detector the
-    pyshoe-style error is 0.25 m; the selection switches to a SHOE threshold and
-    gets 0.045 m. A walking trial (2017-11-22-11-22-03) keeps its flags."""
+    """pyshoe-vicon 2017-11-27-11-13-41, a run: with the default detector and no
+    gyro trust limit the pyshoe-style error is 0.25 m; the selection switches to a
+    SHOE threshold and gets 0.045 m (with the limit, the default: 0.108 → 0.059 m).
+    A walking trial (2017-11-22-11-22-03) keeps its flags."""
     from footnav.data import load_recording
     from footnav.eval.metrics import estimate_at_truth, pyshoe_error
 
@@ -151,12 +152,15 @@ def test_a_run_gets_the_stances_the_walking_threshold_missed():
     errors = {}
     for name in ("2017-11-27-11-13-41", "2017-11-22-11-22-03"):
         rec = load_recording(root / f"{name}.mat")
-        for on in (False, True):
-            est = GraphSmoother(compute_covariance=False, stance_selection=on)
-            _, e, g = estimate_at_truth(est.estimate(rec), rec.truth)
-            errors[name, on] = pyshoe_error(e, g)
-            if on:
-                errors[name, "chosen"] = est.stance_selection.chosen_
+        for limit in (None, "auto"):
+            for on in (False, True):
+                est = GraphSmoother(compute_covariance=False, stance_selection=on, gyro_trust_limit=limit)
+                _, e, g = estimate_at_truth(est.estimate(rec), rec.truth)
+                errors[name, limit, on] = pyshoe_error(e, g)
+                if on:
+                    errors[name, limit, "chosen"] = est.stance_selection.chosen_
     run, walk_ = "2017-11-27-11-13-41", "2017-11-22-11-22-03"
-    assert errors[run, False] > 0.2 and errors[run, True] < 0.08 and errors[run, "chosen"] > 0, errors
-    assert errors[walk_, "chosen"] == 0 and errors[walk_, True] == errors[walk_, False], errors
+    assert errors[run, None, False] > 0.2 and errors[run, None, True] < 0.08 and errors[run, None, "chosen"] > 0, errors
+    assert errors[run, "auto", True] < 0.6 * errors[run, "auto", False], errors
+    for limit in (None, "auto"):
+        assert errors[walk_, limit, "chosen"] == 0 and errors[walk_, limit, True] == errors[walk_, limit, False], errors

@@ -135,7 +135,8 @@ def test_estimators_take_the_setting_from_json_values():
 def test_pyshoe_gyro_clips_near_9_rad_s_and_restoration_helps_the_graph():
     """The 3DM-GX3-25 in pyshoe-vicon piles up near -8.9 rad/s on y in brisk
     trials; restoring the peaks cuts the smoother's pyshoe-style error on the
-    stairs trial 2017-12-15-17-59-50 from 0.137 m to 0.072 m."""
+    stairs trial 2017-12-15-17-59-50 from 0.137 m to 0.072 m without the gyro trust
+    limit (with it, the default for this sensor: 0.079 → 0.049 m)."""
     root = require_dataset("pyshoe-vicon")
     from footnav.eval.metrics import estimate_at_truth, pyshoe_error
 
@@ -147,7 +148,7 @@ def test_pyshoe_gyro_clips_near_9_rad_s_and_restoration_helps_the_graph():
     rec = load_recording(root / "2017-12-15-17-59-50.mat")
     errs = []
     for setting in (None, True):
-        traj = make_estimator("graph", desaturation=setting, compute_covariance=False).estimate(rec)
+        traj = make_estimator("graph", desaturation=setting, compute_covariance=False, gyro_trust_limit=None).estimate(rec)
         _, est, true = estimate_at_truth(traj, rec.truth)
         errs.append(pyshoe_error(est, true))
     assert errs[1] < 0.6 * errs[0], errs

@@ -52,12 +52,15 @@ class ImuNoise:
     integration_sigma: float = 1e-3  # √(integration covariance)
 
 
-def preintegration_params(noise: ImuNoise, gravity: float, body_P_sensor: gtsam.Pose3 | None, combined: bool = True):
+def preintegration_params(noise: ImuNoise, gravity: float, body_P_sensor: gtsam.Pose3 | None, combined: bool = True,
+                          gyro_axis_scale=None):
     """GTSAM preintegration parameters (NED, gravity +z) with every noise set from
-    ``noise``; ``combined`` adds the bias random walks of ``CombinedImuFactor``."""
+    ``noise``; ``combined`` adds the bias random walks of ``CombinedImuFactor``;
+    ``gyro_axis_scale`` (3,) multiplies the gyro density per sensor axis."""
     cls = gtsam.PreintegrationCombinedParams if combined else gtsam.PreintegrationParams
     p = cls.MakeSharedD(gravity)
-    p.setGyroscopeCovariance(np.eye(3) * noise.gyro_density**2)
+    scale = np.ones(3) if gyro_axis_scale is None else np.asarray(gyro_axis_scale, float)
+    p.setGyroscopeCovariance(np.diag((scale * noise.gyro_density) ** 2))
     p.setAccelerometerCovariance(np.eye(3) * noise.accel_density**2)
     p.setIntegrationCovariance(np.eye(3) * noise.integration_sigma**2)
     if combined:

@@ -47,6 +47,7 @@ from footnav.estimators.base import Estimator
 from footnav.preprocessing.saturation import GyroDesaturation, as_desaturation, desaturate_recording
 from footnav.estimators.graph import builder
 from footnav.estimators.graph.builder import B, V, X, ImuNoise
+from footnav.estimators.graph.gyro_limit import loosen_beyond_limit
 from footnav.estimators.graph.heading import add_heading_factors, magnetic_headings, rotate_about_vertical
 from footnav.estimators.graph.keyframes import Keyframes, select_keyframes
 from footnav.estimators.graph.reconstruct import interpolate_covariances, per_sample_states
@@ -101,6 +102,12 @@ class GraphSmoother(Estimator):
         the ATE median goes 0.0647 → 0.0635 m but the pyshoe-style median
         0.0524 → 0.0548 m, on llio-own 4 of 7 walks improve and 2 get worse: not
         the default).
+    gyro_trust_limit: rad/s; in every keyframe interval holding a sample beyond it on
+        a sensor axis, that axis's gyro density is multiplied by ``gyro_limit_scale``
+        (:mod:`~footnav.estimators.graph.gyro_limit`: the rotation lost near the
+        range is then recovered from the next stance's tilt, heading included).
+        ``"auto"`` (default) takes the sensor model's ``gyro_trust_limit`` (3DM-GX3-25:
+        9 rad/s; on pyshoe-vicon the pyshoe-style median 0.0524 → 0.0431 m); None off.
     gap_fill: re-detect (10× threshold, twice) inside swings longer than this
         multiple of the median swing (missed stances at a run), except where
         more than half of the swing would become stance (slow movement) or the
@@ -166,7 +173,8 @@ class GraphSmoother(Estimator):
     initialise, preintegration, build, solve, output), ``keyframes_``
     (:class:`~footnav.estimators.graph.keyframes.Keyframes`), ``iterations_``,
     ``final_error_`` (½ Σ whitened residual²), ``rejected_zupts_`` (keyframe
-    positions whose ZUPT was dropped), ``heading_factors_`` (with the magnetometer).
+    positions whose ZUPT was dropped), ``heading_factors_`` (with the magnetometer),
+    ``loosened_intervals_`` (IMU factors loosened beyond the gyro trust limit).
     """
 
     name: ClassVar[str] = "graph"
@@ -177,6 +185,8 @@ class GraphSmoother(Estimator):
     sensor: str = "auto"
     backend: str = "galilean"
     accel_rotation: str = "start"
+    gyro_trust_limit: float | str | None = "auto"
+    gyro_limit_scale: float = 50.0
     gap_fill: float = 3.5
     stance_selection: HeldOutStanceSelection | None = None
     stance_dt: float = 0.05
@@ -221,6 +231,11 @@ class GraphSmoother(Estimator):
             raise ConfigError(f"graph: bias_init must be one of {BIAS_INITS}, got {self.bias_init!r}")
         if self.mode not in ("batch", "incremental"):
             raise ConfigError(f"graph: mode must be 'batch' or 'incremental', got {self.mode!r}")
+        if not (self.gyro_trust_limit in (None, "auto") or (isinstance(self.gyro_trust_limit, (int, float))
+                                                             and self.gyro_trust_limit > 0)):
+            raise ConfigError(f"graph: gyro_trust_limit must be 'auto', None or a rate > 0 rad/s, got {self.gyro_trust_limit!r}")
+        if not self.gyro_limit_scale >= 1:
+            raise ConfigError(f"graph: gyro_limit_scale must be >= 1, got {self.gyro_limit_scale!r}")
         if self.sensor != "auto" and self.sensor not in SENSOR_MODELS:
             raise ConfigError(f"graph: unknown sensor model {self.sensor!r}; known: auto, {', '.join(SENSOR_MODELS)}")
         if not self.reject_keep_ratio >= 0:
@@ -248,13 +263,21 @@ class GraphSmoother(Estimator):
             out.append(dataclasses.replace(s, t=prim.t, gyro=gyro, accel=accel, mag=None))
         return out
 
-    def _noise(self, recording: Recording) -> ImuNoise:
+    def _sensor_model(self, recording: Recording):
         name = self.sensor
         if name == "auto":
             name = str(recording.metadata.get("sensor_model", "generic-mems"))
             if name not in SENSOR_MODELS:
                 name = "generic-mems"
-        m = sensor_model(name)
+        return sensor_model(name)
+
+    def _gyro_limit(self, recording: Recording) -> float | None:
+        if self.gyro_trust_limit == "auto":
+            return self._sensor_model(recording).gyro_trust_limit
+        return self.gyro_trust_limit
+
+    def _noise(self, recording: Recording) -> ImuNoise:
+        m = self._sensor_model(recording)
         return ImuNoise(
             gyro_density=max(self.gyro_noise, m.gyro_arw),
             accel_density=max(self.accel_noise, m.accel_vrw),
@@ -308,7 +331,7 @@ class GraphSmoother(Estimator):
         if not kfs.in_stance.any():
             raise EstimationError(f"graph: every detected stance in {recording.name!r} is shorter than 3 samples")
         noise = self._noise(recording)
-        setup = self._setup(streams, t, stance, kfs, g, noise, timing)
+        setup = self._setup(streams, t, stance, kfs, g, noise, timing, self._gyro_limit(recording))
         t1 = time.perf_counter()
         if self.mode == "incremental":
             from footnav.estimators.graph.incremental import solve_incremental
@@ -333,7 +356,7 @@ class GraphSmoother(Estimator):
             return [self.stance_selection.describe()]
         return []
 
-    def _setup(self, streams, t, stance, kfs: Keyframes, g, noise: ImuNoise, timing):
+    def _setup(self, streams, t, stance, kfs: Keyframes, g, noise: ImuNoise, timing, gyro_limit: float | None = None):
         import time
 
         t0 = time.perf_counter()
@@ -355,6 +378,7 @@ class GraphSmoother(Estimator):
         graph = gtsam.NonlinearFactorGraph()
         values = gtsam.Values()
         pims = []
+        self.loosened_intervals_ = 0
         for si, s in enumerate(streams):
             bps = None
             if not (np.allclose(s.mounting, [1, 0, 0, 0]) and not np.any(s.lever_arm)):
@@ -362,6 +386,12 @@ class GraphSmoother(Estimator):
             combined = self.bias_chain == "keyframe"
             params = builder.preintegration_params(units[si].noise, g, bps, combined)
             pims.append(builder.preintegrate(params, self.backend, t, s.gyro, s.accel, idx, combined=combined))
+            if gyro_limit is not None:
+                def loose(axis_scale, i, s=s, bps=bps, nz=units[si].noise):
+                    p = builder.preintegration_params(nz, g, bps, combined, gyro_axis_scale=axis_scale)
+                    return builder.preintegrate(p, self.backend, t, s.gyro, s.accel, idx[i:i + 2], combined=combined)[0]
+
+                self.loosened_intervals_ += loosen_beyond_limit(pims[-1], s.gyro, idx, gyro_limit, self.gyro_limit_scale, loose)
         timing["preintegration"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
