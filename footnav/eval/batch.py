@@ -250,8 +250,12 @@ def _pairwise_lines(records: list[Mapping[str, Any]]) -> list[str]:
              "bootstrap interval and the sign test of a's wins against its losses.", "",
              "| metric | a vs b | a better | median gain of a [%] | 95 % interval [%] | sign test p |",
              "|---|---|---|---|---|---|"]
+    seen = []
     for metric in metrics:
         by = {(r["recording"], r["estimator"]): _metric_value(r, metric) for r in ok}
+        if by in seen:  # the same numbers under another name (ATE on footprints = footprint RMSE)
+            continue
+        seen.append(by)
         # a is the one with the lower median, so a gain reads as how much better it is
         ranked = sorted(ests, key=lambda e: spread(by.get((n, e)) for n in recs)[0])
         for i, a in enumerate(ranked):

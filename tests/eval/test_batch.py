@@ -131,6 +131,10 @@ def test_summary_pairs_estimators_recording_by_recording():
     recs = [rec(i, "ekf", 1.0 + i) for i in range(6)] + [rec(i, "graph", 0.5 * (1.0 + i)) for i in range(6)]
     md = summary_markdown(recs)
     assert "| ate_m | graph vs ekf | 6/6 | +50.0 | +50.0 to +50.0 | 0.031 |" in md
+    # a metric with the same numbers as one already paired is not listed again
+    for r in recs:
+        r["metrics"]["footprint_rmse_m"] = r["metrics"]["ate_m"]
+    assert "| footprint_rmse_m | graph vs ekf" not in summary_markdown(recs)
 
 
 def test_bench_local_then_resume_then_external_scheduler(tmp_path):

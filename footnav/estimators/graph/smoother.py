@@ -22,10 +22,11 @@ Sample timing: the preintegration takes sample ``k`` over ``[t_k, t_k+1)`` (GTSA
 convention), so the state at ``t_k`` holds samples ``0 … k-1``; the EKF integrates
 sample ``k`` over ``(t_k-1, t_k]``. The smoother's output therefore sits one
 sample behind the EKF's. On pyshoe-vicon, scoring it one sample later lowers the
-pyshoe-style median from 0.0524 to 0.0509 m (``benchmarks/sensitivity_pyshoe.py``).
-Integrating each sample over the interval that ends at its stamp did not help:
-the exact form (each sample's step from the previous stamp) gave 0.0528 m, with
-ATE 0.0647 → 0.0680 m and xio-gait-tracking's end error 0.081 → 0.116 m. The
+pyshoe-style median from 0.0431 to 0.0410 m (``benchmarks/sensitivity_pyshoe.py``).
+Integrating each sample over the interval that ends at its stamp did not help
+(measured before the gyro trust limit): the exact form, each sample's step from
+the previous stamp, gave 0.0528 m against 0.0524 m, with ATE 0.0647 → 0.0680 m
+and xio-gait-tracking's end error 0.081 → 0.116 m. The
 stamps there carry about 0.1 ms of white jitter (lag-1 autocorrelation of the
 spacing −0.4 to −0.5), so which step a sample gets is noise. With uniform stamps
 both conventions give ATE 0.0658 m. So GTSAM's convention stays.
@@ -99,8 +100,8 @@ class GraphSmoother(Estimator):
         rotated with the attitude at the start of its interval) or ``"midpoint"``
         (samples first turned by half their interval's rotation,
         :func:`~footnav.estimators.graph.builder.midpoint_accel`; on pyshoe-vicon
-        the ATE median goes 0.0647 → 0.0635 m but the pyshoe-style median
-        0.0524 → 0.0548 m, on llio-own 4 of 7 walks improve and 2 get worse: not
+        the ATE median goes 0.0601 → 0.0578 m but the pyshoe-style median
+        0.0431 → 0.0460 m, on llio-own 4 of 7 walks improve and 2 get worse: not
         the default).
     gyro_trust_limit: rad/s; in every keyframe interval holding a sample beyond it on
         a sensor axis, that axis's gyro density is multiplied by ``gyro_limit_scale``
@@ -137,7 +138,7 @@ class GraphSmoother(Estimator):
         still turns the foot makes the factor pull the gyro bias onto the turn
         (gaitmap-example at 0.3 rad/s: z bias −8.7e-3 rad/s, ATE 0.84 m); 0.1
         keeps only the quiet part (there 0.20 m; pyshoe-vicon pyshoe-style median
-        0.0599 → 0.0524 m, 28 of 40 trials better; xio-gait-tracking end error
+        0.0599 → 0.0524 m before the gyro trust limit, 28 of 40 trials better; xio-gait-tracking end error
         0.136 → 0.081 m; llio-own within 2 cm on every walk). The units' bias and
         noise estimates use their own criterion
         (:func:`~footnav.estimators.graph.bias_init.still_runs`, 0.3 rad/s per sample).

@@ -31,17 +31,20 @@ gaitmap-example's walk switched to flags with 58 stances for 28 strides (45 with
 a 0.05 s merge).
 
 On pyshoe-vicon (``benchmarks/eval_pyshoe_trials.py --stance-selection``) the
-selection changes 2 of the 40 trials, the two runs whose walking-threshold stances
-were wrong (pyshoe-style error 0.253 → 0.045 m and 0.408 → 0.118 m): the mean
-falls from 0.093 to 0.081 m, the median from 0.0524 to 0.0520 m.
+selection changes 3 of the 40 trials, two of them runs whose walking-threshold
+stances were wrong (pyshoe-style error 0.108 → 0.059 m and 0.328 → 0.101 m; the
+third 0.041 → 0.028 m): the mean falls from 0.067 to 0.060 m, the median stays
+0.0431 m. Before the gyro trust limit it changed the two runs only (0.253 → 0.045
+m and 0.408 → 0.118 m).
 xio-gait-tracking's end error goes 0.081 → 0.072 m; llio-own's 11 walks and
 gaitmap-example keep their flags. The cost is ``(1 + number of thresholds) ×
 folds`` extra smoothings (about 50), so it is off by default: it is for refining
 a recorded walk offline.
 
 ``switch_ratio`` 0.6 guards against a criterion that is flat near its minimum
-(most walks). 0.8 switches the same trials. 1.0 (always the lowest score) gives
-pyshoe-vicon a median of 0.0505 m and a mean of 0.074 m, but moves two llio-own
+(most walks). Before the gyro trust limit, 0.8 switched the same trials and 1.0
+(always the lowest score) gave pyshoe-vicon a median of 0.0505 m (against 0.0520 m)
+and a mean of 0.074 m, but moved two llio-own
 walks the wrong way (exp 38 0.92 → 1.16 m, over 1 % of its 99.6 m, and exp 43
 1.31 → 1.84 m).
 """
