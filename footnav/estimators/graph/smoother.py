@@ -390,7 +390,9 @@ class GraphSmoother(Estimator):
             if gyro_limit is not None:
                 def loose(axis_scale, i, s=s, bps=bps, nz=units[si].noise):
                     p = builder.preintegration_params(nz, g, bps, combined, gyro_axis_scale=axis_scale)
-                    return builder.preintegrate(p, self.backend, t, s.gyro, s.accel, idx[i:i + 2], combined=combined)[0]
+                    a, b = int(idx[i]), int(idx[i + 1]) + 1  # this interval's samples only
+                    return builder.preintegrate(p, self.backend, t[a:b], s.gyro[a:b], s.accel[a:b], [0, b - a - 1],
+                                                combined=combined)[0]
 
                 self.loosened_intervals_ += loosen_beyond_limit(pims[-1], s.gyro, idx, gyro_limit, self.gyro_limit_scale, loose)
         timing["preintegration"] = time.perf_counter() - t0
