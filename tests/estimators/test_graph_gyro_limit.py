@@ -58,7 +58,8 @@ def test_the_limit_comes_from_the_sensor_model_unless_given():
     assert GraphSmoother()._gyro_limit(Rec("no-such-unit")) is None  # generic-mems
     assert GraphSmoother(gyro_trust_limit=7.5)._gyro_limit(Rec("3dm-gx5-25")) == 7.5
     assert GraphSmoother(gyro_trust_limit=None)._gyro_limit(Rec("3dm-gx3-25")) is None
-    for bad in ({"gyro_trust_limit": -1.0}, {"gyro_trust_limit": "high"}, {"gyro_limit_scale": 0.5}):
+    for bad in ({"gyro_trust_limit": -1.0}, {"gyro_trust_limit": "high"}, {"gyro_trust_limit": True},
+                {"gyro_limit_scale": 0.5}):
         with pytest.raises(ConfigError, match="gyro_"):
             GraphSmoother(**bad)
 
@@ -68,7 +69,9 @@ def _pyshoe_style(rec, **settings):
 
     est = GraphSmoother(compute_covariance=False, **settings)
     _, e, g = estimate_at_truth(est.estimate(rec), rec.truth)
-    return pyshoe_error(e, g), est.loosened_intervals_
+    n = est.loosened_intervals_
+    assert (f"gyro trust limit: {n} IMU factor(s)" in " ".join(est.notes())) == (n > 0)
+    return pyshoe_error(e, g), n
 
 
 def test_pyshoe_trial_beyond_the_limit_gets_its_heading_back_and_one_within_is_untouched():

@@ -26,10 +26,10 @@ pyshoe-style median from 0.0431 to 0.0410 m (``benchmarks/sensitivity_pyshoe.py`
 Integrating each sample over the interval that ends at its stamp did not help
 (measured before the gyro trust limit): the exact form, each sample's step from
 the previous stamp, gave 0.0528 m against 0.0524 m, with ATE 0.0647 → 0.0680 m
-and xio-gait-tracking's end error 0.081 → 0.116 m. The
-stamps there carry about 0.1 ms of white jitter (lag-1 autocorrelation of the
-spacing −0.4 to −0.5), so which step a sample gets is noise. With uniform stamps
-both conventions give ATE 0.0658 m. So GTSAM's convention stays.
+and xio-gait-tracking's end error 0.081 → 0.116 m. The stamps there carry about
+0.1 ms of white jitter (lag-1 autocorrelation of the spacing −0.4 to −0.5), so
+which step a sample gets is noise. With uniform stamps both conventions give ATE
+0.0658 m. So GTSAM's convention stays.
 """
 
 from __future__ import annotations
@@ -138,8 +138,9 @@ class GraphSmoother(Estimator):
         still turns the foot makes the factor pull the gyro bias onto the turn
         (gaitmap-example at 0.3 rad/s: z bias −8.7e-3 rad/s, ATE 0.84 m); 0.1
         keeps only the quiet part (there 0.20 m; pyshoe-vicon pyshoe-style median
-        0.0599 → 0.0524 m before the gyro trust limit, 28 of 40 trials better; xio-gait-tracking end error
-        0.136 → 0.081 m; llio-own within 2 cm on every walk). The units' bias and
+        0.0599 → 0.0524 m before the gyro trust limit, 28 of 40 trials better;
+        xio-gait-tracking end error 0.136 → 0.081 m; llio-own within 2 cm on every
+        walk). The units' bias and
         noise estimates use their own criterion
         (:func:`~footnav.estimators.graph.bias_init.still_runs`, 0.3 rad/s per sample).
     still_sigma_rot, still_sigma_pos: no-motion factor sigmas, rad and m.
@@ -175,7 +176,8 @@ class GraphSmoother(Estimator):
     (:class:`~footnav.estimators.graph.keyframes.Keyframes`), ``iterations_``,
     ``final_error_`` (½ Σ whitened residual²), ``rejected_zupts_`` (keyframe
     positions whose ZUPT was dropped), ``heading_factors_`` (with the magnetometer),
-    ``loosened_intervals_`` (IMU factors loosened beyond the gyro trust limit).
+    ``gyro_limit_`` (the trust limit applied, rad/s, or None) and
+    ``loosened_intervals_`` (IMU factors loosened beyond it).
     """
 
     name: ClassVar[str] = "graph"
@@ -232,8 +234,8 @@ class GraphSmoother(Estimator):
             raise ConfigError(f"graph: bias_init must be one of {BIAS_INITS}, got {self.bias_init!r}")
         if self.mode not in ("batch", "incremental"):
             raise ConfigError(f"graph: mode must be 'batch' or 'incremental', got {self.mode!r}")
-        if not (self.gyro_trust_limit in (None, "auto") or (isinstance(self.gyro_trust_limit, (int, float))
-                                                             and self.gyro_trust_limit > 0)):
+        limit = self.gyro_trust_limit
+        if not (limit in (None, "auto") or (isinstance(limit, (int, float)) and not isinstance(limit, bool) and limit > 0)):
             raise ConfigError(f"graph: gyro_trust_limit must be 'auto', None or a rate > 0 rad/s, got {self.gyro_trust_limit!r}")
         if not self.gyro_limit_scale >= 1:
             raise ConfigError(f"graph: gyro_limit_scale must be >= 1, got {self.gyro_limit_scale!r}")
@@ -332,7 +334,8 @@ class GraphSmoother(Estimator):
         if not kfs.in_stance.any():
             raise EstimationError(f"graph: every detected stance in {recording.name!r} is shorter than 3 samples")
         noise = self._noise(recording)
-        setup = self._setup(streams, t, stance, kfs, g, noise, timing, self._gyro_limit(recording))
+        self.gyro_limit_ = self._gyro_limit(recording)
+        setup = self._setup(streams, t, stance, kfs, g, noise, timing, self.gyro_limit_)
         t1 = time.perf_counter()
         if self.mode == "incremental":
             from footnav.estimators.graph.incremental import solve_incremental
@@ -353,9 +356,14 @@ class GraphSmoother(Estimator):
         return traj
 
     def notes(self) -> list[str]:
+        out = []
+        if getattr(self, "loosened_intervals_", 0):
+            out.append(f"gyro trust limit: {self.loosened_intervals_} IMU factor(s) hold samples beyond "
+                       f"{self.gyro_limit_:g} rad/s; their rotation about those axes was loosened "
+                       f"(x{self.gyro_limit_scale:g}; gyro_trust_limit=null turns this off)")
         if self.stance_selection is not None and hasattr(self.stance_selection, "scores_"):
-            return [self.stance_selection.describe()]
-        return []
+            out.append(self.stance_selection.describe())
+        return out
 
     def _setup(self, streams, t, stance, kfs: Keyframes, g, noise: ImuNoise, timing, gyro_limit: float | None = None):
         import time
