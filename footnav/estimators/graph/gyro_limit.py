@@ -19,22 +19,25 @@ isotropic loosening cannot do this: its cheapest correction is a pure tilt.
 Measured on pyshoe-vicon (40 trials, pyshoe-style median / mean / ATE median, m),
 trust limit × scale, against 0.0524 / 0.093 / 0.0647 without:
 
-=========  ======================  ======================  ======================
-limit      scale 10                scale 30                scale 50
-=========  ======================  ======================  ======================
-7.0 rad/s                          0.0496 / 0.086 / 0.061  0.0465 / 0.075 / 0.062
-8.0 rad/s  0.0517 / 0.089 / 0.061  0.0483 / 0.082 / 0.060  0.0451 / 0.073 / 0.061
-8.5 rad/s  0.0513 / 0.088 / 0.061  0.0463 / 0.078 / 0.060  0.0442 / 0.066 / 0.060
-9.0 rad/s  0.0512 / 0.087 / 0.061  0.0459 / 0.072 / 0.060  0.0431 / 0.067 / 0.060
-9.2 rad/s                          0.0508 / 0.085 / 0.065  0.0471 / 0.086 / 0.065
-=========  ======================  ======================  ======================
+=========  ======================  ======================  ======================  ======================
+limit      scale 10                scale 30                scale 50                scale 100
+=========  ======================  ======================  ======================  ======================
+7.0 rad/s  0.0517 / 0.088 / 0.062  0.0496 / 0.086 / 0.061  0.0465 / 0.075 / 0.062  0.0449 / 0.078 / 0.062
+8.0 rad/s  0.0517 / 0.089 / 0.061  0.0483 / 0.082 / 0.060  0.0451 / 0.073 / 0.061  0.0455 / 0.071 / 0.062
+8.5 rad/s  0.0513 / 0.088 / 0.061  0.0463 / 0.078 / 0.060  0.0442 / 0.066 / 0.060  0.0431 / 0.066 / 0.060
+9.0 rad/s  0.0512 / 0.087 / 0.061  0.0459 / 0.072 / 0.060  0.0431 / 0.067 / 0.060  0.0437 / 0.072 / 0.060
+9.2 rad/s  0.0524 / 0.089 / 0.064  0.0508 / 0.085 / 0.065  0.0471 / 0.086 / 0.065  0.0461 / 0.088 / 0.065
+=========  ======================  ======================  ======================  ======================
 
-Trials without a sample beyond the limit are unchanged. A rate-proportional model
-instead (density² + (s·Δθ)²/T on every interval, a scale-factor error) did not
-help (s = 1 %: 0.0494 m but ATE 0.068 m; llio-own worse). llio-own's 3DM-GX5-25
-clips hard at 8.55 rad/s; loosening there made its walks worse (limit 8.5, scale
-30: exp 38 0.92 → 3.06 m, exp 35 0.27 → 0.27 m, exp 43 1.31 → 1.03 m), so that
-sensor model has no trust limit and its walks are unchanged.
+The default (9 rad/s, × 50) was chosen on these trials. Chosen on a random half and
+scored on the other half, it gives a held-out median of 0.0440 m (200 halvings,
+5-95 %: 0.0431-0.0463 m). Trials without a sample beyond the limit are unchanged.
+A rate-proportional model instead (density² + (s·Δθ)²/T on every interval, a
+scale-factor error) did not help (s = 1 %: 0.0494 m but ATE 0.068 m; llio-own
+worse). llio-own's 3DM-GX5-25 clips hard at 8.55 rad/s, and loosening there made
+its walks worse (limit 8.5, scale 30: exp 38 0.92 → 3.06 m, exp 35 0.27 → 0.27 m,
+exp 43 1.31 → 1.03 m), so that sensor model has no trust limit and its walks are
+unchanged.
 """
 
 from __future__ import annotations
