@@ -2,7 +2,7 @@
 
 A median over tens of walks moves by several millimetres when one walk is swapped
 for another (``benchmarks/sensitivity_pyshoe.py``: on pyshoe-vicon's 40 trials the
-graph's 95 % interval is 0.045-0.074 m around a median of 0.052 m). So a
+graph's 95 % interval is 0.038-0.057 m around a median of 0.043 m). So a
 comparison reports, beside its median:
 
 * :func:`bootstrap_interval`: the percentile interval of a statistic over

@@ -94,9 +94,7 @@ def read(path: Path, **options) -> Recording:
         if gkey in m:
             meta[gkey] = float(mat_array(m, gkey, path).ravel()[0])
     if "trial_error" in m:
-        te = mat_array(m, "trial_error", path).ravel()
-        if len(te) != len(DETECTORS):
-            raise DataError(f"'trial_error' has {len(te)} values, expected 5", path=path, column="trial_error")
+        te = _trial_errors(m, path)
         meta["trial_error"] = [float(x) for x in te]
         meta["trial_error_order"] = list(DETECTORS)
     if "best_detector" in m:
@@ -147,10 +145,15 @@ def published_best_error(path) -> float:
     ``trial_error`` (their RMSE per detector, each at the trial's optimal threshold),
     read without loading the rest of the file."""
     path = Path(path)
-    te = mat_array(load_mat(path, ["trial_error"]), "trial_error", path).ravel()
+    return float(_trial_errors(load_mat(path, ["trial_error"]), path).min())
+
+
+def _trial_errors(m: dict, path: Path) -> np.ndarray:
+    """(5,) the loaded file's ``trial_error``, one per detector of :data:`DETECTORS`."""
+    te = mat_array(m, "trial_error", path).ravel()
     if len(te) != len(DETECTORS):
-        raise DataError(f"'trial_error' has {len(te)} values, expected 5", path=path, column="trial_error")
-    return float(te.min())
+        raise DataError(f"'trial_error' has {len(te)} values, expected {len(DETECTORS)}", path=path, column="trial_error")
+    return te
 
 
 register(Reader(FORMAT, "pyshoe-vicon MATLAB trial (imu, ts, gt, zv_*_opt)", sniff, read))
