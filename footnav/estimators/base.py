@@ -14,6 +14,10 @@ Class attributes:
 * ``supports_arrays``: True if the estimator uses every stream of a multi-IMU
   recording itself (the graph smoother's per-sensor bias chains); others need the
   array fused into one virtual IMU first (:mod:`footnav.arrays.fusion`).
+* ``kind``: ``"filter"`` (the estimate at each sample uses only the samples up to
+  it: pns, ekf) or ``"smoother"`` (it uses the whole recording: ekf-rts, graph).
+  The comparison report sets the best of each kind against the other
+  (:func:`footnav.eval.compare.verdict`), so the label is defined here, once.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ class Estimator(Algorithm):
     name: ClassVar[str] = ""
     presets: ClassVar[Mapping[str, Mapping[str, Any]]] = {}
     supports_arrays: ClassVar[bool] = False
+    kind: ClassVar[str] = "filter"
 
     def estimate(self, recording: Recording) -> Trajectory:  # pragma: no cover - abstract
         raise NotImplementedError

@@ -331,6 +331,7 @@ class ZuptEKFRTS(ZuptEKF):
     """
 
     name: ClassVar[str] = "ekf-rts"
+    kind: ClassVar[str] = "smoother"
     presets: ClassVar[dict] = {"pyshoe": PYSHOE_PRESET}
     _smooth: ClassVar[bool] = True
 

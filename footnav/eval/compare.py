@@ -19,7 +19,8 @@ A multi-IMU recording given to a single-IMU estimator without a ``fusion`` is fu
 by ``DEFAULT_FUSION`` first (with a note); metrics are computed on the recording the
 estimator actually ran on.
 
-:func:`verdict` turns the runs into the report's one-sentence summary.
+:func:`verdict` turns the runs into the report's summary: per kind of truth, the
+best smoother against the best filter and the graph against each estimator.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from footnav.data.model import Recording, Trajectory
 from footnav.errors import ConfigError, EstimationError
 from footnav.estimators.base import Estimator
 from footnav.eval.metrics import evaluate
-from footnav.eval.statistics import paired_gain
+from footnav.eval.statistics import gain_text, lower_first
 
 DEFAULT_ESTIMATORS = ("pns", "ekf", "ekf-rts", "graph")
 DEFAULT_FUSION = "average"
@@ -85,6 +86,8 @@ class Comparison:
     estimators: list[str]
     runs: list[Run]
     notes: list[str] = field(default_factory=list)
+    #: estimator name → ``"filter"`` or ``"smoother"`` (:attr:`Estimator.kind`)
+    kinds: dict[str, str] = field(default_factory=dict)
 
     def run(self, recording: str, estimator: str) -> Run | None:
         for r in self.runs:
@@ -207,25 +210,47 @@ def compare(
             metrics["runtime_s"] = elapsed
             runs.append(Run(rname, name, "ok", trajectory=traj, metrics=metrics, input=prepared))
             if progress:
-                ate = metrics.get("ate_m")
-                progress(f"{rname}: {name} in {elapsed:.2f} s" + (f", ATE {ate:.3f} m" if ate is not None else ""))
-    return Comparison(dict(zip(rec_names, recordings)), names, runs, notes)
+                key = metrics.get("primary_metric")
+                err = metrics.get(key) if key else None
+                progress(f"{rname}: {name} in {elapsed:.2f} s"
+                         + (f", {METRIC_LABELS.get(key, key).split(' against')[0]} {err:.3f} m" if err is not None else ""))
+    kinds = {name: proto.kind for name, proto, _ in resolved if proto is not None}
+    return Comparison(dict(zip(rec_names, recordings)), names, runs, notes, kinds)
+
+
+#: the error each kind of truth ranks estimators by (:func:`footnav.eval.metrics.evaluate`):
+#: trajectory errors against dense truth positions and footprint errors against sparse
+#: measured footprints are separate metrics, never pooled into one median
+PRIMARY_METRICS = {"trajectory": "ate_m", "footprints": "footprint_rmse_m"}
+METRIC_LABELS = {
+    "ate_m": "ATE against truth positions",
+    "footprint_rmse_m": "footprint RMSE against measured footprints",
+    "pyshoe_m": "pyshoe error",
+    "end_error_m": "end error",
+}
+
+
+def estimator_kind(comp: Comparison, name: str) -> str | None:
+    """``"filter"`` or ``"smoother"`` (:attr:`Estimator.kind`), None when unknown
+    (an estimator this build lacks)."""
+    return comp.kinds.get(name)
 
 
 def pairwise(comp: Comparison, a: str, b: str, key: str = "ate_m") -> dict[str, Any] | None:
-    """How ``a`` fares against ``b`` on ``key`` over the recordings where both have it:
-    ``wins`` (a lower), ``losses`` (a higher), ``n``, ``median_gain_pct`` = median of
-    ``100 (1 - a/b)``, ``gain_interval_pct`` its 95 % bootstrap interval over the
-    recordings and ``sign_test_p`` the two-sided sign test of wins against losses
-    (:mod:`footnav.eval.statistics`)."""
+    """How ``a`` and ``b`` compare on ``key`` over the recordings where both have
+    it, the lower one first (:func:`footnav.eval.statistics.lower_first`): ``a``,
+    ``b`` (possibly swapped), ``key``, ``wins`` (recordings where ``a`` is lower),
+    ``losses``, ``n``, ``median_gain_pct`` = median of ``100 (b - a) / b``,
+    ``gain_interval_pct`` its 95 % bootstrap interval over the recordings and
+    ``sign_test_p`` the two-sided sign test of wins against losses."""
     va, vb = [], []
     for rname in comp.recordings:
         ra, rb = comp.run(rname, a), comp.run(rname, b)
         if ra and rb and ra.status == "ok" and rb.status == "ok":
             va.append(ra.metrics.get(key))
             vb.append(rb.metrics.get(key))
-    p = paired_gain(va, vb)
-    return None if p is None else {"a": a, "b": b, "key": key, **p}
+    p = lower_first(a, va, b, vb)
+    return None if p is None else {**p, "key": key}
 
 
 #: fewest recordings for which :func:`verdict` quotes the interval and the sign test
@@ -239,29 +264,77 @@ def median_metric(comp: Comparison, estimator: str, key: str = "ate_m") -> float
     return float(np.median(vals)) if vals else None
 
 
-def verdict(comp: Comparison, key: str = "ate_m") -> str:
-    """One sentence: the smoother (``graph``) against the filter (``ekf``) when both
-    ran, else the estimator with the lowest median ``key`` against the runner-up."""
-    label = {"ate_m": "ATE", "pyshoe_m": "pyshoe error", "end_error_m": "end error"}.get(key, key)
-    ranked = sorted((m, n) for n in comp.estimators if (m := median_metric(comp, n, key)) is not None)
-    if not ranked:
-        return f"No estimator has a {label} on these recordings (no usable truth, or no estimator ran)."
-    if len(ranked) == 1:
-        return f"Only {ranked[0][1]} has a {label} here: median {ranked[0][0]:.3f} m."
-    have = {n for _, n in ranked}
-    a, b = ("graph", "ekf") if {"graph", "ekf"} <= have else (ranked[0][1], ranked[1][1])
-    p = pairwise(comp, a, b, key)
-    if p is None:
-        return f"{a} and {b} never have a {label} on the same recording."
-    verb = "beats" if p["median_gain_pct"] >= 0 else "trails"
-    text = (f"{a} {verb} {b} by {abs(p['median_gain_pct']):.1f} % in {label} on {p['wins']}/{p['n']} "
-            f"recordings (median per-recording gain; {a} is better on {p['wins']} of the {p['n']} "
-            f"recordings both were scored on)")
-    if p["n"] < MIN_RECORDINGS_FOR_TESTS:
-        return text + "."
-    lo, hi = p["gain_interval_pct"]
-    return text + f"; 95 % bootstrap interval of the gain {lo:+.1f} to {hi:+.1f} %, sign test p = {p['sign_test_p']:.2g}."
+def scored_recordings(comp: Comparison, key: str) -> list[str]:
+    """Recordings on which at least one estimator has ``key``."""
+    return [n for n in comp.recordings if any(r.metrics.get(key) is not None for r in comp.ok_runs(n))]
 
 
-__all__ = ["Run", "Comparison", "compare", "pairwise", "median_metric", "verdict", "DEFAULT_ESTIMATORS",
-           "MIN_RECORDINGS_FOR_TESTS"]
+def _gain_clause(p: dict[str, Any], tests: bool = True) -> str:
+    text = f"{gain_text(p)} ({p['a']} lower on {p['wins']} of {p['n']} recordings"
+    if tests and p["n"] >= MIN_RECORDINGS_FOR_TESTS:
+        lo, hi = p["gain_interval_pct"]
+        text += f"; 95 % bootstrap interval {lo:+.1f} to {hi:+.1f} %, sign test p = {p['sign_test_p']:.2g}"
+    return text + ")"
+
+
+def best_of_kind(comp: Comparison, kind: str, key: str) -> tuple[str, float] | None:
+    """(name, median) of the ``kind`` (``"filter"``/``"smoother"``) estimator with the
+    lowest median ``key``; None when none of that kind has one."""
+    meds = [(m, n) for n in comp.estimators if estimator_kind(comp, n) == kind
+            and (m := median_metric(comp, n, key)) is not None]
+    return (min(meds)[1], min(meds)[0]) if meds else None
+
+
+def verdict_for(comp: Comparison, key: str) -> str | None:
+    """The verdict on one error ``key``: the best smoother against the best filter,
+    then the graph against each other estimator; None when no estimator has ``key``."""
+    label = METRIC_LABELS.get(key, key)
+    have = [n for n in comp.estimators if median_metric(comp, n, key) is not None]
+    if not have:
+        return None
+    n_rec = len(scored_recordings(comp, key))
+    head = f"{label[0].upper()}{label[1:]} ({n_rec} recording{'s' if n_rec != 1 else ''}):"
+    if len(have) == 1:
+        return f"{head} only {have[0]} has one, median {median_metric(comp, have[0], key):.3f} m."
+    sentences = []
+    bf, bs = best_of_kind(comp, "filter", key), best_of_kind(comp, "smoother", key)
+    stated = set()
+    if bf and bs:
+        p = pairwise(comp, bs[0], bf[0], key)
+        if p is None:
+            sentences.append(f"the best smoother, {bs[0]}, and the best filter, {bf[0]}, never ran on the same recording")
+        else:
+            sentences.append(f"best smoother ({bs[0]}, median {bs[1]:.3f} m) against best filter ({bf[0]}, "
+                             f"median {bf[1]:.3f} m): {_gain_clause(p)}")
+            stated.add(frozenset((bs[0], bf[0])))
+    else:
+        missing = "smoother" if bf else "filter"
+        sentences.append(f"no {missing} has a {label} here, so there is no filter-against-smoother comparison")
+    if "graph" in have:
+        others = [n for n in have if n != "graph" and frozenset(("graph", n)) not in stated]
+        clauses = [_gain_clause(p, tests=False) for n in others if (p := pairwise(comp, "graph", n, key))]
+        if clauses:
+            sentences.append("graph against each other estimator: " + "; ".join(clauses))
+    elif not (bf and bs):
+        ranked = sorted((median_metric(comp, n, key), n) for n in have)
+        p = pairwise(comp, ranked[0][1], ranked[1][1], key)
+        if p is not None:
+            sentences.append(f"lowest two medians: {_gain_clause(p)}")
+    return head + " " + ". ".join(sentences) + "."
+
+
+def verdict(comp: Comparison) -> str:
+    """The report's summary: per kind of truth (:data:`PRIMARY_METRICS`, never
+    pooled) the best smoother against the best filter (:attr:`Estimator.kind`) and
+    the graph against each other estimator, every gain as "A is X % lower than B"
+    with X the median over recordings of (B - A)/B."""
+    parts = [v for key in PRIMARY_METRICS.values() if (v := verdict_for(comp, key))]
+    if not parts:
+        return "No estimator has an error on these recordings (no usable truth, or no estimator ran)."
+    text = " ".join(parts)
+    return text + (" (X % lower: the median over recordings of (B - A)/B.)" if "% lower than" in text else "")
+
+
+__all__ = ["Run", "Comparison", "compare", "pairwise", "median_metric", "verdict", "verdict_for", "best_of_kind",
+           "estimator_kind", "scored_recordings", "DEFAULT_ESTIMATORS", "MIN_RECORDINGS_FOR_TESTS",
+           "PRIMARY_METRICS", "METRIC_LABELS"]

@@ -299,30 +299,60 @@ def covariance_plot(rec: Recording, runs: list[Run], names: list[str]) -> Figure
     return fig
 
 
-def summary_plot(comp: Comparison, key: str = "ate_m") -> Figure | None:
-    """Grouped bars of ``key`` per recording and estimator."""
-    recs = list(comp.recordings)
-    ests = comp.estimators
-    vals = np.full((len(recs), len(ests)), np.nan)
-    for i, r in enumerate(recs):
-        for j, e in enumerate(ests):
-            run = comp.run(r, e)
-            if run and run.status == "ok" and run.metrics.get(key) is not None:
-                vals[i, j] = run.metrics[key]
-    if np.all(np.isnan(vals)):
+def log_if_decades(ax, values, axis: str = "y", decades: float = 1.5) -> bool:
+    """Put ``axis`` on a log scale when the positive finite ``values`` span more than
+    ``decades`` decades (a linear axis would flatten the small ones to zero); returns
+    whether it did. Robust to outliers: the 2nd to 98th percentile is what counts."""
+    v = np.asarray(values, float).ravel()
+    v = v[np.isfinite(v) & (v > 0)]
+    if v.size < 2:
+        return False
+    lo, hi = np.percentile(v, [2, 98]) if v.size > 50 else (v.min(), v.max())
+    if lo <= 0 or np.log10(hi / lo) <= decades:
+        return False
+    (ax.set_yscale if axis == "y" else ax.set_xscale)("log")
+    return True
+
+
+_SUMMARY_TITLES = {"ate_m": "horizontal ATE against truth positions", "footprint_rmse_m": "footprint RMSE against "
+                   "measured footprints"}
+
+
+def summary_plot(comp: Comparison, keys=("ate_m", "footprint_rmse_m")) -> Figure | None:
+    """Grouped bars of each error in ``keys`` per recording and estimator: one panel
+    per key (trajectory and footprint errors are never put on one axis), a log axis
+    when the bars span decades."""
+    panels = []
+    for key in keys:
+        recs = [r for r in comp.recordings
+                if any(run.metrics.get(key) is not None for run in comp.ok_runs(r))]
+        if recs:
+            panels.append((key, recs))
+    if not panels:
         return None
-    fig = _figure(max(5.0, 1.2 + 0.9 * len(recs) * max(1, len(ests)) * 0.5), 3.2)
-    ax = fig.add_subplot()
-    w = 0.8 / len(ests)
-    x = np.arange(len(recs))
-    for j, e in enumerate(ests):
-        ax.bar(x + (j - (len(ests) - 1) / 2) * w, vals[:, j], w, color=colour(e, ests), label=e)
-    ax.set_xticks(x, recs, rotation=20 if len(recs) > 3 else 0, fontsize=8)
-    ax.set_ylabel({"ate_m": "ATE [m]"}.get(key, key))
-    ax.set_title("horizontal ATE after yaw + translation alignment")
-    ax.legend(fontsize=8)
+    ests = comp.estimators
+    widths = [max(3.0, 1.0 + 0.45 * len(recs) * max(1, len(ests))) for _, recs in panels]
+    fig = _figure(max(6.0, sum(widths)), 3.4)
+    axes = fig.subplots(1, len(panels), squeeze=False, width_ratios=widths)[0]
+    for ax, (key, recs) in zip(axes, panels):
+        vals = np.full((len(recs), len(ests)), np.nan)
+        for i, r in enumerate(recs):
+            for j, e in enumerate(ests):
+                run = comp.run(r, e)
+                if run and run.status == "ok" and run.metrics.get(key) is not None:
+                    vals[i, j] = run.metrics[key]
+        w = 0.8 / len(ests)
+        x = np.arange(len(recs))
+        for j, e in enumerate(ests):
+            ax.bar(x + (j - (len(ests) - 1) / 2) * w, vals[:, j], w, color=colour(e, ests), label=e)
+        ax.set_xticks(x, recs, rotation=20 if len(recs) > 3 else 0, fontsize=8)
+        log = log_if_decades(ax, vals)
+        ax.set_ylabel({"ate_m": "ATE [m]", "footprint_rmse_m": "footprint RMSE [m]"}.get(key, key)
+                      + (" (log)" if log else ""))
+        ax.set_title(_SUMMARY_TITLES.get(key, key))
+        ax.legend(fontsize=8)
     return fig
 
 
-__all__ = ["step_plot", "error_time_plot", "gait_phase_plot", "bias_plot", "covariance_plot",
+__all__ = ["log_if_decades", "step_plot", "error_time_plot", "gait_phase_plot", "bias_plot", "covariance_plot",
            "summary_plot", "alignment_to_truth", "png_bytes", "colour"]

@@ -294,8 +294,14 @@ def truth_distance(recording: Recording) -> tuple[float | None, str | None]:
 def evaluate(traj: Trajectory, recording: Recording) -> dict[str, Any]:
     """Every metric the recording's truth allows, as a JSON-ready dict (None where not).
 
-    Keys: ``ate_m`` (against truth positions, else footprints; ``ate_source`` says
-    which), ``pyshoe_m``, ``rpe_5m_m``, ``footprint_rmse_m``, ``end_error_m`` and
+    Keys: ``ate_m`` (trajectory error: only against dense truth positions such as
+    motion capture; ``ate_source`` is ``"position"`` then), ``footprint_rmse_m``
+    (only against sparse measured footprints), ``truth_kind`` (``"trajectory"``
+    when the truth has positions, else ``"footprints"``, else None) and
+    ``primary_metric`` (``"ate_m"`` or ``"footprint_rmse_m"`` accordingly: the error
+    a comparison ranks by). The two are never merged into one key: a median over
+    recordings must not mix VICON-grade positions with a handful of surveyed
+    footprints. Further keys: ``pyshoe_m``, ``rpe_5m_m``, ``end_error_m`` and
     ``end_error_pct`` (closed loop: last vs first sample; otherwise the aligned last
     position against the truth's), ``end_error_kind``, ``distance_m`` (truth's
     distance when known, else the estimate's; ``distance_source``),
@@ -311,7 +317,8 @@ def evaluate(traj: Trajectory, recording: Recording) -> dict[str, Any]:
             f"{recording.primary.n_samples}", path=recording.source.path or None)
     truth = recording.truth
     out: dict[str, Any] = dict.fromkeys(
-        ["ate_m", "ate_source", "pyshoe_m", "rpe_5m_m", "footprint_rmse_m", "end_error_m",
+        ["ate_m", "ate_source", "truth_kind", "primary_metric", "pyshoe_m", "rpe_5m_m", "footprint_rmse_m",
+         "end_error_m",
          "end_error_pct", "end_error_kind", "steps_true", "step_count_error", "heading_drift_deg_per_min",
          "pyshoe_yaw_offset_deg"])
     dist, source = truth_distance(recording)
@@ -328,6 +335,7 @@ def evaluate(traj: Trajectory, recording: Recording) -> dict[str, Any]:
     if truth is not None and truth.position is not None:
         tt, est, true = estimate_at_truth(traj, truth)
         out["ate_m"], out["ate_source"] = ate_horizontal(est, true), "position"
+        out["truth_kind"], out["primary_metric"] = "trajectory", "ate_m"
         out["pyshoe_m"] = pyshoe_error(est, true)
         out["pyshoe_yaw_offset_deg"] = float(np.degrees(pyshoe_yaw_offset(est, true)))
         out["rpe_5m_m"] = relative_error(est, true, RELATIVE_ERROR_DISTANCE_M)
@@ -339,8 +347,8 @@ def evaluate(traj: Trajectory, recording: Recording) -> dict[str, Any]:
     if truth is not None and truth.footprints is not None and len(truth.footprints) >= 2:
         out["footprint_rmse_m"] = footprint_rmse(traj, truth)
         est_fp = stance_positions_at(traj, truth.footprint_indices)
-        if out["ate_m"] is None:
-            out["ate_m"], out["ate_source"] = out["footprint_rmse_m"], "footprints"
+        if out["truth_kind"] is None:
+            out["truth_kind"], out["primary_metric"] = "footprints", "footprint_rmse_m"
             drift = heading_drift(est_fp[:, :2], truth.footprints[:, :2],
                                   traj.t[truth.footprint_indices], segment_m=0.5)
             if not truth.closed_loop:
@@ -354,7 +362,8 @@ def evaluate(traj: Trajectory, recording: Recording) -> dict[str, Any]:
         out["end_error_pct"] = 100.0 * out["end_error_m"] / dist
     if drift is not None:
         out["heading_drift_deg_per_min"] = float(np.degrees(drift) * 60.0)
-    out["frame_warning"] = _handedness_warning(traj, truth, out["ate_m"])
+    primary = out[out["primary_metric"]] if out["primary_metric"] else None
+    out["frame_warning"] = _handedness_warning(traj, truth, primary)
     return out
 
 

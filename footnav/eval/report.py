@@ -26,12 +26,13 @@ from typing import Any
 
 from footnav.errors import FootnavError
 from footnav.eval import figures as F
-from footnav.eval.compare import Comparison, median_metric, pairwise, verdict
+from footnav.eval.compare import METRIC_LABELS, PRIMARY_METRICS, Comparison, median_metric, pairwise, verdict
+from footnav.eval.statistics import gain_text
 from footnav.outputs import atomic_output, check_writable
 
 OUTPUT_FILES = ("metrics.json", "report.html")
 
-# (key, column title, format)
+# (key, column title, format); a table shows only the columns some run has a value for
 TABLE_COLUMNS = (
     ("ate_m", "ATE [m]", "{:.3f}"),
     ("pyshoe_m", "pyshoe err. [m]", "{:.3f}"),
@@ -45,6 +46,10 @@ TABLE_COLUMNS = (
     ("heading_drift_deg_per_min", "heading drift [°/min]", "{:+.2f}"),
     ("runtime_s", "runtime [s]", "{:.2f}"),
 )
+#: the metrics table per kind of truth: a recording's runs go to the table of its truth kind
+TRUTH_TITLES = {"trajectory": "Trajectory errors (against dense truth positions)",
+                "footprints": "Footprint errors (against measured footprints)",
+                None: "Recordings without position or footprint truth"}
 
 _CSS = """
 body{font-family:Georgia,'DejaVu Serif',serif;max-width:1300px;margin:24px auto;padding:0 16px;color:#111}
@@ -71,17 +76,21 @@ def metrics_document(comp: Comparison) -> dict[str, Any]:
             "n_samples": rec.primary.n_samples,
             "duration_s": rec.primary.duration_s,
             "truth": rec.truth.kinds if rec.truth is not None else [],
+            "truth_kind": truth_kind(comp, name),
             "estimators": {r.estimator: r.as_json() for r in comp.runs if r.recording == name},
         }
-    pairs = [p for a in comp.estimators for b in comp.estimators if a != b
-             and (p := pairwise(comp, a, b)) is not None]
+    pairs = [p for key in PRIMARY_METRICS.values() for i, a in enumerate(comp.estimators)
+             for b in comp.estimators[i + 1:] if (p := pairwise(comp, a, b, key)) is not None]
     return {
         "footnav_version": version,
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "estimators": comp.estimators,
+        "estimator_kinds": dict(comp.kinds),
         "recordings": recs,
-        "median_ate_m": {e: median_metric(comp, e) for e in comp.estimators},
-        "pairwise_ate": pairs,
+        # one median per error metric: trajectory ATE and footprint RMSE are never pooled
+        "medians": {key: {e: median_metric(comp, e, key) for e in comp.estimators}
+                    for key in PRIMARY_METRICS.values()},
+        "pairwise": pairs,
         "verdict": verdict(comp),
         "notes": comp.notes,
     }
@@ -107,41 +116,76 @@ def _fmt(value: Any, fmt: str) -> str:
         return html.escape(str(value))
 
 
-def _table(comp: Comparison) -> str:
-    head = "".join(f"<th>{html.escape(t)}</th>" for _, t, _ in TABLE_COLUMNS)
+def truth_kind(comp: Comparison, rname: str) -> str | None:
+    """``"trajectory"``, ``"footprints"`` or None: what the recording's errors are
+    measured against (:func:`footnav.eval.metrics.evaluate`'s ``truth_kind``)."""
+    for run in comp.ok_runs(rname):
+        if run.metrics.get("truth_kind"):
+            return run.metrics["truth_kind"]
+    truth = comp.recordings[rname].truth
+    if truth is not None and truth.position is not None:
+        return "trajectory"
+    if truth is not None and truth.footprints is not None:
+        return "footprints"
+    return None
+
+
+def _table(comp: Comparison, rnames: list[str]) -> str:
+    runs = [r for n in rnames for r in comp.runs if r.recording == n]
+    cols = [c for c in TABLE_COLUMNS if any(r.metrics.get(c[0]) is not None for r in runs)]
+    head = "".join(f"<th>{html.escape(t)}</th>" for _, t, _ in cols)
     rows = []
-    for rname in comp.recordings:
+    for rname in rnames:
         for est in comp.estimators:
             run = comp.run(rname, est)
             if run is None:
                 continue
             cells = f'<td class="l">{html.escape(rname)}</td><td class="l">{html.escape(est)}</td>'
             if run.status != "ok":
-                cells += f'<td class="l {"fail" if run.status == "failed" else "note"}" colspan="{len(TABLE_COLUMNS)}">' \
+                cells += f'<td class="l {"fail" if run.status == "failed" else "note"}" colspan="{max(len(cols), 1)}">' \
                          f"{html.escape(run.status)}: {html.escape(run.note)}</td>"
             else:
-                cells += "".join(f"<td>{_fmt(run.metrics.get(k), f)}</td>" for k, _, f in TABLE_COLUMNS)
+                cells += "".join(f"<td>{_fmt(run.metrics.get(k), f)}</td>" for k, _, f in cols)
             rows.append(f"<tr>{cells}</tr>")
     return (f'<table><tr><th class="l">recording</th><th class="l">estimator</th>{head}</tr>'
             + "".join(rows) + "</table>")
 
 
-def _pairwise_table(comp: Comparison) -> str:
-    """Each estimator against each other: ATE wins, median per-recording gain with its
-    95 % bootstrap interval, and the sign test."""
+def _medians_table(comp: Comparison, key: str) -> str:
+    """Per estimator: its kind, the median of ``key`` and over how many recordings."""
+    rows = []
+    for est in comp.estimators:
+        vals = [r.metrics.get(key) for r in comp.runs if r.estimator == est and r.status == "ok"]
+        vals = [v for v in vals if v is not None]
+        if vals:
+            rows.append(f'<tr><td class="l">{html.escape(est)}</td>'
+                        f'<td class="l">{html.escape(comp.kinds.get(est) or "?")}</td>'
+                        f"<td>{median_metric(comp, est, key):.3f}</td><td>{len(vals)}</td></tr>")
+    if not rows:
+        return ""
+    return (f'<table data-medians="{key}"><tr><th class="l">estimator</th><th class="l">kind</th>'
+            f"<th>median {html.escape(METRIC_LABELS.get(key, key))} [m]</th><th>recordings</th></tr>"
+            + "".join(rows) + "</table>")
+
+
+def _pairwise_table(comp: Comparison, key: str = "ate_m") -> str:
+    """Each estimator against each other on ``key``, the lower one first: "A is X %
+    lower than B" (X = median over recordings of (B - A)/B) with its 95 % bootstrap
+    interval, on how many recordings A is lower, and the sign test."""
     rows = []
     for i, a in enumerate(comp.estimators):
         for b in comp.estimators[i + 1:]:
-            p = pairwise(comp, a, b)
+            p = pairwise(comp, a, b, key)
             if p is not None:
-                rows.append(f'<tr><td class="l">{html.escape(a)} vs {html.escape(b)}</td>'
-                            f"<td>{p['wins']}/{p['n']}</td><td>{p['median_gain_pct']:+.1f}</td>"
-                            f"<td>{p['gain_interval_pct'][0]:+.1f} to {p['gain_interval_pct'][1]:+.1f}</td>"
+                lo, hi = p["gain_interval_pct"]
+                rows.append(f'<tr><td class="l">{html.escape(gain_text(p))}</td>'
+                            f"<td>{p['wins']}/{p['n']}</td>"
+                            f"<td>{lo:+.1f} to {hi:+.1f}</td>"
                             f"<td>{p['sign_test_p']:.2g}</td></tr>")
     if not rows:
         return ""
-    return ('<table><tr><th class="l">pair (a vs b)</th><th>a better (ATE)</th>'
-            '<th>median gain of a [%]</th><th>95 % interval [%]</th><th>sign test p</th></tr>'
+    return (f'<table data-pairs="{key}"><tr><th class="l">{html.escape(METRIC_LABELS.get(key, key))}: '
+            f"A is X % lower than B</th><th>A lower on</th><th>95 % interval of X [%]</th><th>sign test p</th></tr>"
             + "".join(rows) + "</table>")
 
 
@@ -187,16 +231,30 @@ def report_html(comp: Comparison) -> str:
             parts.append(f"<p class='fail' data-warning='frame'>warning ({html.escape(rname)}; "
                          f"{html.escape(', '.join(r.estimator for r in warned))}): "
                          f"{html.escape(warned[0].metrics['frame_warning'])}</p>")
-    parts.append("<h2>Metrics</h2>" + _table(comp))
-    parts.append(_pairwise_table(comp))
-    parts.append("<p class='note'>ATE: horizontal RMSE after the least-squares yaw + translation alignment, "
-                 "against truth positions, else measured footprints. pyshoe error: the pyshoe authors' "
-                 "evaluation (first-0.8 m heading alignment, mean of per-sample RMS of x and y errors). "
-                 "End error: loop closure for closed walks, else the aligned last position against the "
-                 "truth's, in % of the distance walked.</p>")
+    parts.append("<h2>Metrics</h2>")
+    groups: dict[str | None, list[str]] = {}
+    for rname in comp.recordings:
+        groups.setdefault(truth_kind(comp, rname), []).append(rname)
+    for kind in ("trajectory", "footprints", None):
+        if kind not in groups:
+            continue
+        parts.append(f"<h3 data-truth='{kind or 'none'}'>{html.escape(TRUTH_TITLES[kind])}</h3>")
+        parts.append(_table(comp, groups[kind]))
+        if kind is not None:
+            parts.append(_medians_table(comp, PRIMARY_METRICS[kind]) + _pairwise_table(comp, PRIMARY_METRICS[kind]))
+    parts.append("<p class='note'>ATE: horizontal RMSE against dense truth positions (motion capture, "
+                 "simulation) after the least-squares yaw + translation alignment. Footprint RMSE: the same "
+                 "against sparse measured footprints; the two are never pooled into one median. pyshoe error: "
+                 "the pyshoe authors' evaluation (first-0.8 m heading alignment, mean of per-sample RMS of x "
+                 "and y errors). End error: loop closure for closed walks, else the aligned last position "
+                 "against the truth's, in % of the distance walked. Filters (estimate at a sample from the "
+                 "samples up to it): " + html.escape(", ".join(e for e in names if comp.kinds.get(e) == "filter")
+                                                    or "none") + "; smoothers (whole recording): "
+                 + html.escape(", ".join(e for e in names if comp.kinds.get(e) == "smoother") or "none") + ".</p>")
     summary = F.summary_plot(comp)
     if summary is not None:
-        parts.append(_img(summary, "summary", "all", "ATE per recording and estimator."))
+        parts.append(_img(summary, "summary", "all", "Primary error per recording and estimator, one panel "
+                          "per kind of truth."))
     for rname, rec in comp.recordings.items():
         runs = comp.ok_runs(rname)
         src = html.escape(rec.source.path or "(in memory)")
@@ -288,4 +346,5 @@ def write_outputs(comp: Comparison, out_dir: str | Path, force: bool = False) ->
     return targets
 
 
-__all__ = ["write_outputs", "report_html", "metrics_document", "expected_figures", "OUTPUT_FILES", "TABLE_COLUMNS"]
+__all__ = ["write_outputs", "report_html", "metrics_document", "expected_figures", "truth_kind", "OUTPUT_FILES",
+           "TABLE_COLUMNS"]

@@ -84,4 +84,24 @@ def paired_gain(a, b) -> dict | None:
             "gain_interval_pct": bootstrap_interval(gains), "sign_test_p": sign_test(wins, losses)}
 
 
-__all__ = ["BOOTSTRAP_RESAMPLES", "bootstrap_interval", "paired_gain", "sign_test"]
+def lower_first(a: str, va, b: str, vb) -> dict | None:
+    """:func:`paired_gain` of two named estimators, ordered so that ``"a"`` is the
+    one with the lower errors (its median gain ``median_gain_pct`` = median over
+    recordings of ``100 (b - a) / b`` is >= 0): every gain then reads one way,
+    :func:`gain_text`. Adds ``"a"`` and ``"b"``; None without a usable pair."""
+    p = paired_gain(va, vb)
+    if p is not None and p["median_gain_pct"] < 0:
+        q = paired_gain(vb, va)
+        if q is not None and q["median_gain_pct"] >= 0:
+            return {"a": b, "b": a, **q}
+    return None if p is None else {"a": a, "b": b, **p}
+
+
+def gain_text(p: dict) -> str:
+    """``"A is X % lower than B"`` for a :func:`lower_first` result (X = the median
+    over recordings of (B - A)/B, in %). The one wording of a gain in the verdict,
+    the report's pair table and the bench summary."""
+    return f"{p['a']} is {p['median_gain_pct']:.1f} % lower than {p['b']}"
+
+
+__all__ = ["BOOTSTRAP_RESAMPLES", "bootstrap_interval", "gain_text", "lower_first", "paired_gain", "sign_test"]

@@ -3,6 +3,7 @@ errors are known by construction)."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -68,7 +69,20 @@ class FakeEstimator(Estimator):
 @dataclass
 class FakeGraph(FakeEstimator):
     name: ClassVar[str] = "graph"
+    kind: ClassVar[str] = "smoother"
     drift: float = 0.002
+
+
+@dataclass
+class FakePNS(FakeEstimator):
+    """A filter without bias states: only a detector statistic in its extras."""
+
+    name: ClassVar[str] = "pns"
+    drift: float = 0.02
+
+    def estimate(self, rec):
+        traj = super().estimate(rec)
+        return dataclasses.replace(traj, position_cov=None, extras={"metric": traj.extras["metric"]})
 
 
 @dataclass

@@ -199,6 +199,7 @@ def test_evaluate_with_position_truth_gives_zero_for_a_moved_copy():
     assert out["pyshoe_yaw_offset_deg"] == pytest.approx(0, abs=1e-7)
     assert out["end_error_m"] == pytest.approx(0, abs=1e-9)
     assert out["ate_source"] == "position"
+    assert (out["truth_kind"], out["primary_metric"]) == ("trajectory", "ate_m")
     assert out["distance_m"] == pytest.approx(traj.path_length(), rel=0.05)
     assert out["steps"] == 6
     assert out["footprint_rmse_m"] is None
@@ -211,8 +212,10 @@ def test_evaluate_with_footprints_and_closed_loop():
     idx = traj.stance_intervals()[:, 0] + 2
     truth = GroundTruth(footprint_indices=idx, footprints=fp[:, :2] * [1, 1], closed_loop=True)
     out = M.evaluate(traj, _recording(traj.n_samples, truth))
-    assert out["ate_source"] == "footprints"
-    assert out["ate_m"] == out["footprint_rmse_m"] == pytest.approx(0, abs=1e-9)
+    # footprints are never reported as an ATE: the two truth kinds stay apart
+    assert out["ate_m"] is None and out["ate_source"] is None
+    assert (out["truth_kind"], out["primary_metric"]) == ("footprints", "footprint_rmse_m")
+    assert out["footprint_rmse_m"] == pytest.approx(0, abs=1e-9)
     assert out["end_error_kind"] == "loop_closure"
     assert out["end_error_m"] == pytest.approx(0.1)
     assert out["distance_m"] == pytest.approx(3 + np.hypot(0.1, 1.0), rel=1e-9)

@@ -53,10 +53,33 @@ def test_report_embeds_every_figure_for_both_kinds_of_truth():
     assert len(want) == 1 + 5 * 2
     check_images(page, want)
     check_self_contained(page)
-    assert "graph beats ekf" in page
+    assert "graph is " in page and "% lower than ekf" in page
     for rec in ("mocap", "footprints"):
         assert page.count(f'<td class="l">{rec}</td>') == 2  # one metrics row per estimator
-    assert '<td class="l">ekf vs graph</td><td>0/2</td>' in page  # pairwise table
+    # one pair table per kind of truth, each with the one wording of a gain
+    for key, rec in (("ate_m", "mocap"), ("footprint_rmse_m", "footprints")):
+        g, e = comp.run(rec, "graph").metrics[key], comp.run(rec, "ekf").metrics[key]
+        row = f'<td class="l">graph is {100 * (e - g) / e:.1f} % lower than ekf</td><td>1/1</td>'
+        table = page[page.index(f'data-pairs="{key}"'):]
+        assert row in table[:table.index("</table>")]
+
+
+def test_metrics_json_keeps_trajectory_and_footprint_medians_apart():
+    from footnav.eval.report import metrics_document
+
+    recs = [walking_recording(name="mocap"), walking_recording(name="footprints", footprints=True)]
+    comp = compare(recs, [FakeEKF(), FakeGraph()])
+    doc = metrics_document(comp)
+    assert doc["estimator_kinds"] == {"ekf": "filter", "graph": "smoother"}
+    assert {r: v["truth_kind"] for r, v in doc["recordings"].items()} == {"mocap": "trajectory",
+                                                                          "footprints": "footprints"}
+    for key, rec in (("ate_m", "mocap"), ("footprint_rmse_m", "footprints")):
+        # one recording each: the median is that recording's value, nothing pooled in
+        assert doc["medians"][key]["graph"] == comp.run(rec, "graph").metrics[key]
+    assert {(p["key"], p["a"], p["b"]) for p in doc["pairwise"]} == {("ate_m", "graph", "ekf"),
+                                                                     ("footprint_rmse_m", "graph", "ekf")}
+    page = report_html(comp)
+    assert "data-truth='trajectory'" in page and "data-truth='footprints'" in page
 
 
 def test_report_says_what_is_missing_without_truth_or_extras():
@@ -126,9 +149,10 @@ def test_compare_on_real_recordings_renders_in_chromium(tmp_path, monkeypatch):
         for est in ("pns", "graph"):
             m = rec["estimators"][est]
             assert m["status"] == "ok"
-            for key in ("ate_m", "end_error_m", "end_error_pct", "distance_m", "steps", "runtime_s"):
+            for key in ("end_error_m", "end_error_pct", "distance_m", "steps", "runtime_s"):
                 assert key in m and m[key] is not None, (est, key)
-    assert doc["recordings"]["SensorConnectData_31"]["estimators"]["pns"]["ate_source"] == "footprints"
+    assert doc["recordings"]["SensorConnectData_31"]["truth_kind"] == "footprints"
+    assert doc["recordings"]["SensorConnectData_31"]["estimators"]["pns"]["ate_m"] is None
     assert doc["recordings"]["2017-11-22-11-22-03"]["estimators"]["pns"]["pyshoe_m"] is not None
     page = (out / "report.html").read_text()
     check_self_contained(page)

@@ -182,6 +182,7 @@ class GraphSmoother(Estimator):
 
     name: ClassVar[str] = "graph"
     supports_arrays: ClassVar[bool] = True
+    kind: ClassVar[str] = "smoother"
 
     detector: ZeroVelocityDetector = field(default_factory=_default_detector)
     desaturation: GyroDesaturation | None = None
