@@ -34,7 +34,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from footnav.errors import ConfigError, DataError, FootnavError
-from footnav.eval.statistics import paired_gain
+from footnav.eval.statistics import gain_text, lower_first
 from footnav.outputs import atomic_output
 
 TASKS_DIR = "tasks"
@@ -236,9 +236,9 @@ PAIRWISE_METRICS = ("pyshoe_m", "ate_m", "footprint_rmse_m", "end_error_m")
 
 def _pairwise_lines(records: list[Mapping[str, Any]]) -> list[str]:
     """Markdown lines: each estimator against each other on each of the dataset's
-    :data:`PAIRWISE_METRICS`, recording by recording
-    (:func:`footnav.eval.statistics.paired_gain`), the one with the lower median
-    first; none for a single estimator."""
+    :data:`PAIRWISE_METRICS`, recording by recording, the lower one first and every
+    gain worded "A is X % lower than B" (X = median over recordings of (B - A)/B;
+    :func:`footnav.eval.statistics.lower_first`); none for a single estimator."""
     ests = sorted({r["estimator"] for r in records})
     ok = [r for r in records if r["status"] == "ok"]
     metrics = [m for m in PAIRWISE_METRICS
@@ -246,24 +246,23 @@ def _pairwise_lines(records: list[Mapping[str, Any]]) -> list[str]:
     if len(ests) < 2 or not metrics:
         return []
     recs = sorted({r["recording"] for r in ok})
-    lines = ["", "Pairwise, recording by recording: a's gain is the median of 100 (1 - a/b), with its 95 % "
-             "bootstrap interval and the sign test of a's wins against its losses.", "",
-             "| metric | a vs b | a better | median gain of a [%] | 95 % interval [%] | sign test p |",
-             "|---|---|---|---|---|---|"]
+    lines = ["", "Pairwise, recording by recording: \"A is X % lower than B\" with X the median over recordings "
+             "of (B - A)/B, its 95 % bootstrap interval, on how many recordings A is lower, and the sign test.", "",
+             "| metric | A is X % lower than B | A lower on | 95 % interval of X [%] | sign test p |",
+             "|---|---|---|---|---|"]
     seen = []
     for metric in metrics:
         by = {(r["recording"], r["estimator"]): _metric_value(r, metric) for r in ok}
-        if by in seen:  # the same numbers under another name (ATE on footprints = footprint RMSE)
+        if by in seen:  # the same numbers under another name
             continue
         seen.append(by)
-        # a is the one with the lower median, so a gain reads as how much better it is
         ranked = sorted(ests, key=lambda e: spread(by.get((n, e)) for n in recs)[0])
         for i, a in enumerate(ranked):
             for b in ranked[i + 1:]:
-                p = paired_gain([by.get((n, a)) for n in recs], [by.get((n, b)) for n in recs])
+                p = lower_first(a, [by.get((n, a)) for n in recs], b, [by.get((n, b)) for n in recs])
                 if p is not None:
                     lo, hi = p["gain_interval_pct"]
-                    lines.append(f"| {metric} | {a} vs {b} | {p['wins']}/{p['n']} | {p['median_gain_pct']:+.1f} | "
+                    lines.append(f"| {metric} | {gain_text(p)} | {p['wins']}/{p['n']} | "
                                  f"{lo:+.1f} to {hi:+.1f} | {p['sign_test_p']:.2g} |")
     return lines
 

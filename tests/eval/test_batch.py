@@ -130,11 +130,14 @@ def test_summary_pairs_estimators_recording_by_recording():
     # graph halves the error on 6 recordings: gain 50 % everywhere, sign test 2/64
     recs = [rec(i, "ekf", 1.0 + i) for i in range(6)] + [rec(i, "graph", 0.5 * (1.0 + i)) for i in range(6)]
     md = summary_markdown(recs)
-    assert "| ate_m | graph vs ekf | 6/6 | +50.0 | +50.0 to +50.0 | 0.031 |" in md
+    assert "| ate_m | graph is 50.0 % lower than ekf | 6/6 | +50.0 to +50.0 | 0.031 |" in md
+    # the denominator is the worse one: an error of 3 against 1 is "66.7 % lower", never "-200 %"
+    worse = [rec(i, "ekf", 1.0) for i in range(6)] + [rec(i, "graph", 3.0) for i in range(6)]
+    assert "| ate_m | ekf is 66.7 % lower than graph | 6/6 |" in summary_markdown(worse)
     # a metric with the same numbers as one already paired is not listed again
     for r in recs:
         r["metrics"]["footprint_rmse_m"] = r["metrics"]["ate_m"]
-    assert "| footprint_rmse_m | graph vs ekf" not in summary_markdown(recs)
+    assert "| footprint_rmse_m | graph is" not in summary_markdown(recs)
 
 
 def test_bench_local_then_resume_then_external_scheduler(tmp_path):

@@ -64,3 +64,13 @@ def test_paired_gain_known_answer_and_dropped_pairs():
     assert p["sign_test_p"] == pytest.approx(1.0)
     assert -100.0 <= p["gain_interval_pct"][0] <= 0.0 <= p["gain_interval_pct"][1] <= 50.0
     assert paired_gain([None], [1.0]) is None
+
+
+def test_lower_first_puts_the_lower_errors_first_and_divides_by_the_worse():
+    from footnav.eval.statistics import gain_text, lower_first
+
+    p = lower_first("graph", [2.0, 4.0, 3.0], "ekf", [1.0, 2.0, 1.0])
+    assert (p["a"], p["b"], p["wins"], p["losses"]) == ("ekf", "graph", 3, 0)
+    assert p["median_gain_pct"] == pytest.approx(50.0)  # (2-1)/2, (4-2)/4, (3-1)/3 → median 50
+    assert gain_text(p) == "ekf is 50.0 % lower than graph"
+    assert lower_first("a", [None], "b", [1.0]) is None
