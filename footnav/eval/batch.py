@@ -140,8 +140,17 @@ def task_file(tasks_dir: str | Path, task: BenchTask) -> Path:
     return Path(tasks_dir) / f"{task.key}.json"
 
 
+#: warm-ups done in this process (:func:`footnav.eval.timing.warm_up`), by estimator setting
+_WARMED: dict[str, dict[str, Any]] = {}
+
+
 def run_task(task: BenchTask, tasks_dir: str | Path) -> dict[str, Any]:
-    """Run one task (on a worker): load, estimate, evaluate, store. Returns the record."""
+    """Run one task (on a worker): load, estimate, evaluate, store. Returns the record.
+
+    ``runtime_s`` is measured after a warm-up: the first task of an estimator
+    setting on a worker first runs it on the recording's first seconds
+    (:func:`footnav.eval.timing.warm_up`) and keeps those timings, compile time
+    included, in the record's ``warmup``."""
     from footnav.data.readers import load_recording
     from footnav.estimators import make_estimator
     from footnav.eval.metrics import evaluate
@@ -155,6 +164,12 @@ def run_task(task: BenchTask, tasks_dir: str | Path) -> dict[str, Any]:
     try:
         rec = load_recording(task.path, format=task.format)
         est = make_estimator(task.estimator, **dict(task.settings))
+        warm_key = canonical_json({"estimator": task.estimator, "params": task.params})
+        if warm_key not in _WARMED:  # once per worker process and estimator setting
+            from footnav.eval.timing import warm_up
+
+            _WARMED[warm_key] = warm_up(est, rec)
+            record["warmup"] = _WARMED[warm_key]
         t0 = time.perf_counter()
         traj = est.estimate(rec)
         record["runtime_s"] = time.perf_counter() - t0
@@ -186,6 +201,8 @@ def flatten(record: Mapping[str, Any]) -> dict[str, Any]:
     """One CSV row: identification columns, then the metrics."""
     row = {k: record.get(k) for k in CSV_FIRST}
     row["n_samples"] = record.get("metrics", {}).get("n_samples")
+    if isinstance(record.get("warmup"), dict):
+        row["warmup_compile_s"] = record["warmup"].get("compile_s")
     for k, v in record.get("metrics", {}).items():
         if k not in row:
             row[k] = v
@@ -287,6 +304,14 @@ def summary_markdown(records: list[Mapping[str, Any]], notes: Iterable[str] = ()
                 s = spread(_metric_value(r, m) for r in ok)
                 cells.append("–" if s is None else f"{s[0]:.3g} [{s[1]:.3g}, {s[2]:.3g}] ({s[3]})")
             lines.append(f"| {est} | {len(ok)}/{len(er)} | " + " | ".join(cells) + " |")
+        warm = {}
+        for r in rs:
+            if isinstance(r.get("warmup"), dict) and r["warmup"].get("compile_s") is not None:
+                warm.setdefault(r["estimator"], []).append(r["warmup"]["compile_s"])
+        if warm:
+            lines += ["", "runtime_s is measured after a warm-up on each worker; the warm-up's compilation "
+                      "and import time, per worker: " + "; ".join(
+                          f"{e} {', '.join(f'{v:.2f}' for v in vs)} s" for e, vs in sorted(warm.items()))]
         lines += _pairwise_lines(rs)
         failures = [r for r in rs if r["status"] != "ok"]
         if failures:

@@ -37,6 +37,7 @@ from footnav.errors import ConfigError, EstimationError
 from footnav.estimators.base import Estimator
 from footnav.eval.metrics import evaluate
 from footnav.eval.statistics import gain_text, lower_first
+from footnav.eval.timing import warm_up
 
 DEFAULT_ESTIMATORS = ("pns", "ekf", "ekf-rts", "graph")
 DEFAULT_FUSION = "average"
@@ -53,7 +54,8 @@ class Run:
     estimator: the estimator's name.
     status: ``"ok"``, ``"unavailable"`` (not in this build) or ``"failed"``.
     trajectory: the estimate (None unless ok).
-    metrics: :func:`evaluate`'s dict plus ``runtime_s`` (keys present, None, unless ok).
+    metrics: :func:`evaluate`'s dict plus ``runtime_s``, the wall-clock time of the
+        estimate after the estimator's warm-up (keys present, None, unless ok).
     note: why it was skipped or failed.
     input: the recording the estimator ran on (the fused one for a single-IMU
         estimator on an IMU array), None unless ok.
@@ -88,6 +90,9 @@ class Comparison:
     notes: list[str] = field(default_factory=list)
     #: estimator name → ``"filter"`` or ``"smoother"`` (:attr:`Estimator.kind`)
     kinds: dict[str, str] = field(default_factory=dict)
+    #: estimator name → its warm-up (:func:`footnav.eval.timing.warm_up`, plus the
+    #: ``recording`` it ran on); every ``runtime_s`` is measured after it
+    warmup: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def run(self, recording: str, estimator: str) -> Run | None:
         for r in self.runs:
@@ -150,6 +155,7 @@ def compare(
     fusion: str | None = None,
     make: Callable[[str], Estimator] | None = None,
     progress: Callable[[str], None] | None = None,
+    warmup: bool = True,
 ) -> Comparison:
     """Run every estimator on every recording (see the module docstring).
 
@@ -157,7 +163,10 @@ def compare(
     fresh clone). ``fusion``: fusion strategy for multi-IMU recordings given to
     single-IMU estimators. ``make``: how names become estimators (default
     :func:`footnav.estimators.make_estimator`). ``progress``: called with one line
-    per finished run.
+    per finished run. ``warmup``: before an estimator's first timed run, run it on
+    the first seconds of that recording (:func:`footnav.eval.timing.warm_up`), so
+    ``runtime_s`` excludes numba compilation and imports; the warm-up's timings are
+    kept in :attr:`Comparison.warmup`.
     """
     if make is None:
         from footnav.estimators import make_estimator as make
@@ -174,6 +183,7 @@ def compare(
         raise ConfigError("none of the estimators is available in this build: " + "; ".join(notes))
     rec_names = _unique_names(recordings)
     runs: list[Run] = []
+    warm: dict[str, dict[str, Any]] = {}
     for rname, rec in zip(rec_names, recordings):
         for name, proto, note in resolved:
             if proto is None:
@@ -188,6 +198,13 @@ def compare(
                 if note not in notes:
                     notes.append(note)
             prepared = _prepare(est, rec, use)
+            if warmup and name not in warm:
+                warm[name] = {"recording": rname, **warm_up(est, prepared)}
+                if progress:
+                    w = warm[name]
+                    progress(f"{name}: warm-up on the first {w['warmup_samples']} samples of {rname}: "
+                             + (f"{w['warmup_s']:.2f} s, of which compilation ≈ {w['compile_s']:.2f} s"
+                                if w["warmup_error"] is None else f"failed ({w['warmup_error']})"))
             t0 = time.perf_counter()
             try:
                 traj = est.estimate(prepared)
@@ -215,7 +232,7 @@ def compare(
                 progress(f"{rname}: {name} in {elapsed:.2f} s"
                          + (f", {METRIC_LABELS.get(key, key).split(' against')[0]} {err:.3f} m" if err is not None else ""))
     kinds = {name: proto.kind for name, proto, _ in resolved if proto is not None}
-    return Comparison(dict(zip(rec_names, recordings)), names, runs, notes, kinds)
+    return Comparison(dict(zip(rec_names, recordings)), names, runs, notes, kinds, warm)
 
 
 #: the error each kind of truth ranks estimators by (:func:`footnav.eval.metrics.evaluate`):

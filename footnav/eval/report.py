@@ -44,7 +44,7 @@ TABLE_COLUMNS = (
     ("steps", "steps", "{:d}"),
     ("steps_true", "true steps", "{:d}"),
     ("heading_drift_deg_per_min", "heading drift [°/min]", "{:+.2f}"),
-    ("runtime_s", "runtime [s]", "{:.2f}"),
+    ("runtime_s", "runtime after warm-up [s]", "{:.2f}"),
 )
 #: the metrics table per kind of truth: a recording's runs go to the table of its truth kind
 TRUTH_TITLES = {"trajectory": "Trajectory errors (against dense truth positions)",
@@ -91,6 +91,8 @@ def metrics_document(comp: Comparison) -> dict[str, Any]:
         "medians": {key: {e: median_metric(comp, e, key) for e in comp.estimators}
                     for key in PRIMARY_METRICS.values()},
         "pairwise": pairs,
+        # runtime_s of every run is measured after this warm-up; compile_s is the one-off cost
+        "warmup": {e: dict(w) for e, w in comp.warmup.items()},
         "verdict": verdict(comp),
         "notes": comp.notes,
     }
@@ -189,6 +191,27 @@ def _pairwise_table(comp: Comparison, key: str = "ate_m") -> str:
             + "".join(rows) + "</table>")
 
 
+def _warmup_table(comp: Comparison) -> str:
+    """Per estimator the one-off warm-up (:mod:`footnav.eval.timing`), which the
+    runtimes in the metrics tables exclude."""
+    rows = []
+    for est, w in comp.warmup.items():
+        if w.get("warmup_error"):
+            rows.append(f'<tr><td class="l">{html.escape(est)}</td><td class="l fail" colspan="3">warm-up failed, '
+                        f"so its first runtime includes compilation: {html.escape(w['warmup_error'])}</td></tr>")
+            continue
+        rows.append(f'<tr><td class="l">{html.escape(est)}</td><td>{_fmt(w.get("warmup_s"), "{:.2f}")}</td>'
+                    f'<td>{_fmt(w.get("compile_s"), "{:.2f}")}</td>'
+                    f'<td class="l">first {w.get("warmup_samples")} samples of {html.escape(str(w.get("recording")))}'
+                    f"</td></tr>")
+    if not rows:
+        return ""
+    return ('<table data-table="warmup"><tr><th class="l">estimator</th><th>warm-up run [s]</th>'
+            '<th>compilation etc. ≈ [s]</th><th class="l">warm-up on</th></tr>' + "".join(rows) + "</table>"
+            "<p class='note'>Runtimes are wall-clock after this warm-up; compilation ≈ the warm-up run minus the "
+            "same short run repeated warm.</p>")
+
+
 def _img(fig, kind: str, recording: str, caption: str) -> str:
     data = base64.b64encode(F.png_bytes(fig)).decode("ascii")
     fig.clear()
@@ -251,6 +274,7 @@ def report_html(comp: Comparison) -> str:
                  "samples up to it): " + html.escape(", ".join(e for e in names if comp.kinds.get(e) == "filter")
                                                     or "none") + "; smoothers (whole recording): "
                  + html.escape(", ".join(e for e in names if comp.kinds.get(e) == "smoother") or "none") + ".</p>")
+    parts.append(_warmup_table(comp))
     summary = F.summary_plot(comp)
     if summary is not None:
         parts.append(_img(summary, "summary", "all", "Primary error per recording and estimator, one panel "

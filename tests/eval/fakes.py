@@ -125,3 +125,19 @@ def walking_recording(seconds: float = 40.0, rate: float = 100.0, name: str = "w
         truth = GroundTruth(position_t=t, position=pos, zero_velocity={"vicon": stance})
     return Recording((s,), truth=truth, source=SourceInfo(path=f"/synthetic/{name}.h5", format="test",
                                                          licence="CC0", attribution="footnav tests"))
+
+
+@dataclass
+class CompilingGraph(FakeGraph):
+    """Like a numba kernel: the first call in a process costs ``compile_s`` extra."""
+
+    compile_s: ClassVar[float] = 0.4
+    compiled: ClassVar[bool] = False
+
+    def estimate(self, rec):
+        import time
+
+        if not CompilingGraph.compiled:
+            time.sleep(self.compile_s)
+            CompilingGraph.compiled = True
+        return super().estimate(rec)

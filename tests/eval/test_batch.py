@@ -249,3 +249,26 @@ def test_unavailable_estimator_is_skipped_with_a_note(monkeypatch, tmp_path):
     tasks, notes = plan_tasks([tmp_path / "a.mat"], ["pns", "ghost"])
     assert [t.estimator for t in tasks] == ["pns"]
     assert notes == ["skipped estimator 'ghost': estimator 'ghost' is not available in this build"]
+
+
+def test_run_task_warms_up_once_per_estimator_setting_and_times_after_it(tmp_path, monkeypatch):
+    from footnav.data import native
+    from footnav.estimators import REGISTRY
+    from footnav.eval import batch
+    from footnav.eval.batch import plan_tasks, run_task
+    from tests.eval.fakes import CompilingGraph, walking_recording
+
+    monkeypatch.setitem(REGISTRY, "graph", "tests.eval.fakes:CompilingGraph")
+    monkeypatch.setattr(batch, "_WARMED", {})
+    CompilingGraph.compiled = False
+    paths = []
+    for name in ("a", "b"):
+        paths.append(tmp_path / f"{name}.h5")
+        native.write_recording(walking_recording(name=name), paths[-1])
+    tasks, _ = plan_tasks(paths, ["graph"])
+    first, second = (run_task(t, tmp_path) for t in tasks)
+    assert first["status"] == second["status"] == "ok"
+    assert first["warmup"]["compile_s"] >= 0.9 * CompilingGraph.compile_s
+    assert first["runtime_s"] < CompilingGraph.compile_s and "warmup" not in second
+    md = summary_markdown([first, second])
+    assert "after a warm-up" in md and f"graph {first['warmup']['compile_s']:.2f} s" in md

@@ -221,3 +221,25 @@ def test_a_gain_is_always_written_lower_first_with_the_worse_one_as_denominator(
     assert (p["a"], p["b"]) == ("ekf", "graph") and p["median_gain_pct"] == pytest.approx(50.0)
     assert "ekf is 50.0 % lower than graph" in verdict(comp)
     assert "beats" not in verdict(comp) and "trails" not in verdict(comp)
+
+
+def test_runtimes_are_measured_after_a_warm_up_and_compile_time_is_reported_apart(tmp_path):
+    from footnav.eval.report import metrics_document
+    from tests.eval.fakes import CompilingGraph
+
+    CompilingGraph.compiled = False
+    recs = [walking_recording(name="a"), walking_recording(name="b")]
+    comp = compare(recs, [CompilingGraph()])
+    w = comp.warmup["graph"]
+    assert w["recording"] == "a" and w["warmup_error"] is None
+    assert w["warmup_samples"] == 1001  # the first 10 s at 100 Hz, both ends included
+    assert w["compile_s"] >= 0.9 * CompilingGraph.compile_s
+    assert w["warmup_s"] >= w["compile_s"] and w["warm_short_s"] < CompilingGraph.compile_s
+    for r in comp.runs:
+        assert r.metrics["runtime_s"] < CompilingGraph.compile_s  # no compilation in the timed runs
+    doc = metrics_document(comp)
+    assert set(doc["warmup"]["graph"]) >= {"warmup_s", "warm_short_s", "compile_s", "warmup_samples", "recording"}
+    # without the warm-up the first run pays the compilation
+    CompilingGraph.compiled = False
+    cold = compare(recs, [CompilingGraph()], warmup=False)
+    assert cold.warmup == {} and cold.run("a", "graph").metrics["runtime_s"] >= 0.9 * CompilingGraph.compile_s
