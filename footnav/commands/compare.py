@@ -31,6 +31,9 @@ def register(sub) -> None:
                    help="fuse multi-IMU recordings for single-IMU estimators (average, weighted, ...)")
     p.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default: ./{DEFAULT_OUT})")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.add_argument("--gait-window", default=None, metavar="START:END",
+                   help="seconds from each recording's start shown in the gait-phase figure "
+                        "(default: the whole recording)")
     p.set_defaults(func=run)
 
 
@@ -44,6 +47,19 @@ def parse_estimators(text: str) -> list[str]:
     if unknown:
         raise ConfigError(f"unknown estimator(s) {', '.join(unknown)}; choose from {', '.join(REGISTRY)}")
     return names
+
+
+def parse_window(text: str | None) -> tuple[float, float] | None:
+    """``"START:END"`` (seconds) → (start, end); None passes through."""
+    if text is None:
+        return None
+    try:
+        a, b = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise ConfigError(f"--gait-window must be START:END in seconds, e.g. 30:60, got {text!r}") from None
+    if not (0 <= a < b):
+        raise ConfigError(f"--gait-window needs 0 <= START < END, got {text!r}")
+    return a, b
 
 
 def load_default_recording():
@@ -62,6 +78,7 @@ def run(args) -> int:
     from footnav.outputs import check_writable
 
     names = parse_estimators(args.estimators)
+    window = parse_window(args.gait_window)
     out = Path(args.out)
     if out.exists():
         for f in OUTPUT_FILES:
@@ -80,7 +97,7 @@ def run(args) -> int:
     for r in comp.runs:
         if r.metrics.get("frame_warning"):
             print(f"footnav: warning: {r.recording}, {r.estimator}: {r.metrics['frame_warning']}", file=sys.stderr)
-    written = write_outputs(comp, out, force=args.force)
+    written = write_outputs(comp, out, force=args.force, gait_window=window)
     from footnav.eval.compare import verdict
 
     print(verdict(comp))

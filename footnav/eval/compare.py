@@ -247,6 +247,30 @@ METRIC_LABELS = {
 }
 
 
+def truth_kind(comp: Comparison, rname: str) -> str | None:
+    """``"trajectory"``, ``"footprints"`` or None: what the recording's errors are
+    measured against (:func:`footnav.eval.metrics.evaluate`'s ``truth_kind``: dense
+    positions win over footprints when a recording has both)."""
+    for run in comp.ok_runs(rname):
+        if run.metrics.get("truth_kind"):
+            return run.metrics["truth_kind"]
+    truth = comp.recordings[rname].truth
+    if truth is not None and truth.position is not None:
+        return "trajectory"
+    if truth is not None and truth.footprints is not None:
+        return "footprints"
+    return None
+
+
+def by_truth(comp: Comparison, kind: str | None) -> Comparison:
+    """The comparison restricted to the recordings whose :func:`truth_kind` is
+    ``kind``: medians, pairs and the verdict on one kind of truth never see the
+    other kind's recordings."""
+    keep = [n for n in comp.recordings if truth_kind(comp, n) == kind]
+    return dataclasses.replace(comp, recordings={n: comp.recordings[n] for n in keep},
+                               runs=[r for r in comp.runs if r.recording in keep])
+
+
 def estimator_kind(comp: Comparison, name: str) -> str | None:
     """``"filter"`` or ``"smoother"`` (:attr:`Estimator.kind`), None when unknown
     (an estimator this build lacks)."""
@@ -341,11 +365,11 @@ def verdict_for(comp: Comparison, key: str) -> str | None:
 
 
 def verdict(comp: Comparison) -> str:
-    """The report's summary: per kind of truth (:data:`PRIMARY_METRICS`, never
-    pooled) the best smoother against the best filter (:attr:`Estimator.kind`) and
+    """The report's summary: per kind of truth (:data:`PRIMARY_METRICS`, over the
+    recordings of that kind only, :func:`by_truth`) the best smoother against the best filter (:attr:`Estimator.kind`) and
     the graph against each other estimator, every gain as "A is X % lower than B"
     with X the median over recordings of (B - A)/B."""
-    parts = [v for key in PRIMARY_METRICS.values() if (v := verdict_for(comp, key))]
+    parts = [v for truth, key in PRIMARY_METRICS.items() if (v := verdict_for(by_truth(comp, truth), key))]
     if not parts:
         return "No estimator has an error on these recordings (no usable truth, or no estimator ran)."
     text = " ".join(parts)
@@ -354,4 +378,4 @@ def verdict(comp: Comparison) -> str:
 
 __all__ = ["Run", "Comparison", "compare", "pairwise", "median_metric", "verdict", "verdict_for", "best_of_kind",
            "estimator_kind", "scored_recordings", "DEFAULT_ESTIMATORS", "MIN_RECORDINGS_FOR_TESTS",
-           "PRIMARY_METRICS", "METRIC_LABELS"]
+           "PRIMARY_METRICS", "METRIC_LABELS", "truth_kind", "by_truth"]

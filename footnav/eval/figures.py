@@ -27,7 +27,6 @@ from footnav.eval.metrics import error_over_time, estimate_at_truth, preferred_l
 
 _FIXED_COLOURS = {"pns": "C0", "ekf": "C1", "ekf-rts": "C2", "graph": "C3"}
 _STYLE = {"font.size": 9, "axes.titlesize": 10, "axes.grid": True, "grid.alpha": 0.3}
-GAIT_WINDOW_S = 12.0
 ELLIPSE_SIGMA = 2.0
 
 
@@ -135,67 +134,103 @@ def error_time_plot(rec: Recording, runs: list[Run], names: list[str]) -> Figure
         ax.plot(t - t0, err, "o-" if sparse else "-", ms=3, lw=1.0, color=colour(run.estimator, names),
                 label=run.estimator)
     src = "footprints" if rec.truth.position is None else "truth positions"
+    log = log_if_decades(ax, np.concatenate([c[1] for _, c in curves]), decades=2.0)
     ax.set_xlabel("time [s]")
-    ax.set_ylabel("horizontal error [m]")
+    ax.set_ylabel("horizontal error [m]" + (" (log)" if log else ""))
     ax.set_title(f"{rec.name}: error over time (against {src}, after alignment)")
     ax.legend(fontsize=8)
     return fig
 
 
 def _shade(ax, t: np.ndarray, flags: np.ndarray, colour_: str, alpha: float, label: str | None) -> None:
-    for k, (a, b) in enumerate(intervals(flags)):
-        ax.axvspan(t[a], t[min(b, len(t) - 1)], color=colour_, alpha=alpha, lw=0, label=label if k == 0 else None)
+    """Shade the spans where ``flags`` is set (one artist, however many spans)."""
+    flags = np.asarray(flags, bool)
+    if flags.size and flags.any():
+        ax.fill_between(t, 0, 1, where=flags, step="post", color=colour_, alpha=alpha, lw=0, label=label,
+                        transform=ax.get_xaxis_transform())
 
 
-def _gait_window(t: np.ndarray, stance: np.ndarray) -> tuple[int, int]:
-    iv = intervals(stance)
-    start = t[iv[0, 1]] - 2.0 if len(iv) else t[0]
-    start = max(start, t[0])
-    a = int(np.searchsorted(t, start))
-    b = int(np.searchsorted(t, start + GAIT_WINDOW_S))
-    return a, max(b, a + 2)
+#: most points a gait-phase line is drawn with; longer windows are drawn as their
+#: per-bin minimum-maximum envelope (looks the same, renders a 2-hour walk in a second)
+GAIT_MAX_POINTS = 6000
 
 
-def gait_phase_plot(rec: Recording, runs: list[Run], names: list[str]) -> Figure:
-    """Gyro magnitude and each estimator's detector statistic with its stance flags
-    (shaded), over a window of ``GAIT_WINDOW_S`` seconds from the end of the first
-    stance; truth zero-velocity labels as a band when present."""
+def _line_or_envelope(ax, t: np.ndarray, y: np.ndarray, **kw) -> None:
+    n = len(t)
+    if n <= GAIT_MAX_POINTS:
+        ax.plot(t, y, "-", **kw)
+        return
+    k = int(np.ceil(n / (GAIT_MAX_POINTS // 2)))
+    m = n // k * k
+    tb = t[:m].reshape(-1, k)[:, 0]
+    yb = y[:m].reshape(-1, k)
+    ax.fill_between(tb, np.nanmin(yb, axis=1), np.nanmax(yb, axis=1), color=kw.get("color", "k"), lw=0.4,
+                    alpha=0.8)
+
+
+def _window(t: np.ndarray, window: tuple[float, float] | None) -> slice:
+    if window is None:
+        return slice(0, len(t))
+    a, b = np.searchsorted(t, [window[0], window[1]])
+    return slice(int(a), max(int(b), int(a) + 2))
+
+
+def gait_phase_plot(rec: Recording, runs: list[Run], names: list[str],
+                    window: tuple[float, float] | None = None) -> Figure:
+    """Gait phases over the whole recording, or over ``window`` = (start, end) in
+    seconds from the recording's first sample: the gyro magnitude; one strip per
+    estimator with the stances it used (the graph's after its stance selection and
+    rejection), truth stance labels above them when present; each detector
+    statistic (log axis when it spans decades) with its threshold."""
     s = rec.primary
-    runs = [r for r in runs if r.trajectory.n_samples == s.n_samples]  # fused inputs resample
-    with_metric = [r for r in runs if "metric" in r.trajectory.extras]
-    rows = 1 + len(with_metric)
-    fig = _figure(7.0, 1.6 + 1.5 * rows)
-    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
-    t = s.t - s.t[0]
-    ref = runs[0].trajectory.stance if runs else np.zeros(s.n_samples, bool)
-    a, b = _gait_window(t, ref)
-    sl = slice(a, b)
-    ax = axes[0]
-    ax.plot(t[sl], np.degrees(np.linalg.norm(s.gyro[sl], axis=1)), "k-", lw=0.8)
-    ax.set_ylabel("|gyro| [deg/s]")
+    t0 = s.t[0]
+    t = s.t - t0
+    sl = _window(t, window)
+    with_metric = [r for r in runs if "metric" in r.trajectory.extras
+                   and len(r.trajectory.extras["metric"]) == r.trajectory.n_samples]
     truth = rec.truth
-    if truth is not None and truth.zero_velocity:
-        label = preferred_label(truth)
+    label = preferred_label(truth) if truth is not None and truth.zero_velocity else None
+    strips = [(f"truth ({label})", t, truth.zero_velocity[label], "0.3")] if label else []
+    strips += [(r.estimator, r.trajectory.t - t0, r.trajectory.stance, colour(r.estimator, names)) for r in runs]
+    rows = 2 + len(with_metric)
+    fig = _figure(10.0, 1.2 + 1.5 * (rows - 1) + 0.25 * len(strips))
+    ratios = [2.0, max(0.6, 0.3 * len(strips))] + [1.6] * len(with_metric)
+    axes = fig.subplots(rows, 1, sharex=True, squeeze=False, height_ratios=ratios)[:, 0]
+    ax = axes[0]
+    _line_or_envelope(ax, t[sl], np.degrees(np.linalg.norm(s.gyro[sl], axis=1)), color="k", lw=0.6)
+    ax.set_ylabel("|gyro| [deg/s]")
+    if label:
         _shade(ax, t[sl], truth.zero_velocity[label][sl], "0.5", 0.25, f"truth stance ({label})")
-    for run in runs[:1] if not with_metric else []:
-        _shade(ax, t[sl], run.trajectory.stance[sl], colour(run.estimator, names), 0.25, f"{run.estimator} stance")
-    ax.set_title(f"{rec.name}: gait phases")
-    if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7, loc="upper right")
-    for ax, run in zip(axes[1:], with_metric):
-        m = np.asarray(run.trajectory.extras["metric"], float)
+    span = (t[sl][0], t[sl][-1])
+    what = "whole recording" if window is None else f"{span[0]:.1f}-{span[1]:.1f} s"
+    ax.set_title(f"{rec.name}: gait phases ({what})")
+    ax = axes[1]
+    for k, (name, tt, flags, c) in enumerate(strips):
+        iv = intervals(np.asarray(flags, bool))
+        if len(iv):
+            starts, ends = tt[iv[:, 0]], tt[np.minimum(iv[:, 1], len(tt) - 1)]
+            keep = (ends >= span[0]) & (starts <= span[1])
+            ax.broken_barh(list(zip(starts[keep], (ends - starts)[keep])), (k - 0.4, 0.8), color=c, lw=0)
+    ax.set_yticks(range(len(strips)), [n for n, *_ in strips], fontsize=7)
+    ax.set_ylim(len(strips) - 0.5, -0.5)
+    ax.grid(False)
+    ax.set_ylabel("stances")
+    for ax, run in zip(axes[2:], with_metric):
+        tt = run.trajectory.t - t0
+        rs = _window(tt, span)
+        m = np.asarray(run.trajectory.extras["metric"], float)[rs]
         c = colour(run.estimator, names)
-        pos = m[sl] > 0
-        ax.plot(t[sl], m[sl], "-", color=c, lw=0.9)
-        if np.all(pos):
-            ax.set_yscale("log")
-        _shade(ax, t[sl], run.trajectory.stance[sl], c, 0.2, "stance")
+        _line_or_envelope(ax, tt[rs], m, color=c, lw=0.8)
+        log_if_decades(ax, m)
+        _shade(ax, tt[rs], run.trajectory.stance[rs], c, 0.2, "stance")
         thr = _threshold(run)
         if thr is not None:
             ax.axhline(thr, color="k", ls="--", lw=0.8, label=f"threshold {thr:.3g}")
         ax.set_ylabel(f"{run.estimator}\ndetector statistic")
         ax.legend(fontsize=7, loc="upper right")
-    axes[-1].set_xlabel("time [s]")
+    axes[-1].set_xlabel("time [s] from the recording's first sample")
+    axes[-1].set_xlim(*span)
     return fig
 
 
@@ -206,7 +241,9 @@ def _threshold(run: Run) -> float | None:
 
 
 def _bias_series(run: Run):
-    """[(stream, kind, t, value (K,3), sigma (K,3) | None)] of a run's bias extras."""
+    """[(stream, kind, t, value (K,3), sigma (K,3) | None)] of a run's bias extras.
+    A series that is zero throughout is left out: an estimator without bias states
+    (or with them switched off) reports nothing to plot."""
     ex = run.trajectory.extras
     out = []
     for key in sorted(ex):
@@ -214,6 +251,8 @@ def _bias_series(run: Run):
         if kind not in ("accel_bias", "gyro_bias") or not stream:
             continue
         val = np.asarray(ex[key], float).reshape(-1, 3)
+        if val.size == 0 or not np.any(val):
+            continue
         sig = ex.get(f"{kind}_sigma/{stream}")
         sig = None if sig is None else np.asarray(sig, float).reshape(-1, 3)
         t = ex.get(f"bias_t/{stream}")
@@ -224,8 +263,36 @@ def _bias_series(run: Run):
     return out
 
 
+def true_bias(rec: Recording, run: Run | None, kind: str, stream: str):
+    """(t | None, (K, 3) value, source) of the true ``kind`` (``accel_bias`` or
+    ``gyro_bias``) of ``stream``, or None. Looked up as ``true_<kind>/<stream>`` in
+    the truth's extras, then the trajectory's (``true_bias_t/<stream>`` or the
+    stream's own clock for a per-sample series; t None for a constant), then the
+    simulator's per-unit mean bias in ``recording.metadata["units"]``."""
+    key = f"true_{kind}/{stream}"
+    for extras in (getattr(rec.truth, "extras", None) or {}, run.trajectory.extras if run else {}):
+        if key in extras:
+            val = np.asarray(extras[key], float).reshape(-1, 3)
+            if len(val) == 1:
+                return None, val, "truth"
+            tt = extras.get(f"true_bias_t/{stream}")
+            if tt is None:
+                st = next((x for x in rec.streams if x.name == stream), None)
+                tt = st.t if st is not None and st.n_samples == len(val) else None
+            if tt is None or len(tt) != len(val):
+                tt = np.linspace(rec.primary.t[0], rec.primary.t[-1], len(val))
+            return np.asarray(tt, float), val, "truth"
+    for unit in rec.metadata.get("units", []) if isinstance(rec.metadata, dict) else []:
+        facts = unit.get(kind.split("_")[0]) if isinstance(unit, dict) and unit.get("name") == stream else None
+        if isinstance(facts, dict) and facts.get("bias_mean") is not None:
+            return None, np.asarray(facts["bias_mean"], float).reshape(1, 3), "simulator mean"
+    return None
+
+
 def bias_plot(rec: Recording, runs: list[Run], names: list[str]) -> Figure | None:
-    """Estimated accelerometer and gyro biases per estimator and sensor, ±1σ bands."""
+    """Estimated accelerometer and gyro biases per estimator and sensor, ±1σ bands,
+    the true bias dashed where the recording has one. Estimators without bias
+    states get no panel."""
     rows = []
     for run in runs:
         series = _bias_series(run)
@@ -233,13 +300,15 @@ def bias_plot(rec: Recording, runs: list[Run], names: list[str]) -> Figure | Non
             rows.append((run, stream, {k: (t, v, sg) for st, k, t, v, sg in series if st == stream}))
     if not rows:
         return None
-    fig = _figure(8.0, 0.8 + 2.0 * len(rows))
+    fig = _figure(9.0, 0.8 + 2.0 * len(rows))
     axes = fig.subplots(len(rows), 2, squeeze=False, sharex=True)
     t0 = rec.primary.t[0]
     for (run, stream, kinds), (ax_a, ax_g) in zip(rows, axes):
         for ax, kind, scale, unit in ((ax_a, "accel_bias", 1.0, "m/s²"), (ax_g, "gyro_bias", np.degrees(1.0), "deg/s")):
             if kind not in kinds:
-                ax.text(0.5, 0.5, "not estimated", ha="center", va="center", transform=ax.transAxes)
+                ax.set_axis_off()
+                ax.text(0.5, 0.5, f"{run.estimator}, {stream}: no {kind.split('_')[0]} bias state",
+                        ha="center", va="center", transform=ax.transAxes, color="0.4")
                 continue
             t, v, sg = kinds[kind]
             for k, axis in enumerate("xyz"):
@@ -247,12 +316,89 @@ def bias_plot(rec: Recording, runs: list[Run], names: list[str]) -> Figure | Non
                 if sg is not None:
                     ax.fill_between(t - t0, (v[:, k] - sg[:, k]) * scale, (v[:, k] + sg[:, k]) * scale,
                                     color=f"C{k}", alpha=0.2, lw=0)
+            tb = true_bias(rec, run, kind, stream)
+            if tb is not None:
+                tt, tv, src = tb
+                for k in range(3):
+                    if tt is None:
+                        ax.axhline(tv[0, k] * scale, color=f"C{k}", ls="--", lw=0.9,
+                                   label=src if k == 0 else None)
+                    else:
+                        ax.plot(tt - t0, tv[:, k] * scale, color=f"C{k}", ls="--", lw=0.9,
+                                label=src if k == 0 else None)
             ax.set_ylabel(f"{kind.split('_')[0]} bias [{unit}]")
-            ax.set_title(f"{run.estimator}, {stream}" + (" (±1σ)" if sg is not None else ""), fontsize=9)
-            ax.legend(fontsize=7, ncol=3, loc="upper right")
+            ax.set_title(f"{run.estimator}, {stream}" + (" (±1σ)" if sg is not None else "")
+                         + (", dashed: true" if tb is not None else ""), fontsize=9)
+            ax.legend(fontsize=7, ncol=4, loc="upper right")
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     fig.suptitle(f"{rec.name}: estimated sensor biases")
+    return fig
+
+
+def array_values(run: Run, key: str) -> dict[str, np.ndarray]:
+    """stream → the run's ``<key>/<stream>`` extra (``unit_weight``, ``noise_scale``)."""
+    out = {}
+    for k, v in run.trajectory.extras.items():
+        kind, _, stream = k.partition("/")
+        if kind == key and stream:
+            out[stream] = np.asarray(v, float).ravel()
+    return out
+
+
+def _components(v: np.ndarray, key: str) -> list[tuple[str, float]]:
+    """(label, value) of a per-unit extra: a scalar, (accel, gyro), or the time mean
+    of a longer series."""
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return []
+    if v.size == 1:
+        return [("", float(v[0]))]
+    if v.size == 2:
+        return [("accel", float(v[0])), ("gyro", float(v[1]))]
+    if key == "noise_scale" and v.size % 2 == 0:
+        v2 = v.reshape(-1, 2).mean(axis=0)
+        return [("accel, mean", float(v2[0])), ("gyro, mean", float(v2[1]))]
+    return [("mean", float(v.mean()))]
+
+
+def array_plot(rec: Recording, runs: list[Run], names: list[str]) -> Figure | None:
+    """Per unit of an IMU array: the weight and the accel/gyro noise scales each
+    estimator (the smoother, the fusion in front of a filter) estimated; None when
+    no run reports them."""
+    panels = []
+    for key, title in (("unit_weight", "unit weight"), ("noise_scale", "noise scale (× nominal)")):
+        data = [(r, array_values(r, key)) for r in runs]
+        data = [(r, d) for r, d in data if d]
+        if data:
+            panels.append((key, title, data))
+    if not panels:
+        return None
+    fig = _figure(5.0 * len(panels) + 1.0, 3.4)
+    axes = fig.subplots(1, len(panels), squeeze=False)[0]
+    for ax, (key, title, data) in zip(axes, panels):
+        streams = sorted({s for _, d in data for s in d})
+        bars = [(r, comp_label) for r, d in data
+                for comp_label in dict.fromkeys(lbl for v in d.values() for lbl, _ in _components(v, key))]
+        w = 0.8 / max(len(bars), 1)
+        x = np.arange(len(streams))
+        vals_all = []
+        for j, (run, lbl) in enumerate(bars):
+            d = dict(data)[run]
+            vals = [dict(_components(d[s], key)).get(lbl, np.nan) if s in d else np.nan for s in streams]
+            vals_all += vals
+            ax.bar(x + (j - (len(bars) - 1) / 2) * w, vals, w, color=colour(run.estimator, names),
+                   alpha=1.0 if lbl in ("", "accel", "accel, mean", "mean") else 0.5,
+                   hatch="" if lbl in ("", "accel", "accel, mean", "mean") else "//",
+                   label=f"{run.estimator}" + (f" ({lbl})" if lbl else ""))
+        ax.set_xticks(x, streams, fontsize=8)
+        if key == "noise_scale":
+            ax.axhline(1.0, color="k", lw=0.6, ls=":")
+        log = log_if_decades(ax, vals_all, decades=1.0)
+        ax.set_ylabel(title + (" (log)" if log else ""))
+        ax.set_title(title)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{rec.name}: IMU array, per unit")
     return fig
 
 
@@ -355,4 +501,5 @@ def summary_plot(comp: Comparison, keys=("ate_m", "footprint_rmse_m")) -> Figure
 
 
 __all__ = ["log_if_decades", "step_plot", "error_time_plot", "gait_phase_plot", "bias_plot", "covariance_plot",
+           "array_plot", "array_values", "true_bias",
            "summary_plot", "alignment_to_truth", "png_bytes", "colour"]

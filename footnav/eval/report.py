@@ -2,7 +2,7 @@
 
 The HTML has no external assets: styles are inline and every figure is an
 ``<img src="data:image/png;base64,...">`` tagged ``data-figure="<kind>"``
-(``summary``, ``steps``, ``error``, ``gait``, ``biases``, ``covariance``) and
+(``summary``, ``steps``, ``error``, ``gait``, ``biases``, ``covariance``, ``array``) and
 ``data-recording="<name>"``, so it opens offline and tests can find each figure.
 
 :func:`write_outputs` builds both files in a temporary folder beside the target
@@ -24,9 +24,12 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from footnav.errors import FootnavError
 from footnav.eval import figures as F
-from footnav.eval.compare import METRIC_LABELS, PRIMARY_METRICS, Comparison, median_metric, pairwise, verdict
+from footnav.eval.compare import (METRIC_LABELS, PRIMARY_METRICS, Comparison, by_truth, median_metric, pairwise,
+                                  truth_kind, verdict)
 from footnav.eval.statistics import gain_text
 from footnav.outputs import atomic_output, check_writable
 
@@ -79,17 +82,18 @@ def metrics_document(comp: Comparison) -> dict[str, Any]:
             "truth_kind": truth_kind(comp, name),
             "estimators": {r.estimator: r.as_json() for r in comp.runs if r.recording == name},
         }
-    pairs = [p for key in PRIMARY_METRICS.values() for i, a in enumerate(comp.estimators)
-             for b in comp.estimators[i + 1:] if (p := pairwise(comp, a, b, key)) is not None]
+    pairs = [p for truth, key in PRIMARY_METRICS.items() for i, a in enumerate(comp.estimators)
+             for b in comp.estimators[i + 1:] if (p := pairwise(by_truth(comp, truth), a, b, key)) is not None]
     return {
         "footnav_version": version,
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "estimators": comp.estimators,
         "estimator_kinds": dict(comp.kinds),
         "recordings": recs,
-        # one median per error metric: trajectory ATE and footprint RMSE are never pooled
-        "medians": {key: {e: median_metric(comp, e, key) for e in comp.estimators}
-                    for key in PRIMARY_METRICS.values()},
+        # per kind of truth, the median of its error over the recordings of that kind:
+        # trajectory ATE and footprint RMSE are never pooled
+        "medians": {key: {e: median_metric(by_truth(comp, truth), e, key) for e in comp.estimators}
+                    for truth, key in PRIMARY_METRICS.items()},
         "pairwise": pairs,
         # runtime_s of every run is measured after this warm-up; compile_s is the one-off cost
         "warmup": {e: dict(w) for e, w in comp.warmup.items()},
@@ -116,20 +120,6 @@ def _fmt(value: Any, fmt: str) -> str:
         return fmt.format(int(value) if fmt == "{:d}" else value)
     except (TypeError, ValueError):
         return html.escape(str(value))
-
-
-def truth_kind(comp: Comparison, rname: str) -> str | None:
-    """``"trajectory"``, ``"footprints"`` or None: what the recording's errors are
-    measured against (:func:`footnav.eval.metrics.evaluate`'s ``truth_kind``)."""
-    for run in comp.ok_runs(rname):
-        if run.metrics.get("truth_kind"):
-            return run.metrics["truth_kind"]
-    truth = comp.recordings[rname].truth
-    if truth is not None and truth.position is not None:
-        return "trajectory"
-    if truth is not None and truth.footprints is not None:
-        return "footprints"
-    return None
 
 
 def _table(comp: Comparison, rnames: list[str]) -> str:
@@ -224,15 +214,20 @@ _CAPTIONS = {
     "steps": "Step-plot: each estimator's path (line) and stance positions (dots), aligned to the truth "
              "by a rotation about the vertical plus a translation (least squares); truth in black.",
     "error": "Horizontal position error against time after the same alignment.",
-    "gait": "Gait phases: gyro magnitude and each estimator's zero-velocity detector statistic; shaded "
-            "spans are detected stances (grey band on top: truth stance labels).",
-    "biases": "Estimated accelerometer and gyro biases per sensor, with ±1σ bands where reported.",
+    "gait": "Gait phases: gyro magnitude (grey: truth stance labels), the stances each estimator used "
+            "(one strip per estimator; the graph's after its stance selection and rejection) and each "
+            "zero-velocity detector statistic with its threshold.",
+    "biases": "Estimated accelerometer and gyro biases per estimator and sensor, with ±1σ bands where "
+              "reported and the true bias dashed where the recording has one; estimators without bias "
+              "states have no panel.",
+    "array": "IMU array: the weight and accel/gyro noise scale each estimator gave every unit.",
     "covariance": "Smoother position marginals at stances, drawn as 2σ ellipses.",
 }
 
 
-def report_html(comp: Comparison) -> str:
-    """The whole report as one HTML string."""
+def report_html(comp: Comparison, gait_window: tuple[float, float] | None = None) -> str:
+    """The whole report as one HTML string. ``gait_window``: (start, end) s from each
+    recording's first sample for the gait-phase figure (default: the whole recording)."""
     names = comp.estimators
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     parts = [
@@ -264,7 +259,8 @@ def report_html(comp: Comparison) -> str:
         parts.append(f"<h3 data-truth='{kind or 'none'}'>{html.escape(TRUTH_TITLES[kind])}</h3>")
         parts.append(_table(comp, groups[kind]))
         if kind is not None:
-            parts.append(_medians_table(comp, PRIMARY_METRICS[kind]) + _pairwise_table(comp, PRIMARY_METRICS[kind]))
+            sub = by_truth(comp, kind)
+            parts.append(_medians_table(sub, PRIMARY_METRICS[kind]) + _pairwise_table(sub, PRIMARY_METRICS[kind]))
     parts.append("<p class='note'>ATE: horizontal RMSE against dense truth positions (motion capture, "
                  "simulation) after the least-squares yaw + translation alignment. Footprint RMSE: the same "
                  "against sparse measured footprints; the two are never pooled into one median. pyshoe error: "
@@ -290,10 +286,16 @@ def report_html(comp: Comparison) -> str:
         if not runs:
             parts.append("<p class='note'>no estimator produced a trajectory for this recording.</p>")
             continue
-        makers = (("steps", F.step_plot), ("error", F.error_time_plot), ("gait", F.gait_phase_plot),
-                  ("biases", F.bias_plot), ("covariance", F.covariance_plot))
+        makers = (("steps", F.step_plot), ("error", F.error_time_plot),
+                  ("gait", lambda r, rs, n: F.gait_phase_plot(r, rs, n, window=gait_window)),
+                  ("biases", F.bias_plot), ("covariance", F.covariance_plot), ("array", F.array_plot))
         for kind, make in makers:
+            if kind == "array" and len(rec.streams) < 2 and not any(F.array_values(r, "unit_weight")
+                                                                    for r in runs):
+                continue  # a single IMU: nothing to say about an array
             fig = make(rec, runs, names)
+            if kind == "array":
+                parts.append(_array_table(rec, runs))
             if fig is None:
                 parts.append(f"<p class='note' data-missing='{kind}'>{kind}: nothing to show "
                              f"({_why_missing(kind)}).</p>")
@@ -303,9 +305,45 @@ def report_html(comp: Comparison) -> str:
     return "\n".join(parts)
 
 
+def _vec(v) -> str:
+    return "–" if v is None else "[" + ", ".join(f"{x:+.4f}" for x in np.asarray(v, float).ravel()) + "]"
+
+
+def _array_table(rec, runs) -> str:
+    """Per estimator and unit: weight, noise scales, time-mean bias estimates and, where
+    the recording has them, the true biases and the estimate's error."""
+    rows = []
+    for run in runs:
+        weights, scales = F.array_values(run, "unit_weight"), F.array_values(run, "noise_scale")
+        series = {(st, k): v for st, k, _, v, _ in F._bias_series(run)}
+        streams = sorted(set(weights) | set(scales) | {st for st, _ in series})
+        if len(streams) < 2 and not weights and not scales:
+            continue
+        for st in streams:
+            cells = [f'<td class="l">{html.escape(run.estimator)}</td><td class="l">{html.escape(st)}</td>']
+            for d, key in ((weights, "unit_weight"), (scales, "noise_scale")):
+                comps = F._components(d[st], key) if st in d else []
+                cells.append(f"<td>{html.escape(', '.join(f'{v:.3g}' + (f' ({lbl})' if lbl else '') for lbl, v in comps) or '–')}</td>")
+            for kind, scale in (("accel_bias", 1.0), ("gyro_bias", np.degrees(1.0))):
+                est = series.get((st, kind))
+                est_mean = None if est is None else est.mean(axis=0) * scale
+                tb = F.true_bias(rec, run, kind, st)
+                true_mean = None if tb is None else tb[1].mean(axis=0) * scale
+                err = (None if est_mean is None or true_mean is None
+                       else float(np.linalg.norm(est_mean - true_mean)))
+                cells.append(f"<td>{_vec(est_mean)}</td><td>{_vec(true_mean)}</td><td>{_fmt(err, '{:.4f}')}</td>")
+            rows.append("<tr>" + "".join(cells) + "</tr>")
+    if not rows:
+        return ""
+    return ('<table data-table="array"><tr><th class="l">estimator</th><th class="l">unit</th><th>weight</th>'
+            "<th>noise scale</th><th>accel bias, mean [m/s²]</th><th>true</th><th>|error|</th>"
+            "<th>gyro bias, mean [deg/s]</th><th>true</th><th>|error|</th></tr>" + "".join(rows) + "</table>")
+
+
 def _why_missing(kind: str) -> str:
     return {"error": "the recording has no position or footprint truth",
-            "biases": "no estimator reported bias estimates",
+            "array": "no estimator reported per-unit weights or noise scales",
+            "biases": "no estimator with bias states reported bias estimates",
             "covariance": "no estimator reported smoother covariances"}.get(kind, "no data")
 
 
@@ -322,6 +360,8 @@ def expected_figures(comp: Comparison) -> list[tuple[str, str]]:
                 out.append(("biases", rname))
             if any(F._covariances(r) is not None for r in runs):
                 out.append(("covariance", rname))
+            if any(F.array_values(r, k) for r in runs for k in ("unit_weight", "noise_scale")):
+                out.append(("array", rname))
     return out
 
 
@@ -332,9 +372,11 @@ def _public(path: Path, mode: int) -> None:
     os.chmod(path, mode & ~umask)
 
 
-def write_outputs(comp: Comparison, out_dir: str | Path, force: bool = False) -> list[Path]:
+def write_outputs(comp: Comparison, out_dir: str | Path, force: bool = False,
+                  gait_window: tuple[float, float] | None = None) -> list[Path]:
     """Write ``metrics.json`` and ``report.html`` into ``out_dir`` (created when
-    missing); refuses to replace existing files unless ``force``."""
+    missing); refuses to replace existing files unless ``force``. ``gait_window``:
+    see :func:`report_html`."""
     out_dir = Path(out_dir)
     targets = [out_dir / f for f in OUTPUT_FILES]
     if out_dir.exists():
@@ -346,7 +388,7 @@ def write_outputs(comp: Comparison, out_dir: str | Path, force: bool = False) ->
     if not parent.exists():
         raise FootnavError(f"{out_dir}: folder {parent} does not exist")
     doc = _clean(metrics_document(comp))
-    page = report_html(comp)
+    page = report_html(comp, gait_window=gait_window)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=parent))
     try:
         with atomic_output(tmp / "metrics.json") as fh:
@@ -370,5 +412,5 @@ def write_outputs(comp: Comparison, out_dir: str | Path, force: bool = False) ->
     return targets
 
 
-__all__ = ["write_outputs", "report_html", "metrics_document", "expected_figures", "truth_kind", "OUTPUT_FILES",
+__all__ = ["write_outputs", "report_html", "metrics_document", "expected_figures", "OUTPUT_FILES",
            "TABLE_COLUMNS"]

@@ -180,11 +180,13 @@ def _known(values: dict[str, dict[str, dict[str, float]]]):
 
 
 def _ate(**v):
-    return {e.replace("_", "-"): {"ate_m": x, "footprint_rmse_m": None} for e, x in v.items()}
+    return {e.replace("_", "-"): {"ate_m": x, "footprint_rmse_m": None, "truth_kind": "trajectory"}
+            for e, x in v.items()}
 
 
 def _fp(**v):
-    return {e.replace("_", "-"): {"ate_m": None, "footprint_rmse_m": x} for e, x in v.items()}
+    return {e.replace("_", "-"): {"ate_m": None, "footprint_rmse_m": x, "truth_kind": "footprints"}
+            for e, x in v.items()}
 
 
 def test_verdict_sets_the_best_smoother_against_the_best_filter_and_the_graph_against_each():
@@ -207,12 +209,16 @@ def test_verdict_sets_the_best_smoother_against_the_best_filter_and_the_graph_ag
 
 
 def test_the_ate_median_never_includes_footprint_recordings():
-    from footnav.eval.compare import median_metric
+    from footnav.eval.compare import by_truth, median_metric
 
     comp = _known({"r1": _ate(pns=0.2, ekf=0.1, ekf_rts=0.1, graph=0.05),
                    "f1": _fp(pns=3.0, ekf=2.0, ekf_rts=2.0, graph=1.0)})
     assert median_metric(comp, "graph", "ate_m") == 0.05
     assert median_metric(comp, "graph", "footprint_rmse_m") == 1.0
+    # a motion-capture recording that also has footprints counts as a trajectory recording only
+    comp.runs[0].metrics["footprint_rmse_m"] = 0.01
+    assert median_metric(by_truth(comp, "footprints"), "pns", "footprint_rmse_m") == 3.0
+    assert "Footprint RMSE against measured footprints (1 recording)" in verdict(comp)
 
 
 def test_a_gain_is_always_written_lower_first_with_the_worse_one_as_denominator():
