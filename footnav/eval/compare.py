@@ -369,13 +369,19 @@ def verdict(comp: Comparison) -> str:
     recordings of that kind only, :func:`by_truth`) the best smoother against the best filter (:attr:`Estimator.kind`) and
     the graph against each other estimator, every gain as "A is X % lower than B"
     with X the median over recordings of (B - A)/B."""
+    return " ".join(verdict_parts(comp))
+
+
+def verdict_parts(comp: Comparison) -> list[str]:
+    """:func:`verdict` as one paragraph per kind of truth, then the definition of X."""
     parts = [v for truth, key in PRIMARY_METRICS.items() if (v := verdict_for(by_truth(comp, truth), key))]
     if not parts:
-        return "No estimator has an error on these recordings (no usable truth, or no estimator ran)."
-    text = " ".join(parts)
-    return text + (" (X % lower: the median over recordings of (B - A)/B.)" if "% lower than" in text else "")
+        return ["No estimator has an error on these recordings (no usable truth, or no estimator ran)."]
+    if any("% lower than" in p for p in parts):
+        parts.append("(X % lower: the median over recordings of (B - A)/B.)")
+    return parts
 
 
 __all__ = ["Run", "Comparison", "compare", "pairwise", "median_metric", "verdict", "verdict_for", "best_of_kind",
            "estimator_kind", "scored_recordings", "DEFAULT_ESTIMATORS", "MIN_RECORDINGS_FOR_TESTS",
-           "PRIMARY_METRICS", "METRIC_LABELS", "truth_kind", "by_truth"]
+           "PRIMARY_METRICS", "METRIC_LABELS", "truth_kind", "by_truth", "verdict_parts"]

@@ -378,13 +378,12 @@ def array_plot(rec: Recording, runs: list[Run], names: list[str]) -> Figure | No
     axes = fig.subplots(1, len(panels), squeeze=False)[0]
     for ax, (key, title, data) in zip(axes, panels):
         streams = sorted({s for _, d in data for s in d})
-        bars = [(r, comp_label) for r, d in data
+        bars = [(r, d, comp_label) for r, d in data
                 for comp_label in dict.fromkeys(lbl for v in d.values() for lbl, _ in _components(v, key))]
         w = 0.8 / max(len(bars), 1)
         x = np.arange(len(streams))
         vals_all = []
-        for j, (run, lbl) in enumerate(bars):
-            d = dict(data)[run]
+        for j, (run, d, lbl) in enumerate(bars):
             vals = [dict(_components(d[s], key)).get(lbl, np.nan) if s in d else np.nan for s in streams]
             vals_all += vals
             ax.bar(x + (j - (len(bars) - 1) / 2) * w, vals, w, color=colour(run.estimator, names),
@@ -468,10 +467,15 @@ def summary_plot(comp: Comparison, keys=("ate_m", "footprint_rmse_m")) -> Figure
     """Grouped bars of each error in ``keys`` per recording and estimator: one panel
     per key (trajectory and footprint errors are never put on one axis), a log axis
     when the bars span decades."""
+    from footnav.eval.compare import PRIMARY_METRICS, truth_kind
+
+    truth_of = {v: k for k, v in PRIMARY_METRICS.items()}
     panels = []
     for key in keys:
+        # a key that is a kind of truth's primary error: only recordings of that kind
         recs = [r for r in comp.recordings
-                if any(run.metrics.get(key) is not None for run in comp.ok_runs(r))]
+                if any(run.metrics.get(key) is not None for run in comp.ok_runs(r))
+                and (key not in truth_of or truth_kind(comp, r) == truth_of[key])]
         if recs:
             panels.append((key, recs))
     if not panels:

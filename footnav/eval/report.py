@@ -29,7 +29,7 @@ import numpy as np
 from footnav.errors import FootnavError
 from footnav.eval import figures as F
 from footnav.eval.compare import (METRIC_LABELS, PRIMARY_METRICS, Comparison, by_truth, median_metric, pairwise,
-                                  truth_kind, verdict)
+                                  truth_kind, verdict, verdict_parts)
 from footnav.eval.statistics import gain_text
 from footnav.outputs import atomic_output, check_writable
 
@@ -57,7 +57,7 @@ TRUTH_TITLES = {"trajectory": "Trajectory errors (against dense truth positions)
 _CSS = """
 body{font-family:Georgia,'DejaVu Serif',serif;max-width:1300px;margin:24px auto;padding:0 16px;color:#111}
 h1{font-size:22px;margin-bottom:4px} h2{font-size:18px;border-bottom:1px solid #999;margin-top:32px}
-.meta{color:#555;font-size:13px} .verdict{font-size:16px;background:#f3f3f3;padding:10px 14px;border-left:4px solid #444}
+.meta{color:#555;font-size:13px} .verdict{font-size:16px;background:#f3f3f3;padding:2px 14px;border-left:4px solid #444}
 table{border-collapse:collapse;font-size:13px;margin:10px 0} th,td{border:1px solid #bbb;padding:3px 7px;text-align:right}
 th{background:#eee} td.l,th.l{text-align:left} .fail{color:#a00} .note{color:#555;font-size:13px}
 figure{margin:14px 0;display:inline-block;vertical-align:top} figure img{max-width:100%;border:1px solid #ddd}
@@ -237,7 +237,8 @@ def report_html(comp: Comparison, gait_window: tuple[float, float] | None = None
         "<h1>footnav: estimator comparison</h1>",
         f"<p class='meta'>{len(comp.recordings)} recording(s), estimators: {html.escape(', '.join(names))}; "
         f"created {now}.</p>",
-        f"<p class='verdict' id='verdict'>{html.escape(verdict(comp))}</p>",
+        "<div class='verdict' id='verdict'>" + "".join(f"<p>{html.escape(v)}</p>" for v in verdict_parts(comp))
+        + "</div>",
     ]
     for note in comp.notes:
         parts.append(f"<p class='note'>{html.escape(note)}</p>")

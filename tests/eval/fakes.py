@@ -141,3 +141,29 @@ class CompilingGraph(FakeGraph):
             time.sleep(self.compile_s)
             CompilingGraph.compiled = True
         return super().estimate(rec)
+
+
+@dataclass
+class FakeArrayGraph(FakeGraph):
+    """A smoother of an IMU array: per unit a weight, accel/gyro noise scales, and
+    bias estimates that are the simulator's true mean bias plus a known offset
+    (``bias_offset``, m/s² and rad/s), the truth given as ``true_*`` extras."""
+
+    supports_arrays: ClassVar[bool] = True
+    bias_offset: float = 0.002
+
+    def estimate(self, rec):
+        traj = super().estimate(rec.with_streams(rec.streams[:1]))
+        extras = {"metric": traj.extras["metric"], "stance_cov_index": traj.extras["stance_cov_index"]}
+        kt = traj.extras[f"bias_t/{rec.primary.name}"]
+        units = {u["name"]: u for u in rec.metadata.get("units", [])}
+        for i, s in enumerate(rec.streams):
+            extras[f"unit_weight/{s.name}"] = np.array([0.3 if i < 3 else 0.1])
+            extras[f"noise_scale/{s.name}"] = np.array([1.0, 1.0]) * (5.0 if units[s.name]["degraded"] else 1.0)
+            extras[f"bias_t/{s.name}"] = kt
+            for kind in ("accel", "gyro"):
+                true = np.asarray(units[s.name][kind]["bias_mean"], float)
+                extras[f"{kind}_bias/{s.name}"] = np.tile(true + self.bias_offset, (len(kt), 1))
+                extras[f"{kind}_bias_sigma/{s.name}"] = np.full((len(kt), 3), 1e-3)
+                extras[f"true_{kind}_bias/{s.name}"] = true
+        return dataclasses.replace(traj, extras=extras)

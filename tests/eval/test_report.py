@@ -181,3 +181,92 @@ def test_compare_all_real_estimators_on_real_recordings(tmp_path):
     shot = tmp_path / "report.png"
     render(out / "report.html", shot, tmp_path)
     check_screenshot(shot)
+
+
+def _simulated_array():
+    from footnav.data.simulate import simulate
+
+    return simulate(scenario="corridor", n_imus=4, degraded=1, seed=3, synchronous=True)
+
+
+def test_report_shows_the_array_weights_noise_scales_and_biases_against_truth():
+    from tests.eval.fakes import FakeArrayGraph, FakePNS
+
+    rec = _simulated_array()
+    comp = compare([rec], [FakePNS(), FakeArrayGraph()])
+    page = report_html(comp)
+    check_images(page, [("array", rec.name), ("biases", rec.name)])
+    table = page[page.index('data-table="array"'):]
+    table = table[:table.index("</table>")]
+    units = rec.metadata["units"]
+    for u in units:
+        # one row per unit of the smoother, none for the filter (it has no array extras)
+        row = table[table.index(f'<td class="l">graph</td><td class="l">{u["name"]}</td>'):]
+        row = row[:row.index("</tr>")]
+        assert ("<td>0.1</td>" if u["degraded"] else "<td>0.3</td>") in row
+        assert ("5 (accel), 5 (gyro)" if u["degraded"] else "1 (accel), 1 (gyro)") in row
+        true = np.asarray(u["accel"]["bias_mean"])
+        assert "[" + ", ".join(f"{x:+.4f}" for x in true) + "]" in row
+        # the estimate is truth + 0.002 on each axis: |error| = 0.002 √3
+        assert f"<td>{0.002 * np.sqrt(3):.4f}</td>" in row  # m/s²
+        assert f"<td>{np.degrees(0.002) * np.sqrt(3):.4f}</td>" in row  # deg/s
+    assert '<td class="l">pns</td>' not in table
+
+
+def test_a_filter_without_bias_states_gets_no_bias_panel():
+    from footnav.eval import figures as F
+    from tests.eval.fakes import FakePNS
+
+    rec = walking_recording()
+    comp = compare([rec], [FakePNS()])
+    assert F.bias_plot(rec, comp.ok_runs("walk"), comp.estimators) is None
+    assert "data-missing='biases'" in report_html(comp)
+    # an estimator reporting all-zero biases (bias states switched off) is left out too
+    comp = compare([rec], [FakePNS(), FakeEKF()])
+    ekf = comp.run("walk", "ekf")
+    zero = {k: (np.zeros_like(v) if k.startswith(("accel_bias/", "gyro_bias/")) else v)
+            for k, v in ekf.trajectory.extras.items()}
+    ekf.trajectory = ekf.trajectory.__class__(**{**ekf.trajectory.__dict__, "extras": zero})
+    assert F.bias_plot(rec, comp.ok_runs("walk"), comp.estimators) is None
+
+
+def test_gait_figure_covers_the_whole_recording_or_the_chosen_window_and_shows_every_stance_strip():
+    from footnav.eval import figures as F
+
+    rec = walking_recording()
+    comp = compare([rec], [FakeEKF(), FakeGraph()])
+    fig = F.gait_phase_plot(rec, comp.ok_runs("walk"), comp.estimators)
+    axes = fig.get_axes()
+    assert axes[-1].get_xlim() == pytest.approx((0.0, rec.primary.t[-1] - rec.primary.t[0]))
+    strip = axes[1]
+    assert [t.get_text() for t in strip.get_yticklabels()] == ["truth (vicon)", "ekf", "graph"]
+    # each strip draws one bar per stance of that estimator (40 stances in 40 s)
+    bars = [len(c.get_paths()) for c in strip.collections]
+    assert bars == [40, 40, 40]
+    # the detector statistic spans decades here (1e-3 in stance, 3 in swing): log axis
+    assert axes[2].get_yscale() == "log"
+    fig = F.gait_phase_plot(rec, comp.ok_runs("walk"), comp.estimators, window=(10.0, 20.0))
+    assert fig.get_axes()[-1].get_xlim() == pytest.approx((10.0, 20.0), abs=0.02)
+
+
+def test_cli_compare_takes_a_gait_window(tmp_path, monkeypatch, capsys):
+    from footnav.data import native
+
+    monkeypatch.setitem(REGISTRY, "graph", "tests.eval.fakes:FakeGraph")
+    path = tmp_path / "walk.h5"
+    native.write_recording(walking_recording(), path)
+    assert main(["compare", str(path), "--estimators", "graph", "--gait-window", "5:15",
+                 "--out", str(tmp_path / "o")]) == 0
+    assert main(["compare", str(path), "--estimators", "graph", "--gait-window", "15",
+                 "--out", str(tmp_path / "p")]) == 2
+    assert "START:END" in capsys.readouterr().err
+
+
+def test_log_axis_only_where_the_values_span_decades():
+    from matplotlib.figure import Figure
+
+    from footnav.eval.figures import log_if_decades
+
+    ax = Figure().add_subplot()
+    assert not log_if_decades(ax, [0.04, 0.07, 0.2]) and ax.get_yscale() == "linear"
+    assert log_if_decades(ax, [0.04, 0.07, 7.6]) and ax.get_yscale() == "log"
