@@ -287,7 +287,7 @@ def test_accel_rotation_setting_is_checked_and_changes_the_solution():
 
 
 def test_fill_missed_stances_finds_a_busy_stance_in_a_double_swing():
-    from footnav.estimators.graph.stance import fill_missed_stances
+    from footnav.detectors.stance_pipeline import fill_missed_stances
 
     stat = np.full(1000, 1000.0)
     starts = np.arange(50, 1000, 100)
@@ -308,7 +308,7 @@ def test_fill_missed_stances_finds_a_busy_stance_in_a_double_swing():
 def test_fill_missed_stances_leaves_a_slow_movement_alone():
     """A long swing whose statistic stays low throughout is slow motion (a crawl,
     a dragged foot), not a missed stance: re-detecting it would flag it all."""
-    from footnav.estimators.graph.stance import fill_missed_stances
+    from footnav.detectors.stance_pipeline import fill_missed_stances
 
     stat = np.full(1000, 1000.0)
     starts = np.arange(50, 1000, 100)
@@ -330,7 +330,7 @@ def test_fill_missed_stances_leaves_a_slow_movement_alone():
     assert np.all(fill_missed_stances(stat < 10.0, stat, 10.0, gap_ratio=1.5, max_fraction=1.0)[slow])
 
 def test_typical_swing_is_the_swing_a_typical_sample_is_in():
-    from footnav.estimators.graph.stance import typical_swing
+    from footnav.detectors.stance_pipeline import typical_swing
 
     # three 60-sample swings, then a slow stretch that chatters: eight 1-sample swings
     st = [[0, 40], [100, 140], [200, 240], [300, 340]]
@@ -344,7 +344,7 @@ def test_typical_swing_is_the_swing_a_typical_sample_is_in():
 
 
 def test_protect_stances_keeps_a_real_stance_and_drops_a_false_one():
-    from footnav.estimators.graph.stance import protect_stances
+    from footnav.detectors.stance_pipeline import protect_stances
 
     # stances 0..4 with 60-sample swings; stance 2 a real one (40 samples),
     # and a variant where stance 2 is a 4-sample fragment inside a swing

@@ -9,7 +9,7 @@ from footnav.data.model import intervals
 from footnav.detectors.labels import GivenStance, LabelDetector
 from footnav.errors import ConfigError, DataError
 from footnav.estimators.graph import GraphSmoother
-from footnav.estimators.graph.stance import merge_short_swings
+from footnav.detectors.stance_pipeline import merge_short_swings
 from footnav.estimators.graph.stance_selection import HeldOutStanceSelection
 from footnav.rotations import euler_to_quat
 from tests.conftest import require_dataset

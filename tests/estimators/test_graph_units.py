@@ -8,6 +8,7 @@ import pytest
 from footnav.errors import ConfigError
 from footnav.estimators.graph import GraphSmoother
 from footnav.estimators.graph.bias_init import stance_bias
+from footnav.estimators.graph.problem import imu_noise, resolve_sensor_model
 from footnav.estimators.graph.unit_noise import noise_scales, unit_models
 from footnav.rotations import euler_to_quat
 from tests.conftest import require_dataset
@@ -116,7 +117,8 @@ def test_noise_scales_single_out_the_noisy_unit_wherever_it_is():
 def test_unit_models_scale_densities_and_centre_priors():
     rec, _, gb = _array([1, 2])
     stance = rec.truth.zero_velocity["truth"]
-    base = GraphSmoother(sensor="yei-3space")._noise(rec)
+    est = GraphSmoother(sensor="yei-3space")
+    base = imu_noise(est, resolve_sensor_model(est.sensor, rec))
     units = unit_models(rec.streams, stance, G, base)
     assert units[0].noise.gyro_density == base.gyro_density and units[0].noise.accel_bias_rw == base.accel_bias_rw
     kg, ka = units[1].scale

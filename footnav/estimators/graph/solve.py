@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import gtsam
 import numpy as np
 
 from footnav.errors import EstimationError
+from footnav.estimators.graph.builder import V
 
 #: relative error decrease at which Levenberg-Marquardt stops (the solution then
 #: moves by far less than its uncertainty; measured on pyshoe-vicon)
@@ -71,3 +74,46 @@ def batch_marginals(graph, result, name: str) -> gtsam.Marginals:
             f"graph: covariance of {name!r} is indeterminate ({type(exc).__name__}); "
             "some state is unconstrained, e.g. no stance in part of the walk"
         ) from None
+
+
+@dataclass
+class Solution:
+    """A solved problem: ``result`` (gtsam.Values), ``marginals`` (or None),
+    Levenberg-Marquardt ``iterations`` in all rounds, ``final_error`` (½ Σ whitened
+    residual²) and ``rejected`` (sorted keyframe positions whose ZUPT was dropped)."""
+
+    result: gtsam.Values
+    marginals: gtsam.Marginals | None
+    iterations: int
+    final_error: float
+    rejected: np.ndarray
+
+
+def solve_with_rejection(problem, name: str, max_iterations: int, rejection=None,
+                         compute_covariance: bool = True) -> Solution:
+    """Solve; with ``rejection`` (an object with ``rounds`` and
+    ``select(normalised_speed, active, stance_id, stances) -> drop``, e.g.
+    :class:`~footnav.detectors.stance_pipeline.StanceRejection`) drop the ZUPTs it
+    selects from the solved speed over σ (stance flags on a moving foot: the IMU
+    factors contradict them) and solve again from the previous solution, up to
+    ``rounds`` times. Then the marginals of the final solution."""
+    graph = problem.graph
+    kfs = problem.keyframes
+    result, iterations, final_error = solve_batch(graph, problem.values, name, max_iterations)
+    sig = problem.stance_model.zupt_sigma
+    active = dict(problem.zupt_factor)
+    rejected: list[int] = []
+    for _ in range(rejection.rounds if rejection is not None else 0):
+        z = {k: np.linalg.norm(result.atVector(V(k))) / sig[k] for k in active}
+        drop = rejection.select(z, active, kfs.stance_id, kfs.stances)
+        if not drop:
+            break
+        if len(drop) == len(active):
+            raise EstimationError(f"graph: every zero-velocity keyframe of {name!r} contradicts the IMU")
+        for k in drop:
+            graph.remove(active.pop(k))
+        rejected += drop
+        result, its, final_error = solve_batch(graph, result, name, max_iterations)
+        iterations += its
+    marginals = batch_marginals(graph, result, name) if compute_covariance else None
+    return Solution(result, marginals, iterations, final_error, np.array(sorted(rejected), dtype=np.int64))

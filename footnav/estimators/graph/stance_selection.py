@@ -62,7 +62,8 @@ from footnav.data.model import intervals
 from footnav.detectors.inertial import SHOE
 from footnav.detectors.labels import GivenStance
 from footnav.errors import ConfigError, EstimationError
-from footnav.estimators.graph.stance import merge_short_swings, moving_mean
+from footnav.detectors.stance_pipeline import merge_short_swings
+from footnav.estimators.graph.stance import moving_mean
 
 
 @dataclass

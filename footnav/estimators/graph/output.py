@@ -1,0 +1,111 @@
+"""The smoother's output: per-sample states, biases and marginals from a solved
+:class:`~footnav.estimators.graph.problem.GraphProblem`.
+
+Per-sample states come from the keyframes by strapdown integration of the
+primary stream (:func:`~footnav.estimators.graph.reconstruct.per_sample_states`);
+biases are reported at the middle keyframe of each stance (at most
+:data:`MAX_BIAS_REPORTS` of them, evenly spread: biases drift slowly and their
+marginals are the costly part of the output), position covariances at every
+stance and interpolated between them.
+"""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+
+from footnav.data.model import Trajectory
+from footnav.errors import EstimationError
+from footnav.estimators.graph.builder import B, X
+from footnav.estimators.graph.problem import GraphProblem
+from footnav.estimators.graph.reconstruct import interpolate_covariances, per_sample_states
+from footnav.rotations import matrix_to_quat
+
+#: most stances at which biases (and their marginal sigmas) are reported
+MAX_BIAS_REPORTS = 64
+
+#: a solved speed above this (m/s) anywhere means the solve diverged
+DIVERGED_SPEED = 50.0
+
+
+def report_keyframes(kfs) -> tuple[np.ndarray, np.ndarray]:
+    """Keyframe positions reported: ``rep`` (the first and each stance's middle
+    keyframe) and ``rep_b`` (at most :data:`MAX_BIAS_REPORTS` of them, for biases)."""
+    sids = kfs.stance_id
+    rep = [0]
+    for sid in range(len(kfs.stances)):
+        pos = np.flatnonzero(sids == sid)
+        if len(pos):
+            rep.append(int(pos[len(pos) // 2]))
+    rep = np.unique(np.array(rep, dtype=np.int64))
+    rep_b = np.unique(rep[np.round(np.linspace(0, len(rep) - 1, min(len(rep), MAX_BIAS_REPORTS))).astype(int)])
+    return rep, rep_b
+
+
+def trajectory_from(problem: GraphProblem, result, marginals, name: str, estimator: str, settings: dict) -> Trajectory:
+    """The :class:`~footnav.data.model.Trajectory` of a solved problem, on the
+    primary stream's own stamps."""
+    kfs, streams = problem.keyframes, problem.streams
+    K = kfs.n
+    poses = gtsam.utilities.extractPose3(result)  # rows ordered by key: x0 … x(K-1)
+    R_nb = poses[:, :9].reshape(K, 3, 3)
+    p_b = poses[:, 9:].copy()
+    v_b = gtsam.utilities.extractVectors(result, "v")
+    bo = problem.bias_of
+    biases = []
+    for si in range(len(streams)):
+        per_key = np.array([result.atConstantBias(B(si, b)).vector() for b in range(problem.n_bias)])
+        biases.append(per_key[bo])
+    if np.any(~np.isfinite(p_b)) or np.max(np.abs(v_b)) > DIVERGED_SPEED:
+        raise EstimationError(
+            f"graph: the solve for {name!r} diverged (velocity {np.max(np.abs(v_b)):.1f} m/s); "
+            "check the detector threshold and the sensor units"
+        )
+    prim = streams[0]
+    Rb, vb, pb = per_sample_states(problem.t, prim.gyro, prim.accel, kfs.index, R_nb, v_b, p_b, biases[0][:, 3:],
+                                   biases[0][:, :3], problem.R_bs[0], problem.levers[0], problem.gravity)
+    pb = pb - pb[0].copy()
+    extras: dict[str, np.ndarray] = {}
+    rep, rep_b = report_keyframes(kfs)
+    for si, s in enumerate(streams):
+        extras[f"accel_bias/{s.name}"] = biases[si][rep_b, :3]
+        extras[f"gyro_bias/{s.name}"] = biases[si][rep_b, 3:]
+        extras[f"bias_t/{s.name}"] = prim.t[kfs.index[rep_b]]
+    position_cov = None
+    if marginals is not None:
+        try:
+            position_cov = _marginals(problem, R_nb, rep, rep_b, marginals, extras)
+        except RuntimeError as exc:
+            raise EstimationError(
+                f"graph: covariance of {name!r} is indeterminate ({type(exc).__name__}); "
+                "some state is poorly constrained (set compute_covariance=False to skip the marginals)"
+            ) from None
+    return Trajectory(t=prim.t, position=pb, velocity=vb, attitude=matrix_to_quat(Rb), stance=problem.stance,
+                      position_cov=position_cov, estimator=estimator, settings=settings, extras=extras)
+
+
+def _marginals(problem: GraphProblem, R_nb, rep, rep_b, marginals, extras) -> np.ndarray:
+    """Marginal position covariance (NED) at the report keyframes, interpolated to
+    every sample, and the bias sigmas; fills ``extras``."""
+    kfs = problem.keyframes
+    covs = []
+    for k in rep:
+        C = marginals.marginalCovariance(X(int(k)))[3:, 3:]
+        covs.append(R_nb[k] @ C @ R_nb[k].T)
+    idx = kfs.index[rep]
+    position_cov = interpolate_covariances(len(problem.t), idx, np.array(covs))
+    extras["stance_cov_index"] = idx.astype(float)
+    bo = problem.bias_of
+    for si, s in enumerate(problem.streams):
+        cache: dict[int, np.ndarray] = {}
+        for k in rep_b:
+            b = int(bo[k])
+            if b not in cache:
+                cache[b] = np.sqrt(np.diag(marginals.marginalCovariance(B(si, b))))
+        sig = np.array([cache[int(bo[k])] for k in rep_b])
+        extras[f"accel_bias_sigma/{s.name}"] = sig[:, :3]
+        extras[f"gyro_bias_sigma/{s.name}"] = sig[:, 3:]
+    return position_cov
+
+
+__all__ = ["MAX_BIAS_REPORTS", "report_keyframes", "trajectory_from"]

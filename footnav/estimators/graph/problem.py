@@ -1,0 +1,253 @@
+"""The smoother's factor graph for one walk, as one typed object (:class:`GraphProblem`).
+
+:func:`build_problem` turns the prepared inputs (time-aligned streams, stance
+flags, keyframes, gravity, noise) into the initial values and the factors
+(:mod:`~footnav.estimators.graph.builder` for the factor primitives):
+
+1. initial states: each unit's stance bias estimate removed from the primary
+   stream, ZUPT-reset dead reckoning (:mod:`~footnav.estimators.graph.initialise`),
+   turned onto the magnetic headings when they are used;
+2. preintegration per unit and keyframe interval; intervals holding a gyro sample
+   beyond the trust limit are preintegrated again with the affected axes loosened
+   (:mod:`~footnav.estimators.graph.gyro_limit`);
+3. factors: IMU, bias chain (or per-keyframe biases), bias priors, gauge, ZUPT and
+   no-motion (:mod:`~footnav.estimators.graph.stance`), magnetic heading.
+
+The solvers (:mod:`~footnav.estimators.graph.solve`) and the output
+(:mod:`~footnav.estimators.graph.output`) read only the problem.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import time
+from dataclasses import dataclass, field
+
+import gtsam
+import numpy as np
+
+from footnav.estimators.graph import builder
+from footnav.estimators.graph.builder import B, V, X, ImuNoise
+from footnav.estimators.graph.gyro_limit import loosen_beyond_limit
+from footnav.estimators.graph.heading import add_heading_factors, magnetic_headings, rotate_about_vertical
+from footnav.estimators.graph.initialise import initial_states
+from footnav.estimators.graph.keyframes import Keyframes
+from footnav.estimators.graph.stance import StanceModel, stance_model
+from footnav.estimators.graph.unit_noise import UnitModel, unit_models
+from footnav.factors.yaw import yaw_free_pose_prior_noise
+from footnav.rotations import quat_to_matrix
+from footnav.sensors import SENSOR_MODELS, ImuNoiseModel, sensor_model
+
+#: smallest bias change allowed between gait cycles (accel m/s², gyro rad/s), 1 σ
+BIAS_STEP_FLOOR = (1e-4, 1e-5)
+
+
+@dataclass
+class GraphProblem:
+    """A walk's factor graph and what the solvers and the output need beside it.
+
+    Attributes
+    ----------
+    graph, values: the factors and the initial values (keys ``X(k)``, ``V(k)``,
+        ``B(s, b)``, :mod:`~footnav.estimators.graph.builder`).
+    keyframes: the keyframe layout (sample indices, stance membership).
+    streams: the time-aligned streams, primary first (as preintegrated).
+    t: (N,) s from the first sample.
+    stance: (N,) bool, the stance flags the keyframes were placed from.
+    gravity: m/s².
+    bias_of: (K,) bias key index of each keyframe.
+    stance_model: ZUPT sigmas and no-motion pairs.
+    zupt_factor: keyframe position → index of its ZUPT factor in ``graph``.
+    R_bs, levers: per stream, mounting rotation (body ← sensor) and lever arm (m).
+    units: per stream, the bias and noise model used.
+    loosened_intervals: IMU factors loosened beyond the gyro trust limit.
+    heading_factors: magnetic heading factors added.
+    """
+
+    graph: gtsam.NonlinearFactorGraph
+    values: gtsam.Values
+    keyframes: Keyframes
+    streams: list
+    t: np.ndarray
+    stance: np.ndarray
+    gravity: float
+    bias_of: np.ndarray
+    stance_model: StanceModel
+    zupt_factor: dict[int, int]
+    R_bs: list[np.ndarray]
+    levers: list[np.ndarray]
+    units: list[UnitModel] = field(default_factory=list)
+    loosened_intervals: int = 0
+    heading_factors: int = 0
+
+    @property
+    def n_bias(self) -> int:
+        return int(self.bias_of[-1]) + 1
+
+
+def resolve_sensor_model(name: str, recording) -> ImuNoiseModel:
+    """The sensor model ``name``; ``"auto"``: the recording's ``sensor_model``
+    metadata when it is a known model, else ``"generic-mems"``."""
+    if name == "auto":
+        name = str(recording.metadata.get("sensor_model", "generic-mems"))
+        if name not in SENSOR_MODELS:
+            name = "generic-mems"
+    return sensor_model(name)
+
+
+def imu_noise(cfg, model: ImuNoiseModel) -> ImuNoise:
+    """The factors' noise from the smoother's settings ``cfg`` and the sensor
+    model: white-noise densities never below the sensor's own, bias priors and
+    random walks scaled from the sensor's."""
+    return ImuNoise(
+        gyro_density=max(cfg.gyro_noise, model.gyro_arw),
+        accel_density=max(cfg.accel_noise, model.accel_vrw),
+        gyro_bias_rw=model.gyro_bias_rw * cfg.bias_rw_scale,
+        accel_bias_rw=model.accel_bias_rw * cfg.bias_rw_scale,
+        gyro_bias_sigma=model.gyro_bias_sigma * cfg.bias_prior_scale,
+        accel_bias_sigma=model.accel_bias_sigma * cfg.bias_prior_scale,
+        integration_sigma=cfg.integration_sigma,
+    )
+
+
+def bias_index(kfs: Keyframes, bias_chain: str) -> np.ndarray:
+    """(K,) bias key index of each keyframe: the keyframe itself
+    (``bias_chain="keyframe"``), or its gait cycle (cycles start at stance starts)."""
+    if bias_chain == "keyframe":
+        return np.arange(kfs.n)
+    starts = kfs.stances[:, 0]
+    return np.searchsorted(starts, kfs.index, side="right").astype(np.int64)
+
+
+def _loosened_interval(axis_scale, i, *, noise, gravity, body_P_sensor, combined, backend, t, stream, idx):
+    """Interval ``i``'s measurement preintegrated again from its own samples with the
+    gyro density multiplied per axis by ``axis_scale``."""
+    p = builder.preintegration_params(noise, gravity, body_P_sensor, combined, gyro_axis_scale=axis_scale)
+    a, b = int(idx[i]), int(idx[i + 1]) + 1  # this interval's samples only
+    return builder.preintegrate(p, backend, t[a:b], stream.gyro[a:b], stream.accel[a:b], [0, b - a - 1],
+                                combined=combined)[0]
+
+
+def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuNoise, timing: dict,
+                  gyro_limit: float | None = None, gyro_limit_scale: float = 50.0) -> GraphProblem:
+    """The factor graph of one walk. ``cfg`` carries the model settings (a
+    :class:`~footnav.estimators.graph.GraphSmoother`); ``timing`` receives the
+    seconds spent in ``initialise``, ``preintegration`` and ``build``."""
+    t0 = time.perf_counter()
+    prim = streams[0]
+    R_bs = [quat_to_matrix(s.mounting) for s in streams]
+    levers = [np.asarray(s.lever_arm, float) for s in streams]
+    idx = kfs.index
+    units = unit_models(streams, stance, g, noise, cfg.per_unit_noise, cfg.bias_init)
+    prim_c = dataclasses.replace(prim, gyro=prim.gyro - units[0].bias[3:], accel=prim.accel - units[0].bias[:3])
+    R_nb, p_b, v_b = initial_states(prim_c, t, stance, g, R_bs[0], levers[0], cfg.initial_yaw, idx)
+    headings = None
+    if cfg.use_magnetometer:
+        headings = magnetic_headings(prim, kfs, R_nb, cfg.declination, cfg.mag_sigma)
+    if headings is not None:
+        R_nb, p_b, v_b = rotate_about_vertical(headings[1], R_nb, p_b, v_b)
+    timing["initialise"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    combined = cfg.bias_chain == "keyframe"
+    pims, loosened = _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, cfg.backend,
+                                       gyro_limit, gyro_limit_scale)
+    timing["preintegration"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    graph = gtsam.NonlinearFactorGraph()
+    values = gtsam.Values()
+    bias_of = bias_index(kfs, cfg.bias_chain)
+    n_bias = int(bias_of[-1]) + 1
+    for k in range(kfs.n):
+        values.insert(X(k), gtsam.Pose3(gtsam.Rot3(R_nb[k]), p_b[k]))
+        values.insert(V(k), v_b[k].copy())
+    for si in range(len(streams)):
+        for b in range(n_bias):
+            values.insert(B(si, b), gtsam.imuBias.ConstantBias(units[si].bias[:3], units[si].bias[3:]))
+    for si in range(len(streams)):
+        _add_imu_and_bias_factors(graph, cfg.backend, combined, si, pims[si], units[si], kfs, bias_of, t)
+    _add_gauge(graph, R_nb[0], p_b[0], v_b[0], yaw_free=headings is not None)
+    sm = stance_model(kfs, prim.gyro, prim.accel, g, cfg.zupt_sigma, cfg.zupt_lever, cfg.still_gyro, cfg.still_accel,
+                      max(1, int(round(0.5 * cfg.stance_dt / max(np.median(np.diff(t)), 1e-6)))))
+    zupt_factor = _add_stance_factors(graph, kfs, sm, cfg.zupt_huber, cfg.still_sigma_rot, cfg.still_sigma_pos)
+    heading_factors = 0
+    if headings is not None:
+        heading_factors = add_heading_factors(graph, values, kfs, headings[0])
+    timing["build"] = time.perf_counter() - t0
+    return GraphProblem(graph=graph, values=values, keyframes=kfs, streams=list(streams), t=t, stance=stance,
+                        gravity=g, bias_of=bias_of, stance_model=sm, zupt_factor=zupt_factor, R_bs=R_bs,
+                        levers=levers, units=units, loosened_intervals=loosened, heading_factors=heading_factors)
+
+
+def _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, backend, gyro_limit, scale):
+    """Per stream, one preintegrated measurement per keyframe interval, and how
+    many intervals were loosened beyond ``gyro_limit`` (rad/s, None: none)."""
+    pims, loosened = [], 0
+    for si, s in enumerate(streams):
+        bps = None
+        if not (np.allclose(s.mounting, [1, 0, 0, 0]) and not np.any(s.lever_arm)):
+            bps = gtsam.Pose3(gtsam.Rot3(R_bs[si]), levers[si])
+        params = builder.preintegration_params(units[si].noise, g, bps, combined)
+        pims.append(builder.preintegrate(params, backend, t, s.gyro, s.accel, idx, combined=combined))
+        if gyro_limit is not None:
+            loose = functools.partial(_loosened_interval, noise=units[si].noise, gravity=g, body_P_sensor=bps,
+                                      combined=combined, backend=backend, t=t, stream=s, idx=idx)
+            loosened += loosen_beyond_limit(pims[-1], s.gyro, idx, gyro_limit, scale, loose)
+    return pims, loosened
+
+
+def _add_imu_and_bias_factors(graph, backend, combined, si, pims, unit, kfs, bias_of, t) -> None:
+    """Stream ``si``'s IMU factors, its bias chain between gait cycles (unless the
+    bias is per keyframe, inside the combined factors) and its turn-on bias prior."""
+    noise = unit.noise
+    if combined:
+        for k in range(kfs.n - 1):
+            graph.add(builder.imu_factor(backend, k, k + 1, si, pims[k]))
+    else:
+        n_bias = int(bias_of[-1]) + 1
+        for k in range(kfs.n - 1):
+            graph.add(builder.imu_factor_shared_bias(backend, k, k + 1, si, int(bias_of[k]), pims[k]))
+        starts = np.searchsorted(bias_of, np.arange(n_bias))
+        tb = t[kfs.index[starts]]
+        rw = np.r_[np.full(3, noise.accel_bias_rw), np.full(3, noise.gyro_bias_rw)]
+        floor = np.r_[np.full(3, BIAS_STEP_FLOOR[0]), np.full(3, BIAS_STEP_FLOOR[1])]
+        for b in range(n_bias - 1):
+            dtb = max(float(tb[b + 1] - tb[b]), 1e-3)
+            # floored: a navigation-grade random walk over a short cycle makes the
+            # information ~1e12 and the marginals numerically indeterminate
+            sig = np.maximum(rw * np.sqrt(dtb), floor)
+            graph.add(gtsam.BetweenFactorConstantBias(B(si, b), B(si, b + 1), gtsam.imuBias.ConstantBias(),
+                                                      gtsam.noiseModel.Diagonal.Sigmas(sig)))
+    b0 = gtsam.imuBias.ConstantBias(unit.bias[:3], unit.bias[3:])
+    graph.add(gtsam.PriorFactorConstantBias(B(si, 0), b0, gtsam.noiseModel.Gaussian.Covariance(unit.bias_cov)))
+
+
+def _add_gauge(graph, R0, p0, v0, yaw_free: bool) -> None:
+    """Gauge on the first pose: tilt loose (gravity observes it), position fixed,
+    yaw fixed unless the magnetometer gives the heading; a loose first velocity."""
+    if yaw_free:
+        gauge_nm = yaw_free_pose_prior_noise(R0, 0.05, 1e-3)
+    else:
+        gauge_nm = gtsam.noiseModel.Diagonal.Sigmas(np.array([0.05, 0.05, 1e-3, 1e-3, 1e-3, 1e-3]))
+    graph.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(gtsam.Rot3(R0), p0), gauge_nm))
+    graph.add(gtsam.PriorFactorVector(V(0), v0.copy(), gtsam.noiseModel.Isotropic.Sigma(3, 1.0)))
+
+
+def _add_stance_factors(graph, kfs: Keyframes, sm: StanceModel, huber_k, sigma_rot, sigma_pos) -> dict[int, int]:
+    """ZUPT factors on stance keyframes and no-motion factors over still runs;
+    returns keyframe position → ZUPT factor index (rejection removes by index)."""
+    zero = np.zeros(3)
+    zupt_factor = {}
+    for k in np.flatnonzero(kfs.in_stance):
+        nm = builder.huber(gtsam.noiseModel.Isotropic.Sigma(3, float(sm.zupt_sigma[k])), huber_k)
+        zupt_factor[int(k)] = graph.size()
+        graph.add(gtsam.PriorFactorVector(V(int(k)), zero, nm))
+    still_nm = gtsam.noiseModel.Diagonal.Sigmas(np.r_[np.full(3, sigma_rot), np.full(3, sigma_pos)])
+    for a, b in sm.still_pairs:
+        graph.add(gtsam.BetweenFactorPose3(X(int(a)), X(int(b)), gtsam.Pose3(), still_nm))
+    return zupt_factor
+
+
+__all__ = ["BIAS_STEP_FLOOR", "GraphProblem", "bias_index", "build_problem", "imu_noise", "resolve_sensor_model"]
