@@ -13,7 +13,30 @@ import copy
 import dataclasses
 from typing import Any
 
+import numpy as np
+
 from footnav.errors import ConfigError
+
+
+_TRUE = ("true", "yes", "on", "1")
+_FALSE = ("false", "no", "off", "0")
+
+
+def parse_bool(value: Any, setting: str) -> bool:
+    """A boolean setting from a bool, 0/1, or text true/false/yes/no/on/off/1/0
+    (any case); anything else is a one-line :class:`ConfigError` naming the
+    setting and the value (never ``bool("False")``, which is True)."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)) and value in (0, 1):
+        return bool(value)
+    if isinstance(value, str):
+        low = value.strip().lower()
+        if low in _TRUE:
+            return True
+        if low in _FALSE:
+            return False
+    raise ConfigError(f"setting {setting!r} is a boolean (true/false, yes/no, on/off, 1/0), got {value!r}")
 
 
 class Algorithm:
@@ -34,7 +57,8 @@ class Algorithm:
     def set_params(self, **params: Any):
         """Set parameters in place (``a__b=v`` sets ``b`` of parameter object ``a``);
         unknown names raise :class:`ConfigError`. Returns ``self``."""
-        names = {f.name for f in dataclasses.fields(self) if f.init}  # type: ignore[arg-type]
+        fields = {f.name: f for f in dataclasses.fields(self) if f.init}  # type: ignore[arg-type]
+        names = set(fields)
         for key, value in params.items():
             head, _, rest = key.partition("__")
             if head not in names:
@@ -47,6 +71,8 @@ class Algorithm:
                     raise ConfigError(f"setting {head!r} of {type(self).__name__} has no sub-settings")
                 inner.set_params(**{rest: value})
             else:
+                if isinstance(value, str) and fields[head].type in (bool, "bool"):
+                    value = parse_bool(value, f"{type(self).__name__}.{head}")  # "False" must not mean True
                 setattr(self, head, value)
         validate = getattr(self, "__post_init__", None)
         if validate is not None:
@@ -82,3 +108,55 @@ def as_parameter_object(value, cls, owner: str, setting: str):
             known = sorted(f.name for f in dataclasses.fields(cls))
             raise ConfigError(f"{owner}: {setting} takes {known}, got {sorted(params)}") from None
     raise ConfigError(f"{owner}: {setting} must be true, false, a dict of settings or a {cls.__name__}, got {value!r}")
+
+
+class Registry(dict):
+    """Name → plug-in, the one registry mechanism (estimators, detectors, readers,
+    fusions, sensor models).
+
+    A dict whose values are the registered objects or lazy ``"module:attr"``
+    references, resolved by :meth:`load` on first use so that listing names never
+    imports gtsam or numba. ``kind`` names the plug-in kind in errors;
+    ``unavailable`` is raised (a :class:`ConfigError` subclass) when a registered
+    module of footnav is missing from this build.
+    """
+
+    def __init__(self, kind: str, entries: dict | None = None, unavailable: type[ConfigError] = ConfigError):
+        super().__init__(entries or {})
+        self.kind = kind
+        self.unavailable = unavailable
+
+    def register(self, name: str, target: Any = None):
+        """Register ``target`` (object or ``"module:attr"``) under ``name``; without
+        ``target`` a decorator. Returns ``target``."""
+        if target is None:
+            return lambda obj: self.register(name, obj)
+        self[name] = target
+        return target
+
+    def load(self, name: str) -> Any:
+        """The registered object (a lazy reference imported now); an unknown name is
+        a :class:`ConfigError` listing the known ones."""
+        if name not in self:
+            raise ConfigError(f"unknown {self.kind} {name!r}; choose from {', '.join(self)}")
+        entry = self[name]
+        if not isinstance(entry, str):
+            return entry
+        import importlib
+
+        module, _, attr = entry.partition(":")
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as exc:
+            if exc.name and exc.name.split(".")[0] == "footnav":
+                raise self.unavailable(f"{self.kind} {name!r} is not available in this build") from None
+            raise
+        return getattr(mod, attr)
+
+    def create(self, name: str, **params: Any):
+        """An instance of the class registered under ``name`` with ``params`` set
+        (:meth:`Algorithm.set_params`, so unknown settings fail here)."""
+        obj = self.load(name)()
+        if params:
+            obj.set_params(**params)
+        return obj

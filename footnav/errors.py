@@ -75,3 +75,8 @@ class EstimationError(FootnavError):
 
 class ConfigError(FootnavError):
     """An estimator or command setting is unknown or has an invalid value."""
+
+
+class EstimatorUnavailable(ConfigError):
+    """A registered estimator is not part of this build (its module is missing).
+    Commands that run several estimators skip it with a note instead of failing."""

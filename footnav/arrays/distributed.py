@@ -4,7 +4,7 @@ distributed-sensor experiments).
 
 Each chosen unit's own attitude ``q_u(t)`` (sensor → NED) comes from an attitude
 estimator run on that unit alone (default: the thesis's PNS complementary filter,
-``footnav.estimators.make_estimator("pns")``, whose trajectory attitude is used).
+``footnav.registry.ESTIMATORS.create("pns")``, whose trajectory attitude is used).
 Its measurement is rotated into NED, ``x_n = R(q_u) x_u``, and then expressed in the
 gyro unit's frame so that any single-IMU estimator can run on the result:
 
@@ -57,10 +57,10 @@ class DistributedIMU(Fusion):
         raise ConfigError(f"distributed IMU: {what}_from={key!r} is not a stream of the recording (streams: {names})")
 
     def _attitude(self, rec: Recording, i: int) -> np.ndarray:
-        from footnav.estimators import make_estimator
+        from footnav.registry import ESTIMATORS  # by name: arrays sit below the estimators
 
         single = dataclasses.replace(rec, streams=(rec.streams[i],))
-        return make_estimator(self.attitude, **self.attitude_settings).estimate(single).attitude
+        return ESTIMATORS.create(self.attitude, **self.attitude_settings).estimate(single).attitude
 
     def fuse(self, recording: Recording) -> Recording:
         require_common_time_base(recording)

@@ -51,6 +51,7 @@ import numpy as np
 from footnav.base import Algorithm
 from footnav.data.model import ImuStream, Recording, intervals
 from footnav.errors import ConfigError, DataError
+from footnav.registry import FUSIONS  # name → strategy class, lazily
 from footnav.rotations import IDENTITY, quat_to_matrix
 from footnav.sensors import G0
 
@@ -288,23 +289,10 @@ class RobustFusion(WeightedFusion):
         return np.repeat(factor, w, axis=1)[:, :N]
 
 
-FUSIONS: dict[str, type[Fusion]] = {"average": AverageFusion, "weighted": WeightedFusion, "robust": RobustFusion}
-
-
 def make_fusion(name: str, **params) -> Fusion:
     """A fusion strategy by name (``average``, ``weighted``, ``robust``,
     ``distributed``), optionally with settings."""
-    if name == "distributed":
-        from footnav.arrays.distributed import DistributedIMU
-
-        obj: Fusion = DistributedIMU()
-    elif name in FUSIONS:
-        obj = FUSIONS[name]()
-    else:
-        raise ConfigError(f"unknown fusion {name!r}; choose from {', '.join([*FUSIONS, 'distributed'])}")
-    if params:
-        obj.set_params(**params)
-    return obj
+    return FUSIONS.create(name, **params)
 
 
 __all__ = ["AverageFusion", "BodyArray", "FUSIONS", "Fusion", "RobustFusion", "WeightedFusion", "body_array",

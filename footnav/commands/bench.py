@@ -7,17 +7,22 @@ progress bar on stderr. Writes ``OUT/tasks/<key>.json`` per task (atomically),
 ``OUT/results.csv`` (one row per recording × estimator: metrics of
 :func:`footnav.eval.metrics.evaluate`, runtime) and ``OUT/summary.md`` (median and
 interquartile range per estimator per dataset). Running again into the same ``OUT``
-resumes: finished tasks are not redone (``--force`` reruns them).
+resumes: finished tasks are not redone (``--force`` reruns them); a task is
+finished only for the same recording content, reader options, settings and footnav
+version. Settings use the run-spec syntax of every command
+(:mod:`footnav.pipeline`): ``--set EST:KEY=VALUE`` for one estimator, ``--set
+KEY=VALUE`` for every estimator that has ``KEY``, ``--preset``, ``--detector``,
+``--threshold``, ``--fusion``. Exit status 1 (with how many) when any task failed.
 """
 
 from __future__ import annotations
-
-from footnav.commands.common import parse_settings
 
 DEFAULT_ESTIMATORS = "pns,ekf,ekf-rts,graph"
 
 
 def register(sub) -> None:
+    from footnav.pipeline import add_spec_args
+
     p = sub.add_parser("bench", help="run every recording of a folder through every estimator on Dask")
     p.add_argument("dir", metavar="DIR", help="folder of recordings")
     p.add_argument("--out", required=True, metavar="OUT", help="bench folder (created; reused to resume)")
@@ -26,39 +31,26 @@ def register(sub) -> None:
     p.add_argument("--format", default=None, help="input format (default: auto-detect each file)")
     p.add_argument("--workers", type=int, default=2, help="local Dask worker processes (default 2)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="use an existing Dask scheduler instead")
-    p.add_argument("--set", action="append", metavar="EST:KEY=VALUE",
-                   help="estimator setting override, e.g. pns:detector.threshold=0.4 (repeatable)")
+    add_spec_args(p, multi=True)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--force", action="store_true", help="rerun finished tasks; use a non-bench folder")
     p.set_defaults(func=run)
 
 
-def _settings(items: list[str] | None) -> dict[str, dict]:
-    from footnav.errors import ConfigError
-
-    out: dict[str, dict] = {}
-    for item in items or []:
-        est, sep, rest = item.partition(":")
-        if not sep or not est:
-            raise ConfigError(f"--set expects ESTIMATOR:KEY=VALUE, got {item!r}")
-        out.setdefault(est.strip(), {}).update(parse_settings([rest]))
-    return out
-
-
 def run(args) -> int:
+    import sys
+
     from footnav.errors import ConfigError
     from footnav.eval.batch import check_out_dir, find_recordings, plan_tasks, run_bench
+    from footnav.pipeline import specs_from_args
 
     names = [n.strip() for n in args.estimators.split(",") if n.strip()]
     if not names:
         raise ConfigError("--estimators is empty")
-    settings = _settings(args.set)
-    unknown = sorted(set(settings) - set(names))
-    if unknown:
-        raise ConfigError(f"--set names estimator(s) not in --estimators: {', '.join(unknown)}")
+    specs = specs_from_args(args, names)
     check_out_dir(args.out, args.force)
     paths, notes = find_recordings(args.dir, args.pattern, args.format)
-    tasks, more = plan_tasks(paths, names, settings, args.format)
+    tasks, more = plan_tasks(paths, specs, fmt=args.format)
     notes += more
     if not tasks:
         raise ConfigError("no estimator of --estimators is available: " + "; ".join(more))
@@ -70,4 +62,8 @@ def run(args) -> int:
     for n in report.notes:
         print(f"note: {n}")
     print("wrote " + ", ".join(str(p) for p in report.outputs))
+    if failed:
+        print(f"footnav: error: {failed} of {len(report.records)} tasks failed (see {report.outputs[1]})",
+              file=sys.stderr)
+        return 1
     return 0

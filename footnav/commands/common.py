@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 from typing import Any
 
@@ -19,21 +18,15 @@ def add_input_args(p, many: bool = False) -> None:
 
 
 def parse_setting(text: str) -> tuple[str, Any]:
-    """``key=value`` → (key, value). Values are JSON (numbers, true/false, lists,
-    quoted strings); anything else is kept as a plain string. Never evaluated."""
-    key, sep, raw = text.partition("=")
-    key = key.strip()
-    if not sep or not key:
+    """``key=value`` → (key, value) by the one settings syntax and value parser
+    (:func:`footnav.pipeline.split_setting`, :func:`footnav.pipeline.parse_value`);
+    never evaluated."""
+    from footnav.pipeline import parse_value, split_setting
+
+    target, key, raw = split_setting(text)
+    if target is not None:
         raise ConfigError(f"--set expects key=value, got {text!r}")
-    try:
-        value = json.loads(raw)
-    except json.JSONDecodeError:
-        value = raw
-    return key.replace(".", "__"), value
-
-
-def parse_settings(items: list[str] | None) -> dict[str, Any]:
-    return dict(parse_setting(s) for s in items or [])
+    return key, parse_value(key, raw)
 
 
 def load_inputs(paths: list[str], fmt: str | None, as_array: bool = False) -> Recording:
@@ -61,8 +54,6 @@ def load_inputs(paths: list[str], fmt: str | None, as_array: bool = False) -> Re
 
 
 def require_single_stream(rec: Recording, what: str) -> None:
-    if len(rec.streams) > 1:
-        raise DataError(
-            f"recording has {len(rec.streams)} IMU streams; {what} uses one: pass --fusion average|weighted",
-            path=rec.source.path or None,
-        )
+    from footnav.pipeline import require_single_stream as check
+
+    check(rec, what)

@@ -9,22 +9,18 @@ written atomically and never overwrite a file without ``--force``.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
-from footnav.commands.common import add_input_args, load_inputs, parse_settings, require_single_stream
-from footnav.errors import ConfigError
+from footnav.commands.common import add_input_args, load_inputs
 
 
 def register(sub) -> None:
+    from footnav.pipeline import add_spec_args
+
     p = sub.add_parser("run", help="run one estimator on a recording")
     add_input_args(p, many=True)
     p.add_argument("--estimator", required=True, help="pns, ekf, ekf-rts or graph")
-    p.add_argument("--preset", default=None, help="named settings preset of the estimator")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a setting (repeatable; nested: detector.threshold=...)")
-    p.add_argument("--detector", default=None, help="zero-velocity detector name (shoe, ared, amvd, mbgtd, angular-rate, labels)")
-    p.add_argument("--threshold", type=float, default=None, help="detector threshold in the detector's unit")
-    p.add_argument("--fusion", default=None, help="fuse an IMU array into one virtual IMU first (average, weighted, ...)")
+    add_spec_args(p)
     p.add_argument("--imus-are-array", action="store_true", help="several PATHs are co-located IMUs of one array")
     p.add_argument("--out", required=True, help="trajectory output (.csv or .h5)")
     p.add_argument("--plot", default=None, metavar="DIR", help="also write the estimator's figures into DIR")
@@ -32,63 +28,29 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def build_estimator(args):
-    from footnav.detectors import make_detector
-    from footnav.estimators import make_estimator
-
-    est = make_estimator(args.estimator, preset=args.preset)
-    if args.detector is not None or args.threshold is not None:
-        params = est.get_params(deep=False)
-        if "detector" not in params:
-            raise ConfigError(f"estimator {args.estimator!r} takes no --detector/--threshold")
-        det = make_detector(args.detector) if args.detector else params["detector"]
-        if args.threshold is not None:
-            det.set_params(threshold=args.threshold)
-        est.set_params(detector=det)
-    settings = parse_settings(args.set)
-    if settings:
-        est.set_params(**settings)
-    return est
-
-
-def prepare_recording(est, rec, fusion: str | None):
-    """Fuse an array when asked; refuse a multi-stream recording for single-IMU
-    estimators without a fusion strategy."""
-    if fusion:
-        from footnav.arrays.fusion import make_fusion
-
-        if est.supports_arrays and "fusion" in est.get_params(deep=False):
-            est.set_params(fusion=fusion)
-            return rec
-        return make_fusion(fusion).fuse(rec)
-    if not est.supports_arrays:
-        require_single_stream(rec, f"estimator {est.name!r}")
-    return rec
-
-
 def run(args) -> int:
     from footnav.data import native
     from footnav.outputs import check_writable, write_trajectory_csv
+    from footnav.pipeline import run_one, specs_from_args
 
     out = Path(args.out)
     check_writable(out, args.force)
+    (spec,) = specs_from_args(args, [args.estimator])
+    spec.build()  # bad settings fail before the recording is read
     plot_dir = Path(args.plot) if args.plot else None
     if plot_dir is not None:
         plot_dir.mkdir(parents=True, exist_ok=True)
     rec = load_inputs(args.paths, args.format, as_array=args.imus_are_array)
-    est = build_estimator(args)
-    rec = prepare_recording(est, rec, args.fusion)
-    t0 = time.perf_counter()
-    traj = est.estimate(rec)
-    elapsed = time.perf_counter() - t0
+    result = run_one(spec, rec, default_fusion=None)
+    traj, est = result.trajectory, result.estimator
     if out.suffix.lower() in (".h5", ".hdf5"):
         native.write_trajectory(traj, out, force=args.force)
     else:
         write_trajectory_csv(traj, out, force=args.force)
     written = [str(out)]
     if plot_dir is not None:
-        written += [str(p) for p in est.plots(rec, traj, plot_dir, force=args.force)]
-    print(f"{est.name}: {traj.n_samples} samples in {elapsed:.3f} s -> {', '.join(written)}")
-    for note in est.notes():
+        written += [str(p) for p in est.plots(result.input, traj, plot_dir, force=args.force)]
+    print(f"{est.name}: {traj.n_samples} samples in {result.runtime_s:.3f} s -> {', '.join(written)}")
+    for note in result.notes + result.estimator_notes:
         print(f"{est.name}: {note}")
     return 0

@@ -1,7 +1,9 @@
 """Zero-velocity detectors (see :mod:`footnav.detectors.base`).
 
-Registry of CLI names → classes, imported lazily. Each class takes a ``threshold``
-parameter (in its documented unit) so ``--detector NAME --threshold VALUE`` works.
+Registry of CLI names → classes (:data:`footnav.registry.DETECTORS`, re-exported as
+``REGISTRY``), imported lazily, as are the public classes (``from
+footnav.detectors import SHOE``). Each class takes a ``threshold`` parameter (in
+its documented unit) so ``--detector NAME --threshold VALUE`` works.
 """
 
 from __future__ import annotations
@@ -9,28 +11,30 @@ from __future__ import annotations
 import importlib
 
 from footnav.detectors.base import ZeroVelocityDetector, intervals
-from footnav.errors import ConfigError
+from footnav.registry import DETECTORS as REGISTRY
 
-REGISTRY: dict[str, str] = {
-    "shoe": "footnav.detectors.inertial:SHOE",
-    "shoe-adaptive": "footnav.detectors.adaptive:AdaptiveSHOE",
-    "ared": "footnav.detectors.inertial:ARED",
-    "amvd": "footnav.detectors.inertial:AMVD",
-    "mbgtd": "footnav.detectors.inertial:MBGTD",
-    "angular-rate": "footnav.detectors.angular_rate:AngularRateDetector",
-    "labels": "footnav.detectors.labels:LabelDetector",
+#: public class name → module, imported on first access (PEP 562): the
+#: angular-rate detector pulls in numba
+_LAZY = {
+    "SHOE": "footnav.detectors.inertial",
+    "ARED": "footnav.detectors.inertial",
+    "AMVD": "footnav.detectors.inertial",
+    "MBGTD": "footnav.detectors.inertial",
+    "AdaptiveSHOE": "footnav.detectors.adaptive",
+    "AngularRateDetector": "footnav.detectors.angular_rate",
+    "LabelDetector": "footnav.detectors.labels",
 }
 
 
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def make_detector(name: str, **params) -> ZeroVelocityDetector:
-    if name not in REGISTRY:
-        raise ConfigError(f"unknown detector {name!r}; choose from {', '.join(REGISTRY)}")
-    module, _, attr = REGISTRY[name].partition(":")
-    cls = getattr(importlib.import_module(module), attr)
-    det = cls()
-    if params:
-        det.set_params(**params)
-    return det
+    """A registered detector with ``params`` set."""
+    return REGISTRY.create(name, **params)
 
 
-__all__ = ["REGISTRY", "ZeroVelocityDetector", "intervals", "make_detector"]
+__all__ = ["REGISTRY", "ZeroVelocityDetector", "intervals", "make_detector", *_LAZY]

@@ -1,36 +1,37 @@
 """Estimators: a recording in, a trajectory out (see :mod:`footnav.estimators.base`).
 
-The registry maps a CLI name to the implementing class, imported lazily so that
-``footnav info`` does not pay for gtsam or numba.
+The registry (:data:`footnav.registry.ESTIMATORS`, re-exported as ``REGISTRY``)
+maps a CLI name to the implementing class, imported lazily so that ``footnav
+info`` does not pay for gtsam or numba; so are the public classes
+(``from footnav.estimators import ZuptEKF`` imports only the EKF).
 """
 
 from __future__ import annotations
 
 import importlib
 
-from footnav.errors import ConfigError
 from footnav.estimators.base import Estimator
+from footnav.registry import ESTIMATORS as REGISTRY
 
-REGISTRY: dict[str, str] = {
-    "pns": "footnav.estimators.pns:PNS",
-    "ekf": "footnav.estimators.ekf:ZuptEKF",
-    "ekf-rts": "footnav.estimators.ekf:ZuptEKFRTS",
-    "graph": "footnav.estimators.graph:GraphSmoother",
+#: public class name → module, imported on first access (PEP 562)
+_LAZY = {
+    "PNS": "footnav.estimators.pns",
+    "ZuptEKF": "footnav.estimators.ekf",
+    "ZuptEKFRTS": "footnav.estimators.ekf",
+    "GraphSmoother": "footnav.estimators.graph",
 }
 
 
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def estimator_class(name: str) -> type[Estimator]:
-    """The class registered under ``name``."""
-    if name not in REGISTRY:
-        raise ConfigError(f"unknown estimator {name!r}; choose from {', '.join(REGISTRY)}")
-    module, _, attr = REGISTRY[name].partition(":")
-    try:
-        mod = importlib.import_module(module)
-    except ModuleNotFoundError as exc:
-        if exc.name and exc.name.startswith("footnav"):
-            raise ConfigError(f"estimator {name!r} is not available in this build") from None
-        raise
-    return getattr(mod, attr)
+    """The class registered under ``name`` (:class:`~footnav.errors.ConfigError` if
+    unknown, :class:`~footnav.errors.EstimatorUnavailable` if not in this build)."""
+    return REGISTRY.load(name)
 
 
 def make_estimator(name: str, preset: str | None = None, **settings) -> Estimator:
@@ -44,4 +45,4 @@ def make_estimator(name: str, preset: str | None = None, **settings) -> Estimato
     return est
 
 
-__all__ = ["Estimator", "REGISTRY", "estimator_class", "make_estimator"]
+__all__ = ["Estimator", "REGISTRY", "estimator_class", "make_estimator", *_LAZY]

@@ -4,10 +4,14 @@ What ``footnav bench`` does. The work is a list of :class:`BenchTask` (one recor
 path × one estimator with its full settings); each runs on a Dask worker, which
 loads the recording itself (tasks carry paths, never arrays), runs the estimator,
 evaluates it with :func:`footnav.eval.metrics.evaluate` and writes one result file
-``<out>/tasks/<key>.json`` atomically. The key is a hash of the recording's absolute
-path, the estimator name and its complete settings (:meth:`Algorithm.get_params`),
-so a second run into the same folder skips every finished task and changing a
-setting (or a default) runs it anew. ``results.csv`` (one row per task) and
+``<out>/tasks/<key>.json`` atomically. Each task is :func:`footnav.pipeline.run_one`
+(the runner ``compare`` and tuning use: an IMU array is fused the same way). The key
+is a hash of the recording's absolute path and content (size, mtime, SHA-256), the
+reader format and options, the estimator name, its complete settings
+(:meth:`Algorithm.get_params`), the fusion and the footnav version, so a second run
+into the same folder skips every finished task and changing any of those (a
+replaced recording, a setting, a default) runs it anew. A task file that is not a
+record of its task (damaged, ``[]``) is a miss, with a note. ``results.csv`` (one row per task) and
 ``summary.md`` (median and interquartile range per estimator per dataset) are then
 assembled from the task files.
 
@@ -58,9 +62,10 @@ def canonical_json(obj: Any) -> str:
 
 @dataclass(frozen=True)
 class BenchTask:
-    """One unit of work. ``settings`` are the overrides given to
-    :func:`footnav.estimators.make_estimator`; ``params`` the estimator's complete
-    resulting parameters (what the key hashes)."""
+    """One unit of work. ``settings`` are the overrides of the run spec;
+    ``params`` the estimator's complete resulting parameters and ``source`` the
+    recording's fingerprint (:func:`fingerprint`), both part of the key; ``spec``
+    the :class:`~footnav.pipeline.RunSpec` the worker runs."""
 
     path: str
     estimator: str
@@ -69,15 +74,41 @@ class BenchTask:
     settings: Mapping[str, Any] = field(default_factory=dict)
     params: Mapping[str, Any] = field(default_factory=dict)
     format: str | None = None
+    spec: Any = None
+    source: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def recording(self) -> str:
         return Path(self.path).stem
 
 
-def task_key(path: str | Path, estimator: str, params: Mapping[str, Any]) -> str:
-    """16 hex digits of SHA-256 over the absolute path, estimator and full settings."""
-    text = canonical_json({"path": str(Path(path).resolve()), "estimator": estimator, "params": params})
+def fingerprint(path: str | Path) -> dict[str, Any]:
+    """What identifies a recording's content: size, modification time (ns) and the
+    SHA-256 of its bytes (a file replaced at the same path, or repaired, is a new
+    recording); ``{"missing": true}`` when it cannot be read (the task then fails
+    with the reader's error)."""
+    path = Path(path)
+    try:
+        st = path.stat()
+        h = hashlib.sha256()
+        with open(path, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+    except OSError:
+        return {"missing": True}
+    return {"size": st.st_size, "mtime_ns": st.st_mtime_ns, "sha256": h.hexdigest()}
+
+
+def task_key(path: str | Path, estimator: str, params: Mapping[str, Any], *, source: Mapping[str, Any] | None = None,
+             fmt: str | None = None, fusion: str | None = None, version: str | None = None) -> str:
+    """16 hex digits of SHA-256 over the absolute path, the recording's
+    :func:`fingerprint` (``source``), the reader format and options (``fmt``), the
+    estimator, its full settings, the fusion and the footnav version (default: this
+    one): changing any of them runs the task anew."""
+    if version is None:
+        from footnav import __version__ as version
+    text = canonical_json({"path": str(Path(path).resolve()), "estimator": estimator, "params": params,
+                           "source": dict(source or {}), "format": fmt, "fusion": fusion, "footnav": version})
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -109,30 +140,37 @@ def find_recordings(folder: str | Path, pattern: str = "*", fmt: str | None = No
     return found, notes
 
 
-def plan_tasks(paths: Iterable[str | Path], estimators: Iterable[str],
+def plan_tasks(paths: Iterable[str | Path], estimators: Iterable[Any],
                settings: Mapping[str, Mapping[str, Any]] | None = None,
                fmt: str | None = None) -> tuple[list[BenchTask], list[str]]:
     """Tasks for every path × estimator; estimators not available in this build are
-    left out with a note. ``settings``: estimator name → overrides."""
-    from footnav.estimators import make_estimator
+    left out with a note. ``estimators``: registry names (with ``settings``:
+    estimator name → overrides) or :class:`~footnav.pipeline.RunSpec`. Bad settings
+    fail here, before any work."""
+    from footnav.errors import EstimatorUnavailable
+    from footnav.pipeline import RunSpec
 
     settings = settings or {}
-    tasks, notes, params_of = [], [], {}
-    for name in estimators:
+    specs, notes, params_of = [], [], {}
+    for item in estimators:
+        spec = item if isinstance(item, RunSpec) else RunSpec(item, settings=dict(settings.get(item, {})))
         try:
-            est = make_estimator(name, **dict(settings.get(name, {})))
-        except ConfigError as exc:
-            if "not available" in str(exc):
-                notes.append(f"skipped estimator {name!r}: {exc}")
-                continue
-            raise
-        params_of[name] = json.loads(canonical_json(est.get_params()))
+            est = spec.build()
+        except EstimatorUnavailable as exc:
+            notes.append(f"skipped estimator {spec.name!r}: {exc}")
+            continue
+        specs.append(spec)
+        params_of[spec.name] = json.loads(canonical_json(est.get_params()))
+    tasks = []
     for path in paths:
         path = Path(path).resolve()
-        for name, params in params_of.items():
-            tasks.append(BenchTask(path=str(path), estimator=name, dataset=path.parent.name,
-                                   key=task_key(path, name, params), settings=dict(settings.get(name, {})),
-                                   params=params, format=fmt))
+        source = fingerprint(path)
+        for spec in specs:
+            params = params_of[spec.name]
+            tasks.append(BenchTask(path=str(path), estimator=spec.name, dataset=path.parent.name,
+                                   key=task_key(path, spec.name, params, source=source, fmt=fmt, fusion=spec.fusion),
+                                   settings=dict(spec.settings), params=params, format=fmt, spec=spec,
+                                   source=source))
     return tasks, notes
 
 
@@ -141,24 +179,28 @@ def task_file(tasks_dir: str | Path, task: BenchTask) -> Path:
 
 
 def run_task(task: BenchTask, tasks_dir: str | Path) -> dict[str, Any]:
-    """Run one task (on a worker): load, estimate, evaluate, store. Returns the record."""
+    """Run one task (on a worker): load, :func:`footnav.pipeline.run_one`,
+    evaluate, store. Returns the record."""
+    from footnav import __version__
     from footnav.data.readers import load_recording
-    from footnav.estimators import make_estimator
     from footnav.eval.metrics import evaluate
+    from footnav.pipeline import RunSpec, run_one
 
     record: dict[str, Any] = {
         "key": task.key, "path": task.path, "dataset": task.dataset, "recording": task.recording,
         "estimator": task.estimator, "settings": dict(task.settings), "params": dict(task.params),
+        "source": dict(task.source), "format": task.format, "footnav_version": __version__,
         "worker": socket.gethostname(), "status": "ok", "error": None, "runtime_s": None, "metrics": {},
+        "notes": [],
     }
     store = True
     try:
         rec = load_recording(task.path, format=task.format)
-        est = make_estimator(task.estimator, **dict(task.settings))
-        t0 = time.perf_counter()
-        traj = est.estimate(rec)
-        record["runtime_s"] = time.perf_counter() - t0
-        record["metrics"] = evaluate(traj, rec)
+        spec = task.spec if task.spec is not None else RunSpec(task.estimator, settings=dict(task.settings))
+        run = run_one(spec, rec)
+        record["runtime_s"] = run.runtime_s
+        record["notes"] = run.notes
+        record["metrics"] = evaluate(run.trajectory, run.input)
     except FootnavError as exc:
         record.update(status="error", error=f"{type(exc).__name__}: {exc}")
     except Exception as exc:  # a bug: report, do not store, so a rerun retries it
@@ -171,14 +213,40 @@ def run_task(task: BenchTask, tasks_dir: str | Path) -> dict[str, Any]:
     return record
 
 
-def load_result(tasks_dir: str | Path, task: BenchTask) -> dict[str, Any] | None:
+#: what a stored task record must hold to be reused (name → accepted types)
+_RECORD_FIELDS = {"key": str, "path": str, "dataset": str, "recording": str, "estimator": str, "status": str,
+                  "metrics": dict}
+
+
+def load_result(tasks_dir: str | Path, task: BenchTask, notes: list[str] | None = None) -> dict[str, Any] | None:
+    """The stored record of ``task``, or None (the task runs again) when there is
+    none, or the file is unreadable, not JSON, or not a record of this task (for
+    example ``[]`` or ``{"status": "ok"}``): then a note naming the file is added
+    to ``notes``."""
     p = task_file(tasks_dir, task)
     if not p.exists():
         return None
+    why = None
     try:
-        return json.loads(p.read_text())
-    except (OSError, json.JSONDecodeError):
-        return None  # a damaged file: the task runs again
+        data = json.loads(p.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        why = f"unreadable ({type(exc).__name__})"
+    else:
+        if not isinstance(data, dict):
+            why = f"holds a JSON {type(data).__name__}, not a task record"
+        else:
+            missing = [k for k, t in _RECORD_FIELDS.items() if not isinstance(data.get(k), t)]
+            if missing:
+                why = f"lacks {', '.join(missing)}"
+            elif data["key"] != task.key:
+                why = f"is the record of task {data['key']}"
+            elif data["status"] not in ("ok", "error") or (data["status"] == "error" and not data.get("error")):
+                why = f"has status {data['status']!r}"
+    if why is not None:
+        if notes is not None:
+            notes.append(f"{p}: {why}; ran the task again")
+        return None
+    return data
 
 
 # ------------------------------------------------------------------ assembling
@@ -389,7 +457,7 @@ def run_bench(tasks: list[BenchTask], out: str | Path, workers: int = 2, schedul
     done: dict[str, dict[str, Any]] = {}
     todo = []
     for task in tasks:
-        rec = None if force else load_result(tasks_dir, task)
+        rec = None if force else load_result(tasks_dir, task, notes)
         if rec is not None:
             done[task.key] = rec
         else:
@@ -424,5 +492,6 @@ def run_bench(tasks: list[BenchTask], out: str | Path, workers: int = 2, schedul
     return BenchReport(records=records, ran=len(todo), reused=reused, notes=notes, outputs=outputs)
 
 
-__all__ = ["BenchReport", "BenchTask", "check_out_dir", "dask_client", "find_recordings", "plan_tasks", "prepare_out_dir",
+__all__ = ["BenchReport", "BenchTask", "check_out_dir", "dask_client", "find_recordings", "fingerprint", "load_result",
+           "plan_tasks", "prepare_out_dir",
            "results_csv_text", "run_bench", "run_task", "spread", "summary_markdown", "task_key"]

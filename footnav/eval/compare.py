@@ -7,17 +7,18 @@ every recording; each run's trajectory, wall-clock time and
 
 Failure policy:
 
-* an estimator that is not part of this build (:class:`ConfigError` saying "not
-  available") is *skipped*, with a note, for every recording;
+* an estimator that is not part of this build
+  (:class:`~footnav.errors.EstimatorUnavailable`) is *skipped*, with a note, for
+  every recording;
 * an :class:`EstimationError` (the estimator could not give a trustworthy answer on
   this recording) is kept as a ``"failed"`` run with its message: the comparison
   reports it, the command exits non-zero;
 * a trajectory with non-finite positions is a ``"failed"`` run too;
 * any other exception (bad data, a bug) propagates.
 
-A multi-IMU recording given to a single-IMU estimator without a ``fusion`` is fused
-by ``DEFAULT_FUSION`` first (with a note); metrics are computed on the recording the
-estimator actually ran on.
+Each run is :func:`footnav.pipeline.run_one`: a multi-IMU recording given to a
+single-IMU estimator without a ``fusion`` is fused by ``DEFAULT_FUSION`` first (with
+a note); metrics are computed on the recording the estimator actually ran on.
 
 :func:`verdict` turns the runs into the report's one-sentence summary.
 """
@@ -25,20 +26,19 @@ estimator actually ran on.
 from __future__ import annotations
 
 import dataclasses
-import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from footnav.data.model import Recording, Trajectory
-from footnav.errors import ConfigError, EstimationError
+from footnav.errors import ConfigError, EstimationError, EstimatorUnavailable
 from footnav.estimators.base import Estimator
 from footnav.eval.metrics import evaluate
 from footnav.eval.statistics import paired_gain
+from footnav.pipeline import DEFAULT_FUSION, RunSpec, run_one
 
 DEFAULT_ESTIMATORS = ("pns", "ekf", "ekf-rts", "graph")
-DEFAULT_FUSION = "average"
 METRIC_KEYS = ("ate_m", "end_error_m", "end_error_pct", "distance_m", "steps")
 
 
@@ -123,92 +123,72 @@ def _unique_names(recordings: Sequence[Recording]) -> list[str]:
     return names
 
 
-def _resolve(spec: str | Estimator, make: Callable[[str], Estimator]) -> tuple[str, Estimator | None, str]:
-    """(name, estimator or None, note): a registry name that this build lacks gives None."""
-    if isinstance(spec, Estimator):
-        return spec.name or type(spec).__name__, spec, ""
+def _resolve(spec: str | Estimator | RunSpec, make: Callable[[str], Estimator] | None,
+             fusion: str | None) -> tuple[RunSpec | None, str, str]:
+    """(run spec or None, name, note): an estimator this build lacks gives None."""
+    if not isinstance(spec, RunSpec):
+        spec = RunSpec(spec, fusion=fusion)
+    elif fusion is not None and spec.fusion is None:
+        spec = dataclasses.replace(spec, fusion=fusion)
+    name = spec.name
     try:
-        return spec, make(spec), ""
-    except ConfigError as exc:
-        if "not available" in str(exc):
-            return spec, None, f"estimator {spec!r} skipped: {exc}"
-        raise
-
-
-def _prepare(est: Estimator, rec: Recording, fusion: str | None) -> Recording:
-    from footnav.commands.run import prepare_recording
-
-    return prepare_recording(est, rec, fusion)
+        if make is not None and isinstance(spec.estimator, str):
+            spec = dataclasses.replace(spec, estimator=make(spec.estimator))
+        spec.build()  # unknown names and bad settings fail now, before any run
+    except EstimatorUnavailable as exc:
+        return None, name, f"estimator {name!r} skipped: {exc}"
+    return spec, name, ""
 
 
 def compare(
     recordings: Sequence[Recording],
-    estimators: Sequence[str | Estimator] = DEFAULT_ESTIMATORS,
+    estimators: Sequence[str | Estimator | RunSpec] = DEFAULT_ESTIMATORS,
     fusion: str | None = None,
     make: Callable[[str], Estimator] | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> Comparison:
-    """Run every estimator on every recording (see the module docstring).
+    """Run every estimator on every recording (see the module docstring) through
+    :func:`footnav.pipeline.run_one`.
 
-    ``estimators``: registry names or configured estimator objects (each run uses a
-    fresh clone). ``fusion``: fusion strategy for multi-IMU recordings given to
-    single-IMU estimators. ``make``: how names become estimators (default
-    :func:`footnav.estimators.make_estimator`). ``progress``: called with one line
-    per finished run.
+    ``estimators``: registry names, configured estimator objects (each run uses a
+    fresh clone) or :class:`~footnav.pipeline.RunSpec`. ``fusion``: fusion strategy
+    for multi-IMU recordings given to single-IMU estimators (for specs without
+    one). ``make``: how names become estimators (default: the registry).
+    ``progress``: called with one line per finished run.
     """
-    if make is None:
-        from footnav.estimators import make_estimator as make
     if not recordings:
         raise ConfigError("nothing to compare: no recordings given")
     if not estimators:
         raise ConfigError("nothing to compare: no estimators given")
-    resolved = [_resolve(s, make) for s in estimators]
-    names = [n for n, _, _ in resolved]
+    resolved = [_resolve(s, make, fusion) for s in estimators]
+    names = [n for _, n, _ in resolved]
     if len(set(names)) != len(names):
         raise ConfigError(f"estimator names must be unique in a comparison, got {names}")
     notes = [note for _, _, note in resolved if note]
-    if all(est is None for _, est, _ in resolved):
+    if all(spec is None for spec, _, _ in resolved):
         raise ConfigError("none of the estimators is available in this build: " + "; ".join(notes))
     rec_names = _unique_names(recordings)
     runs: list[Run] = []
     for rname, rec in zip(rec_names, recordings):
-        for name, proto, note in resolved:
-            if proto is None:
+        for spec, name, note in resolved:
+            if spec is None:
                 runs.append(Run(rname, name, "unavailable", metrics={}, note=note))
                 continue
-            est = proto.clone()
-            use = fusion
-            if use is None and len(rec.streams) > 1 and not est.supports_arrays:
-                use = DEFAULT_FUSION
-                note = (f"{rname} has {len(rec.streams)} IMU streams: {name} ran on their "
-                        f"'{use}' fusion (pass fusion=/--fusion to choose)")
-                if note not in notes:
-                    notes.append(note)
-            prepared = _prepare(est, rec, use)
-            t0 = time.perf_counter()
             try:
-                traj = est.estimate(prepared)
+                result = run_one(spec, rec, default_fusion=DEFAULT_FUSION, label=rname)
             except EstimationError as exc:
-                runs.append(Run(rname, name, "failed", note=f"{name} on {rname}: {exc}"))
+                msg = f"{name} on {rname}: {exc}"
+                runs.append(Run(rname, name, "failed", note=msg))
                 if progress:
                     progress(f"{rname}: {name} FAILED: {exc}")
                 continue
-            elapsed = time.perf_counter() - t0
-            if not traj.estimator:
-                traj = dataclasses.replace(traj, estimator=name)
-            bad = ~np.all(np.isfinite(traj.position), axis=1)
-            if np.any(bad):
-                msg = f"{name} on {rname}: non-finite position from sample {int(np.flatnonzero(bad)[0])}"
-                runs.append(Run(rname, name, "failed", note=msg))
-                if progress:
-                    progress(f"{rname}: {name} FAILED: {msg}")
-                continue
-            metrics = evaluate(traj, prepared)
-            metrics["runtime_s"] = elapsed
-            runs.append(Run(rname, name, "ok", trajectory=traj, metrics=metrics, input=prepared))
+            notes += [n for n in result.notes if n not in notes]
+            metrics = evaluate(result.trajectory, result.input)
+            metrics["runtime_s"] = result.runtime_s
+            runs.append(Run(rname, name, "ok", trajectory=result.trajectory, metrics=metrics, input=result.input))
             if progress:
                 ate = metrics.get("ate_m")
-                progress(f"{rname}: {name} in {elapsed:.2f} s" + (f", ATE {ate:.3f} m" if ate is not None else ""))
+                progress(f"{rname}: {name} in {result.runtime_s:.2f} s" + (f", ATE {ate:.3f} m" if ate is not None else ""))
     return Comparison(dict(zip(rec_names, recordings)), names, runs, notes)
 
 

@@ -219,15 +219,15 @@ def test_full_pyshoe_vicon_bench_all_estimators(tmp_path):
 
 
 def test_set_option_parses_per_estimator_overrides():
-    from footnav.commands.bench import _settings
     from footnav.errors import ConfigError
+    from footnav.pipeline import parse_specs
 
-    assert _settings(["pns:detector.threshold=0.4", "pns:k_d=0.01", "ekf:zupt_sigma=0.02"]) == {
-        "pns": {"detector__threshold": 0.4, "k_d": 0.01}, "ekf": {"zupt_sigma": 0.02}}
-    with pytest.raises(ConfigError, match="ESTIMATOR:KEY=VALUE"):
-        _settings(["detector.threshold=0.4"])
-    tasks, _ = plan_tasks(["/x/a.mat"], ["pns"], _settings(["pns:detector.threshold=0.4"]))
-    assert tasks[0].params["detector"]["threshold"] == 0.4
+    pns, ekf = parse_specs(["pns", "ekf"], ["pns:detector.threshold=0.4", "pns:k_d=0.01", "ekf:zupt_sigma=0.02"])
+    assert pns.settings == {"detector__threshold": "0.4", "k_d": "0.01"} and ekf.settings == {"zupt_sigma": "0.02"}
+    with pytest.raises(ConfigError, match="'graph' is not one of the estimators"):
+        parse_specs(["pns"], ["graph:k_d=1"])
+    tasks, _ = plan_tasks(["/x/a.mat"], [pns])
+    assert tasks[0].params["detector"]["threshold"] == 0.4 and tasks[0].params["k_d"] == 0.01
 
 
 def test_find_recordings_skips_unrecognised_files():

@@ -7,14 +7,14 @@ import pytest
 
 from footnav.cli import main
 from footnav.data import native
-from footnav.errors import ConfigError, EstimationError
+from footnav.errors import ConfigError, EstimationError, EstimatorUnavailable
 from footnav.estimators import REGISTRY
 from footnav.eval.compare import compare, pairwise, verdict
 from tests.eval.fakes import FailingEstimator, FakeEKF, FakeGraph, walking_recording
 
 
 def _unavailable(name):
-    raise ConfigError(f"estimator {name!r} is not available in this build")
+    raise EstimatorUnavailable(f"estimator {name!r} is not available in this build")
 
 
 def test_compare_scores_each_run_and_the_better_estimator_wins():

@@ -169,25 +169,24 @@ def saturation_warnings(stream: ImuStream, min_run: int = 3) -> list[str]:
     """Flat-topped channels: runs of ≥ ``min_run`` equal samples at the channel's
     extreme value, when the extreme is reached repeatedly (a clipped range); and
     gyro channels whose peaks pile up just below their extreme, the softer clip of
-    a calibrated sensor (:func:`footnav.preprocessing.saturation.clip_level`)."""
+    a calibrated sensor (:func:`footnav.data.validation.clipping.clip_level`)."""
     flat = _flat_top_warnings(stream, min_run)
     flat_gyro_axes = {axis for what, axis, _ in flat if what == "gyro"}
     return [message for *_, message in flat] + _gyro_pile_up_warnings(stream, skip=flat_gyro_axes)
 
 
 def _gyro_pile_up_warnings(stream: ImuStream, skip=()) -> list[str]:
-    from footnav.preprocessing.saturation import CHANNELS, GyroDesaturation
+    from footnav.data.validation.clipping import BAND, CHANNELS, find_clip_levels
 
-    d = GyroDesaturation()
     gyro = np.asarray(stream.gyro, float)
     out = []
-    for (axis, sign), level in zip(CHANNELS, d.find_levels(gyro)):
+    for (axis, sign), level in zip(CHANNELS, find_clip_levels(gyro)):
         if axis in skip or not np.isfinite(level):
             continue
         n = int(np.count_nonzero(sign * gyro[:, axis] > level))
         out.append(
             f"stream {stream.name!r}: gyro axis {'xyz'[axis]} piles up beyond {sign * level:+.3g} rad/s "
-            f"({n} samples within {d.band:g} rad/s of its extreme): clipped at the sensor's range? "
+            f"({n} samples within {BAND:g} rad/s of its extreme): clipped at the sensor's range? "
             "the estimators' --set desaturation=true restores the peaks"
         )
     return out
