@@ -22,6 +22,7 @@ def register(sub) -> None:
     p.add_argument("--synchronous", action="store_true", help="one logger for all units (shared clock and sample instants)")
     p.add_argument("--ideal", action="store_true", help="error-free sensors")
     p.add_argument("--duration", type=float, default=None, help="length of a static recording, s")
+    p.add_argument("--laps", type=int, default=1, help="walk a closed scenario N times; the truth keeps the true lap times")
     p.add_argument("--out", required=True, help="output .h5")
     p.add_argument("--force", action="store_true", help="overwrite an existing output")
     p.set_defaults(func=run)
@@ -41,7 +42,7 @@ def run(args) -> int:
         kwargs.update(timing=SampleTiming())
     rec = simulate(args.scenario, args.imus, bracket=args.bracket, degraded=args.degraded, seed=args.seed,
                    sensor=args.sensor, synchronous=args.synchronous, ideal=args.ideal, duration_s=args.duration,
-                   **kwargs)
+                   laps=args.laps, **kwargs)
     write_recording(rec, out, force=args.force)
     s = rec.primary
     print(f"simulated {args.scenario}: {len(rec.streams)} unit(s), {s.n_samples} samples, "

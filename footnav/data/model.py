@@ -185,6 +185,8 @@ class GroundTruth:
         (e.g. ``"vicon"``, ``"shoe_opt"``).
     step_events: (K, 2) int sample-index pairs (start, end) of steps / stances.
     frame: free-text name of the truth frame (``"vicon"``, ``"tile-grid"``).
+    lap_times: (L,) s, the times the walker passed the lap start point (the first
+        is the start of lap 1), for lap constraints (:mod:`footnav.data.constraints`).
     """
 
     position_t: np.ndarray | None = None
@@ -196,9 +198,11 @@ class GroundTruth:
     zero_velocity: Mapping[str, np.ndarray] = field(default_factory=dict)
     step_events: np.ndarray | None = None
     frame: str = ""
+    lap_times: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        set_(self, "lap_times", _optional_array(self.lap_times))
         set_(self, "position_t", _optional_array(self.position_t))
         set_(self, "position", _optional_array(self.position))
         set_(self, "footprint_indices", _optional_array(self.footprint_indices, np.int64))
@@ -234,6 +238,8 @@ class GroundTruth:
             out.append("zero_velocity")
         if self.step_events is not None:
             out.append("step_events")
+        if self.lap_times is not None:
+            out.append("lap_times")
         return out
 
 

@@ -12,7 +12,7 @@ Layout of a recording file (``format`` attribute ``"footnav-recording"``, versio
                                   mounting (4,), lever_arm (3,), nominal_rate_hz
     /truth                 optional group; attrs: closed_loop, path_length_m, frame
     /truth/position_t, /truth/position, /truth/footprint_indices,
-    /truth/footprints, /truth/step_events   optional datasets
+    /truth/footprints, /truth/step_events, /truth/lap_times   optional datasets
     /truth/zero_velocity/<label>            (N,) uint8 stance labels
 
 A trajectory file (``format`` ``"footnav-trajectory"``) holds ``t, position,
@@ -38,7 +38,7 @@ RECORDING_FORMAT = "footnav-recording"
 TRAJECTORY_FORMAT = "footnav-trajectory"
 VERSION = 1
 
-_TRUTH_ARRAYS = ("position_t", "position", "footprint_indices", "footprints", "step_events")
+_TRUTH_ARRAYS = ("position_t", "position", "footprint_indices", "footprints", "step_events", "lap_times")
 
 
 def _h5py():

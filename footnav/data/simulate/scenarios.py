@@ -59,6 +59,7 @@ class Path:
     closed: bool = False
     stairs: tuple = ()
     indoor: bool = False
+    lap_length: float = 0.0  # > 0: ``segments`` is one lap of this length walked again and again
     _starts: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -103,6 +104,16 @@ class Path:
         heading = np.where(is_arc, h, heading)
         return xy, heading
 
+    def repeated(self, laps: int) -> "Path":
+        """This closed path walked ``laps`` times (same footfalls every lap)."""
+        if not (isinstance(laps, (int, np.integer)) and laps >= 1):
+            raise ConfigError(f"laps must be a whole number >= 1, got {laps!r}")
+        if laps == 1:
+            return self
+        if not self.closed or self.stairs or self.length == 0:
+            raise ConfigError(f"path {self.name!r} is not a closed level loop; it cannot be walked in laps")
+        return Path(self.name, tuple(self.segments) * int(laps), self.heading0, True, (), self.indoor, self.length)
+
     def ground_z(self, s: np.ndarray) -> np.ndarray:
         """NED z (down) of the ground at arc length ``s``: −(sum of rises climbed)."""
         s = np.asarray(s, float)
@@ -120,6 +131,10 @@ class Path:
             raise ConfigError(f"stride length must be positive, got {stride_length}")
         if self.length == 0:
             return np.zeros(1)
+        if self.lap_length > 0:
+            one = np.array(_even(0.0, self.lap_length, stride_length))
+            n = int(round(self.length / self.lap_length))
+            return np.concatenate([[0.0]] + [one[1:] + j * self.lap_length for j in range(n)])
         marks: list[float] = [0.0]
         level_start = 0.0
         for st in sorted(self.stairs, key=lambda st: st.s_start):
