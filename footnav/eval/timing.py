@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -37,20 +37,22 @@ def head(recording: Recording, seconds: float = WARMUP_SECONDS) -> Recording:
     return dataclasses.replace(recording, streams=tuple(streams), truth=None)
 
 
-def warm_up(estimator, recording: Recording, seconds: float = WARMUP_SECONDS) -> dict[str, Any]:
-    """Run a clone of ``estimator`` twice on :func:`head` of ``recording``; the
-    timings of the module docstring, plus ``warmup_samples`` and ``warmup_error``
-    (the one-line message when the short run failed: then the compile cost lands in
-    the first timed run and ``compile_s`` is None)."""
+def warm_up(run: Callable[[Recording], Any], recording: Recording,
+            seconds: float = WARMUP_SECONDS) -> dict[str, Any]:
+    """Call ``run`` (one estimator run, e.g. ``lambda r: est.clone().estimate(r)``)
+    twice on :func:`head` of ``recording``; the timings of the module docstring,
+    plus ``warmup_samples`` and ``warmup_error`` (the one-line message when the
+    short run failed: then the compile cost lands in the first timed run and
+    ``compile_s`` is None)."""
     short = head(recording, seconds)
     out: dict[str, Any] = {"warmup_s": None, "warm_short_s": None, "compile_s": None,
                            "warmup_samples": short.primary.n_samples, "warmup_error": None}
     try:
         t0 = time.perf_counter()
-        estimator.clone().estimate(short)
+        run(short)
         out["warmup_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        estimator.clone().estimate(short)
+        run(short)
         out["warm_short_s"] = time.perf_counter() - t0
     except Exception as exc:  # the short head is not what is measured: report, go on
         out["warmup_error"] = f"{type(exc).__name__}: {exc}"
