@@ -33,6 +33,7 @@ from footnav.data.model import Recording, Trajectory
 from footnav.estimators.graph import GraphSmoother
 from footnav.eval.metrics import footprint_rmse
 from footnav.factors import stream_headings, wrap_angle
+from footnav.pipeline import RunSpec, run_one
 from footnav.rotations import quat_to_matrix
 
 WALKS = (31, 32, 33, 34, 35, 36, 37, 38)
@@ -80,10 +81,9 @@ def evaluate_walk(recording: Recording, **settings) -> dict[str, float]:
     out: dict[str, float] = {"distance_m": dist}
     for tag, use in (("off", False), ("on", True)):
         t0 = time.perf_counter()
-        est = GraphSmoother(compute_covariance=False, use_magnetometer=use)
-        if settings:
-            est.set_params(**settings)
-        traj = est.estimate(recording)
+        run = run_one(RunSpec(GraphSmoother(compute_covariance=False, use_magnetometer=use), settings=dict(settings)),
+                      recording)
+        est, traj = run.estimator, run.trajectory
         rmse = footprint_rmse(traj, recording.truth)
         out[f"rmse_{tag}_m"] = float(rmse)
         out[f"pct_{tag}"] = 100.0 * float(rmse) / dist

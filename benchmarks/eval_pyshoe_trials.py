@@ -28,8 +28,8 @@ import numpy as np
 from footnav.data import load_recording
 from footnav.data.datasets import dataset_dir
 from footnav.data.readers.pyshoe import published_best_error
-from footnav.estimators import make_estimator
 from footnav.eval.metrics import ate_horizontal, estimate_at_truth, footprint_rmse, pyshoe_error
+from footnav.pipeline import RunSpec, run_one
 
 ESTIMATORS = ("pns", "ekf", "ekf-rts", "graph")
 LLIO_WALKS = (31, 32, 33, 34, 35, 36, 38)
@@ -38,7 +38,7 @@ LLIO_WALKS = (31, 32, 33, 34, 35, 36, 38)
 def _errors(task) -> tuple[float, float]:
     path, name, settings = task
     rec = load_recording(path)
-    traj = make_estimator(name, **settings).estimate(rec)
+    traj = run_one(RunSpec(name, settings=dict(settings)), rec).trajectory
     if rec.truth.position is None:
         return footprint_rmse(traj, rec.truth), float("nan")
     _, est, true = estimate_at_truth(traj, rec.truth)

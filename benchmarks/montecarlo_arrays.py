@@ -65,8 +65,8 @@ def graph_estimator():
 
 def run_seed(seed: int, strategies, done: set, emit, rates, turn_on_bias: bool = True) -> None:
     from footnav.arrays.align import TimeAligner
-    from footnav.arrays.fusion import make_fusion
     from footnav.data.simulate import SampleTiming, simulate
+    from footnav.pipeline import RunSpec, run_one
 
     todo = [(st, n) for st in strategies for n in range(1, 5) if (seed, st, n) not in done]
     if not todo:
@@ -88,7 +88,7 @@ def run_seed(seed: int, strategies, done: set, emit, rates, turn_on_bias: bool =
                     single["single"] = single_estimator().estimate(sub)
                 traj = single["single"]
             else:
-                traj = single_estimator().estimate(make_fusion(st).fuse(sub))
+                traj = run_one(RunSpec(single_estimator(), fusion=st), sub).trajectory
             err, note = end_error(traj), ""
         except Exception as exc:  # a failed run is a result too: keep going, report it
             err, note = float("nan"), f"{type(exc).__name__}: {exc}"[:200]

@@ -35,7 +35,7 @@ from footnav.data import load_recording
 from footnav.data.datasets import dataset_dir
 from footnav.data.readers.pyshoe import published_best_error
 from footnav.detectors.labels import GivenStance
-from footnav.estimators import make_estimator
+from footnav.pipeline import RunSpec, run_one
 from footnav.eval.metrics import ate_horizontal, estimate_at_truth, pyshoe_error
 from footnav.eval.statistics import bootstrap_interval
 
@@ -65,7 +65,7 @@ def _trial(task) -> dict[str, tuple[float, float]]:
     """Every variant's (pyshoe-style, ATE) for one trial and estimator."""
     path, name = task
     rec = load_recording(path)
-    traj = make_estimator(name).estimate(rec)
+    traj = run_one(RunSpec(name), rec).trajectory
     out = {"defaults": _score(traj, rec.truth)}
     period = float(np.median(np.diff(traj.t)))
     for k in TIME_SHIFTS:
@@ -73,9 +73,9 @@ def _trial(task) -> dict[str, tuple[float, float]]:
     flags = np.asarray(traj.stance, bool)
     for k in (0, *FLAG_SHIFTS):
         settings = {"gap_fill": 0} if name == "graph" else {}
-        est = make_estimator(name, detector=GivenStance.of(_shift_flags(flags, k)), **settings)
+        spec = RunSpec(name, settings={"detector": GivenStance.of(_shift_flags(flags, k)), **settings})
         label = "own flags replayed" if k == 0 else f"flags {k:+d} sample"
-        out[label] = _score(est.estimate(rec), rec.truth)
+        out[label] = _score(run_one(spec, rec).trajectory, rec.truth)
     return out
 
 

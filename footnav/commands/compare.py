@@ -6,8 +6,11 @@ recording and estimator: ``ate_m``, ``pyshoe_m``, ``end_error_m``,
 the truth does not allow a metric) and one self-contained ``DIR/report.html``
 (figures embedded, opens offline). With no PATH it runs on the recording shipped
 with footnav. ``DIR`` defaults to ``./footnav-out``; existing outputs are kept
-unless ``--force``. Estimators missing from this build are skipped with a note; an
-estimator that fails on a recording is reported and the exit status is 1.
+unless ``--force``. Settings use the run-spec syntax of every command
+(:mod:`footnav.pipeline`): ``--set EST:KEY=VALUE`` for one estimator, ``--set
+KEY=VALUE`` for every estimator that has ``KEY``, ``--preset``, ``--detector``,
+``--threshold``, ``--fusion``. Estimators missing from this build are skipped with
+a note; an estimator that fails on a recording is reported and the exit status is 1.
 """
 
 from __future__ import annotations
@@ -21,14 +24,15 @@ DEFAULT_OUT = "footnav-out"
 
 
 def register(sub) -> None:
+    from footnav.pipeline import add_spec_args
+
     p = sub.add_parser("compare", help="run several estimators on recordings; metrics.json + report.html")
     p.add_argument("paths", nargs="*", metavar="PATH",
                    help="recording file(s), each compared separately (default: the embedded recording)")
     p.add_argument("--format", default=None, help="input format (default: auto-detect)")
     p.add_argument("--estimators", default="pns,ekf,ekf-rts,graph",
                    help="comma-separated estimator names (default: pns,ekf,ekf-rts,graph)")
-    p.add_argument("--fusion", default=None,
-                   help="fuse multi-IMU recordings for single-IMU estimators (average, weighted, ...)")
+    add_spec_args(p, multi=True)
     p.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default: ./{DEFAULT_OUT})")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=run)
@@ -60,8 +64,10 @@ def run(args) -> int:
     from footnav.eval.compare import compare
     from footnav.eval.report import OUTPUT_FILES, write_outputs
     from footnav.outputs import check_writable
+    from footnav.pipeline import specs_from_args
 
     names = parse_estimators(args.estimators)
+    specs = specs_from_args(args, names)
     out = Path(args.out)
     if out.exists():
         for f in OUTPUT_FILES:
@@ -74,7 +80,7 @@ def run(args) -> int:
     def progress(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
-    comp = compare(recordings, names, fusion=args.fusion, progress=progress)
+    comp = compare(recordings, specs, progress=progress)
     for note in comp.notes:
         print(f"footnav: note: {note}", file=sys.stderr)
     for r in comp.runs:

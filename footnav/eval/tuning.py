@@ -30,6 +30,7 @@ bug, recorded in :attr:`Evaluator.failures`) or yields no value scores ``penalty
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -98,19 +99,22 @@ def metric_function(metric: str | Callable[[Trajectory, Recording], float | None
 class Evaluator:
     """Runs an estimator with given settings on recordings and caches the metric.
 
-    ``estimator``: a registry name or an :class:`~footnav.estimators.base.Estimator`
-    instance (its settings are the base; tuned ones are set on a clone).
+    ``estimator``: a registry name, an :class:`~footnav.estimators.base.Estimator`
+    instance (its settings are the base; tuned ones are set on a clone) or a
+    :class:`~footnav.pipeline.RunSpec`. Each run is
+    :func:`footnav.pipeline.run_one`, the runner ``compare`` and ``bench`` use.
     """
 
     def __init__(self, estimator, recordings: Sequence[Recording], metric="pyshoe_m",
                  base_settings: Mapping[str, Any] | None = None, penalty: float = DEFAULT_PENALTY):
-        from footnav.estimators import make_estimator
+        from footnav.pipeline import RunSpec
 
-        if isinstance(estimator, str):
-            estimator = make_estimator(estimator, **dict(base_settings or {}))
-        elif base_settings:
-            estimator = estimator.clone().set_params(**dict(base_settings))
-        self.estimator = estimator
+        spec = estimator if isinstance(estimator, RunSpec) else RunSpec(estimator)
+        if base_settings:
+            spec = dataclasses.replace(spec, settings={**spec.settings, **dict(base_settings)})
+        self.estimator = spec.build()  # bad base settings fail here
+        self.spec = dataclasses.replace(spec, estimator=self.estimator, preset=None, settings={}, detector=None,
+                                        threshold=None)
         self.recordings = list(recordings)
         if not self.recordings:
             raise ConfigError("tuning needs at least one recording")
@@ -128,10 +132,12 @@ class Evaluator:
         """Metric of recording ``index`` with ``settings`` (cached; failures → penalty)."""
         key = self._key(settings, index)
         if key not in self.cache:
-            est = self.estimator.clone().set_params(**dict(settings))
-            rec = self.recordings[index]
+            from footnav.pipeline import run_one
+
+            spec = dataclasses.replace(self.spec, settings=dict(settings))
             try:
-                value = self.metric(est.estimate(rec), rec)
+                run = run_one(spec, self.recordings[index])
+                value = self.metric(run.trajectory, run.input)
             except ConfigError:
                 raise
             except FootnavError as exc:

@@ -246,3 +246,100 @@ def test_unavailable_estimator_is_skipped_with_a_note(monkeypatch, tmp_path):
     tasks, notes = plan_tasks([tmp_path / "a.mat"], ["pns", "ghost"])
     assert [t.estimator for t in tasks] == ["pns"]
     assert notes == ["skipped estimator 'ghost': estimator 'ghost' is not available in this build"]
+
+
+def _one_recording_folder(tmp_path):
+    from footnav.data import native
+    from tests.eval.fakes import walking_recording
+
+    folder = tmp_path / "recs"
+    folder.mkdir()
+    native.write_recording(walking_recording(seconds=6.0), folder / "walk.h5")
+    return folder
+
+
+def test_task_key_covers_recording_content_format_fusion_and_version(tmp_path):
+    """issue 18.1: a recording replaced at the same path (same size, even the same
+    mtime), other reader options or another footnav version is a new task."""
+    p = tmp_path / "a.csv"
+    p.write_text("t,ax\n0,1\n")
+    (t1,), _ = plan_tasks([p], ["pns"])
+    st = p.stat()
+    p.write_text("t,ax\n0,2\n")  # same size
+    os.utime(p, ns=(st.st_atime_ns, st.st_mtime_ns))  # same mtime
+    (t2,), _ = plan_tasks([p], ["pns"])
+    assert t1.source["size"] == t2.source["size"] and t1.source["mtime_ns"] == t2.source["mtime_ns"]
+    assert t1.source["sha256"] != t2.source["sha256"] and t1.key != t2.key
+    (t3,), _ = plan_tasks([p], ["pns"], fmt="generic-csv?units=accel=g")
+    assert t3.key != t2.key
+    base = dict(source=t2.source, fmt=None)
+    assert task_key(p, "pns", t2.params, **base) == t2.key
+    assert task_key(p, "pns", t2.params, **base, version="0.0.0-other") != t2.key
+    assert task_key(p, "pns", t2.params, **base, fusion="weighted") != t2.key
+    (missing,), _ = plan_tasks([tmp_path / "gone.mat"], ["pns"])
+    assert missing.source == {"missing": True}
+
+
+@pytest.mark.parametrize("content, why", [
+    ("[]", "holds a JSON list, not a task record"),
+    ('{"status": "ok"}', "lacks key, path, dataset, recording, estimator, metrics"),
+    ("{not json", "unreadable (JSONDecodeError)"),
+])
+def test_a_malformed_task_file_is_a_miss_with_a_note(tmp_path, content, why):
+    """issue 18.7: ``[]`` or ``{"status":"ok"}`` in a task file gave AttributeError/KeyError."""
+    from footnav.eval.batch import load_result, task_file
+
+    (task,), _ = plan_tasks([tmp_path / "a.mat"], ["pns"])
+    f = task_file(tmp_path, task)
+    f.write_text(content)
+    notes = []
+    assert load_result(tmp_path, task, notes) is None
+    assert notes == [f"{f}: {why}; ran the task again"]
+
+
+def test_a_task_file_of_another_task_is_a_miss(tmp_path):
+    from footnav.eval.batch import load_result, task_file
+
+    (a,), _ = plan_tasks([tmp_path / "a.mat"], ["pns"])
+    (b,), _ = plan_tasks([tmp_path / "b.mat"], ["pns"])
+    record = {"key": b.key, "path": b.path, "dataset": b.dataset, "recording": b.recording, "estimator": "pns",
+              "status": "ok", "metrics": {}, "error": None}
+    task_file(tmp_path, a).write_text(json.dumps(record))
+    notes = []
+    assert load_result(tmp_path, a, notes) is None and notes == [f"{task_file(tmp_path, a)}: is the record of task {b.key}; ran the task again"]
+    task_file(tmp_path, b).write_text(json.dumps(record))
+    assert load_result(tmp_path, b, notes) == record and len(notes) == 1
+
+
+def test_bench_exits_1_and_says_how_many_tasks_failed(tmp_path, capsys):
+    """issue 18.13: bench exited 0 when tasks failed. Failed records are stored (and
+    reused, so no Dask cluster is needed here): the rerun reports them."""
+    from footnav.eval.batch import TASKS_DIR, find_recordings, task_file
+
+    folder = _one_recording_folder(tmp_path)
+    out = tmp_path / "out"
+    (out / TASKS_DIR).mkdir(parents=True)
+    paths, _ = find_recordings(folder)
+    tasks, _ = plan_tasks(paths, ["pns", "ekf"])
+    for t in tasks:
+        status, error = ("error", "EstimationError: no stance") if t.estimator == "ekf" else ("ok", None)
+        task_file(out / TASKS_DIR, t).write_text(json.dumps({
+            "key": t.key, "path": t.path, "dataset": t.dataset, "recording": t.recording, "estimator": t.estimator,
+            "status": status, "error": error, "metrics": {"ate_m": 0.5}, "runtime_s": 0.1}))
+    code = main(["bench", str(folder), "--out", str(out), "--estimators", "pns,ekf", "--no-progress"])
+    cap = capsys.readouterr()
+    assert code == 1
+    assert "2 tasks (1 recordings × 2 estimators): 0 run, 2 reused, 1 failed" in cap.out
+    assert cap.err.strip() == f"footnav: error: 1 of 2 tasks failed (see {out / 'summary.md'})"
+    assert "walk × ekf: EstimationError: no stance" in (out / "summary.md").read_text()
+
+
+def test_bench_set_reaches_every_estimator_that_has_the_setting(tmp_path, capsys):
+    folder = _one_recording_folder(tmp_path)
+    assert main(["bench", str(folder), "--out", str(tmp_path / "o"), "--estimators", "pns,ekf",
+                 "--set", "no_such_setting=1"]) == 2
+    assert "no estimator of pns, ekf has a setting 'no_such_setting'" in capsys.readouterr().err
+    assert main(["bench", str(folder), "--out", str(tmp_path / "o"), "--estimators", "ekf",
+                 "--set", "estimate_biases=maybe"]) == 2
+    assert "'estimate_biases' is a boolean" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
