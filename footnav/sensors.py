@@ -23,6 +23,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from footnav.base import Registry
 from footnav.errors import ConfigError
 
 DEG = math.pi / 180.0
@@ -67,7 +68,8 @@ def _deg_per_h(x: float) -> float:
     return x / 3600.0 * DEG
 
 
-SENSOR_MODELS: dict[str, ImuNoiseModel] = {
+#: sensor model name → :class:`ImuNoiseModel` (a :class:`footnav.base.Registry`)
+SENSOR_MODELS: Registry = Registry("sensor model", {
     # MicroStrain 3DM-GX5-25 datasheet: gyro noise 0.005 °/s/√Hz, bias instability 8 °/h;
     # accel noise 100 µg/√Hz, bias instability 0.04 mg.
     "3dm-gx5-25": ImuNoiseModel(
@@ -146,7 +148,7 @@ SENSOR_MODELS: dict[str, ImuNoiseModel] = {
         gyro_bias_sigma=0.5 * DEG,
         accel_bias_sigma=10e-3 * G0,
     ),
-}
+})
 
 
 def sensor_model(name: str) -> ImuNoiseModel:

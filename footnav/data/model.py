@@ -49,7 +49,10 @@ def intervals(flags: np.ndarray) -> np.ndarray:
 
 
 def _frozen_array(value: Any, dtype: Any = float) -> np.ndarray:
-    arr = np.array(value, dtype=dtype, copy=True)
+    """A read-only C-contiguous copy: the one array layout at the data-model
+    boundary whatever a reader produced (Fortran-order CSV/.mat columns, float32,
+    ints), so numba kernels see one array type and compile once."""
+    arr = np.array(value, dtype=dtype, copy=True, order="C")
     arr.setflags(write=False)
     return arr
 

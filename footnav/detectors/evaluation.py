@@ -45,7 +45,7 @@ class StanceScore:
     offset_error_mean_s: float
     offset_error_mad_s: float
 
-    def as_dict(self) -> dict:
+    def to_dict(self) -> dict:
         return asdict(self)
 
 

@@ -66,7 +66,7 @@ class Run:
     note: str = ""
     input: Recording | None = None
 
-    def as_json(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, Any]:
         out = {k: None for k in (*METRIC_KEYS, "runtime_s")}
         out.update(self.metrics)
         out["status"] = self.status
@@ -75,6 +75,9 @@ class Run:
         if self.trajectory is not None:
             out["settings"] = _jsonable(self.trajectory.settings)
         return out
+
+    #: the old name, kept while eval/report.py (reworked on another branch) still calls it
+    as_json = to_dict
 
 
 @dataclass

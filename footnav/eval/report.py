@@ -71,7 +71,7 @@ def metrics_document(comp: Comparison) -> dict[str, Any]:
             "n_samples": rec.primary.n_samples,
             "duration_s": rec.primary.duration_s,
             "truth": rec.truth.kinds if rec.truth is not None else [],
-            "estimators": {r.estimator: r.as_json() for r in comp.runs if r.recording == name},
+            "estimators": {r.estimator: r.to_dict() for r in comp.runs if r.recording == name},
         }
     pairs = [p for a in comp.estimators for b in comp.estimators if a != b
              and (p := pairwise(comp, a, b)) is not None]

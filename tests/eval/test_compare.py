@@ -45,7 +45,7 @@ def test_unavailable_estimators_are_skipped_with_a_note_and_errors_are_kept():
     assert comp.run("walk", "graph").status == "ok"
     failed = comp.run("walk", "broken")
     assert failed.status == "failed" and "diverged" in failed.note
-    assert failed.as_json()["ate_m"] is None and failed.as_json()["runtime_s"] is None
+    assert failed.to_dict()["ate_m"] is None and failed.to_dict()["runtime_s"] is None
     assert "Only graph" in verdict(comp)
     with pytest.raises(ConfigError, match="none of the estimators"):
         compare([walking_recording()], ["ekf"], make=_unavailable)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+from footnav.base import Registry
 from footnav.data.model import Recording
 from footnav.errors import DataError
 
@@ -31,7 +32,8 @@ class Reader:
     read: Callable[..., Recording]
 
 
-READERS: dict[str, Reader] = {}
+#: format name → :class:`Reader` (the one registry mechanism, :class:`footnav.base.Registry`)
+READERS: Registry = Registry("format")
 
 # Reader modules, imported on first use; each calls register() at import time.
 _MODULES = (
