@@ -80,7 +80,7 @@ def metrics_document(comp: Comparison) -> dict[str, Any]:
             "duration_s": rec.primary.duration_s,
             "truth": rec.truth.kinds if rec.truth is not None else [],
             "truth_kind": truth_kind(comp, name),
-            "estimators": {r.estimator: r.as_json() for r in comp.runs if r.recording == name},
+            "estimators": {r.estimator: r.to_dict() for r in comp.runs if r.recording == name},
         }
     pairs = [p for truth, key in PRIMARY_METRICS.items() for i, a in enumerate(comp.estimators)
              for b in comp.estimators[i + 1:] if (p := pairwise(by_truth(comp, truth), a, b, key)) is not None]
