@@ -266,8 +266,9 @@ def _bias_series(run: Run):
 def true_bias(rec: Recording, run: Run | None, kind: str, stream: str):
     """(t | None, (K, 3) value, source) of the true ``kind`` (``accel_bias`` or
     ``gyro_bias``) of ``stream``, or None. Looked up as ``true_<kind>/<stream>`` in
-    the truth's extras, then the trajectory's (``true_bias_t/<stream>`` or the
-    stream's own clock for a per-sample series; t None for a constant), then the
+    the truth's extras, then the trajectory's (times: ``true_bias_t/<stream>``, else
+    the primary stream's for a series of its length, else the unit's own; t None
+    for a constant), then the
     simulator's per-unit mean bias in ``recording.metadata["units"]``."""
     key = f"true_{kind}/{stream}"
     for extras in (getattr(rec.truth, "extras", None) or {}, run.trajectory.extras if run else {}):
@@ -276,6 +277,8 @@ def true_bias(rec: Recording, run: Run | None, kind: str, stream: str):
             if len(val) == 1:
                 return None, val, "truth"
             tt = extras.get(f"true_bias_t/{stream}")
+            if tt is None and len(val) == rec.primary.n_samples:
+                tt = rec.primary.t  # truth series live on the primary stream's samples
             if tt is None:
                 st = next((x for x in rec.streams if x.name == stream), None)
                 tt = st.t if st is not None and st.n_samples == len(val) else None

@@ -328,7 +328,7 @@ def _array_table(rec, runs) -> str:
             for kind, scale in (("accel_bias", 1.0), ("gyro_bias", np.degrees(1.0))):
                 est = series.get((st, kind))
                 est_mean = None if est is None else est.mean(axis=0) * scale
-                tb = F.true_bias(rec, run, kind, st)
+                tb = F.true_bias(rec, run, kind, st) if est is not None else None
                 true_mean = None if tb is None else tb[1].mean(axis=0) * scale
                 err = (None if est_mean is None or true_mean is None
                        else float(np.linalg.norm(est_mean - true_mean)))
