@@ -1,10 +1,12 @@
 """``footnav compare [PATH ...] [--estimators pns,ekf,ekf-rts,graph] [--out DIR]``.
 
 Runs each estimator on each recording and writes ``DIR/metrics.json`` (per
-recording and estimator: ``ate_m``, ``pyshoe_m``, ``end_error_m``,
-``end_error_pct``, ``distance_m``, ``steps``, ``runtime_s``, ... with null where
-the truth does not allow a metric) and one self-contained ``DIR/report.html``
-(figures embedded, opens offline). With no PATH it runs on the recording shipped
+recording and estimator: ``ate_m`` against truth positions, ``footprint_rmse_m``
+against measured footprints, ``pyshoe_m``, ``end_error_m``, ``end_error_pct``,
+``distance_m``, ``steps``, ``runtime_s`` after a warm-up, ... with null where the
+truth does not allow a metric; the warm-up's compile time under ``warmup``) and one
+self-contained ``DIR/report.html`` (figures embedded, opens offline; the gait-phase
+figure covers the whole recording unless ``--gait-window START:END``). With no PATH it runs on the recording shipped
 with footnav. ``DIR`` defaults to ``./footnav-out``; existing outputs are kept
 unless ``--force``. Settings use the run-spec syntax of every command
 (:mod:`footnav.pipeline`): ``--set EST:KEY=VALUE`` for one estimator, ``--set

@@ -170,10 +170,11 @@ def _pairwise_table(comp: Comparison, key: str = "ate_m") -> str:
             p = pairwise(comp, a, b, key)
             if p is not None:
                 lo, hi = p["gain_interval_pct"]
+                one = p["n"] < 2  # no interval or test from a single recording
                 rows.append(f'<tr><td class="l">{html.escape(gain_text(p))}</td>'
                             f"<td>{p['wins']}/{p['n']}</td>"
-                            f"<td>{lo:+.1f} to {hi:+.1f}</td>"
-                            f"<td>{p['sign_test_p']:.2g}</td></tr>")
+                            f"<td>{'–' if one else f'{lo:+.1f} to {hi:+.1f}'}</td>"
+                            f"<td>{'–' if one else format(p['sign_test_p'], '.2g')}</td></tr>")
     if not rows:
         return ""
     return (f'<table data-pairs="{key}"><tr><th class="l">{html.escape(METRIC_LABELS.get(key, key))}: '
