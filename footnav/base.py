@@ -80,11 +80,19 @@ class Algorithm:
         return self
 
     def clone(self):
-        """A deep copy of the parameters without any results."""
+        """A deep copy of the parameters without any results (trailing ``_``
+        attributes), nested parameter objects' results included."""
         new = copy.deepcopy(self)
-        for key in [k for k in vars(new) if k.endswith("_") and not k.startswith("_")]:
-            delattr(new, key)
+        _drop_results(new)
         return new
+
+
+def _drop_results(obj: "Algorithm") -> None:
+    for key in [k for k in vars(obj) if k.endswith("_") and not k.startswith("_")]:
+        delattr(obj, key)
+    for value in vars(obj).values():
+        if isinstance(value, Algorithm):
+            _drop_results(value)
 
 
 def as_parameter_object(value, cls, owner: str, setting: str):

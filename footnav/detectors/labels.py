@@ -34,6 +34,11 @@ class _ReplayedFlags(ZeroVelocityDetector):
     _flags: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
     _source: str = field(default="", init=False, repr=False, compare=False)
 
+    def __post_init__(self) -> None:
+        t = self.threshold
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not 0 < t <= 1:
+            raise ConfigError(f"{self.name}: threshold is on the 0/1 statistic and must be in (0, 1], got {t!r}")
+
     def _unbound(self) -> str:  # pragma: no cover - each subclass says how to bind
         raise NotImplementedError
 
@@ -69,6 +74,11 @@ class LabelDetector(_ReplayedFlags):
 
     name: ClassVar[str] = "labels"
     label: str = "vicon_opt"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not isinstance(self.label, str) or not self.label:
+            raise ConfigError(f"labels: label must be the name of a label set, got {self.label!r}")
 
     def prepare(self, recording) -> "LabelDetector":
         truth = recording.truth
