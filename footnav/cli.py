@@ -15,7 +15,7 @@ import sys
 
 from footnav.errors import FootnavError
 
-COMMANDS = ("info", "convert", "run", "compare", "characterize", "bench", "simulate", "align")
+COMMANDS = ("info", "convert", "run", "compare", "tune", "characterize", "bench", "simulate", "align")
 
 
 class _Parser(argparse.ArgumentParser):
