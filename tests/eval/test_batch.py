@@ -33,8 +33,8 @@ def _rows(path: Path) -> list[dict]:
 
 
 def _comparable(rows: list[dict]) -> list[dict]:
-    """Rows without timing, keyed by recording × estimator."""
-    drop = {"runtime_s"}
+    """Rows without timing (runtime, warm-up compile time), keyed by recording × estimator."""
+    drop = {"runtime_s", "warmup_compile_s"}
     return sorted(({k: v for k, v in r.items() if k not in drop} for r in rows),
                   key=lambda r: (r["recording"], r["estimator"]))
 
