@@ -337,7 +337,7 @@ def verdict_for(comp: Comparison, key: str) -> str | None:
             stated.add(frozenset((bs[0], bf[0])))
     else:
         missing = "smoother" if bf else "filter"
-        sentences.append(f"no {missing} has a {label} here, so there is no filter-against-smoother comparison")
+        sentences.append(f"no {missing} has one here, so there is no filter-against-smoother comparison")
     if "graph" in have:
         others = [n for n in have if n != "graph" and frozenset(("graph", n)) not in stated]
         clauses = [_gain_clause(p, tests=False) for n in others if (p := pairwise(comp, "graph", n, key))]

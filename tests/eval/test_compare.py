@@ -249,3 +249,15 @@ def test_runtimes_are_measured_after_a_warm_up_and_compile_time_is_reported_apar
     CompilingGraph.compiled = False
     cold = compare(recs, [CompilingGraph()], warmup=False)
     assert cold.warmup == {} and cold.run("a", "graph").metrics["runtime_s"] >= 0.9 * CompilingGraph.compile_s
+
+
+def test_without_a_smoother_the_verdict_says_so_and_ranks_the_filters():
+    from footnav.eval.compare import Comparison, Run
+
+    runs = [Run("r1", "pns", "ok", metrics={"ate_m": 0.2, "truth_kind": "trajectory"}),
+            Run("r1", "ekf", "ok", metrics={"ate_m": 0.1, "truth_kind": "trajectory"})]
+    comp = Comparison({"r1": walking_recording(name="r1")}, ["pns", "ekf"], runs, [], {"pns": "filter", "ekf": "filter"})
+    assert verdict(comp) == (
+        "ATE against truth positions (1 recording): no smoother has one here, so there "
+        "is no filter-against-smoother comparison. lowest two medians: ekf is 50.0 % lower than pns (ekf lower on "
+        "1 of 1 recordings). (X % lower: the median over recordings of (B - A)/B.)")
