@@ -5,6 +5,14 @@ The HTML has no external assets: styles are inline and every figure is an
 (``summary``, ``steps``, ``error``, ``gait``, ``biases``, ``covariance``, ``array``) and
 ``data-recording="<name>"``, so it opens offline and tests can find each figure.
 
+Layout: the verdict (:func:`footnav.eval.compare.verdict_parts`, one paragraph per
+kind of truth); per kind of truth a metrics table, the medians with each
+estimator's kind (filter or smoother) and the pair table ("A is X % lower than
+B"), so trajectory errors and footprint errors never share a table or a median;
+the warm-up table (runtimes exclude compilation); then per recording its figures
+and, for an IMU array, the per-unit table (weights, noise scales, mean biases
+against the truth).
+
 :func:`write_outputs` builds both files in a temporary folder beside the target
 (each written with :func:`footnav.outputs.atomic_output`) and moves them into place
 only when everything succeeded; existing files are kept unless ``force``.
