@@ -96,6 +96,18 @@ class AlgorithmContract:
             with pytest.raises(ConfigError):
                 cls().set_params(**bad)
 
+    def test_boolean_settings_are_strict(self):
+        """issue 18.4: ``"False"`` must switch a boolean setting off, ``"maybe"`` fail."""
+        import dataclasses
+
+        a = self.make()
+        flags = [f.name for f in dataclasses.fields(a) if f.init and f.type in (bool, "bool")]
+        for name in flags:
+            assert getattr(a.clone().set_params(**{name: "False"}), name) is False
+            assert getattr(a.clone().set_params(**{name: "yes"}), name) is True
+            with pytest.raises(ConfigError, match=f"'{type(a).__name__}.{name}' is a boolean"):
+                a.clone().set_params(**{name: "maybe"})
+
     def test_unknown_setting_is_refused(self):
         with pytest.raises(ConfigError, match="has no setting 'no_such_setting'"):
             self.make().set_params(no_such_setting=1)
