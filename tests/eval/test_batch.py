@@ -130,11 +130,14 @@ def test_summary_pairs_estimators_recording_by_recording():
     # graph halves the error on 6 recordings: gain 50 % everywhere, sign test 2/64
     recs = [rec(i, "ekf", 1.0 + i) for i in range(6)] + [rec(i, "graph", 0.5 * (1.0 + i)) for i in range(6)]
     md = summary_markdown(recs)
-    assert "| ate_m | graph vs ekf | 6/6 | +50.0 | +50.0 to +50.0 | 0.031 |" in md
+    assert "| ate_m | graph is 50.0 % lower than ekf | 6/6 | +50.0 to +50.0 | 0.031 |" in md
+    # the denominator is the worse one: an error of 3 against 1 is "66.7 % lower", never "-200 %"
+    worse = [rec(i, "ekf", 1.0) for i in range(6)] + [rec(i, "graph", 3.0) for i in range(6)]
+    assert "| ate_m | ekf is 66.7 % lower than graph | 6/6 |" in summary_markdown(worse)
     # a metric with the same numbers as one already paired is not listed again
     for r in recs:
         r["metrics"]["footprint_rmse_m"] = r["metrics"]["ate_m"]
-    assert "| footprint_rmse_m | graph vs ekf" not in summary_markdown(recs)
+    assert "| footprint_rmse_m | graph is" not in summary_markdown(recs)
 
 
 def test_bench_local_then_resume_then_external_scheduler(tmp_path):
@@ -246,6 +249,29 @@ def test_unavailable_estimator_is_skipped_with_a_note(monkeypatch, tmp_path):
     tasks, notes = plan_tasks([tmp_path / "a.mat"], ["pns", "ghost"])
     assert [t.estimator for t in tasks] == ["pns"]
     assert notes == ["skipped estimator 'ghost': estimator 'ghost' is not available in this build"]
+
+
+def test_run_task_warms_up_once_per_estimator_setting_and_times_after_it(tmp_path, monkeypatch):
+    from footnav.data import native
+    from footnav.estimators import REGISTRY
+    from footnav.eval import batch
+    from footnav.eval.batch import plan_tasks, run_task
+    from tests.eval.fakes import CompilingGraph, walking_recording
+
+    monkeypatch.setitem(REGISTRY, "graph", "tests.eval.fakes:CompilingGraph")
+    monkeypatch.setattr(batch, "_WARMED", {})
+    CompilingGraph.compiled = False
+    paths = []
+    for name in ("a", "b"):
+        paths.append(tmp_path / f"{name}.h5")
+        native.write_recording(walking_recording(name=name), paths[-1])
+    tasks, _ = plan_tasks(paths, ["graph"])
+    first, second = (run_task(t, tmp_path) for t in tasks)
+    assert first["status"] == second["status"] == "ok"
+    assert first["warmup"]["compile_s"] >= 0.9 * CompilingGraph.compile_s
+    assert first["runtime_s"] < CompilingGraph.compile_s and "warmup" not in second
+    md = summary_markdown([first, second])
+    assert "after a warm-up" in md and f"graph {first['warmup']['compile_s']:.2f} s" in md
 
 
 def _one_recording_folder(tmp_path):
