@@ -113,16 +113,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.detector is not None:
         from footnav.detectors import make_detector
 
-        settings["detector"] = make_detector(args.detector, **({} if args.threshold is None else {"threshold": args.threshold}))
+        settings["stance__detector"] = make_detector(args.detector, **({} if args.threshold is None else {"threshold": args.threshold}))
     elif args.threshold is not None:
-        settings["detector__threshold"] = args.threshold
+        settings["stance__detector__threshold"] = args.threshold
     paths = llio_walk_paths(args.walks)
     if not paths:
         print("llio-own walks not found (set FOOTNAV_DATASETS)", file=sys.stderr)
         return 1
-    det = settings.get("detector", GraphSmoother().detector)
-    if "detector__threshold" in settings:
-        det = det.clone().set_params(threshold=settings["detector__threshold"])
+    det = settings.get("stance__detector", GraphSmoother().stance.detector)
+    if "stance__detector__threshold" in settings:
+        det = det.clone().set_params(threshold=settings["stance__detector__threshold"])
     print(f"graph smoother, default settings; detector {det.name} threshold {getattr(det, 'threshold', '?'):g}")
     hdr = (
         f"{'walk':>4} {'dist m':>7} | {'no heading factor':>17} | {'with heading factor':>19} | {'yaw fac':>8} |"

@@ -13,7 +13,7 @@ their per-trial optimal threshold) beside them, then medians and means. With
 graph with ``accel_rotation=midpoint``, with the llio-own footprint RMSE of exps
 31-38 for each. With ``--stance-selection`` it prints the graph with
 ``stance_selection=true`` (held-out stance prediction,
-``footnav.estimators.graph.stance_selection``) the same way, with every trial whose
+``footnav.estimators.stance_selection``) the same way, with every trial whose
 error it changes (about 50 extra smoothings per recording: minutes).
 """
 
@@ -77,9 +77,11 @@ def main() -> None:
               f"ATE median ratio {np.median(graph[:, 1]) / np.median(ekf[:, 1]):.2f}")
         variants = []
         if args.desaturation:
-            variants += [(name, {}) for name in ESTIMATORS] + [(name, {"desaturation": True}) for name in ESTIMATORS]
+            # the graph's desaturation is a step of its stance pipeline
+            desat = {name: "stance__desaturation" if name == "graph" else "desaturation" for name in ESTIMATORS}
+            variants += [(name, {}) for name in ESTIMATORS] + [(name, {desat[name]: True}) for name in ESTIMATORS]
             variants += [("graph", {"accel_rotation": "midpoint"}),
-                         ("graph", {"accel_rotation": "midpoint", "desaturation": True})]
+                         ("graph", {"accel_rotation": "midpoint", "stance__desaturation": True})]
         if args.stance_selection:
             variants += [("graph", {"stance_selection": True})]
         if not variants:

@@ -60,7 +60,7 @@ def graph_estimator():
     from footnav.estimators import make_estimator
 
     return make_estimator("graph", sensor="yei-3space", compute_covariance=False,
-                          detector=make_detector("labels", label="truth"))
+                          stance__detector=make_detector("labels", label="truth"))
 
 
 def run_seed(seed: int, strategies, done: set, emit, rates, turn_on_bias: bool = True) -> None:

@@ -72,8 +72,9 @@ def _trial(task) -> dict[str, tuple[float, float]]:
         out[f"output {k:+d} sample"] = _score(dataclasses.replace(traj, t=traj.t - k * period), rec.truth)
     flags = np.asarray(traj.stance, bool)
     for k in (0, *FLAG_SHIFTS):
-        settings = {"gap_fill": 0} if name == "graph" else {}
-        est = make_estimator(name, detector=GivenStance.of(_shift_flags(flags, k)), **settings)
+        settings = {"stance__gap_fill": 0} if name == "graph" else {}
+        est = make_estimator(name, **settings)
+        est.set_params(**{est.detector_setting: GivenStance.of(_shift_flags(flags, k))})
         label = "own flags replayed" if k == 0 else f"flags {k:+d} sample"
         out[label] = _score(est.estimate(rec), rec.truth)
     return out

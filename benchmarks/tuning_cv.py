@@ -38,7 +38,7 @@ SPACES = {
     "pns": {"detector__threshold": (0.05, 2.0), "k_d": (1e-4, 1.0)},
     "ekf": {"detector__threshold": (1e6, 1e9)},
     "ekf-rts": {"detector__threshold": (1e6, 1e9)},
-    "graph": {"detector__threshold": (1e6, 1e9)},
+    "graph": {"stance__detector__threshold": (1e6, 1e9)},
 }
 
 
@@ -76,7 +76,7 @@ def main(argv=None) -> int:
         try:
             est = make_estimator(name, preset=preset or None)
             if args.detector and not preset:
-                est.set_params(detector=make_detector(args.detector))
+                est.set_params(**{est.detector_setting: make_detector(args.detector)})
         except ConfigError as exc:
             print(f"{entry}: skipped ({exc})")
             continue

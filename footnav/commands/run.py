@@ -38,13 +38,13 @@ def build_estimator(args):
 
     est = make_estimator(args.estimator, preset=args.preset)
     if args.detector is not None or args.threshold is not None:
-        params = est.get_params(deep=False)
-        if "detector" not in params:
+        current = est.current_detector()
+        if current is None:
             raise ConfigError(f"estimator {args.estimator!r} takes no --detector/--threshold")
-        det = make_detector(args.detector) if args.detector else params["detector"]
+        det = make_detector(args.detector) if args.detector else current
         if args.threshold is not None:
             det.set_params(threshold=args.threshold)
-        est.set_params(detector=det)
+        est.set_params(**{est.detector_setting: det})
     settings = parse_settings(args.set)
     if settings:
         est.set_params(**settings)

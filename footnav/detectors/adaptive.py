@@ -64,6 +64,26 @@ class AdaptiveSHOE(SHOE):
         if not 0 < self.floor <= self.threshold:
             raise ConfigError(f"shoe-adaptive: floor must be in (0, threshold], got {self.floor!r}")
 
+    def statistic(self, stream: ImuStream) -> np.ndarray:
+        """SHOE's statistic, computed once per stream: :meth:`detect`,
+        :meth:`applied_threshold` and an estimator's gap fill all need it. The
+        cache holds the last stream's arrays (by identity) and the SHOE settings;
+        the returned array is read-only."""
+        key = (self.window, self.mode, self.accel_sigma, self.gyro_sigma, self.gravity)
+        cache = self.__dict__.get("_statistic_cache")
+        if cache is not None and cache[0] is stream.gyro and cache[1] is stream.accel and cache[2] == key:
+            return cache[3]
+        stat = super().statistic(stream)
+        stat.flags.writeable = False
+        self._statistic_cache = (stream.gyro, stream.accel, key, stat)
+        return stat
+
+    def __getstate__(self):
+        # copies and pickles (clone, Dask) carry the settings, not the cache
+        state = dict(self.__dict__)
+        state.pop("_statistic_cache", None)
+        return state
+
     def threshold_for(self, statistic: np.ndarray) -> float:
         """The threshold applied to a recording with this statistic."""
         level = float(np.percentile(np.log10(np.maximum(np.asarray(statistic, float), 1.0)), self.percentile))

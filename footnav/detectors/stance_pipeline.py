@@ -22,25 +22,55 @@ Steps, each switched off by ``None``/``0``/``False``:
    a filter's equivalent is an innovation gate on the ZUPT, ``νᵀ S⁻¹ ν >``
    :meth:`StanceRejection.chi2_gate` (3 degrees of freedom).
 
-Interface for an estimator::
+Interface for an estimator (the graph smoother uses exactly this)::
 
-    pipe = StancePipeline(...).prepare(recording, sensor)   # bound copy
-    recording = pipe.desaturate(recording)                   # step 1
-    result = pipe.run(recording.primary)                     # steps 2-5
-    result.stance_, result.trust_mask_, result.notes_
-    pipe.rejection                                           # step 6, or None
+    recording = pipeline.desaturate(recording)              # step 1 (all streams)
+    pipe = pipeline.prepare(recording, sensor="auto")       # bound copy: detector, trust limit
+    pipe.run(recording.primary)                             # steps 2-5
+    pipe.stance_            # (N,) bool, the flags to apply zero-velocity updates on
+    pipe.trust_mask_        # (N, 3) bool, gyro samples beyond the trust limit, or None
+    pipe.trust_limit_       # rad/s or None;  pipe.trust_scale: density multiplier there
+    pipe.trust_mask(gyro)   # the same mask for another stream of an array
+    pipe.notes_             # one-line remarks for ``footnav run``
+    pipe.rejection          # step 6: StanceRejection (sigma, rounds, keep_ratio,
+                            # chi2_gate(), select(...)) or None
+
+A filter maps step 6 to its ZUPT innovation gate and step 5 to process-noise
+inflation (gyro density × ``trust_scale`` on the flagged axes); whether every
+step helps a filter as much as the smoother is what the ablation measures.
 """
 
 from __future__ import annotations
 
-import numpy as np
-
-from dataclasses import dataclass
+import copy
+from dataclasses import dataclass, field
 from typing import ClassVar
 
-from footnav.base import Algorithm
-from footnav.data.model import intervals
+import numpy as np
+
+from footnav.base import Algorithm, as_parameter_object
+from footnav.data.model import ImuStream, Recording, intervals
+from footnav.detectors.adaptive import AdaptiveSHOE
+from footnav.detectors.base import ZeroVelocityDetector
 from footnav.errors import ConfigError
+from footnav.preprocessing.saturation import GyroDesaturation, as_desaturation, desaturate_recording
+from footnav.sensors import SENSOR_MODELS, ImuNoiseModel, sensor_model
+
+#: walking SHOE threshold of the default detector (the adaptive SHOE's upper
+#: bound): with rejection of contradicted stances downstream, a false stance costs
+#: less than a stance missed at a run.
+DEFAULT_SHOE_THRESHOLD = 1e8
+
+
+def moving_mean(x: np.ndarray, half: int) -> np.ndarray:
+    """(N,) mean of ``x`` over ±``half`` samples, the window clipped at the ends."""
+    if half <= 0:
+        return x.copy()
+    c = np.concatenate([[0.0], np.cumsum(x)])
+    n = x.shape[0]
+    lo = np.clip(np.arange(n) - half, 0, n)
+    hi = np.clip(np.arange(n) + half + 1, 0, n)
+    return (c[hi] - c[lo]) / (hi - lo)
 
 
 def inner_swings(stance: np.ndarray) -> np.ndarray:
@@ -177,3 +207,159 @@ class StanceRejection(Algorithm):
         by identifier) above ``sigma``, minus those that keep a stance alive."""
         drop = [k for k in active if normalised_speed[k] > self.sigma]
         return protect_stances(drop, active, normalised_speed, stance_id, stances, self.keep_ratio)
+
+
+def _default_detector() -> ZeroVelocityDetector:
+    return AdaptiveSHOE(threshold=DEFAULT_SHOE_THRESHOLD)
+
+
+def resolve_trust_limit(limit, recording: Recording | None, sensor="auto") -> float | None:
+    """The gyro trust limit in rad/s (None: none). ``limit`` ``"auto"`` takes the
+    sensor model's: ``sensor`` (a name or an :class:`~footnav.sensors.ImuNoiseModel`)
+    or, when ``"auto"``/None, the recording's ``sensor_model`` metadata if it is a
+    known model, else the generic MEMS model (no limit)."""
+    if limit != "auto":
+        return limit
+    if isinstance(sensor, ImuNoiseModel):
+        return sensor.gyro_trust_limit
+    name = sensor if sensor not in (None, "auto") else None
+    if name is None:
+        meta = recording.metadata if recording is not None else {}
+        name = str(meta.get("sensor_model", "generic-mems"))
+        if name not in SENSOR_MODELS:
+            name = "generic-mems"
+    return sensor_model(name).gyro_trust_limit
+
+
+def as_detector(value, owner: str) -> ZeroVelocityDetector:
+    """A detector setting: a detector, or a dict with its registry ``"name"`` and
+    settings (what :meth:`~footnav.base.Algorithm.get_params` writes)."""
+    if isinstance(value, ZeroVelocityDetector):
+        return value
+    if isinstance(value, dict) and "name" in value:
+        from footnav.detectors import make_detector
+
+        params = {k: v for k, v in value.items() if k != "name"}
+        return make_detector(str(value["name"]), **params)
+    raise ConfigError(f"{owner}: detector must be a zero-velocity detector or a dict with its 'name', got {value!r}")
+
+
+@dataclass
+class StancePipeline(Algorithm):
+    """Stance flags, trust-limit mask and rejection rule for an estimator (module docstring).
+
+    Parameters
+    ----------
+    detector: the zero-velocity detector (default: adaptive SHOE with the walking
+        threshold 1e8 as its upper bound, lowered for gentle motion).
+    desaturation: :class:`~footnav.preprocessing.GyroDesaturation` (``true`` or a dict of
+        its settings) or None (default: off, a restored peak is an extrapolation).
+    gap_fill: re-detect inside swings longer than this multiple of the median swing
+        (3.5: a missed stance at a run doubles a swing, ordinary variation does not
+        reach 3.5×); 0 off. Skipped when the detector lowered its threshold for
+        gentle motion (no run there) or has no threshold or statistic.
+    merge_swing: s; swings shorter than this between two stances become stance
+        (0, default: off; a step's swing takes far longer than 0.15 s).
+    rejection: :class:`StanceRejection` (default; ``true``/dict/None) or None (off).
+    trust_limit: rad/s, ``"auto"`` (default: the sensor model's, none for an unknown
+        sensor) or None (off).
+    trust_scale: gyro noise-density multiplier over samples beyond the limit (50:
+        loose enough that the next stance's tilt decides the rotation lost there).
+
+    Results (after :meth:`run`): ``stance_`` ((N,) bool), ``statistic_`` (the
+    detector statistic if gap fill computed it, else None), ``threshold_`` (the
+    detector's applied threshold or None), ``trust_limit_`` (rad/s or None),
+    ``trust_mask_`` ((N, 3) bool or None), ``filled_`` / ``merged_`` (samples turned
+    to stance by gap fill / merging), ``notes_`` (list of str).
+    """
+
+    name: ClassVar[str] = "stance-pipeline"
+    detector: ZeroVelocityDetector = field(default_factory=_default_detector)
+    desaturation: GyroDesaturation | None = None
+    gap_fill: float = 3.5
+    merge_swing: float = 0.0
+    rejection: StanceRejection | None = field(default_factory=StanceRejection)
+    trust_limit: float | str | None = "auto"
+    trust_scale: float = 50.0
+
+    def __post_init__(self) -> None:
+        self.detector = as_detector(self.detector, self.name)
+        self.desaturation = as_desaturation(self.desaturation, self.name)
+        self.rejection = as_parameter_object(self.rejection, StanceRejection, self.name, "rejection")
+        for key in ("gap_fill", "merge_swing"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not (isinstance(value, (int, float)) and value >= 0):
+                raise ConfigError(f"{self.name}: {key} must be a number >= 0 (0 turns it off), got {value!r}")
+        limit = self.trust_limit
+        if not (limit in (None, "auto") or (isinstance(limit, (int, float)) and not isinstance(limit, bool) and limit > 0)):
+            raise ConfigError(f"{self.name}: trust_limit must be 'auto', None or a rate > 0 rad/s, got {limit!r}")
+        if isinstance(self.trust_scale, bool) or not self.trust_scale >= 1:
+            raise ConfigError(f"{self.name}: trust_scale must be >= 1, got {self.trust_scale!r}")
+
+    def desaturate(self, recording: Recording) -> Recording:
+        """``recording`` with clipped gyro peaks restored on every stream (step 1),
+        or unchanged when ``desaturation`` is None."""
+        return desaturate_recording(recording, self.desaturation)
+
+    def prepare(self, recording: Recording, sensor="auto") -> "StancePipeline":
+        """A copy bound to ``recording``: its detector prepared (labels bound) and the
+        trust limit resolved for ``sensor`` (:func:`resolve_trust_limit`)."""
+        bound = copy.copy(self)
+        bound.detector = self.detector.prepare(recording)
+        bound.trust_limit_ = resolve_trust_limit(self.trust_limit, recording, sensor)
+        return bound
+
+    def trust_mask(self, gyro: np.ndarray) -> np.ndarray | None:
+        """(N, 3) bool: gyro samples (rad/s) beyond the trust limit, per axis; None
+        without a limit. Needs :meth:`prepare` when ``trust_limit`` is ``"auto"``."""
+        limit = getattr(self, "trust_limit_", None if self.trust_limit == "auto" else self.trust_limit)
+        return None if limit is None else np.abs(np.asarray(gyro, float)) > limit
+
+    def run(self, stream: ImuStream) -> "StancePipeline":
+        """Detection, gap fill, merging and the trust mask on ``stream`` (steps 2-5)."""
+        det = self.detector
+        stance = np.asarray(det.detect(stream), bool)
+        threshold = det.applied_threshold(stream)
+        self.statistic_ = None
+        # gap fill looks for the missed stances of a run; a threshold the detector
+        # lowered for gentle motion says there is no run here
+        lowered = threshold is not None and threshold < getattr(det, "threshold", threshold)
+        before = int(np.count_nonzero(stance))
+        if self.gap_fill > 0 and threshold is not None and not lowered:
+            try:
+                self.statistic_ = np.asarray(det.statistic(stream), float)
+            except NotImplementedError:
+                pass
+            if self.statistic_ is not None:
+                stance = fill_missed_stances(stance, self.statistic_, threshold, self.gap_fill)
+        self.filled_ = int(np.count_nonzero(stance)) - before
+        self.merged_ = 0
+        if self.merge_swing > 0 and stream.n_samples > 1:
+            dt = float(np.median(np.diff(stream.t)))
+            merged = merge_short_swings(stance, int(round(self.merge_swing / dt)) if dt > 0 else 0)
+            self.merged_ = int(np.count_nonzero(merged)) - int(np.count_nonzero(stance))
+            stance = merged
+        self.stance_, self.threshold_ = stance, threshold
+        if not hasattr(self, "trust_limit_"):
+            self.trust_limit_ = None if self.trust_limit == "auto" else self.trust_limit
+        self.trust_mask_ = self.trust_mask(stream.gyro)
+        self.notes_ = []
+        if self.filled_:
+            self.notes_.append(f"stance gap fill: {self.filled_} sample(s) inside long swings turned to stance "
+                               f"(gap_fill={self.gap_fill:g}; 0 turns it off)")
+        if self.merged_:
+            self.notes_.append(f"stance merging: {self.merged_} sample(s) of swings shorter than "
+                               f"{self.merge_swing:g} s turned to stance")
+        return self
+
+
+def as_stance_pipeline(value, owner: str) -> StancePipeline:
+    """A ``stance`` setting: a :class:`StancePipeline`, True (defaults) or a dict of
+    its settings (``--set stance='{"gap_fill": 0}'``, a get_params round trip)."""
+    if value is None or value is False:
+        raise ConfigError(f"{owner}: stance must be a stance pipeline (switch its steps off one by one instead)")
+    return as_parameter_object(value, StancePipeline, owner, "stance")
+
+
+__all__ = ["DEFAULT_SHOE_THRESHOLD", "StancePipeline", "StanceRejection", "as_stance_pipeline", "fill_missed_stances",
+           "inner_swings", "merge_short_swings", "moving_mean", "protect_stances", "resolve_trust_limit", "typical_swing"]

@@ -11,6 +11,9 @@ Class attributes:
 * ``name``: registry name (``"pns"``, ``"ekf"``, ``"ekf-rts"``, ``"graph"``).
 * ``presets``: optional mapping of preset name → dict of settings
   (:meth:`from_preset`).
+* ``detector_setting``: the :meth:`~footnav.base.Algorithm.set_params` name of the
+  zero-velocity detector (``"detector"``; the graph's is inside its stance
+  pipeline, ``"stance__detector"``), so ``--detector`` and tuning reach it.
 * ``supports_arrays``: True if the estimator uses every stream of a multi-IMU
   recording itself (the graph smoother's per-sensor bias chains); others need the
   array fused into one virtual IMU first (:mod:`footnav.arrays.fusion`).
@@ -30,6 +33,14 @@ class Estimator(Algorithm):
     name: ClassVar[str] = ""
     presets: ClassVar[Mapping[str, Mapping[str, Any]]] = {}
     supports_arrays: ClassVar[bool] = False
+    detector_setting: ClassVar[str] = "detector"
+
+    def current_detector(self):
+        """The zero-velocity detector at :attr:`detector_setting`, or None."""
+        obj = self
+        for part in self.detector_setting.split("__"):
+            obj = obj.get_params(deep=False).get(part) if isinstance(obj, Algorithm) else None
+        return obj
 
     def estimate(self, recording: Recording) -> Trajectory:  # pragma: no cover - abstract
         raise NotImplementedError

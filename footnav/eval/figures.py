@@ -200,7 +200,8 @@ def gait_phase_plot(rec: Recording, runs: list[Run], names: list[str]) -> Figure
 
 
 def _threshold(run: Run) -> float | None:
-    det = run.trajectory.settings.get("detector") if run.trajectory else None
+    settings = run.trajectory.settings if run.trajectory else {}
+    det = settings.get("detector") or (settings.get("stance") or {}).get("detector")  # the graph's is in its pipeline
     thr = det.get("threshold") if isinstance(det, dict) else None
     return float(thr) if isinstance(thr, (int, float)) else None
 

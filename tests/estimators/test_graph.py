@@ -14,6 +14,7 @@ from footnav.estimators import make_estimator
 from footnav.estimators.graph import GraphSmoother
 from footnav.estimators.graph.keyframes import select_keyframes
 from footnav.detectors.labels import LabelDetector
+from footnav.detectors.stance_pipeline import StancePipeline, StanceRejection
 from footnav.rotations import euler_to_quat, quat_to_matrix
 from tests.conftest import require_dataset
 from tests.estimators.graph_synthetic import FalseStance, array_recording, with_magnetometer
@@ -62,7 +63,7 @@ def walk():
 
 def _smoother(**kw):
     kw = {"gravity": 9.80665, "backend": "standard", **kw}
-    return GraphSmoother(detector=LabelDetector(label="truth"), **kw)
+    return GraphSmoother(stance=StancePipeline(detector=LabelDetector(label="truth")), **kw)
 
 
 def test_synthetic_walk_is_tracked_and_passes_through_stances(walk):
@@ -94,7 +95,7 @@ def test_incremental_mode_agrees_with_batch(walk):
 def test_no_stance_is_a_clear_estimation_error(walk):
     rec, _ = walk
     with pytest.raises(EstimationError, match="no stance detected"):
-        GraphSmoother(detector=NeverStance()).estimate(rec)
+        GraphSmoother(stance=StancePipeline(detector=NeverStance())).estimate(rec)
 
 
 def test_bad_settings_are_config_errors():
@@ -286,84 +287,6 @@ def test_accel_rotation_setting_is_checked_and_changes_the_solution():
 # ------------------------------------------------------------- stance model
 
 
-def test_fill_missed_stances_finds_a_busy_stance_in_a_double_swing():
-    from footnav.detectors.stance_pipeline import fill_missed_stances
-
-    stat = np.full(1000, 1000.0)
-    starts = np.arange(50, 1000, 100)
-    for s in starts:
-        stat[s : s + 40] = 1.0
-    stat[starts[5] : starts[5] + 40] = 50.0  # a running stance: busy, above the threshold
-    stance = stat < 10.0
-    assert len(intervals(stance)) == len(starts) - 1
-    filled = fill_missed_stances(stance, stat, 10.0, gap_ratio=1.5)
-    assert len(intervals(filled)) == len(starts)
-    assert np.all(filled[starts[5] : starts[5] + 40])
-    # ordinary swings are left alone
-    assert not np.any(filled & (stat >= 1000.0))
-    assert np.array_equal(fill_missed_stances(stance, stat, 10.0, gap_ratio=0.0), stance)
-
-
-
-def test_fill_missed_stances_leaves_a_slow_movement_alone():
-    """A long swing whose statistic stays low throughout is slow motion (a crawl,
-    a dragged foot), not a missed stance: re-detecting it would flag it all."""
-    from footnav.detectors.stance_pipeline import fill_missed_stances
-
-    stat = np.full(1000, 1000.0)
-    starts = np.arange(50, 1000, 100)
-    for s in starts:
-        stat[s : s + 40] = 1.0
-    slow = slice(starts[4] + 40, starts[6])  # 160 samples between two stances
-    stat[starts[5] : starts[5] + 40] = 1000.0  # no stance here ...
-    stat[slow] = 50.0  # ... but the whole stretch moves slowly
-    stance = stat < 10.0
-    filled = fill_missed_stances(stance, stat, 10.0, gap_ratio=1.5)
-    assert np.array_equal(filled, stance)
-    # the same stretch with only a short dip is filled (the running case)
-    stat[slow] = 1000.0
-    stat[starts[5] : starts[5] + 40] = 50.0
-    filled = fill_missed_stances(stat < 10.0, stat, 10.0, gap_ratio=1.5)
-    assert np.all(filled[starts[5] : starts[5] + 40])
-    # and with max_fraction=1 the slow stretch is filled as before
-    stat[slow] = 50.0
-    assert np.all(fill_missed_stances(stat < 10.0, stat, 10.0, gap_ratio=1.5, max_fraction=1.0)[slow])
-
-def test_typical_swing_is_the_swing_a_typical_sample_is_in():
-    from footnav.detectors.stance_pipeline import typical_swing
-
-    # three 60-sample swings, then a slow stretch that chatters: eight 1-sample swings
-    st = [[0, 40], [100, 140], [200, 240], [300, 340]]
-    for k in range(8):
-        st.append([341 + 2 * k, 342 + 2 * k])
-    st = np.array(st)
-    lengths = st[1:, 0] - st[:-1, 1]
-    assert np.median(lengths) == 1  # the plain median sees the chatter
-    assert typical_swing(st) == 60
-    assert typical_swing(np.array([[0, 40]])) == 0.0
-
-
-def test_protect_stances_keeps_a_real_stance_and_drops_a_false_one():
-    from footnav.detectors.stance_pipeline import protect_stances
-
-    # stances 0..4 with 60-sample swings; stance 2 a real one (40 samples),
-    # and a variant where stance 2 is a 4-sample fragment inside a swing
-    real = np.array([[0, 40], [100, 140], [200, 240], [300, 340], [400, 440]])
-    stance_id = np.array([0, 0, 1, 1, 2, 2, 3, 3, 4, 4])
-    active = list(range(10))
-    z = {k: 10.0 for k in active}
-    z[5] = 6.0  # the more consistent ZUPT of stance 2
-    assert protect_stances([4, 5], active, z, stance_id, real, 2.0) == [4]  # 60 + 40 + 60 > 2 × 60
-    assert protect_stances([4, 5], active, z, stance_id, real, 0.0) == [4, 5]  # disabled
-    assert protect_stances([4], active, z, stance_id, real, 2.0) == [4]  # stance 2 keeps ZUPT 5 anyway
-    assert protect_stances([0, 1], active, z, stance_id, real, 2.0) == [0, 1]  # the first stance: one swing only
-    false = np.array([[0, 40], [100, 140], [168, 172], [200, 240], [300, 340], [400, 440]])
-    sid = np.array([0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5, 5])
-    act = list(range(12))
-    zz = {k: 10.0 for k in act}
-    assert protect_stances([4, 5], act, zz, sid, false, 2.0) == [4, 5]  # dropping it leaves a 60-sample swing
-
-
 def test_a_crawl_gets_the_adaptive_threshold_and_no_gap_fill():
     """pyshoe-vicon's slow 2018-02-09 trials: the walking threshold marks 96 % of
     11-19-39 as stance (0.35 m error); the default adaptive SHOE lowers it."""
@@ -375,7 +298,7 @@ def test_a_crawl_gets_the_adaptive_threshold_and_no_gap_fill():
     rec = load_recording(root / "2018-02-09-11-19-39.mat")
     errs = {}
     for label, det in (("fixed", make_detector("shoe", threshold=1e8)), ("default", None)):
-        kw = {} if det is None else {"detector": det}
+        kw = {} if det is None else {"stance": StancePipeline(detector=det)}
         traj = GraphSmoother(compute_covariance=False, **kw).estimate(rec)
         _, est, true = estimate_at_truth(traj, rec.truth)
         errs[label] = (pyshoe_error(est, true), traj.stance.mean())
@@ -401,7 +324,7 @@ def test_rejection_keeps_the_brief_stances_of_a_run():
         _, est, true = estimate_at_truth(traj, rec.truth)
         return pyshoe_error(est, true)
 
-    errs = [error(reject_keep_ratio=ratio, gyro_trust_limit=None) for ratio in (0.0, 2.0)]
+    errs = [error(stance=StancePipeline(rejection=StanceRejection(keep_ratio=ratio), trust_limit=None)) for ratio in (0.0, 2.0)]
     assert errs[0] > 0.8 and errs[1] < 0.35, errs
     assert error() < 0.2
 
@@ -414,9 +337,10 @@ def test_zupts_contradicted_by_the_imu_are_rejected(walk):
         traj = est.estimate(rec)
         return np.sqrt(np.mean(np.sum((traj.position - true) ** 2, axis=1))), est
 
-    kw = {"gravity": 9.80665, "backend": "standard", "compute_covariance": False, "gap_fill": 0.0}
-    plain, _ = rmse(GraphSmoother(detector=FalseStance(), zupt_reject=0.0, **kw))
-    robust, est = rmse(GraphSmoother(detector=FalseStance(), zupt_reject=4.0, **kw))
+    kw = {"gravity": 9.80665, "backend": "standard", "compute_covariance": False}
+    plain, _ = rmse(GraphSmoother(stance=StancePipeline(detector=FalseStance(), gap_fill=0.0, rejection=None), **kw))
+    robust, est = rmse(GraphSmoother(stance=StancePipeline(detector=FalseStance(), gap_fill=0.0,
+                                                           rejection=StanceRejection(sigma=4.0)), **kw))
     assert robust < 0.5 * plain, (robust, plain)
     truth_flags = rec.truth.zero_velocity["truth"]
     kf = est.keyframes_

@@ -9,6 +9,7 @@ import pytest
 
 from footnav.estimators.graph import GraphSmoother
 from footnav.detectors.labels import LabelDetector
+from footnav.detectors.stance_pipeline import StancePipeline
 from footnav.rotations import euler_to_quat
 from tests.estimators.graph_synthetic import array_recording
 
@@ -35,7 +36,7 @@ def _smoother():
     # within them. Gravity is given (estimating it from the stance norm absorbs the
     # z accel bias); the standard backend matches the simulator's first-order
     # mechanisation (the Galilean one integrates differently and is biased here).
-    return GraphSmoother(detector=LabelDetector(label="truth"), sensor="generic-mems", bias_prior_scale=1.0, accel_noise=0.01,
+    return GraphSmoother(stance=StancePipeline(detector=LabelDetector(label="truth")), sensor="generic-mems", bias_prior_scale=1.0, accel_noise=0.01,
                          gyro_noise=GYRO_NOISE / np.sqrt(200.0), gravity=9.80665, backend="standard")
 
 

@@ -6,11 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from footnav.errors import ConfigError
+from footnav.detectors.stance_pipeline import StancePipeline
 from footnav.estimators.graph import GraphSmoother
 from footnav.estimators.graph import builder
 from footnav.estimators.graph.gyro_limit import axes_beyond, loosen_beyond_limit
-from footnav.sensors import sensor_model
 from tests.conftest import require_dataset
 
 
@@ -48,22 +47,6 @@ def test_preintegration_params_scale_the_gyro_density_per_axis():
                                np.full(3, 1e-6))
 
 
-def test_the_limit_comes_from_the_sensor_model_unless_given():
-    class Rec:
-        def __init__(self, model):
-            self.metadata = {"sensor_model": model}
-
-    assert GraphSmoother()._gyro_limit(Rec("3dm-gx3-25")) == sensor_model("3dm-gx3-25").gyro_trust_limit == 9.0
-    assert GraphSmoother()._gyro_limit(Rec("3dm-gx5-25")) is None
-    assert GraphSmoother()._gyro_limit(Rec("no-such-unit")) is None  # generic-mems
-    assert GraphSmoother(gyro_trust_limit=7.5)._gyro_limit(Rec("3dm-gx5-25")) == 7.5
-    assert GraphSmoother(gyro_trust_limit=None)._gyro_limit(Rec("3dm-gx3-25")) is None
-    for bad in ({"gyro_trust_limit": -1.0}, {"gyro_trust_limit": "high"}, {"gyro_trust_limit": True},
-                {"gyro_limit_scale": 0.5}):
-        with pytest.raises(ConfigError, match="gyro_"):
-            GraphSmoother(**bad)
-
-
 def _pyshoe_style(rec, **settings):
     from footnav.eval.metrics import estimate_at_truth, pyshoe_error
 
@@ -83,9 +66,9 @@ def test_pyshoe_trial_beyond_the_limit_gets_its_heading_back_and_one_within_is_u
     root = require_dataset("pyshoe-vicon")
     rec = load_recording(root / "2017-11-27-11-13-10.mat")
     with_limit, n = _pyshoe_style(rec)
-    without, n0 = _pyshoe_style(rec, gyro_trust_limit=None)
+    without, n0 = _pyshoe_style(rec, stance=StancePipeline(trust_limit=None))
     assert n > 0 and n0 == 0
     assert with_limit < 0.6 * without, (with_limit, without)
     calm = load_recording(root / "2018-02-09-11-16-53.mat")
     a, n = _pyshoe_style(calm)
-    assert n == 0 and a == _pyshoe_style(calm, gyro_trust_limit=None)[0]
+    assert n == 0 and a == _pyshoe_style(calm, stance=StancePipeline(trust_limit=None))[0]

@@ -9,13 +9,17 @@ from footnav.data.model import intervals
 from footnav.detectors.labels import GivenStance, LabelDetector
 from footnav.errors import ConfigError, DataError
 from footnav.estimators.graph import GraphSmoother
-from footnav.detectors.stance_pipeline import merge_short_swings
-from footnav.estimators.graph.stance_selection import HeldOutStanceSelection
+from footnav.detectors.stance_pipeline import StancePipeline
+from footnav.estimators.stance_selection import HeldOutStanceSelection
 from footnav.rotations import euler_to_quat
 from tests.conftest import require_dataset
 from tests.estimators.graph_synthetic import FalseStance, array_recording
 
-KW = {"gravity": 9.80665, "backend": "standard", "compute_covariance": False, "gap_fill": 0.0}
+KW = {"gravity": 9.80665, "backend": "standard", "compute_covariance": False}
+
+
+def _pipe(detector, **kw) -> StancePipeline:
+    return StancePipeline(detector=detector, gap_fill=0.0, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -47,19 +51,6 @@ def test_settings_are_checked():
     assert np.allclose(thr, [1e6, 10**6.5, 1e7])
 
 
-def test_merge_short_swings_joins_chatter_and_keeps_steps():
-    flags = np.zeros(100, bool)
-    flags[0:20] = flags[23:40] = flags[70:90] = True  # a 3-sample gap (chatter), a 30-sample swing
-    out = merge_short_swings(flags, 5)
-    assert out[20:23].all() and not out[40:70].any()
-    assert np.array_equal(intervals(out), [[0, 40], [70, 90]])
-    assert np.array_equal(merge_short_swings(flags, 0), flags)
-    # a leading or trailing swing is not between two stances and stays
-    edge = np.zeros(10, bool)
-    edge[3:8] = True
-    assert np.array_equal(merge_short_swings(edge, 5), edge)
-
-
 def test_given_stance_replays_its_flags_and_checks_their_length(walk):
     flags = walk.truth.zero_velocity["truth"]
     det = GivenStance.of(flags)
@@ -70,8 +61,8 @@ def test_given_stance_replays_its_flags_and_checks_their_length(walk):
     with pytest.raises(ConfigError, match="GivenStance.of"):
         GivenStance().detect(walk.primary)
     # the smoother run on replayed flags is the smoother run on the labels themselves
-    a = GraphSmoother(detector=GivenStance.of(flags), **KW).estimate(walk)
-    b = GraphSmoother(detector=LabelDetector(label="truth"), **KW).estimate(walk)
+    a = GraphSmoother(stance=_pipe(GivenStance.of(flags)), **KW).estimate(walk)
+    b = GraphSmoother(stance=_pipe(LabelDetector(label="truth")), **KW).estimate(walk)
     assert np.allclose(a.position, b.position)
 
 
@@ -80,8 +71,8 @@ def test_false_stances_lose_to_a_shoe_candidate(walk):
     walk is badly bent; held-out prediction prefers a SHOE candidate (the false
     stances contradict the IMU, so the probes are found moving) and the error
     falls by more than half."""
-    plain = GraphSmoother(detector=FalseStance(), zupt_reject=0.0, **KW)
-    chosen = GraphSmoother(detector=FalseStance(), zupt_reject=0.0, stance_selection=True, **KW)
+    plain = GraphSmoother(stance=_pipe(FalseStance(), rejection=None), **KW)
+    chosen = GraphSmoother(stance=_pipe(FalseStance(), rejection=None), stance_selection=True, **KW)
     e_plain, e_chosen = _rmse(plain.estimate(walk), walk), _rmse(chosen.estimate(walk), walk)
     sel = chosen.stance_selection
     assert sel.chosen_ > 0 and sel.threshold_ == sel.thresholds_[sel.chosen_ - 1]
@@ -95,8 +86,8 @@ def test_false_stances_lose_to_a_shoe_candidate(walk):
 def test_true_stances_are_kept(walk):
     """On the true stance flags no candidate predicts the held-out stances much
     better, so the detector's flags and the trajectory are unchanged."""
-    plain = GraphSmoother(detector=LabelDetector(label="truth"), **KW).estimate(walk)
-    est = GraphSmoother(detector=LabelDetector(label="truth"), stance_selection=True, **KW)
+    plain = GraphSmoother(stance=_pipe(LabelDetector(label="truth")), **KW).estimate(walk)
+    est = GraphSmoother(stance=_pipe(LabelDetector(label="truth")), stance_selection=True, **KW)
     kept = est.estimate(walk)
     assert est.stance_selection.chosen_ == 0 and est.stance_selection.threshold_ is None
     assert "kept the detector's flags" in est.notes()[0]
@@ -111,7 +102,7 @@ def test_a_candidate_with_too_few_stances_is_not_smoothed(walk):
     """A threshold below every stance's statistic finds no stance at all: the
     candidate scores inf without a smoothing and the detector's flags stay."""
     sel = HeldOutStanceSelection(log10_low=-3.0, log10_high=-3.0)
-    est = GraphSmoother(detector=LabelDetector(label="truth"), stance_selection=sel, **KW)
+    est = GraphSmoother(stance=_pipe(LabelDetector(label="truth")), stance_selection=sel, **KW)
     est.estimate(walk)
     assert len(sel.scores_) == 2 and np.isfinite(sel.scores_[0]) and sel.scores_[1] == np.inf
     assert sel.chosen_ == 0
@@ -122,7 +113,7 @@ def test_too_few_stances_skip_the_selection(walk):
     st = intervals(walk.truth.zero_velocity["truth"])
     for a, b in st[:5]:  # 3 inner stances: fewer than 2 per fold
         flags[a:b] = True
-    est = GraphSmoother(detector=GivenStance.of(flags), stance_selection=True, **KW)
+    est = GraphSmoother(stance=_pipe(GivenStance.of(flags)), stance_selection=True, **KW)
     traj = est.estimate(walk)
     assert "fewer than 2 per fold" in est.stance_selection.skipped_
     assert est.notes()[0].startswith("stance selection skipped")
@@ -154,7 +145,7 @@ def test_a_run_gets_the_stances_the_walking_threshold_missed():
         rec = load_recording(root / f"{name}.mat")
         for limit in (None, "auto"):
             for on in (False, True):
-                est = GraphSmoother(compute_covariance=False, stance_selection=on, gyro_trust_limit=limit)
+                est = GraphSmoother(compute_covariance=False, stance_selection=on, stance=StancePipeline(trust_limit=limit))
                 _, e, g = estimate_at_truth(est.estimate(rec), rec.truth)
                 errors[name, limit, on] = pyshoe_error(e, g)
                 if on:

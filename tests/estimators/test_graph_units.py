@@ -14,6 +14,7 @@ from footnav.rotations import euler_to_quat
 from tests.conftest import require_dataset
 from tests.estimators.graph_synthetic import array_recording
 from footnav.detectors.labels import LabelDetector
+from footnav.detectors.stance_pipeline import StancePipeline
 
 G = 9.80665
 
@@ -150,7 +151,7 @@ def test_graph_copes_with_turn_on_biases_through_the_stance_estimate():
     rec, _, _ = _array([1, 1], n_steps=16)
 
     def run(**kw):
-        est = GraphSmoother(detector=LabelDetector(label="truth"), sensor="yei-3space", gravity=G, backend="standard",
+        est = GraphSmoother(stance=StancePipeline(detector=LabelDetector(label="truth")), sensor="yei-3space", gravity=G, backend="standard",
                             compute_covariance=False, **kw)
         return _err(est.estimate(rec), rec)
 
@@ -182,7 +183,7 @@ def test_a_far_noisier_unit_does_not_move_the_array_solution():
     rec, _, _ = _array([1, 1, 5], n_steps=8)
 
     def run(r, **kw):
-        return GraphSmoother(detector=LabelDetector(label="truth"), sensor="yei-3space", gravity=G, compute_covariance=False,
+        return GraphSmoother(stance=StancePipeline(detector=LabelDetector(label="truth")), sensor="yei-3space", gravity=G, compute_covariance=False,
                              **kw).estimate(r)
 
     two = run(rec.with_streams(rec.streams[:2]))

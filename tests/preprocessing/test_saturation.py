@@ -111,8 +111,9 @@ def test_bad_settings_are_config_errors(kw):
 
 
 def test_estimators_take_the_setting_from_json_values():
-    for name in ("pns", "ekf", "ekf-rts", "graph"):
-        est = make_estimator(name)
+    graph = make_estimator("graph")
+    for name in ("pns", "ekf", "ekf-rts", "graph's stance pipeline"):
+        est = make_estimator(name) if name != "graph's stance pipeline" else graph.stance
         assert est.desaturation is None
         est.set_params(desaturation=True)
         assert isinstance(est.desaturation, GyroDesaturation)
@@ -148,7 +149,7 @@ def test_pyshoe_gyro_clips_near_9_rad_s_and_restoration_helps_the_graph():
     rec = load_recording(root / "2017-12-15-17-59-50.mat")
     errs = []
     for setting in (None, True):
-        traj = make_estimator("graph", desaturation=setting, compute_covariance=False, gyro_trust_limit=None).estimate(rec)
+        traj = make_estimator("graph", stance__desaturation=setting, compute_covariance=False, stance__trust_limit=None).estimate(rec)
         _, est, true = estimate_at_truth(traj, rec.truth)
         errs.append(pyshoe_error(est, true))
     assert errs[1] < 0.6 * errs[0], errs

@@ -29,7 +29,7 @@ import numpy as np
 
 from footnav.estimators.graph import builder
 from footnav.estimators.graph.builder import B, V, X, ImuNoise
-from footnav.estimators.graph.gyro_limit import loosen_beyond_limit
+from footnav.estimators.graph.gyro_limit import loosen_flagged
 from footnav.estimators.graph.heading import add_heading_factors, magnetic_headings, rotate_about_vertical
 from footnav.estimators.graph.initialise import initial_states
 from footnav.estimators.graph.keyframes import Keyframes
@@ -130,10 +130,13 @@ def _loosened_interval(axis_scale, i, *, noise, gravity, body_P_sensor, combined
 
 
 def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuNoise, timing: dict,
-                  gyro_limit: float | None = None, gyro_limit_scale: float = 50.0) -> GraphProblem:
+                  trust_masks=None, trust_scale: float = 50.0) -> GraphProblem:
     """The factor graph of one walk. ``cfg`` carries the model settings (a
-    :class:`~footnav.estimators.graph.GraphSmoother`); ``timing`` receives the
-    seconds spent in ``initialise``, ``preintegration`` and ``build``."""
+    :class:`~footnav.estimators.graph.GraphSmoother`); ``trust_masks``: per stream
+    an (N, 3) bool mask of gyro samples beyond the trust limit (or None), whose
+    intervals get the gyro density × ``trust_scale`` on the flagged axes;
+    ``timing`` receives the seconds spent in ``initialise``, ``preintegration``
+    and ``build``."""
     t0 = time.perf_counter()
     prim = streams[0]
     R_bs = [quat_to_matrix(s.mounting) for s in streams]
@@ -151,8 +154,9 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
 
     t0 = time.perf_counter()
     combined = cfg.bias_chain == "keyframe"
+    masks = list(trust_masks) if trust_masks is not None else [None] * len(streams)
     pims, loosened = _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, cfg.backend,
-                                       gyro_limit, gyro_limit_scale)
+                                       masks, trust_scale)
     timing["preintegration"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -181,9 +185,9 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
                         levers=levers, units=units, loosened_intervals=loosened, heading_factors=heading_factors)
 
 
-def _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, backend, gyro_limit, scale):
+def _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, backend, masks, scale):
     """Per stream, one preintegrated measurement per keyframe interval, and how
-    many intervals were loosened beyond ``gyro_limit`` (rad/s, None: none)."""
+    many intervals were loosened over the samples flagged in ``masks``."""
     pims, loosened = [], 0
     for si, s in enumerate(streams):
         bps = None
@@ -191,10 +195,10 @@ def _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, backend
             bps = gtsam.Pose3(gtsam.Rot3(R_bs[si]), levers[si])
         params = builder.preintegration_params(units[si].noise, g, bps, combined)
         pims.append(builder.preintegrate(params, backend, t, s.gyro, s.accel, idx, combined=combined))
-        if gyro_limit is not None:
+        if masks[si] is not None:
             loose = functools.partial(_loosened_interval, noise=units[si].noise, gravity=g, body_P_sensor=bps,
                                       combined=combined, backend=backend, t=t, stream=s, idx=idx)
-            loosened += loosen_beyond_limit(pims[-1], s.gyro, idx, gyro_limit, scale, loose)
+            loosened += loosen_flagged(pims[-1], masks[si], idx, scale, loose)
     return pims, loosened
 
 

@@ -39,8 +39,7 @@ import numpy as np
 
 from footnav.arrays.resample import on_primary_time_base
 from footnav.data.model import Recording, Trajectory
-from footnav.detectors.base import ZeroVelocityDetector
-from footnav.detectors.stance_pipeline import StanceRejection, fill_missed_stances
+from footnav.detectors.stance_pipeline import DEFAULT_SHOE_THRESHOLD, StancePipeline, as_stance_pipeline
 from footnav.errors import ConfigError, DataError, EstimationError
 from footnav.estimators.base import Estimator
 from footnav.estimators.graph import builder
@@ -48,26 +47,15 @@ from footnav.estimators.graph.keyframes import select_keyframes
 from footnav.estimators.graph.output import trajectory_from
 from footnav.estimators.graph.problem import GraphProblem, build_problem, imu_noise, resolve_sensor_model
 from footnav.estimators.graph.solve import solve_with_rejection
-from footnav.estimators.graph.stance_selection import HeldOutStanceSelection, as_stance_selection
 from footnav.estimators.graph.unit_noise import BIAS_INITS
-from footnav.preprocessing.saturation import GyroDesaturation, as_desaturation, desaturate_recording
+from footnav.estimators.stance_selection import HeldOutStanceSelection, as_stance_selection
 from footnav.sensors import SENSOR_MODELS
-
-#: walking SHOE threshold of the default detector (the adaptive SHOE's upper
-#: bound): the smoother tolerates false stances through its ZUPT rejection better
-#: than it tolerates missed stances at a run.
-DEFAULT_SHOE_THRESHOLD = 1e8
-
 
 #: settings that take one of a few names
 _CHOICES = {"backend": builder.BACKENDS, "accel_rotation": ("start", "midpoint"), "bias_chain": ("keyframe", "stance"),
             "bias_init": BIAS_INITS, "mode": ("batch", "incremental")}
-
-
-def _default_detector() -> ZeroVelocityDetector:
-    from footnav.detectors import make_detector
-
-    return make_detector("shoe-adaptive", threshold=DEFAULT_SHOE_THRESHOLD)
+_POSITIVE = ("stance_dt", "swing_dt", "accel_noise", "gyro_noise", "integration_sigma", "zupt_sigma",
+             "still_sigma_rot", "still_sigma_pos")
 
 
 @dataclass
@@ -76,27 +64,20 @@ class GraphSmoother(Estimator):
 
     Settings
     --------
-    detector: zero-velocity detector on the primary stream (default: adaptive SHOE,
-        walking threshold 1e8 lowered for gentle motion, :mod:`~footnav.detectors.adaptive`).
-    desaturation: restore clipped gyro peaks first (:class:`~footnav.preprocessing.GyroDesaturation`;
-        ``true`` or a dict of its settings); None (default) off.
+    stance: the stance pipeline (:class:`~footnav.detectors.stance_pipeline.StancePipeline`:
+        detector, desaturation, gap fill, merging, the gyro trust limit and scale that
+        loosen the IMU factors over samples beyond it, and the rejection of ZUPTs the
+        first solve contradicts); its defaults are the smoother's.
+    stance_selection: None (default) or held-out stance selection run on this smoother
+        (:class:`~footnav.estimators.stance_selection.HeldOutStanceSelection`, ``true``
+        or a dict): about 50 extra smoothings, for refining a recorded walk offline.
     sensor: sensor model in :data:`footnav.sensors.SENSOR_MODELS` for bias priors, random
-        walks and the gyro trust limit; ``"auto"``: ``recording.metadata["sensor_model"]``,
+        walks and the trust limit; ``"auto"``: ``recording.metadata["sensor_model"]``,
         else ``"generic-mems"``.
     backend: ``"standard"`` (CombinedImuFactor) or ``"galilean"`` preintegration.
     accel_rotation: ``"start"`` (GTSAM's update) or ``"midpoint"`` (samples first turned
         by half their interval's rotation, :func:`~footnav.estimators.graph.builder.midpoint_accel`;
         not the default: it helps some real walks and harms others).
-    gyro_trust_limit, gyro_limit_scale: rad/s and a density multiplier; each keyframe
-        interval holding a sample beyond the limit on a sensor axis has that axis's gyro
-        density × scale (:mod:`~footnav.estimators.graph.gyro_limit`); ``"auto"`` takes the
-        sensor model's limit; None off.
-    gap_fill: re-detect inside swings longer than this multiple of the median swing
-        (:func:`~footnav.detectors.stance_pipeline.fill_missed_stances`); 0 off; skipped
-        when the detector lowered its threshold for gentle motion (no run there).
-    stance_selection: None (default) or held-out stance selection
-        (:class:`~footnav.estimators.graph.stance_selection.HeldOutStanceSelection`, ``true``
-        or a dict): about 50 extra smoothings, for refining a recorded walk offline.
     stance_dt, swing_dt: keyframe spacing in stance / swing, s.
     accel_noise, gyro_noise: model-error white-noise densities, m/s²/√Hz and rad/s/√Hz
         (never below the sensor model's own).
@@ -104,47 +85,41 @@ class GraphSmoother(Estimator):
     bias_prior_scale, bias_rw_scale: multiply the sensor model's turn-on sigmas / random walks.
     zupt_sigma, zupt_lever, zupt_huber: stance velocity model, m/s, m and a Huber k
         (:mod:`~footnav.estimators.graph.stance`; ``zupt_huber`` 0 off).
-    zupt_reject, reject_rounds, reject_keep_ratio: after a solve drop the ZUPTs whose solved
-        speed exceeds ``zupt_reject`` σ and solve again (0 off), keeping a stance whose loss
-        would join two swings into one longer than the ratio × the typical swing
-        (:class:`~footnav.detectors.stance_pipeline.StanceRejection`).
     still_gyro, still_accel: rad/s and m/s², stationarity of the no-motion factor (mean
-        gyro norm over ±½ ``stance_dt``); low, so that a stance still turning the foot does
-        not pull the gyro bias onto the turn.
+        gyro norm over ±½ ``stance_dt``); low, so that a stance still turning the foot
+        does not pull the gyro bias onto the turn.
     still_sigma_rot, still_sigma_pos: no-motion factor sigmas, rad and m.
     initial_yaw: heading of the first pose, rad (unused with magnetic headings).
-    use_magnetometer, mag_sigma, declination: Huber-robust true-north yaw factors (rad, east
-        positive) at stances whose field passes the disturbance gate
+    use_magnetometer, mag_sigma, declination: Huber-robust true-north yaw factors (rad,
+        east positive) at stances whose field passes the disturbance gate
         (:mod:`~footnav.estimators.graph.heading`); the gauge then leaves the first yaw free.
     gravity: m/s², None → median specific-force norm over stance samples.
-    bias_chain: ``"stance"`` (one bias per gait cycle, a chain between cycles; several times
-        faster to solve) or ``"keyframe"`` (CombinedImuFactor between keyframes).
+    bias_chain: ``"stance"`` (one bias per gait cycle, a chain between cycles; several
+        times faster to solve) or ``"keyframe"`` (CombinedImuFactor between keyframes).
     per_unit_noise: scale each array member's densities by its stance noise
         (:mod:`~footnav.estimators.graph.unit_noise`).
     bias_init: ``"stance"`` (each unit's turn-on bias from its still stance samples) or ``"none"``.
-    mode: ``"batch"`` or ``"incremental"`` (ISAM2, keyframe by keyframe).
+    mode: ``"batch"`` or ``"incremental"`` (ISAM2, keyframe by keyframe; no rejection).
     compute_covariance: marginal position covariance at each stance, bias sigmas.
     max_iterations: Levenberg-Marquardt iteration limit.
 
     Results (after :meth:`estimate`): ``timing_`` (s per stage), ``keyframes_``,
     ``problem_`` (:class:`~footnav.estimators.graph.problem.GraphProblem`),
-    ``iterations_``, ``final_error_`` (½ Σ whitened residual²), ``rejected_zupts_``
-    (keyframe positions whose ZUPT was dropped), ``heading_factors_``, ``gyro_limit_``
-    (rad/s or None) and ``loosened_intervals_``.
+    ``stance_pipeline_`` (the pipeline as run), ``iterations_``, ``final_error_``
+    (½ Σ whitened residual²), ``rejected_zupts_`` (keyframe positions whose ZUPT was
+    dropped), ``heading_factors_``, ``gyro_limit_`` (rad/s or None) and
+    ``loosened_intervals_``.
     """
 
     name: ClassVar[str] = "graph"
     supports_arrays: ClassVar[bool] = True
+    detector_setting: ClassVar[str] = "stance__detector"
 
-    detector: ZeroVelocityDetector = field(default_factory=_default_detector)
-    desaturation: GyroDesaturation | None = None
+    stance: StancePipeline = field(default_factory=StancePipeline)
+    stance_selection: HeldOutStanceSelection | None = None
     sensor: str = "auto"
     backend: str = "galilean"
     accel_rotation: str = "start"
-    gyro_trust_limit: float | str | None = "auto"
-    gyro_limit_scale: float = 50.0
-    gap_fill: float = 3.5
-    stance_selection: HeldOutStanceSelection | None = None
     stance_dt: float = 0.05
     swing_dt: float = 0.15
     accel_noise: float = 0.035
@@ -155,9 +130,6 @@ class GraphSmoother(Estimator):
     zupt_sigma: float = 0.01
     zupt_lever: float = 0.0
     zupt_huber: float = 0.0
-    zupt_reject: float = 4.0
-    reject_rounds: int = 1
-    reject_keep_ratio: float = 2.0
     still_gyro: float = 0.1
     still_accel: float = 1.0
     still_sigma_rot: float = 2e-3
@@ -175,75 +147,35 @@ class GraphSmoother(Estimator):
     max_iterations: int = 50
 
     def __post_init__(self) -> None:
-        self.desaturation = as_desaturation(self.desaturation, self.name)
+        self.stance = as_stance_pipeline(self.stance, self.name)
         self.stance_selection = as_stance_selection(self.stance_selection, self.name)
         for key, allowed in _CHOICES.items():
             if getattr(self, key) not in allowed:
                 raise ConfigError(f"graph: {key} must be one of {allowed}, got {getattr(self, key)!r}")
-        limit = self.gyro_trust_limit
-        if not (limit in (None, "auto") or (isinstance(limit, (int, float)) and not isinstance(limit, bool) and limit > 0)):
-            raise ConfigError(f"graph: gyro_trust_limit must be 'auto', None or a rate > 0 rad/s, got {self.gyro_trust_limit!r}")
-        if not self.gyro_limit_scale >= 1:
-            raise ConfigError(f"graph: gyro_limit_scale must be >= 1, got {self.gyro_limit_scale!r}")
         if self.sensor != "auto" and self.sensor not in SENSOR_MODELS:
             raise ConfigError(f"graph: unknown sensor model {self.sensor!r}; known: auto, {', '.join(SENSOR_MODELS)}")
-        if not self.reject_keep_ratio >= 0:
-            raise ConfigError(f"graph: reject_keep_ratio must be >= 0, got {self.reject_keep_ratio!r}")
-        for name in ("stance_dt", "swing_dt", "accel_noise", "gyro_noise", "integration_sigma", "zupt_sigma", "still_sigma_rot", "still_sigma_pos"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"graph: {name} must be > 0, got {getattr(self, name)!r}")
+        for key in _POSITIVE:
+            if not getattr(self, key) > 0:
+                raise ConfigError(f"graph: {key} must be > 0, got {getattr(self, key)!r}")
 
-    # ------------------------------------------------------------------ inputs
-    def _gyro_limit(self, recording: Recording) -> float | None:
-        if self.gyro_trust_limit == "auto":
-            return resolve_sensor_model(self.sensor, recording).gyro_trust_limit
-        return self.gyro_trust_limit
-
-    def _rejection(self) -> StanceRejection | None:
-        if not self.zupt_reject > 0:
-            return None
-        return StanceRejection(sigma=self.zupt_reject, rounds=max(1, int(self.reject_rounds)),
-                               keep_ratio=self.reject_keep_ratio)
-
-    def _stance(self, recording: Recording, prim) -> np.ndarray:
-        """Detection and gap fill on the primary stream, then stance selection."""
-        det = self.detector.prepare(recording)
-        stance = np.asarray(det.detect(prim), bool)
-        threshold = det.applied_threshold(prim)
-        # gap fill looks for the missed stances of a run; a threshold the detector
-        # lowered for gentle motion says there is no run here
-        lowered = threshold is not None and threshold < getattr(det, "threshold", threshold)
-        if self.gap_fill > 0 and threshold is not None and not lowered:
-            try:
-                statistic = np.asarray(det.statistic(prim), float)
-            except NotImplementedError:
-                statistic = None
-            if statistic is not None:
-                stance = fill_missed_stances(stance, statistic, threshold, self.gap_fill)
-        if self.stance_selection is not None and stance.any():
-            t0 = time.perf_counter()
-            stance = self.stance_selection.select(self, recording, det, stance)
-            self.timing_["stance selection"] = time.perf_counter() - t0
-        if not stance.any():
-            raise EstimationError(
-                f"graph: no stance detected in {recording.name!r} (detector {det.name!r}, threshold "
-                f"{getattr(det, 'threshold', '?')}); the smoother needs zero-velocity periods"
-            )
-        return stance
-
-    # ---------------------------------------------------------------- estimate
     def build(self, recording: Recording) -> GraphProblem:
-        """The walk's :class:`~footnav.estimators.graph.problem.GraphProblem`:
-        desaturation, time base, stance flags, keyframes, then the factors."""
+        """The walk's :class:`~footnav.estimators.graph.problem.GraphProblem`: the
+        stance pipeline, the array on one time base, keyframes, then the factors."""
         self.timing_ = timing = {}
         t0 = time.perf_counter()
-        recording = desaturate_recording(recording, self.desaturation)
+        recording = self.stance.desaturate(recording)
         streams = on_primary_time_base(recording)
         prim = streams[0]
         if prim.n_samples < 10:
             raise DataError(f"stream {prim.name!r} has only {prim.n_samples} samples", path=recording.source.path or None)
-        stance = self._stance(recording, prim)
-        timing["detection"] = time.perf_counter() - t0 - timing.get("stance selection", 0.0)
+        pipe = self.stance.prepare(recording, self.sensor).run(prim)
+        stance = pipe.stance_
+        if not stance.any():
+            raise EstimationError(
+                f"graph: no stance detected in {recording.name!r} (detector {pipe.detector.name!r}, threshold "
+                f"{getattr(pipe.detector, 'threshold', '?')}); the smoother needs zero-velocity periods"
+            )
+        timing["detection"] = time.perf_counter() - t0
         if self.accel_rotation == "midpoint":
             streams = [dataclasses.replace(s, accel=builder.midpoint_accel(s.t, s.gyro, s.accel)) for s in streams]
             prim = streams[0]
@@ -252,16 +184,16 @@ class GraphSmoother(Estimator):
         kfs = select_keyframes(t, stance, self.stance_dt, self.swing_dt)
         if not kfs.in_stance.any():
             raise EstimationError(f"graph: every detected stance in {recording.name!r} is shorter than 3 samples")
-        self.gyro_limit_ = self._gyro_limit(recording)
-        problem = build_problem(self, streams, t, stance, kfs, g, imu_noise(self, resolve_sensor_model(self.sensor, recording)), timing, self.gyro_limit_,
-                                self.gyro_limit_scale)
-        self.loosened_intervals_ = problem.loosened_intervals
-        self.heading_factors_ = problem.heading_factors
-        self.keyframes_ = kfs
-        self.problem_ = problem
+        masks = [pipe.trust_mask_] + [pipe.trust_mask(s.gyro) for s in streams[1:]]
+        noise = imu_noise(self, resolve_sensor_model(self.sensor, recording))
+        problem = build_problem(self, streams, t, stance, kfs, g, noise, timing, masks, self.stance.trust_scale)
+        self.stance_pipeline_, self.gyro_limit_, self.keyframes_, self.problem_ = pipe, pipe.trust_limit_, kfs, problem
+        self.loosened_intervals_, self.heading_factors_ = problem.loosened_intervals, problem.heading_factors
         return problem
 
     def estimate(self, recording: Recording) -> Trajectory:
+        if self.stance_selection is not None:
+            return self._estimate_selected(recording)
         problem = self.build(recording)
         t1 = time.perf_counter()
         if self.mode == "incremental":
@@ -272,7 +204,7 @@ class GraphSmoother(Estimator):
             self.final_error_ = float(problem.graph.error(result))
             self.rejected_zupts_ = np.zeros(0, dtype=np.int64)
         else:
-            sol = solve_with_rejection(problem, recording.name, self.max_iterations, self._rejection(),
+            sol = solve_with_rejection(problem, recording.name, self.max_iterations, self.stance.rejection,
                                        self.compute_covariance)
             result, marginals = sol.result, sol.marginals
             self.iterations_, self.final_error_, self.rejected_zupts_ = sol.iterations, sol.final_error, sol.rejected
@@ -282,12 +214,29 @@ class GraphSmoother(Estimator):
         self.timing_["output"] = time.perf_counter() - t2
         return traj
 
+    def _estimate_selected(self, recording: Recording) -> Trajectory:
+        """``stance_selection`` run around a copy of this smoother without it
+        (the wrapper's own results stay on ``stance_selection``, the copy's are
+        taken over)."""
+        t0 = time.perf_counter()
+        inner = dataclasses.replace(self, stance_selection=None)
+        traj = self.stance_selection.estimate_with(inner, recording)
+        fitted = self.stance_selection.estimator_
+        for key, value in vars(fitted).items():
+            if key.endswith("_") and not key.startswith("_"):
+                setattr(self, key, value)
+        self.timing_ = {"stance selection": time.perf_counter() - t0, **fitted.timing_}
+        return dataclasses.replace(traj, settings=self.get_params())
+
     def notes(self) -> list[str]:
-        out = []
+        out = list(getattr(getattr(self, "stance_pipeline_", None), "notes_", []))
         if getattr(self, "loosened_intervals_", 0):
             out.append(f"gyro trust limit: {self.loosened_intervals_} IMU factor(s) hold samples beyond "
                        f"{self.gyro_limit_:g} rad/s; their rotation about those axes was loosened "
-                       f"(x{self.gyro_limit_scale:g}; gyro_trust_limit=null turns this off)")
+                       f"(x{self.stance.trust_scale:g}; stance.trust_limit=null turns this off)")
         if self.stance_selection is not None and hasattr(self.stance_selection, "scores_"):
             out.append(self.stance_selection.describe())
         return out
+
+
+__all__ = ["DEFAULT_SHOE_THRESHOLD", "GraphSmoother"]

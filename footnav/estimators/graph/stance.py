@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from footnav.detectors.stance_pipeline import moving_mean
 from footnav.estimators.graph.keyframes import Keyframes
 
 
@@ -31,17 +32,6 @@ class StanceModel:
     zupt_sigma: np.ndarray  # (K,) σ_v of each keyframe's ZUPT, nan in swing
     still_pairs: np.ndarray  # (P, 2) keyframe positions (into Keyframes.index) joined by no-motion
     still: np.ndarray  # (K,) bool, keyframe counts as still
-
-
-def moving_mean(x: np.ndarray, half: int) -> np.ndarray:
-    """(N,) mean of ``x`` over ±``half`` samples, the window clipped at the ends."""
-    if half <= 0:
-        return x.copy()
-    c = np.concatenate([[0.0], np.cumsum(x)])
-    n = x.shape[0]
-    lo = np.clip(np.arange(n) - half, 0, n)
-    hi = np.clip(np.arange(n) + half + 1, 0, n)
-    return (c[hi] - c[lo]) / (hi - lo)
 
 
 def stance_model(
