@@ -113,6 +113,7 @@ class GraphSmoother(Estimator):
 
     name: ClassVar[str] = "graph"
     supports_arrays: ClassVar[bool] = True
+    kind: ClassVar[str] = "smoother"
     detector_setting: ClassVar[str] = "stance__detector"
 
     stance: StancePipeline = field(default_factory=StancePipeline)
