@@ -38,7 +38,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from footnav.data.model import ImuStream, Recording, Trajectory
+from footnav.data.model import ImuStream, Recording, Trajectory, intervals
 from footnav.detectors.base import ZeroVelocityDetector
 from footnav.detectors.inertial import PYSHOE_ACCEL_SIGMA, PYSHOE_GRAVITY, PYSHOE_GYRO_SIGMA, SHOE
 from footnav.errors import ConfigError, DataError, EstimationError
@@ -48,12 +48,19 @@ from footnav.rotations import level_attitude, quat_to_matrix
 from footnav.sensors import DEG, G0, sensor_model as lookup_sensor_model
 
 BACKENDS = ("numba", "filterpy")
-TIMINGS = ("median", "timestamps")
+TIMINGS = ("timestamps", "median")
+INTEGRATIONS = ("trapezoid", "hold")
 POSITION_UPDATES = ("exact", "pyshoe")
 
 #: pyshoe's process noise, 0.5 m/s² and 0.5 °/s per sample at 200 Hz, as densities.
 PYSHOE_ACCEL_DENSITY = 0.5 * math.sqrt(1.0 / 200.0)  # m/s²/√Hz
 PYSHOE_GYRO_DENSITY = 0.5 * DEG * math.sqrt(1.0 / 200.0)  # rad/s/√Hz
+#: ``gyro_trust_limit="auto"`` without a sensor-model limit: this fraction of the
+#: recording's largest gyro reading (rad/s), if that exceeds AUTO_LIMIT_MIN (a
+#: walk that never turns fast has no range to reach). The llio-own MicroStrain
+#: 3DM-GX5-25 walks pile up at 8.5-8.9 rad/s and its model states no limit.
+AUTO_LIMIT_FRACTION = 0.9
+AUTO_LIMIT_MIN = 5.0
 #: fixed default SHOE threshold: of 5e7, 1e8, 2e8, 3e8, 5e8 the one with the lowest median
 #: pyshoe-style error over the 40 pyshoe-vicon trials (pyshoe preset, block mode)
 DEFAULT_SHOE_THRESHOLD = 1e8
@@ -73,7 +80,11 @@ PYSHOE_PRESET = {
     "init_velocity_sigma": 1e-5,
     "init_attitude_sigma": 0.1 * DEG,
     "timing": "median",
+    "integration": "hold",
     "position_update": "pyshoe",
+    "zupt_gate": 0.0,
+    "gyro_trust_limit": None,
+    "gap_limit": None,
     "detector__mode": "block",
     "detector__window": 5,
     "detector__accel_sigma": PYSHOE_ACCEL_SIGMA,
@@ -127,13 +138,38 @@ class ZuptEKF(Estimator):
     mag_dip_tolerance: rad (default 5°). mag_update_interval: s between updates.
     gravity: m/s². init_samples: samples of the initial rest used for roll/pitch.
     init_position_sigma (m), init_velocity_sigma (m/s), init_attitude_sigma (rad).
-    timing: ``"median"`` integrates with the median sample period (robust to the
-        host-side timestamp jitter of logged data) except across gaps longer than
-        1.5 periods (dropped samples), which keep their length; ``"timestamps"``
-        uses each sample's timestamp difference.
+    timing: ``"timestamps"`` (default) integrates each sample over its own
+        interval ``t_k - t_{k-1}``, with no nominal rate (irregular loggers, drops,
+        gaps); ``"median"`` uses the median period except across gaps longer than
+        1.5 periods (the pyshoe authors' fixed ``T``, for their preset).
+    integration: ``"trapezoid"`` (default; rate and acceleration averaged over the
+        two samples bounding each interval, second order, so low or irregular rates
+        stay exact) or ``"hold"`` (sample ``k`` held over its interval, the
+        pyshoe/OpenShoe mechanisation); :mod:`footnav.estimators.strapdown`.
+    gap_limit: s; an interval longer than this is a gap: it is bridged by the same
+        integration with the velocity variance raised by ``(gap_accel_sigma Δt)²``
+        and the attitude variance by ``(gap_rate_sigma Δt)²`` (m/s², rad/s: what
+        a foot can do unseen), and reported in :meth:`notes`; None turns the
+        inflation off. Default 0.05 s, twice the longest interval of the 25 Hz
+        drops seen in irregular loggers, so those are integrated as they are.
+    zupt_gate: chi-square (3 dof) threshold on each ZUPT's normalised innovation
+        ``vᵀ (P_vv + σ² I)⁻¹ v``; a ZUPT above it is not applied (the filter's
+        counterpart of the graph's rejection of contradicted stances: a stance
+        flag on a foot that still moves). 0 disables. ``gate_max_rejected``: s of
+        gated ZUPTs within one stance after which the rest of that stance is
+        applied anyway, and never more than ``gate_stance_fraction`` of
+        a stance at least ``gate_protect`` s long (a long stance is real; keeps a
+        filter whose velocity has drifted from locking itself out); shorter
+        flagged stances may be rejected whole (a brief dip of the detector
+        statistic inside a swing).
+    gyro_trust_limit: rad/s, ``"auto"`` (the sensor model's
+        ``gyro_trust_limit``; without one, 0.9 × the recording's largest gyro
+        reading when that exceeds 5 rad/s) or None; on every sample beyond it on a body axis,
+        that axis's gyro noise density is multiplied by ``gyro_limit_scale`` in
+        ``Q`` (the filter's counterpart of the graph's loosened rotation there).
     position_update: ``"exact"`` (``p += v_{k-1} Δt + ½ a Δt²``) or ``"pyshoe"``
         (``p += v_k Δt + ½ a Δt²``, the authors' order; see
-        :mod:`footnav.estimators.strapdown`).
+        :mod:`footnav.estimators.strapdown`); with ``integration="hold"`` only.
     backend: ``"numba"`` or ``"filterpy"`` (reference, slow).
     """
 
@@ -163,7 +199,18 @@ class ZuptEKF(Estimator):
     init_position_sigma: float = 1e-5
     init_velocity_sigma: float = 1e-5
     init_attitude_sigma: float = 0.1 * DEG
-    timing: str = "median"
+    timing: str = "timestamps"
+    integration: str = "trapezoid"
+    gap_limit: float | None = 0.05
+    gap_accel_sigma: float = 10.0
+    gap_rate_sigma: float = 2.0
+    zupt_gate: float = 0.0
+    gate_max_rejected: float = 0.1
+    gate_stance_fraction: float = 0.5
+    gate_protect: float = 0.1
+    gate_keep_ratio: float = 1.3
+    gyro_trust_limit: float | str | None = "auto"
+    gyro_limit_scale: float = 50.0
     position_update: str = "exact"
     backend: str = "numba"
 
@@ -177,6 +224,22 @@ class ZuptEKF(Estimator):
             raise ConfigError(f"{self.name}: position_update must be one of {POSITION_UPDATES}, got {self.position_update!r}")
         if self.timing not in TIMINGS:
             raise ConfigError(f"{self.name}: timing must be one of {TIMINGS}, got {self.timing!r}")
+        if self.integration not in INTEGRATIONS:
+            raise ConfigError(f"{self.name}: integration must be one of {INTEGRATIONS}, got {self.integration!r}")
+        if self.gap_limit is not None and not (_number(self.gap_limit) and self.gap_limit > 0):
+            raise ConfigError(f"{self.name}: gap_limit must be a positive number of seconds or null, got {self.gap_limit!r}")
+        if not (_number(self.zupt_gate) and self.zupt_gate >= 0):
+            raise ConfigError(f"{self.name}: zupt_gate must be a chi-square threshold >= 0 (0 disables), got {self.zupt_gate!r}")
+        for key in ("gate_max_rejected", "gate_protect", "gate_keep_ratio", "gap_accel_sigma", "gap_rate_sigma"):
+            if not (_number(getattr(self, key)) and getattr(self, key) >= 0):
+                raise ConfigError(f"{self.name}: {key} must be a number >= 0, got {getattr(self, key)!r}")
+        if not (_number(self.gate_stance_fraction) and 0 <= self.gate_stance_fraction <= 1):
+            raise ConfigError(f"{self.name}: gate_stance_fraction must be in [0, 1], got {self.gate_stance_fraction!r}")
+        limit = self.gyro_trust_limit
+        if not (limit is None or limit == "auto" or (_number(limit) and limit > 0)):
+            raise ConfigError(f"{self.name}: gyro_trust_limit must be 'auto', null or a rate > 0 rad/s, got {limit!r}")
+        if not (_number(self.gyro_limit_scale) and self.gyro_limit_scale >= 1):
+            raise ConfigError(f"{self.name}: gyro_limit_scale must be >= 1, got {self.gyro_limit_scale!r}")
         if self.sensor_model is not None:
             lookup_sensor_model(self.sensor_model)  # raises ConfigError if unknown
         if not isinstance(self.detector, ZeroVelocityDetector):
@@ -227,6 +290,23 @@ class ZuptEKF(Estimator):
         if self.timing == "median":  # nominal period, except across real gaps (> 1.5 periods)
             diffs = np.where(diffs > 1.5 * period, diffs, period)
         dt = np.concatenate([[period], diffs])
+        qv_add = np.zeros(n)
+        qa_add = np.zeros(n)
+        gaps = np.zeros(n, bool)
+        if self.gap_limit is not None:
+            gaps[1:] = dt[1:] > self.gap_limit
+            qv_add[gaps] = (self.gap_accel_sigma * dt[gaps]) ** 2
+            qa_add[gaps] = (self.gap_rate_sigma * dt[gaps]) ** 2
+        gscale = np.ones((n, 3))
+        limit = self._gyro_limit(recording)
+        beyond = np.zeros((n, 3), bool)
+        if limit is not None:
+            # sample k's interval uses samples k-1 and k (trapezoid) or k (hold)
+            over = np.abs(stream.gyro) > limit
+            beyond = over.copy()
+            if self.integration == "trapezoid":
+                beyond[1:] |= over[:-1]
+            gscale[beyond] = float(self.gyro_limit_scale) ** 2
 
         det = self.detector.prepare(recording)
         metric = np.asarray(det.statistic(stream), float)
@@ -278,10 +358,75 @@ class ZuptEKF(Estimator):
             "dt": dt, "zv": zv, "metric": metric, "mag": np.ascontiguousarray(mag), "mag_sched": mag_sched,
             "q0": q0, "P0": P0, "noise": noise, "heading_ref": heading_ref, "dip_ref": dip_ref,
             "n_active": 15 if biases else 9, "period": period,
+            "gscale": gscale, "qv_add": qv_add, "qa_add": qa_add, "gaps": gaps, "beyond": beyond,
+            "gyro_limit": limit,
         }
+
+    def _gyro_limit(self, recording: Recording) -> float | None:
+        if self.gyro_trust_limit != "auto":
+            return None if self.gyro_trust_limit is None else float(self.gyro_trust_limit)
+        name = self.sensor_model or str(recording.metadata.get("sensor_model", ""))
+        try:
+            limit = lookup_sensor_model(name).gyro_trust_limit if name else None
+        except ConfigError:
+            limit = None
+        if limit is None:  # no stated limit: the top of what this recording reached
+            peak = float(np.abs(recording.primary.gyro).max())
+            limit = AUTO_LIMIT_FRACTION * peak if peak > AUTO_LIMIT_MIN else None
+        return limit
 
     def _segment_params(self, period: float) -> tuple[int, int]:
         return 1, 1
+
+    def _gate_allow(self, zv: np.ndarray, period: float) -> np.ndarray:
+        """Per sample, how many ZUPTs the gate may reject in its stance:
+        ``gate_max_rejected`` (s) but never more than ``gate_stance_fraction`` of
+        that stance, so every flagged stance keeps some ZUPTs (a run's brief stance
+        is real; without this a filter whose velocity has drifted rejects every
+        ZUPT that could bring it back)."""
+        allow = np.zeros(zv.shape[0], np.int64)
+        cap = int(round(self.gate_max_rejected / period))
+        protect = self.gate_protect / period
+        for a, b in intervals(zv):
+            allow[a:b] = min(cap, int(self.gate_stance_fraction * (b - a))) if b - a >= protect else b - a
+        return allow
+
+    def _keep_after(self, zv: np.ndarray, dt: np.ndarray) -> float:
+        """s without an applied ZUPT after which the gate rejects nothing:
+        ``gate_keep_ratio`` × the typical swing (median of the flagged swings of at
+        least ``gate_protect`` s), the filter's form of the graph's rule that a
+        stance is kept when dropping it would join two swings into one too long."""
+        if not self.gate_keep_ratio:
+            return 0.0
+        t = np.cumsum(dt)
+        swings = [t[b - 1] - t[a] for a, b in intervals(~zv) if b - a >= 2]
+        swings = [s for s in swings if s >= self.gate_protect]
+        return float(self.gate_keep_ratio * np.median(swings)) if swings else 0.0
+
+    def _record(self, inp: dict, status: np.ndarray) -> None:
+        """Results of the last run: ``gaps_`` (bridged intervals: count, longest s),
+        ``zupts_rejected_`` (gated ZUPT samples), ``gyro_limit_`` and
+        ``beyond_limit_`` (samples with an axis past the trust limit)."""
+        gaps = inp["gaps"]
+        self.gaps_ = (int(gaps.sum()), float(inp["dt"][gaps].max()) if gaps.any() else 0.0)
+        self.zupts_rejected_ = int((status == 2).sum())
+        self.zupts_applied_ = int((status == 1).sum())
+        self.gyro_limit_ = inp["gyro_limit"]
+        self.beyond_limit_ = int(inp["beyond"].any(axis=1).sum())
+
+    def notes(self) -> list[str]:
+        out = []
+        n_gaps, longest = getattr(self, "gaps_", (0, 0.0))
+        if n_gaps:
+            out.append(f"{self.name}: {n_gaps} timestamp gap(s) longer than {self.gap_limit:g} s (longest {longest:.3f} s) "
+                       f"bridged with inflated velocity/attitude covariance")
+        if getattr(self, "zupts_rejected_", 0):
+            out.append(f"{self.name}: the chi-square gate ({self.zupt_gate:g}) rejected {self.zupts_rejected_} of "
+                       f"{self.zupts_rejected_ + self.zupts_applied_} ZUPT samples (zupt_gate=0 turns it off)")
+        if getattr(self, "beyond_limit_", 0):
+            out.append(f"{self.name}: {self.beyond_limit_} sample(s) beyond the gyro trust limit {self.gyro_limit_:g} rad/s; "
+                       f"process noise inflated x{self.gyro_limit_scale:g} on those axes (gyro_trust_limit=null turns this off)")
+        return out
 
     # -------------------------------------------------------------- estimate
     def estimate(self, recording: Recording) -> Trajectory:
@@ -293,12 +438,15 @@ class ZuptEKF(Estimator):
             inp["noise"], float(self.gravity), float(self.zupt_sigma) ** 2, bool(self.zaru), float(self.zaru_sigma) ** 2,
             inp["heading_ref"], inp["dip_ref"], float(self.mag_dip_tolerance), float(self.mag_heading_sigma) ** 2,
             inp["n_active"], self._smooth, cut, max_seg, self.position_update == "pyshoe",
+            self.integration == "trapezoid", inp["gscale"], inp["qv_add"], inp["qa_add"], float(self.zupt_gate),
+            self._gate_allow(inp["zv"], inp["period"]), self._keep_after(inp["zv"], inp["dt"]),
         )
         if self.backend == "numba":
             from footnav.estimators.ekf_kernel import run_filter
         else:
             from footnav.estimators.ekf_reference import run_filter
-        pos, vel, quat, ba, bg, pos_cov, bias_var = run_filter(*args)
+        pos, vel, quat, ba, bg, pos_cov, bias_var, status = run_filter(*args)
+        self._record(inp, status)
         if not (np.isfinite(pos).all() and np.isfinite(pos_cov).all()):
             bad = int(np.flatnonzero(~np.isfinite(pos).all(axis=1))[0]) if not np.isfinite(pos).all() else 0
             raise EstimationError(f"{self.name} diverged (non-finite state from sample {bad}); check units and noise settings")
@@ -306,6 +454,7 @@ class ZuptEKF(Estimator):
         sig = np.sqrt(np.maximum(bias_var, 0.0))
         extras = {
             "metric": inp["metric"],
+            "zupt_status": status.astype(np.int8),
             f"accel_bias/{name}": ba,
             f"gyro_bias/{name}": bg,
             f"accel_bias_sigma/{name}": sig[:, 0:3],
@@ -319,15 +468,19 @@ class ZuptEKF(Estimator):
 
 @dataclass
 class ZuptEKFRTS(ZuptEKF):
-    """:class:`ZuptEKF` followed by segment-wise RTS smoothing
-    (:mod:`footnav.estimators.rts` has the recursion).
+    """:class:`ZuptEKF` followed by a full-walk RTS smoother over the error state
+    (:mod:`footnav.estimators.rts` has the recursion), so heading, attitude and
+    bias information flows back across stances over the whole walk.
 
-    Extra parameters
+    Extra parameters (memory and work layout only; the result is the full-walk
+    smoother either way)
     ----------------
-    segment_stance: s, a stance at least this long closes a smoothing segment at
-        its last sample (default 0.05 s).
-    max_segment: s, a segment is closed regardless after this long (bounds memory:
-        3 × 15 × 15 doubles per sample, 32 MB for 30 s at 200 Hz).
+    segment_stance: s, a stance at least this long closes a segment at its last
+        sample (default 0.05 s); the backward pass re-filters one segment at a
+        time from a stored 15 × 15 checkpoint.
+    max_segment: s, a segment is closed regardless after this long (bounds the
+        buffer: 5 × 15 × 15 doubles per sample of the longest segment, 54 MB for
+        30 s at 200 Hz).
     """
 
     name: ClassVar[str] = "ekf-rts"
@@ -344,6 +497,10 @@ class ZuptEKFRTS(ZuptEKF):
 
     def _segment_params(self, period: float) -> tuple[int, int]:
         return max(1, int(round(self.segment_stance / period))), max(2, int(round(self.max_segment / period)))
+
+
+def _number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
 def _jsonable(params: dict) -> dict:

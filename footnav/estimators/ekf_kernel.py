@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from footnav.estimators.rts import apply_correction, smooth_segment
-from footnav.estimators.strapdown import quat_to_rot, strapdown_step
+from footnav.estimators.rts import apply_correction, link_step, smooth_segment
+from footnav.estimators.strapdown import quat_to_rot, strapdown_step, strapdown_step_trapezoid
 
 
 @njit(cache=True)
@@ -216,12 +216,125 @@ def predict_cov(P, Phi, Qd, cols):
 
 
 @njit(cache=True)
+def shape_noise(Q, R, dt, noise, gscale, qv_add, qa_add):
+    """Per-sample changes to ``Q`` in place: the gyro density on body axis ``i``
+    scaled by ``√gscale[i]`` (``Q_θ = n_ω² Δt R diag(gscale) Rᵀ``, the trust-limit
+    inflation), and ``qv_add`` / ``qa_add`` added to the velocity / attitude
+    variances (a bridged gap)."""
+    if gscale[0] != 1.0 or gscale[1] != 1.0 or gscale[2] != 1.0:
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for t in range(3):
+                    acc += R[i, t] * gscale[t] * R[j, t]
+                Q[6 + i, 6 + j] = noise[1] * dt * acc
+    for i in range(3):
+        Q[3 + i, 3 + i] += qv_add
+        Q[6 + i, 6 + i] += qa_add
+
+
+@njit(cache=True)
+def zupt_nis(P, v, zupt_var):
+    """Normalised innovation squared ``yᵀ S⁻¹ y`` of the ZUPT alone (``y = -v``,
+    ``S = P_vv + σ² I``), the chi-square (3 dof) statistic of the gate."""
+    S = P[3:6, 3:6].copy()
+    for i in range(3):
+        S[i, i] += zupt_var
+    Si = np.linalg.inv(S)
+    acc = 0.0
+    for i in range(3):
+        for j in range(3):
+            acc += v[i] * Si[i, j] * v[j]
+    return acc
+
+
+@njit(cache=True)
+def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sched, noise, g, zupt_var, zaru,
+                zaru_var, heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, trapezoid, gscale,
+                qv_add, qa_add, gate, gate_allow, keep_after, rejected_run, since, status, replay):
+    """Predict sample ``k`` from ``k-1`` and apply its updates; writes the nominal
+    state at ``k``. ``status[k]``: 0 no ZUPT, 1 applied, 2 rejected by the gate
+    (with ``replay`` the stored decision is repeated); the gate may reject at most
+    ``gate_allow[k]`` ZUPTs of one stance (``rejected_run`` counts them), after
+    which the rest of that stance is applied, and none once ``since`` (s since the
+    last applied ZUPT) reaches ``keep_after`` (> 0). Returns ``(P, P_pred, Φ, dx,
+    rejected_run, since)``."""
+    if trapezoid:
+        p, v, q, R, f_n = strapdown_step_trapezoid(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k - 1], gyro[k],
+                                                   accel[k - 1], accel[k], bg[k - 1], ba[k - 1], dt[k], g)
+    else:
+        p, v, q, R, f_n = strapdown_step(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k], accel[k],
+                                         bg[k - 1], ba[k - 1], dt[k], g, pyshoe_position)
+    b_a = ba[k - 1].copy()
+    b_g = bg[k - 1].copy()
+    Phi, Qd = transition(R, f_n, dt[k], noise)
+    shape_noise(Qd, R, dt[k], noise, gscale[k], qv_add[k], qa_add[k])
+    P = predict_cov(P, Phi, Qd, _PHI_COLS)
+    P_pred = P
+    dx = np.zeros(15)
+    since += dt[k]
+    if zv[k]:
+        if replay:
+            apply = status[k] == 1
+        else:
+            apply = True
+            if (gate > 0.0 and rejected_run < gate_allow[k] and (keep_after <= 0.0 or since < keep_after)
+                    and zupt_nis(P, v, zupt_var) > gate):
+                apply = False
+            if apply:
+                status[k] = 1
+            else:
+                status[k] = 2
+                rejected_run += 1
+        if apply:
+            since = 0.0
+            y, H, Rm = zupt_measurement(v, gyro[k], b_g, zupt_var, zaru, zaru_var)
+            P, dx = fast_update(P, dx, y, H, Rm)
+    else:
+        rejected_run = 0
+    if mag_sched[k]:
+        ok, y, H, Rm = mag_measurement(q, mag[k], heading_ref, dip_ref, dip_tol, mag_var)
+        if ok:
+            P, dx = fast_update(P, dx, y, H, Rm)
+    apply_correction(p, v, q, b_a, b_g, dx, n_active)
+    pos[k] = p
+    vel[k] = v
+    quat[k] = q
+    ba[k] = b_a
+    bg[k] = b_g
+    return P, P_pred, Phi, dx, rejected_run, since
+
+
+@njit(cache=True)
+def segment_ends(zv, cut_stance, max_seg):
+    """Last sample of each smoothing segment: the end of every stance of at least
+    ``cut_stance`` samples, and after ``max_seg`` samples regardless; the last
+    sample closes the last segment."""
+    n = zv.shape[0]
+    ends = np.empty(n, np.int64)
+    m = 0
+    run = 0
+    start = 0
+    for k in range(n):
+        run = run + 1 if zv[k] else 0
+        stance_end = zv[k] and run >= cut_stance and (k + 1 == n or not zv[k + 1])
+        if stance_end or k - start + 1 == max_seg or k + 1 == n:
+            ends[m] = k
+            m += 1
+            start = k + 1
+    return ends[:m].copy()
+
+
+@njit(cache=True)
 def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, zaru, zaru_var,
-               heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg, pyshoe_position):
-    """Forward filter over all samples; with ``smooth``, RTS per segment (a segment
-    closes at the last sample of a stance of at least ``cut_stance`` samples, or
-    after ``max_seg`` samples). Returns the nominal states, position covariances
-    (N, 3, 3) and bias variances (N, 6: accel xyz, gyro xyz)."""
+               heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg, pyshoe_position,
+               trapezoid, gscale, qv_add, qa_add, gate, gate_allow, keep_after):
+    """Forward filter over all samples; with ``smooth``, a full-walk RTS pass
+    (:mod:`footnav.estimators.rts`: segments of at most ``max_seg`` samples, each
+    re-filtered from a stored checkpoint and linked to the next, so memory holds
+    one segment's matrices plus one 15×15 checkpoint per segment). Returns the
+    nominal states, position covariances (N, 3, 3), bias variances (N, 6: accel
+    xyz, gyro xyz) and the ZUPT status per sample (0 none, 1 applied, 2 gated)."""
     n = gyro.shape[0]
     pos = np.zeros((n, 3))
     vel = np.zeros((n, 3))
@@ -230,66 +343,76 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
     bg = np.zeros((n, 3))
     pos_cov = np.zeros((n, 3, 3))
     bias_var = np.zeros((n, 6))
+    status = np.zeros(n, np.int8)
     quat[0] = q0
+    if zv[0]:
+        status[0] = 1
     P = P0.copy()
-    nb = max_seg if smooth else 1
+    ends = segment_ends(zv, cut_stance, max_seg) if smooth else np.zeros(0, np.int64)
+    checkpoints = np.zeros((ends.shape[0], 15, 15))
+    seg = 0
+    if smooth and ends.shape[0] > 0:
+        checkpoints[0] = P0
+    pos_cov[0] = P[0:3, 0:3]
+    for i in range(6):
+        bias_var[0, i] = P[9 + i, 9 + i]
+    rejected_run = 0
+    since = 0.0
+    for k in range(1, n):
+        P, P_pred, Phi, dx, rejected_run, since = filter_step(
+            k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sched, noise, g, zupt_var, zaru, zaru_var,
+            heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, trapezoid, gscale, qv_add, qa_add,
+            gate, gate_allow, keep_after, rejected_run, since, status, False)
+        pos_cov[k] = P[0:3, 0:3]
+        for i in range(6):
+            bias_var[k, i] = P[9 + i, 9 + i]
+        if smooth and k == ends[seg] and seg + 1 < ends.shape[0]:
+            seg += 1
+            checkpoints[seg] = P  # filtered covariance at the sample before segment seg
+    if not smooth:
+        return pos, vel, quat, ba, bg, pos_cov, bias_var, status
+    # backward: segments last to first, each re-filtered from its checkpoint
+    nb = 0
+    for m in range(ends.shape[0]):
+        first = 0 if m == 0 else ends[m - 1] + 1
+        nb = max(nb, ends[m] - first + 1)
     Pf_buf = np.zeros((nb, 15, 15))
     Pp_buf = np.zeros((nb, 15, 15))
     Phi_buf = np.zeros((nb, 15, 15))
     dx_buf = np.zeros((nb, 15))
     cov_buf = np.zeros((nb, 15, 15))
-    cols = _PHI_COLS
-    seg_start = 0
-    run = 1 if zv[0] else 0
-    if smooth:
-        Pf_buf[0] = P
-    else:
-        pos_cov[0] = P[0:3, 0:3]
-        for i in range(6):
-            bias_var[0, i] = P[9 + i, 9 + i]
-    for k in range(1, n):
-        p, v, q, R, f_n = strapdown_step(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k], accel[k],
-                                         bg[k - 1], ba[k - 1], dt[k], g, pyshoe_position)
-        b_a = ba[k - 1].copy()
-        b_g = bg[k - 1].copy()
-        Phi, Qd = transition(R, f_n, dt[k], noise)
-        P = predict_cov(P, Phi, Qd, cols)
-        P_pred = P
-        dx = np.zeros(15)
-        if zv[k]:
-            y, H, Rm = zupt_measurement(v, gyro[k], b_g, zupt_var, zaru, zaru_var)
-            P, dx = fast_update(P, dx, y, H, Rm)
-        if mag_sched[k]:
-            ok, y, H, Rm = mag_measurement(q, mag[k], heading_ref, dip_ref, dip_tol, mag_var)
-            if ok:
-                P, dx = fast_update(P, dx, y, H, Rm)
-        apply_correction(p, v, q, b_a, b_g, dx, n_active)
-        pos[k] = p
-        vel[k] = v
-        quat[k] = q
-        ba[k] = b_a
-        bg[k] = b_g
-        run = run + 1 if zv[k] else 0
-        if smooth:
-            j = k - seg_start
+    link_Phi = np.eye(15)
+    link_Pp = np.eye(15)
+    link_dx = np.zeros(15)
+    e_next = np.zeros(15)
+    Ps_next = np.zeros((15, 15))
+    for m in range(ends.shape[0] - 1, -1, -1):
+        first = 0 if m == 0 else ends[m - 1] + 1
+        last = ends[m]
+        P = checkpoints[m].copy()
+        j0 = 0
+        if first == 0:
+            Pf_buf[0] = P0
+            j0 = 1
+        for k in range(first + j0, last + 1):
+            P, P_pred, Phi, dx, _r, _s = filter_step(
+                k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sched, noise, g, zupt_var, zaru,
+                zaru_var, heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, trapezoid, gscale,
+                qv_add, qa_add, gate, gate_allow, keep_after, 0, 0.0, status, True)
+            j = k - first
             Pf_buf[j] = P
             Pp_buf[j] = P_pred
             Phi_buf[j] = Phi
             dx_buf[j] = dx
-            stance_end = zv[k] and run >= cut_stance and (k + 1 == n or not zv[k + 1])
-            if stance_end or j + 1 == max_seg or k + 1 == n:
-                smooth_segment(seg_start, k, Pf_buf, Pp_buf, Phi_buf, dx_buf, n_active,
-                               pos, vel, quat, ba, bg, cov_buf)
-                for kk in range(seg_start, k + 1):
-                    pos_cov[kk] = cov_buf[kk - seg_start, 0:3, 0:3]
-                    for i in range(6):
-                        bias_var[kk, i] = cov_buf[kk - seg_start, 9 + i, 9 + i]
-                seg_start = k + 1
-        else:
-            pos_cov[k] = P[0:3, 0:3]
+        e_end, Ps_end = link_step(Pf_buf[last - first], link_Phi, link_Pp, link_dx, e_next, Ps_next, n_active,
+                                  m == ends.shape[0] - 1)
+        e_next, Ps_next = smooth_segment(first, last, Pf_buf, Pp_buf, Phi_buf, dx_buf, n_active, pos, vel, quat,
+                                         ba, bg, cov_buf, e_end, Ps_end)
+        for kk in range(first, last + 1):
+            pos_cov[kk] = cov_buf[kk - first, 0:3, 0:3]
             for i in range(6):
-                bias_var[k, i] = P[9 + i, 9 + i]
-    if smooth and seg_start < n:  # a single-sample tail (n == 1)
-        for kk in range(seg_start, n):
-            pos_cov[kk] = Pf_buf[kk - seg_start, 0:3, 0:3]
-    return pos, vel, quat, ba, bg, pos_cov, bias_var
+                bias_var[kk, i] = cov_buf[kk - first, 9 + i, 9 + i]
+        link_Phi = Phi_buf[0].copy()
+        link_Pp = Pp_buf[0].copy()
+        link_dx = dx_buf[0].copy()
+    return pos, vel, quat, ba, bg, pos_cov, bias_var, status

@@ -8,7 +8,8 @@ signature and outputs as :func:`footnav.estimators.ekf_kernel.run_filter`).
 
 The filter's ``x`` is the 15-dim error state; after each sample's updates the
 correction ``x`` is injected into the nominal state and ``x`` reset to zero. The
-RTS pass uses :func:`footnav.estimators.rts.smooth_segment_reference` (filterpy's
+RTS pass (one pass over the whole walk) uses
+:func:`footnav.estimators.rts.smooth_segment_reference` (filterpy's
 ``rts_smoother`` assumes the error is predicted as ``F x``, which an error-state
 filter that resets ``x`` does not do; see :mod:`footnav.estimators.rts`).
 """
@@ -23,7 +24,7 @@ from footnav.rotations import quat_from_rotvec, quat_multiply, quat_normalize, q
 
 
 def strapdown_step(p, v, q, gyro_k, accel_k, bg, ba, dt, g, pyshoe_position=False):
-    """One step of :mod:`footnav.estimators.strapdown`'s mechanisation."""
+    """One step of :mod:`footnav.estimators.strapdown`'s mechanisation (sample held)."""
     q_new = quat_normalize(quat_multiply(q, quat_from_rotvec((gyro_k - bg) * dt)))
     R = quat_to_matrix(q_new)
     f_n = R @ (accel_k - ba)
@@ -32,8 +33,21 @@ def strapdown_step(p, v, q, gyro_k, accel_k, bg, ba, dt, g, pyshoe_position=Fals
     return p + (v_new if pyshoe_position else v) * dt + 0.5 * dt * dt * a, v_new, q_new, R, f_n
 
 
-def transition(R, f_n, dt, noise):
-    """``Φ = I + Δt A`` and ``Q`` of the error state (δp, δv, δθ, δb_a, δb_g)."""
+def strapdown_step_trapezoid(p, v, q, gyro_prev, gyro_k, accel_prev, accel_k, bg, ba, dt, g):
+    """The trapezoidal step: rotation vector of a linearly varying rate (mean plus
+    coning term), mean navigation-frame acceleration, mean velocity."""
+    w0, w1 = gyro_prev - bg, gyro_k - bg
+    q_new = quat_normalize(quat_multiply(q, quat_from_rotvec(0.5 * (w0 + w1) * dt + np.cross(w0, w1) * dt * dt / 12.0)))
+    R = quat_to_matrix(q_new)
+    f_n = 0.5 * (quat_to_matrix(q) @ (accel_prev - ba) + R @ (accel_k - ba))
+    v_new = v + (f_n + np.array([0.0, 0.0, g])) * dt
+    return p + 0.5 * (v + v_new) * dt, v_new, q_new, R, f_n
+
+
+def transition(R, f_n, dt, noise, gscale=np.ones(3), qv_add=0.0, qa_add=0.0):
+    """``Φ = I + Δt A`` and ``Q`` of the error state (δp, δv, δθ, δb_a, δb_g); the
+    attitude block of ``Q`` is ``n_ω² Δt R diag(gscale) Rᵀ`` (trust-limit
+    inflation on body axes) and ``qv_add`` / ``qa_add`` widen velocity / attitude."""
     F = np.eye(15)
     F[0:3, 3:6] += dt * np.eye(3)
     F[3:6, 6:9] = -dt * skew(f_n)
@@ -41,6 +55,9 @@ def transition(R, f_n, dt, noise):
     F[6:9, 12:15] = -dt * R
     Q = np.diag(np.repeat(np.asarray(noise) * dt, 3))
     Q = np.pad(Q, ((3, 0), (3, 0)))
+    Q[6:9, 6:9] = noise[1] * dt * (R * np.asarray(gscale)) @ R.T
+    Q[3:6, 3:6] += qv_add * np.eye(3)
+    Q[6:9, 6:9] += qa_add * np.eye(3)
     return F, Q
 
 
@@ -79,7 +96,11 @@ def apply_correction(p, v, q, ba, bg, e, n_active):
 
 
 def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, zaru, zaru_var,
-               heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg, pyshoe_position):
+               heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg, pyshoe_position,
+               trapezoid, gscale, qv_add, qa_add, gate, gate_allow, keep_after):
+    """Same signature and outputs as the numba kernel; the smoother here is one
+    RTS pass over the whole walk at once (every ``F, P, P⁻`` held in lists), the
+    independent check of the kernel's segment-by-segment re-filtering."""
     n = gyro.shape[0]
     pos = np.zeros((n, 3))
     vel = np.zeros((n, 3))
@@ -88,36 +109,43 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
     bg = np.zeros((n, 3))
     pos_cov = np.zeros((n, 3, 3))
     bias_var = np.zeros((n, 6))
+    status = np.zeros(n, np.int8)
+    status[0] = 1 if zv[0] else 0
     quat[0] = q0
 
     kf = KalmanFilter(dim_x=15, dim_z=3)
     kf.x = np.zeros(15)
     kf.P = P0.copy()
-    segment = {"P": [kf.P.copy()], "Pp": [None], "Phi": [None], "dx": [np.zeros(15)], "start": 0}
-    run = 1 if zv[0] else 0
-
-    def close_segment(stop):
-        errors, covs = smooth_segment_reference(segment["P"], segment["Pp"], segment["Phi"], segment["dx"], n_active)
-        for j, k in enumerate(range(segment["start"], stop + 1)):
-            apply_correction(pos[k], vel[k], quat[k], ba[k], bg[k], errors[j], n_active)
-            pos_cov[k] = covs[j, 0:3, 0:3]
-            bias_var[k] = np.diag(covs[j])[9:15]
-        segment.update(P=[], Pp=[], Phi=[], dx=[], start=stop + 1)
-
-    if not smooth:
-        pos_cov[0] = kf.P[0:3, 0:3]
-        bias_var[0] = np.diag(kf.P)[9:15]
+    hist = {"P": [kf.P.copy()], "Pp": [None], "Phi": [None], "dx": [np.zeros(15)]}
+    pos_cov[0] = kf.P[0:3, 0:3]
+    bias_var[0] = np.diag(kf.P)[9:15]
+    rejected, since = 0, 0.0
     for k in range(1, n):
-        p, v, q, R, f_n = strapdown_step(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k], accel[k],
-                                         bg[k - 1], ba[k - 1], dt[k], g, pyshoe_position)
+        if trapezoid:
+            p, v, q, R, f_n = strapdown_step_trapezoid(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k - 1], gyro[k],
+                                                       accel[k - 1], accel[k], bg[k - 1], ba[k - 1], dt[k], g)
+        else:
+            p, v, q, R, f_n = strapdown_step(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k], accel[k],
+                                             bg[k - 1], ba[k - 1], dt[k], g, pyshoe_position)
         b_a, b_g = ba[k - 1].copy(), bg[k - 1].copy()
-        F, Q = transition(R, f_n, dt[k], noise)
+        F, Q = transition(R, f_n, dt[k], noise, gscale[k], qv_add[k], qa_add[k])
         kf.predict(F=F, Q=Q)
         P_pred = kf.P.copy()
+        since += dt[k]
         if zv[k]:
-            y, H, Rm = zupt_measurement(v, gyro[k], b_g, zupt_var, zaru, zaru_var)
-            kf.dim_z = y.shape[0]
-            kf.update(y, R=Rm, H=H)
+            S = kf.P[3:6, 3:6] + zupt_var * np.eye(3)
+            nis = float(v @ np.linalg.solve(S, v))
+            if gate > 0 and rejected < gate_allow[k] and (keep_after <= 0 or since < keep_after) and nis > gate:
+                status[k] = 2
+                rejected += 1
+            else:
+                status[k] = 1
+                since = 0.0
+                y, H, Rm = zupt_measurement(v, gyro[k], b_g, zupt_var, zaru, zaru_var)
+                kf.dim_z = y.shape[0]
+                kf.update(y, R=Rm, H=H)
+        else:
+            rejected = 0
         if mag_sched[k]:
             ok, y, H, Rm = mag_measurement(q, mag[k], heading_ref, dip_ref, dip_tol, mag_var)
             if ok:
@@ -127,16 +155,15 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
         apply_correction(p, v, q, b_a, b_g, dx, n_active)
         kf.x = np.zeros(15)
         pos[k], vel[k], quat[k], ba[k], bg[k] = p, v, q, b_a, b_g
-        run = run + 1 if zv[k] else 0
+        pos_cov[k] = kf.P[0:3, 0:3]
+        bias_var[k] = np.diag(kf.P)[9:15]
         if smooth:
             for key, val in (("P", kf.P.copy()), ("Pp", P_pred), ("Phi", F), ("dx", dx)):
-                segment[key].append(val)
-            stance_end = zv[k] and run >= cut_stance and (k + 1 == n or not zv[k + 1])
-            if stance_end or len(segment["P"]) == max_seg or k + 1 == n:
-                close_segment(k)
-        else:
-            pos_cov[k] = kf.P[0:3, 0:3]
-            bias_var[k] = np.diag(kf.P)[9:15]
-    if smooth and segment["start"] < n:
-        pos_cov[segment["start"]:] = segment["P"][0][0:3, 0:3]
-    return pos, vel, quat, ba, bg, pos_cov, bias_var
+                hist[key].append(val)
+    if smooth:
+        errors, covs = smooth_segment_reference(hist["P"], hist["Pp"], hist["Phi"], hist["dx"], n_active)
+        for k in range(n):
+            apply_correction(pos[k], vel[k], quat[k], ba[k], bg[k], errors[k], n_active)
+            pos_cov[k] = covs[k, 0:3, 0:3]
+            bias_var[k] = np.diag(covs[k])[9:15]
+    return pos, vel, quat, ba, bg, pos_cov, bias_var, status

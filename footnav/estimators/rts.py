@@ -97,57 +97,74 @@ def _matmul(A, B):
 
 
 @njit(cache=True)
-def smooth_segment(start, stop, Pf, Pp, Phi, dx, n_active, pos, vel, quat, ba, bg, cov_out):
-    """Smooth samples ``start..stop`` (inclusive) in place.
+def rts_gain_step(Pk, Phi_next, Pp_next, dx_next, e_next, Ps_next, na):
+    """One backward RTS step over the first ``na`` error states: with
+    ``C = P_k Φᵀ (P⁻_{k+1})⁻¹``, returns ``e_k = C (e_{k+1} + dx_{k+1})`` (15,) and
+    ``Pˢ_k = P_k + C (Pˢ_{k+1} - P⁻_{k+1}) Cᵀ`` (15, 15), zero outside the block."""
+    A = np.zeros((na, na))  # P_k Φᵀ, skipping the zeros of the sparse Φ
+    for i in range(na):
+        for t in range(na):
+            f = Phi_next[i, t]
+            if f != 0.0:
+                for r in range(na):
+                    A[r, i] += Pk[r, t] * f
+    C = right_solve_spd(A, np.ascontiguousarray(Pp_next[:na, :na]))
+    e = np.zeros(15)
+    for i in range(na):
+        acc = 0.0
+        for t in range(na):
+            acc += C[i, t] * (e_next[t] + dx_next[t])
+        e[i] = acc
+    D = np.ascontiguousarray(Ps_next[:na, :na] - Pp_next[:na, :na])
+    CD = _matmul(C, D)
+    Ps = np.zeros((15, 15))
+    for r in range(na):
+        for c in range(r, na):
+            acc = Pk[r, c]
+            for t in range(na):
+                acc += CD[r, t] * C[c, t]
+            Ps[r, c] = acc
+            Ps[c, r] = acc
+    return e, Ps
+
+
+@njit(cache=True)
+def link_step(Pf_last, link_Phi, link_Pp, link_dx, e_next, Ps_next, n_active, is_last):
+    """The smoothed error and covariance at a segment's last sample: the filtered
+    ones (zero error) at the walk's end, else one RTS step from the next
+    segment's first sample (``link_*``: its transition, predicted covariance and
+    update)."""
+    if is_last:
+        return np.zeros(15), Pf_last.copy()
+    return rts_gain_step(Pf_last, link_Phi, link_Pp, link_dx, e_next, Ps_next, n_active)
+
+
+@njit(cache=True)
+def smooth_segment(start, stop, Pf, Pp, Phi, dx, n_active, pos, vel, quat, ba, bg, cov_out, e_end, Ps_end):
+    """Smooth samples ``start..stop`` (inclusive) in place, given the smoothed error
+    ``e_end`` and covariance ``Ps_end`` at ``stop``.
 
     ``Pf, Pp, Phi, dx`` hold, at local index ``j = k - start``, the filtered
     covariance, the predicted covariance, the transition into sample ``k`` and the
     update applied at ``k``. ``pos, vel, quat, ba, bg`` (global arrays) hold the
     filtered nominal states and receive the smoothed ones; ``cov_out[j]`` (15, 15)
-    (local index, a segment-sized buffer) receives the smoothed covariance.
+    receives the smoothed covariance. Returns the smoothed error and covariance at
+    ``start`` (the next, earlier, segment's link).
     """
     na = n_active
     L = stop - start + 1
-    e_next = np.zeros(na)
-    Ps_next = Pf[L - 1, :na, :na].copy()
-    cov_out[L - 1] = Pf[L - 1]
-    e_full = np.zeros(15)
+    e_next = e_end.copy()
+    Ps_next = Ps_end.copy()
+    cov_out[L - 1] = Ps_end
+    apply_correction(pos[stop], vel[stop], quat[stop], ba[stop], bg[stop], e_end, na)
     for j in range(L - 2, -1, -1):
         k = start + j
-        Pk = Pf[j, :na, :na]
-        Ppn = Pp[j + 1, :na, :na]
-        A = np.zeros((na, na))  # P_k Φᵀ, skipping the zeros of the sparse Φ
-        for i in range(na):
-            for t in range(na):
-                f = Phi[j + 1, i, t]
-                if f != 0.0:
-                    for r in range(na):
-                        A[r, i] += Pk[r, t] * f
-        C = right_solve_spd(A, Ppn)
-        e = np.zeros(na)
-        for i in range(na):
-            acc = 0.0
-            for t in range(na):
-                acc += C[i, t] * (e_next[t] + dx[j + 1, t])
-            e[i] = acc
-        D = Ps_next - Ppn
-        CD = _matmul(C, D)
-        Ps = np.empty((na, na))
-        for r in range(na):
-            for c in range(r, na):
-                acc = Pk[r, c]
-                for t in range(na):
-                    acc += CD[r, t] * C[c, t]
-                Ps[r, c] = acc
-        for r in range(na):
-            for c in range(r):
-                Ps[r, c] = Ps[c, r]
-        e_full[:na] = e
-        apply_correction(pos[k], vel[k], quat[k], ba[k], bg[k], e_full, na)
-        cov_out[j] = 0.0
-        cov_out[j, :na, :na] = Ps
+        e, Ps = rts_gain_step(Pf[j], Phi[j + 1], Pp[j + 1], dx[j + 1], e_next, Ps_next, na)
+        apply_correction(pos[k], vel[k], quat[k], ba[k], bg[k], e, na)
+        cov_out[j] = Ps
         e_next = e
         Ps_next = Ps
+    return e_next, Ps_next
 
 
 def smooth_segment_reference(Pf, Pp, Phi, dx, n_active):
@@ -173,4 +190,4 @@ def smooth_segment_reference(Pf, Pp, Phi, dx, n_active):
     return errors, covs
 
 
-__all__ = ["smooth_segment", "smooth_segment_reference", "apply_correction"]
+__all__ = ["smooth_segment", "smooth_segment_reference", "apply_correction", "link_step", "rts_gain_step"]

@@ -12,6 +12,15 @@ MEMS gyros whose noise dwarfs Earth rate), sample ``k`` covering ``(t_{k-1}, t_k
   reproduces pyshoe's order instead, ``p_k = p_{k-1} + v_k Δt + ½ a_k Δt²`` (the
   new velocity), which its published errors depend on.
 
+Trapezoidal variant (:func:`strapdown_step_trapezoid`, the EKF's default): the
+samples are instantaneous readings at their stamps, so over ``(t_{k-1}, t_k]`` the
+rate is taken as varying linearly (rotation vector ``½(ω_{k-1} + ω_k) Δt +
+(ω_{k-1} × ω_k) Δt²/12``, the mean rate plus the coning term) and the navigation-frame acceleration as
+``½(a_{k-1} + a_k)`` (``a_{k-1}`` with the attitude at ``t_{k-1}``), position by
+the mean of the two velocities: second order in ``Δt``, where holding one sample
+over the interval is first order (on error-free walks at 100 Hz the held form
+drifts metres per lap, the trapezoidal one millimetres; tests).
+
 Quaternions are ``(w, x, y, z)`` body → NED (see :mod:`footnav.rotations`).
 """
 
@@ -106,6 +115,44 @@ def strapdown_step(p, v, q, gyro_k, accel_k, bg, ba, dt, g, pyshoe_position=Fals
 
 
 @njit(cache=True)
+def strapdown_step_trapezoid(p, v, q, gyro_prev, gyro_k, accel_prev, accel_k, bg, ba, dt, g):
+    """One trapezoidal mechanisation step (module docstring). Returns
+    ``(p, v, q, R, f_n)`` with ``R`` the attitude at ``t_k`` and ``f_n`` the mean
+    navigation-frame specific force over the step."""
+    ax, ay, az = gyro_prev[0] - bg[0], gyro_prev[1] - bg[1], gyro_prev[2] - bg[2]
+    bx, by, bz = gyro_k[0] - bg[0], gyro_k[1] - bg[1], gyro_k[2] - bg[2]
+    c12 = dt * dt / 12.0  # rotation vector of a linearly varying rate: mean + coning term
+    wx = 0.5 * (ax + bx) * dt + c12 * (ay * bz - az * by)
+    wy = 0.5 * (ay + by) * dt + c12 * (az * bx - ax * bz)
+    wz = 0.5 * (az + bz) * dt + c12 * (ax * by - ay * bx)
+    angle = np.sqrt(wx * wx + wy * wy + wz * wz)
+    c = np.cos(0.5 * angle)
+    k = np.sin(0.5 * angle) / angle if angle > 1e-12 else 0.5 - angle * angle / 48.0
+    dw, dx, dy, dz = c, wx * k, wy * k, wz * k
+    q_new = np.empty(4)
+    q_new[0] = q[0] * dw - q[1] * dx - q[2] * dy - q[3] * dz
+    q_new[1] = q[0] * dx + q[1] * dw + q[2] * dz - q[3] * dy
+    q_new[2] = q[0] * dy - q[1] * dz + q[2] * dw + q[3] * dx
+    q_new[3] = q[0] * dz + q[1] * dy - q[2] * dx + q[3] * dw
+    nrm = np.sqrt(q_new[0] ** 2 + q_new[1] ** 2 + q_new[2] ** 2 + q_new[3] ** 2)
+    for i in range(4):
+        q_new[i] /= nrm
+    R0 = quat_to_rot(q)
+    R = quat_to_rot(q_new)
+    f_n = np.empty(3)
+    p_new = np.empty(3)
+    v_new = np.empty(3)
+    for i in range(3):
+        f0 = R0[i, 0] * (accel_prev[0] - ba[0]) + R0[i, 1] * (accel_prev[1] - ba[1]) + R0[i, 2] * (accel_prev[2] - ba[2])
+        f1 = R[i, 0] * (accel_k[0] - ba[0]) + R[i, 1] * (accel_k[1] - ba[1]) + R[i, 2] * (accel_k[2] - ba[2])
+        f_n[i] = 0.5 * (f0 + f1)
+        a = f_n[i] + (g if i == 2 else 0.0)
+        v_new[i] = v[i] + a * dt
+        p_new[i] = p[i] + 0.5 * (v[i] + v_new[i]) * dt
+    return p_new, v_new, q_new, R, f_n
+
+
+@njit(cache=True)
 def _strapdown(q0, v0, p0, gyro, accel, dt, g, bg, ba):
     n = gyro.shape[0]
     P = np.empty((n, 3))
@@ -157,4 +204,4 @@ def strapdown(
     )
 
 
-__all__ = ["strapdown", "strapdown_step", "quat_mul", "quat_exp", "quat_to_rot", "quat_normalize"]
+__all__ = ["strapdown", "strapdown_step", "strapdown_step_trapezoid", "quat_mul", "quat_exp", "quat_to_rot", "quat_normalize"]

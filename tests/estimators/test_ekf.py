@@ -215,9 +215,15 @@ def test_median_timing_smooths_jitter_but_keeps_gaps(static_recording):
     t = s.t + rng.uniform(-0.002, 0.002, s.n_samples)
     t[600:] += 0.25  # 25 dropped samples
     rec = static_recording.with_streams([dataclasses.replace(s, t=t)])
-    dt = ZuptEKF(detector=make_detector("labels", label="truth"))._inputs(rec)["dt"]
+    dt = ZuptEKF(detector=make_detector("labels", label="truth"), timing="median")._inputs(rec)["dt"]
     assert dt[600] == pytest.approx(t[600] - t[599])
     others = np.delete(dt, 600)
     assert np.all(others == others[0]) and others[0] == pytest.approx(0.01, abs=2e-4)
-    raw = ZuptEKF(detector=make_detector("labels", label="truth"), timing="timestamps")._inputs(rec)["dt"]
-    np.testing.assert_allclose(raw[1:], np.diff(t))
+    # the default integrates every sample over its own interval and bridges the gap
+    est = ZuptEKF(detector=make_detector("labels", label="truth"))
+    inp = est._inputs(rec)
+    np.testing.assert_allclose(inp["dt"][1:], np.diff(t))
+    assert np.flatnonzero(inp["gaps"]).tolist() == [600]
+    assert inp["qv_add"][600] == pytest.approx((est.gap_accel_sigma * (t[600] - t[599])) ** 2)
+    est.estimate(rec)
+    assert est.gaps_[0] == 1 and any("gap" in note for note in est.notes())

@@ -1,0 +1,153 @@
+"""Leave-one-dataset-out choice of the EKF's default detector threshold, ZUPT
+gate and gyro trust-limit treatment; writes docs/results/ekf-defaults.md.
+
+Run: /work/bin/heavy python benchmarks/ekf_defaults_cv.py [--workers 2] [--out docs/results/ekf-defaults.md]
+
+Datasets with truth (each scored by its own metric, never mixed in one median):
+pyshoe-vicon (40 trials, pyshoe-style error, m) and llio-own (11 walks, footprint
+RMSE against ``GCP_meters``, m). For every candidate the per-recording errors are
+computed once; then, for each held-out dataset, the candidate with the lowest score
+on the other datasets is chosen and its held-out median reported. The score of a
+dataset is its median error divided by that dataset's target (pyshoe-vicon
+0.055 m, llio-own 1.0 m, issue 15), so datasets with different units weigh alike.
+With two datasets, "chosen on the others" means chosen on the one other; the
+final default is the candidate with the lowest summed score over both, whose
+figures are therefore in-sample (the table says so).
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import subprocess
+from concurrent.futures import ProcessPoolExecutor
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from footnav.data import load_recording
+from footnav.data.datasets import dataset_dir
+from footnav.detectors import make_detector
+from footnav.estimators import make_estimator
+from footnav.eval.metrics import estimate_at_truth, footprint_rmse, pyshoe_error
+
+TARGETS = {"pyshoe-vicon": 0.055, "llio-own": 1.0}
+THRESHOLDS = (1e8, 3e8, 1e9)
+GATES = (0.0, 16.3, 50.0, 200.0)  # 16.3: chi-square 3 dof at 99.9 %
+LIMITS = ("auto", None)
+
+
+def recordings() -> dict[str, list[Path]]:
+    out = {}
+    root = dataset_dir("pyshoe-vicon")
+    if root is not None:
+        out["pyshoe-vicon"] = sorted(root.glob("*.mat"))
+    root = dataset_dir("llio-own")
+    if root is not None:
+        out["llio-own"] = sorted(p for p in root.glob("SensorConnectData_*.csv") if "stride" not in p.name)
+    return out
+
+
+def candidates() -> list[dict]:
+    return [{"threshold": th, "zupt_gate": gate, "gyro_trust_limit": lim}
+            for th, gate, lim in itertools.product(THRESHOLDS, GATES, LIMITS)]
+
+
+def estimator(name: str, cand: dict):
+    det = make_detector("shoe-adaptive", threshold=cand["threshold"])
+    return make_estimator(name, detector=det, zupt_gate=cand["zupt_gate"], gyro_trust_limit=cand["gyro_trust_limit"])
+
+
+def _errors(task) -> list[float]:
+    path, name, cands = task
+    rec = load_recording(path)
+    out = []
+    for cand in cands:
+        try:
+            traj = estimator(name, cand).estimate(rec)
+        except Exception:  # a failed run (no stance found...) scores as infinitely bad
+            out.append(float("inf"))
+            continue
+        if rec.truth.position is None:
+            out.append(float(footprint_rmse(traj, rec.truth)))
+        else:
+            _, est, true = estimate_at_truth(traj, rec.truth)
+            out.append(float(pyshoe_error(est, true)))
+    return out
+
+
+def evaluate(pool, sets, name, cands) -> dict[str, np.ndarray]:
+    """dataset → (n_candidates, n_recordings) errors."""
+    return {ds: np.array(list(pool.map(_errors, [(p, name, cands) for p in paths]))).T for ds, paths in sets.items()}
+
+
+def score(errs: dict[str, np.ndarray], datasets) -> np.ndarray:
+    return sum(np.median(errs[ds], axis=1) / TARGETS[ds] for ds in datasets)
+
+
+def label(c: dict) -> str:
+    lim = "auto" if c["gyro_trust_limit"] == "auto" else "off"
+    return f"SHOE-adaptive {c['threshold']:.0e}, gate {c['zupt_gate']:g}, trust limit {lim}"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", default="docs/results/ekf-defaults.md")
+    args = ap.parse_args()
+    sets = recordings()
+    if len(sets) < 2:
+        raise SystemExit("needs pyshoe-vicon and llio-own under FOOTNAV_DATASETS")
+    cands = candidates()
+    with ProcessPoolExecutor(args.workers) as pool:
+        errs = evaluate(pool, sets, "ekf", cands)
+        names = list(sets)
+        lines = []
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "footnav"], capture_output=True, text=True).stdout.strip()
+        lines += [
+            "# EKF defaults: leave-one-dataset-out choice",
+            "",
+            f"Written by `benchmarks/ekf_defaults_cv.py` at commit {commit}{' (+ uncommitted changes)' if dirty else ''}, "
+            f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC. Datasets: "
+            + ", ".join(f"{ds} ({len(p)} recordings)" for ds, p in sets.items())
+            + ". pyshoe-vicon: pyshoe-style error (m); llio-own: footprint RMSE vs `GCP_meters` (m).",
+            "",
+            "## Held-out figures (chosen on the other dataset)",
+            "",
+            "| held out | chosen on | chosen candidate | held-out median | held-out mean |",
+            "|---|---|---|---|---|",
+        ]
+        for ds in names:
+            others = [o for o in names if o != ds]
+            i = int(np.argmin(score(errs, others)))
+            e = errs[ds][i]
+            lines.append(f"| {ds} | {', '.join(others)} | {label(cands[i])} | {np.median(e):.4f} | {np.mean(e):.4f} |")
+        best = int(np.argmin(score(errs, names)))
+        lines += ["", f"Default (lowest summed score over both datasets, **in-sample** on both): {label(cands[best])}.", "",
+                  "## Every candidate (EKF; in-sample medians per dataset)", "",
+                  "| candidate | " + " | ".join(f"{ds} median" for ds in names) + " |",
+                  "|---|" + "---|" * len(names)]
+        for i, c in enumerate(cands):
+            lines.append(f"| {label(c)} | " + " | ".join(f"{np.median(errs[ds][i]):.4f}" for ds in names) + " |")
+        rts = evaluate(pool, sets, "ekf-rts", [cands[best]])
+        lines += ["", "## The default, per recording (in-sample)", ""]
+        for ds in names:
+            lines += [f"### {ds}", "", "| recording | EKF | EKF-RTS |", "|---|---|---|"]
+            for p, a, b in zip(sets[ds], errs[ds][best], rts[ds][0]):
+                lines.append(f"| {p.stem} | {a:.4f} | {b:.4f} |")
+            lines.append(f"| **median** | {np.median(errs[ds][best]):.4f} | {np.median(rts[ds][0]):.4f} |")
+            lines.append("")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(".tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(out)
+    print("\n".join(lines))
+    print(json.dumps({"default": cands[best]}))
+
+
+if __name__ == "__main__":
+    main()
