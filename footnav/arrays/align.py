@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from footnav.base import Algorithm
-from footnav.data.model import GroundTruth, ImuStream, Recording, intervals
+from footnav.data.model import GroundTruth, ImuStream, Recording, step_events_from_flags
 from footnav.errors import DataError
 
 
@@ -255,9 +255,9 @@ def slice_truth(truth: GroundTruth | None, i0: int, i1: int, n: int) -> GroundTr
     steps = None
     if truth.step_events is not None:
         ev = truth.step_events
-        steps = ev[(ev[:, 0] >= i0) & (ev[:, 1] <= i1)] - i0
+        steps = ev[(ev[:, 0] >= i0) & (ev[:, 1] < i1)] - i0  # end inclusive
     if "truth" in zv:
-        steps = intervals(zv["truth"])
+        steps = step_events_from_flags(zv["truth"])
     return dataclasses.replace(truth, zero_velocity=zv, step_events=steps, **kw)
 
 

@@ -48,6 +48,14 @@ def intervals(flags: np.ndarray) -> np.ndarray:
     return np.stack([np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)], axis=1)
 
 
+def step_events_from_flags(flags: np.ndarray) -> np.ndarray:
+    """(K, 2) step events (start, end) of the True runs of ``flags``, ``end`` the
+    run's last sample (inclusive, so every index is a valid sample index)."""
+    iv = intervals(flags)
+    iv[:, 1] -= 1
+    return iv
+
+
 def _frozen_array(value: Any, dtype: Any = float) -> np.ndarray:
     arr = np.array(value, dtype=dtype, copy=True)
     arr.setflags(write=False)
@@ -183,8 +191,13 @@ class GroundTruth:
     path_length_m: known walked distance.
     zero_velocity: label name → (N,) bool stance labels on the primary stream
         (e.g. ``"vicon"``, ``"shoe_opt"``).
-    step_events: (K, 2) int sample-index pairs (start, end) of steps / stances.
+    step_events: (K, 2) int sample-index pairs (start, end) of steps / stances,
+        ``end`` inclusive (the last sample of the event; see
+        :func:`step_events_from_flags`).
     frame: free-text name of the truth frame (``"vicon"``, ``"tile-grid"``).
+    position_valid: optional (M,) bool over ``position``: False where the truth is
+        a glitch (held or jumping; see :mod:`footnav.data.validation.truth`), which
+        the metrics then skip. ``None``: all valid.
     """
 
     position_t: np.ndarray | None = None
@@ -196,6 +209,7 @@ class GroundTruth:
     zero_velocity: Mapping[str, np.ndarray] = field(default_factory=dict)
     step_events: np.ndarray | None = None
     frame: str = ""
+    position_valid: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -209,6 +223,10 @@ class GroundTruth:
             raise DataError("truth position and position_t must be given together")
         if self.position is not None:
             _check_shape("truth position", self.position, (self.position_t.shape[0], 3), "")
+        if self.position_valid is not None:
+            set_(self, "position_valid", _frozen_array(self.position_valid, bool))
+            if self.position is None or self.position_valid.shape != (self.position.shape[0],):
+                raise DataError("truth position_valid must have one flag per truth position")
         if (self.footprints is None) != (self.footprint_indices is None):
             raise DataError("footprints and footprint_indices must be given together")
         if self.footprints is not None:

@@ -38,7 +38,7 @@ RECORDING_FORMAT = "footnav-recording"
 TRAJECTORY_FORMAT = "footnav-trajectory"
 VERSION = 1
 
-_TRUTH_ARRAYS = ("position_t", "position", "footprint_indices", "footprints", "step_events")
+_TRUTH_ARRAYS = ("position_t", "position", "footprint_indices", "footprints", "step_events", "position_valid")
 
 
 def _h5py():
@@ -54,7 +54,16 @@ def is_native(path: str | Path) -> bool:
         if not h5py.is_hdf5(str(path)):
             return False
         with h5py.File(path, "r") as f:
-            return f.attrs.get("format", "") in (RECORDING_FORMAT, TRAJECTORY_FORMAT)
+            return _text(f.attrs.get("format", "")) in (RECORDING_FORMAT, TRAJECTORY_FORMAT)
+    except Exception:  # noqa: BLE001 - a corrupt file is simply not recognised here
+        return False
+
+
+def is_hdf5(path: str | Path) -> bool:
+    """True if ``path`` starts with the HDF5 signature (it may still be corrupt)."""
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(8) == b"\x89HDF\r\n\x1a\n"
     except OSError:
         return False
 
@@ -102,66 +111,147 @@ def write_recording(rec: Recording, path: str | Path, force: bool = False) -> Pa
     return Path(path)
 
 
-def read_recording(path: str | Path) -> Recording:
-    """Read a recording written by :func:`write_recording`."""
-    h5py = _h5py()
+def read_recording(path: str | Path, validate: bool = True) -> Recording:
+    """Read a recording written by :func:`write_recording`.
+
+    ``validate`` runs the checks every reader runs
+    (:func:`footnav.data.validation.validate_recording`) with this file named in
+    the errors, so a native file is trusted no more than the file it came from.
+    The returned recording's ``source.path`` is this file (``source.format``
+    ``"native"``); where it was converted from is kept in
+    ``metadata["converted_from"]`` (``{"path", "format"}``). Any corruption
+    (flipped bytes, attributes of the wrong type, a group where a dataset belongs)
+    is one :class:`DataError` naming the file.
+    """
     path = Path(path)
+    rec = _guarded(path, _read_recording)
+    if validate:
+        from footnav.data.validation import validate_recording
+
+        validate_recording(rec, path=path)
+    return rec
+
+
+def _guarded(path: Path, reader):
+    """``reader(h5file, path)`` with every error a corrupt file can raise inside
+    h5py/numpy turned into one DataError naming ``path``."""
+    h5py = _h5py()
     try:
         f = h5py.File(path, "r")
+    except FileNotFoundError:
+        raise DataError("no such file", path=path) from None
+    except PermissionError:
+        raise DataError("cannot read file (permission denied)", path=path) from None
     except OSError as exc:
-        raise DataError(f"not a readable HDF5 file ({exc})", path=path) from None
-    with f:
-        fmt = f.attrs.get("format", "")
-        if fmt != RECORDING_FORMAT:
-            raise DataError(f"HDF5 file is not a footnav recording (format attribute {fmt!r})", path=path)
-        if int(f.attrs.get("version", -1)) > VERSION:
-            raise DataError(f"written by a newer footnav (version {f.attrs['version']})", path=path)
-        if "streams" not in f or not len(f["streams"]):
-            raise DataError("recording has no /streams group or it is empty", path=path)
-        groups = sorted(f["streams"].items(), key=lambda kv: int(kv[1].attrs.get("order", 0)))
-        streams = []
-        for name, g in groups:
-            for key in ("t", "gyro", "accel"):
-                if key not in g:
-                    raise DataError(f"stream {name!r} lacks dataset {key!r}", path=path)
-            rate = float(g.attrs.get("nominal_rate_hz", np.nan))
-            streams.append(
-                ImuStream(
-                    name=name,
-                    t=_numeric(g["t"], path),
-                    gyro=_numeric(g["gyro"], path),
-                    accel=_numeric(g["accel"], path),
-                    mag=_numeric(g["mag"], path) if "mag" in g else None,
-                    mag_unit=_text(g.attrs.get("mag_unit", "gauss")),
-                    placement=_text(g.attrs.get("placement", "unknown")),
-                    mounting=np.asarray(g.attrs.get("mounting", [1.0, 0, 0, 0]), float),
-                    lever_arm=np.asarray(g.attrs.get("lever_arm", [0.0, 0, 0]), float),
-                    nominal_rate_hz=None if np.isnan(rate) else rate,
-                )
+        raise DataError(f"not a readable HDF5 file ({_short(exc)})", path=path) from None
+    try:
+        with f:
+            return reader(f, path)
+    except DataError as exc:
+        if exc.path is None:
+            raise DataError(exc.message, path=path, line=exc.line, column=exc.column, sample=exc.sample) from None
+        raise
+    except (OSError, ValueError, TypeError, AttributeError, KeyError, IndexError, RuntimeError,
+            UnicodeDecodeError, OverflowError) as exc:
+        raise DataError(f"corrupt footnav HDF5 file ({type(exc).__name__}: {_short(exc)})", path=path) from None
+
+
+def _short(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text[:160] + ("..." if len(text) > 160 else "")
+
+
+def _group(f, key: str, path: Path):
+    h5py = _h5py()
+    obj = f.get(key)
+    if not isinstance(obj, h5py.Group):
+        raise DataError(f"/{key} is {'missing' if obj is None else 'not a group'}", path=path)
+    return obj
+
+
+def _attr_float(attrs, key: str, default: float, path: Path, where: str) -> float:
+    value = attrs.get(key, default)
+    try:
+        return float(np.asarray(value, dtype=float).reshape(()))
+    except (TypeError, ValueError):
+        raise DataError(f"attribute {key!r} of {where} is not a number ({value!r:.60})", path=path) from None
+
+
+def _attr_vector(attrs, key: str, default, n: int, path: Path, where: str) -> np.ndarray:
+    value = attrs.get(key, default)
+    try:
+        v = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise DataError(f"attribute {key!r} of {where} is not numeric", path=path) from None
+    if v.shape != (n,):
+        raise DataError(f"attribute {key!r} of {where} has {v.size} values, expected {n}", path=path)
+    return v
+
+
+def _read_recording(f, path: Path) -> Recording:
+    fmt = _text(f.attrs.get("format", ""))
+    if fmt != RECORDING_FORMAT:
+        raise DataError(f"HDF5 file is not a footnav recording (format attribute {fmt!r})", path=path)
+    version = _attr_float(f.attrs, "version", -1, path, "the file")
+    if version > VERSION:
+        raise DataError(f"written by a newer footnav (version {version:g})", path=path)
+    if "streams" not in f:
+        raise DataError("recording has no /streams group or it is empty", path=path)
+    streams_group = _group(f, "streams", path)
+    if not len(streams_group):
+        raise DataError("recording has no /streams group or it is empty", path=path)
+    groups = sorted(((name, _group(streams_group, name, path)) for name in streams_group),
+                    key=lambda kv: _attr_float(kv[1].attrs, "order", 0, path, f"stream {kv[0]!r}"))
+    streams = []
+    for name, g in groups:
+        where = f"stream {name!r}"
+        for key in ("t", "gyro", "accel"):
+            if key not in g:
+                raise DataError(f"stream {name!r} lacks dataset {key!r}", path=path)
+        rate = _attr_float(g.attrs, "nominal_rate_hz", np.nan, path, where)
+        streams.append(
+            ImuStream(
+                name=name,
+                t=_numeric(g["t"], path),
+                gyro=_numeric(g["gyro"], path),
+                accel=_numeric(g["accel"], path),
+                mag=_numeric(g["mag"], path) if "mag" in g else None,
+                mag_unit=_text(g.attrs.get("mag_unit", "gauss")),
+                placement=_text(g.attrs.get("placement", "unknown")),
+                mounting=_attr_vector(g.attrs, "mounting", [1.0, 0, 0, 0], 4, path, where),
+                lever_arm=_attr_vector(g.attrs, "lever_arm", [0.0, 0, 0], 3, path, where),
+                nominal_rate_hz=None if not np.isfinite(rate) or rate <= 0 else rate,
             )
-        truth = None
-        if "truth" in f:
-            g = f["truth"]
-            pl = float(g.attrs.get("path_length_m", np.nan))
-            arrays = {k: _numeric(g[k], path) for k in _TRUTH_ARRAYS if k in g}
-            zv = {k: _numeric(v, path).astype(bool) for k, v in g["zero_velocity"].items()} if "zero_velocity" in g else {}
-            truth = GroundTruth(
-                **arrays,
-                closed_loop=bool(g.attrs.get("closed_loop", False)),
-                path_length_m=None if np.isnan(pl) else pl,
-                zero_velocity=zv,
-                frame=_text(g.attrs.get("frame", "")),
-            )
-        try:
-            metadata = json.loads(_text(f.attrs.get("metadata", "{}")))
-        except json.JSONDecodeError as exc:
-            raise DataError(f"metadata attribute is not valid JSON ({exc})", path=path) from None
-        source = SourceInfo(
-            path=_text(f.attrs.get("source_path", str(path))),
-            format=_text(f.attrs.get("source_format", "native")),
-            licence=_text(f.attrs.get("licence", "")),
-            attribution=_text(f.attrs.get("attribution", "")),
         )
+    truth = None
+    if "truth" in f:
+        g = _group(f, "truth", path)
+        pl = _attr_float(g.attrs, "path_length_m", np.nan, path, "/truth")
+        arrays = {k: _numeric(g[k], path) for k in _TRUTH_ARRAYS if k in g}
+        zv = {}
+        if "zero_velocity" in g:
+            zv = {k: _numeric(v, path).astype(bool) for k, v in _group(g, "zero_velocity", path).items()}
+        truth = GroundTruth(
+            **arrays,
+            closed_loop=bool(np.asarray(g.attrs.get("closed_loop", False)).reshape(())),
+            path_length_m=None if np.isnan(pl) else pl,
+            zero_velocity=zv,
+            frame=_text(g.attrs.get("frame", "")),
+        )
+    try:
+        metadata = json.loads(_text(f.attrs.get("metadata", "{}")))
+    except json.JSONDecodeError as exc:
+        raise DataError(f"metadata attribute is not valid JSON ({exc})", path=path) from None
+    if not isinstance(metadata, dict):
+        raise DataError(f"metadata attribute is JSON {type(metadata).__name__}, expected an object", path=path)
+    metadata.setdefault("converted_from", {"path": _text(f.attrs.get("source_path", "")),
+                                           "format": _text(f.attrs.get("source_format", ""))})
+    source = SourceInfo(
+        path=str(path),
+        format="native",
+        licence=_text(f.attrs.get("licence", "")),
+        attribution=_text(f.attrs.get("attribution", "")),
+    )
     return Recording(streams=tuple(streams), truth=truth, source=source, metadata=metadata)
 
 
@@ -186,40 +276,50 @@ def write_trajectory(traj: Trajectory, path: str | Path, force: bool = False) ->
 
 
 def read_trajectory(path: str | Path) -> Trajectory:
-    """Read a trajectory written by :func:`write_trajectory`."""
-    h5py = _h5py()
-    path = Path(path)
+    """Read a trajectory written by :func:`write_trajectory` (corruption: one
+    :class:`DataError` naming the file)."""
+    return _guarded(Path(path), _read_trajectory)
+
+
+def _read_trajectory(f, path: Path) -> Trajectory:
+    if _text(f.attrs.get("format", "")) != TRAJECTORY_FORMAT:
+        raise DataError("HDF5 file is not a footnav trajectory", path=path)
+    for key in ("t", "position", "velocity", "attitude", "stance"):
+        if key not in f:
+            raise DataError(f"trajectory lacks dataset {key!r}", path=path)
     try:
-        f = h5py.File(path, "r")
-    except OSError as exc:
-        raise DataError(f"not a readable HDF5 file ({exc})", path=path) from None
-    with f:
-        if f.attrs.get("format", "") != TRAJECTORY_FORMAT:
-            raise DataError("HDF5 file is not a footnav trajectory", path=path)
-        for key in ("t", "position", "velocity", "attitude", "stance"):
-            if key not in f:
-                raise DataError(f"trajectory lacks dataset {key!r}", path=path)
-        return Trajectory(
-            t=_numeric(f["t"], path),
-            position=_numeric(f["position"], path),
-            velocity=_numeric(f["velocity"], path),
-            attitude=_numeric(f["attitude"], path),
-            stance=_numeric(f["stance"], path).astype(bool),
-            position_cov=_numeric(f["position_cov"], path) if "position_cov" in f else None,
-            estimator=_text(f.attrs.get("estimator", "")),
-            settings=json.loads(_text(f.attrs.get("settings", "{}"))),
-            extras={k.replace("|", "/"): _numeric(v, path) for k, v in f["extras"].items()} if "extras" in f else {},
-        )
+        settings = json.loads(_text(f.attrs.get("settings", "{}")))
+    except json.JSONDecodeError as exc:
+        raise DataError(f"settings attribute is not valid JSON ({exc})", path=path) from None
+    extras = {}
+    if "extras" in f:
+        extras = {k.replace("|", "/"): _numeric(v, path) for k, v in _group(f, "extras", path).items()}
+    return Trajectory(
+        t=_numeric(f["t"], path),
+        position=_numeric(f["position"], path),
+        velocity=_numeric(f["velocity"], path),
+        attitude=_numeric(f["attitude"], path),
+        stance=_numeric(f["stance"], path).astype(bool),
+        position_cov=_numeric(f["position_cov"], path) if "position_cov" in f else None,
+        estimator=_text(f.attrs.get("estimator", "")),
+        settings=settings if isinstance(settings, dict) else {},
+        extras=extras,
+    )
 
 
 def _numeric(dset, path: Path) -> np.ndarray:
-    if not hasattr(dset, "dtype") or dset.dtype.kind not in "biuf":
-        raise DataError(f"dataset {getattr(dset, 'name', '?')} is not numeric", path=path)
+    h5py = _h5py()
+    if not isinstance(dset, h5py.Dataset):
+        raise DataError(f"{getattr(dset, 'name', '?')} is a group, expected a numeric dataset", path=path)
+    if dset.dtype.kind not in "biuf":
+        raise DataError(f"dataset {dset.name} is not numeric", path=path)
     return dset[()]
 
 
 def _text(value) -> str:
-    return value.decode() if isinstance(value, bytes) else str(value)
+    if isinstance(value, np.ndarray) and value.shape == ():
+        value = value.item()
+    return value.decode("utf-8", "replace") if isinstance(value, bytes) else str(value)
 
 
 def _json_default(obj):

@@ -251,6 +251,8 @@ def estimate_at_truth(traj: Trajectory, truth: GroundTruth) -> tuple[np.ndarray,
         raise DataError("the recording has no truth positions")
     tt = truth.position_t
     keep = (tt >= traj.t[0]) & (tt <= traj.t[-1]) & np.all(np.isfinite(truth.position), axis=1)
+    if truth.position_valid is not None:  # truth glitches masked by data.validation.mask_truth_glitches
+        keep &= truth.position_valid
     if np.count_nonzero(keep) < 2:
         raise DataError("the truth positions do not overlap the trajectory in time")
     tt = tt[keep]

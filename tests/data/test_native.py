@@ -25,7 +25,7 @@ def _recording():
 def test_recording_round_trip(tmp_path):
     rec = _recording()
     path = native.write_recording(rec, tmp_path / "r.h5")
-    back = load_recording(path)
+    back = native.read_recording(path, validate=False)  # random numbers: not a plausible IMU
     assert detect_format(path) == "native"
     assert [s.name for s in back.streams] == ["left", "right"]
     for s, o in zip(rec.streams, back.streams):
@@ -37,8 +37,16 @@ def test_recording_round_trip(tmp_path):
         np.testing.assert_array_equal(getattr(rec.truth, key), getattr(back.truth, key))
     np.testing.assert_array_equal(rec.truth.zero_velocity["vicon"], back.truth.zero_velocity["vicon"])
     assert back.truth.closed_loop and back.truth.path_length_m == 12.5 and back.truth.frame == "vicon"
-    assert back.metadata == rec.metadata
-    assert back.source == rec.source
+    assert back.metadata == {**rec.metadata, "converted_from": {"path": "x.mat", "format": "pyshoe-mat"}}
+    assert back.source == SourceInfo(str(path), "native", "MIT", "someone")
+
+
+def test_native_files_are_validated_like_any_input(tmp_path):
+    """The random numbers above are no IMU: reading them through the reader (what
+    ``run`` does) fails the unit checks, naming the .h5 file (not the source)."""
+    path = native.write_recording(_recording(), tmp_path / "r.h5")
+    with pytest.raises(DataError, match=r"r\.h5: stream 'left': accelerometer magnitude at rest"):
+        load_recording(path)
 
 
 def test_trajectory_round_trip(tmp_path):

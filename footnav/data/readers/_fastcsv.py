@@ -150,6 +150,8 @@ def _parse_kernel(buf, pos, ncols, delim, alt_delim, out, pow10):
             while (c == 32 or c == 9) and c != delim and c != alt_delim:
                 pos += 1
                 c = buf[pos] if pos < n else np.uint8(10)
+            if c != delim and c != alt_delim and c != 10 and c != 13:
+                return row, _BAD_CHAR, row, col, pos  # a stray character inside this field
             if col < ncols:
                 out[base + col] = value
             col += 1
@@ -166,7 +168,6 @@ def _parse_kernel(buf, pos, ncols, delim, alt_delim, out, pow10):
                 if pos < n and buf[pos] == 10:
                     pos += 1
                 break
-            return row, _BAD_CHAR, row, col, pos
         row += 1
     return row, _OK, -1, -1, pos
 

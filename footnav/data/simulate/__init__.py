@@ -23,11 +23,12 @@ scale-factor/misalignment matrices, hard/soft iron, whether the unit is degraded
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import numpy as np
 
-from footnav.data.model import GroundTruth, ImuStream, Recording, SourceInfo, intervals
+from footnav.data.model import GroundTruth, ImuStream, Recording, SourceInfo, step_events_from_flags
 from footnav.data.simulate.array import Bracket, default_bracket
 from footnav.data.simulate.gait import FootMotion, Gait, ideal_imu
 from footnav.data.simulate.scenarios import SCENARIOS, Path, scenario_path
@@ -39,6 +40,7 @@ from footnav.data.simulate.sensors import (
     corrupt_triad,
     indoor_environment,
 )
+from footnav.data.validation.timing import MAX_RATE_HZ, MIN_RATE_HZ
 from footnav.errors import ConfigError
 from footnav.rotations import quat_multiply, quat_to_matrix
 from footnav.sensors import ImuNoiseModel, sensor_model
@@ -92,15 +94,26 @@ def simulate(
     timing: sample timing of each logger; ``None`` samples uniformly at ``rate_hz``.
     synchronous: all units sampled at unit 0's instants on one clock.
     ideal: no sensor errors at all (exact specific force, rate, field).
-    duration_s: length of a ``"static"`` recording.
+    duration_s: length of a ``"static"`` recording, s (at least 1; other scenarios
+        last as long as their path takes, so passing it for them is an error).
+    rate_hz: with ``timing=None``, within the plausible IMU rates of
+        :mod:`footnav.data.validation.timing`.
     magnetic: magnetic environment (default: clean outdoors, dipoles indoors).
     """
     if n_imus < 1:
         raise ConfigError(f"n_imus must be at least 1, got {n_imus}")
+    path = scenario if isinstance(scenario, Path) else scenario_path(scenario)
+    if timing is None and not (isinstance(rate_hz, (int, float)) and MIN_RATE_HZ <= rate_hz <= MAX_RATE_HZ):
+        raise ConfigError(f"rate must be a sample rate between {MIN_RATE_HZ:g} and {MAX_RATE_HZ:g} Hz, got {rate_hz!r}")
+    if duration_s is not None:
+        if path.name != "static":
+            raise ConfigError(f"duration applies to the static scenario only; the {path.name!r} scenario lasts "
+                              f"as long as its {path.length:.1f} m path takes to walk")
+        if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and duration_s >= 1.0):
+            raise ConfigError(f"duration must be at least 1 s, got {duration_s!r}")
     if not 0 <= degraded <= n_imus:
         raise ConfigError(f"degraded must be between 0 and n_imus={n_imus}, got {degraded}")
     rng = np.random.default_rng(seed)
-    path = scenario if isinstance(scenario, Path) else scenario_path(scenario)
     gait = gait or Gait()
     if path.name == "static":
         gait = dataclasses.replace(gait, static_start_s=float(duration_s or 600.0), static_end_s=0.0)
@@ -171,7 +184,7 @@ def simulate(
     truth = GroundTruth(
         position_t=t_primary, position=truth_pos, closed_loop=path.closed,
         path_length_m=float(path.length), zero_velocity={"truth": still},
-        step_events=intervals(still), frame="simulation-ned",
+        step_events=step_events_from_flags(still), frame="simulation-ned",
     )
     meta = {
         "simulated": True, "scenario": path.name, "seed": int(seed), "n_imus": int(n_imus),

@@ -20,6 +20,7 @@ from footnav.data.model import ImuStream, Recording
 from footnav.data.validation.motion import (
     GRAVITY,
     UNIT_TOLERANCE,
+    check_gyro,
     check_units,
     find_static_periods,
     frame_warnings,
@@ -29,7 +30,12 @@ from footnav.data.validation.motion import (
     unit_warnings,
 )
 from footnav.data.validation.timing import (
+    Gap,
     check_finite,
+    check_rate,
+    check_resample_rate,
+    find_gaps,
+    recording_gaps,
     check_timestamps,
     merge_duplicate_times,
     resample_recording,
@@ -37,12 +43,18 @@ from footnav.data.validation.timing import (
     timing_report,
     timing_warnings,
 )
+from footnav.data.validation.truth import mask_truth_glitches, truth_glitches, truth_validity, truth_warnings
 from footnav.errors import DataError
 
 
 def validate_stream(stream: ImuStream, path=None, check_unit: bool = True) -> list[str]:
-    """All checks for one stream; raises on hard problems, returns warnings."""
+    """All checks for one stream; raises on hard problems, returns warnings.
+
+    Hard: timestamps (finite, increasing, a plausible IMU rate), finite values,
+    units (accelerometer magnitude at rest, gyro range, a gyro that is dead,
+    too large at rest or too small in motion)."""
     check_timestamps(stream.t, path)
+    check_rate(stream, path)
     check_finite(stream.gyro, f"stream {stream.name!r} gyro", path, ["gyro_x", "gyro_y", "gyro_z"])
     check_finite(stream.accel, f"stream {stream.name!r} accel", path, ["accel_x", "accel_y", "accel_z"])
     if stream.mag is not None:
@@ -50,15 +62,20 @@ def validate_stream(stream: ImuStream, path=None, check_unit: bool = True) -> li
     rest = rest_gravity(stream) if check_unit else None
     if check_unit:
         check_units(stream, path, rest)
+        check_gyro(stream, path)
     return (timing_warnings(stream) + saturation_warnings(stream) + (unit_warnings(stream, rest) if check_unit else [])
             + frame_warnings(stream))
 
 
 
-def validate_recording(rec: Recording, check_unit: bool = True) -> list[str]:
+def validate_recording(rec: Recording, check_unit: bool = True, path=None) -> list[str]:
     """Validate every stream and the truth's indices; returns the warnings (the
-    reader's own ``metadata["warnings"]`` first)."""
-    path = rec.source.path or None
+    reader's own ``metadata["warnings"]`` first, then truth glitches).
+
+    This is the one validation every reader runs (native files included), and
+    ``footnav info`` reports. ``path`` names the file in errors (default
+    ``rec.source.path``)."""
+    path = path or rec.source.path or None
     warnings = list(rec.metadata.get("warnings", []))
     for s in rec.streams:
         for w in validate_stream(s, path, check_unit):
@@ -74,11 +91,24 @@ def validate_recording(rec: Recording, check_unit: bool = True) -> list[str]:
         for label, flags in tr.zero_velocity.items():
             if len(flags) != n:
                 raise DataError(f"zero-velocity label {label!r} has {len(flags)} samples, stream has {n}", path=path)
+        for w in truth_warnings(rec):
+            if w not in warnings:
+                warnings.append(w)
     return warnings
 
 
 __all__ = [
     "GRAVITY",
+    "Gap",
+    "check_gyro",
+    "check_rate",
+    "check_resample_rate",
+    "find_gaps",
+    "recording_gaps",
+    "mask_truth_glitches",
+    "truth_glitches",
+    "truth_validity",
+    "truth_warnings",
     "UNIT_TOLERANCE",
     "check_finite",
     "check_timestamps",

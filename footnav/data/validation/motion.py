@@ -151,6 +151,61 @@ def check_units(stream: ImuStream, path=None, rest: float | None | str = "comput
 
 
 
+#: largest median angular rate, rad/s, of a gyro while the accelerometer says the
+#: sensor is still: MEMS turn-on biases stay below ~0.05 rad/s (3 deg/s), so 0.35
+#: leaves a 7x margin and still catches deg/s read as rad/s (a 0.35 deg/s bias)
+MAX_REST_RATE = 0.35
+#: smallest 99.5th-percentile angular rate, rad/s, of a gyro on a body that moves
+#: (foot swing peaks at 5-10 rad/s; rad/s declared as deg/s divides that by 57)
+MIN_MOVING_RATE = 0.35
+#: spread of the accelerometer magnitude (99th percentile of |‖a‖ - median|, m/s²)
+#: above which the sensor certainly moved
+MOVING_ACCEL_SPREAD = 3.0
+
+
+def check_gyro(stream: ImuStream, path=None) -> None:
+    """:class:`DataError` when the gyro cannot be a working rad/s gyro:
+
+    - an axis (or all) exactly zero in every sample: a dead sensor or a column
+      filled with zeros;
+    - the accelerometer still (≥ 0.3 s) but the median rate there above
+      :data:`MAX_REST_RATE`: deg/s read as rad/s (its bias alone is tens of "rad/s"
+      units... of degrees);
+    - the accelerometer clearly moving but the rate never above
+      :data:`MIN_MOVING_RATE`: rad/s declared as deg/s (divided by 57.3).
+    """
+    where = f"stream {stream.name!r}"
+    gyro = np.asarray(stream.gyro, float)
+    if stream.n_samples < 10:
+        return
+    zero = ~np.any(gyro != 0.0, axis=0)
+    if zero.all():
+        raise DataError(f"{where}: the gyro reads exactly 0 on every axis in all {stream.n_samples} samples "
+                        "(dead sensor, or a missing gyro column filled with zeros)", path=path)
+    if zero.any():
+        axes = "".join("xyz"[k] for k in np.flatnonzero(zero))
+        raise DataError(f"{where}: gyro axis {axes} reads exactly 0 in all {stream.n_samples} samples "
+                        "(dead axis, or a missing column filled with zeros)", path=path)
+    norm = np.linalg.norm(gyro, axis=1)
+    iv = _quiet_intervals(stream)
+    if len(iv):
+        still = np.concatenate([norm[a:b] for a, b in iv])
+        at_rest = float(np.median(still))
+        if at_rest > MAX_REST_RATE:
+            secs = float(sum(stream.t[b - 1] - stream.t[a] for a, b in iv))
+            hint = ("this looks like deg/s, not rad/s (multiply by π/180)" if at_rest / 57.2958 < 0.05
+                    else "a gyro at rest reads below 0.05 rad/s: wrong unit or scale?")
+            raise DataError(f"{where}: the accelerometer is still for {secs:.1f} s but the angular rate there is "
+                            f"{at_rest:.3g} rad/s (median); {hint}", path=path)
+    an = np.linalg.norm(np.asarray(stream.accel, float), axis=1)
+    spread = float(np.percentile(np.abs(an - np.median(an)), 99.0))
+    peak = float(np.percentile(norm, 99.5))
+    if spread > MOVING_ACCEL_SPREAD and peak < MIN_MOVING_RATE:
+        raise DataError(f"{where}: the accelerometer shows motion (its magnitude varies by {spread:.1f} m/s²) but the "
+                        f"angular rate never exceeds {peak:.3g} rad/s; a moving foot turns at several rad/s: "
+                        "rad/s declared as deg/s (divided by 57.3)?", path=path)
+
+
 def unit_warnings(stream: ImuStream, rest: float | None | str = "compute") -> list[str]:
     """A rest magnitude a few per cent off gravity: a scale-factor error."""
     g = rest_gravity(stream) if rest == "compute" else rest
@@ -169,7 +224,9 @@ def saturation_warnings(stream: ImuStream, min_run: int = 3) -> list[str]:
     """Flat-topped channels: runs of ≥ ``min_run`` equal samples at the channel's
     extreme value, when the extreme is reached repeatedly (a clipped range); and
     gyro channels whose peaks pile up just below their extreme, the softer clip of
-    a calibrated sensor (:func:`footnav.preprocessing.saturation.clip_level`)."""
+    a calibrated sensor (:func:`footnav.preprocessing.saturation.clip_level`).
+    No remedy is suggested: desaturation helps some clipped walks and makes others
+    worse (measured in the README), so it is the user's call."""
     flat = _flat_top_warnings(stream, min_run)
     flat_gyro_axes = {axis for what, axis, _ in flat if what == "gyro"}
     return [message for *_, message in flat] + _gyro_pile_up_warnings(stream, skip=flat_gyro_axes)
@@ -187,8 +244,7 @@ def _gyro_pile_up_warnings(stream: ImuStream, skip=()) -> list[str]:
         n = int(np.count_nonzero(sign * gyro[:, axis] > level))
         out.append(
             f"stream {stream.name!r}: gyro axis {'xyz'[axis]} piles up beyond {sign * level:+.3g} rad/s "
-            f"({n} samples within {d.band:g} rad/s of its extreme): clipped at the sensor's range? "
-            "the estimators' --set desaturation=true restores the peaks"
+            f"({n} samples within {d.band:g} rad/s of its extreme): clipped at the sensor's range?"
         )
     return out
 

@@ -4,6 +4,7 @@ NaN/inf, and resampling onto a uniform grid."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -75,6 +76,69 @@ def merge_duplicate_times(t: np.ndarray, values: np.ndarray) -> tuple[np.ndarray
 
 
 
+#: plausible median sample rates of a body-worn IMU, Hz: outside them the time
+#: column is almost surely in another unit (ms read as s gives 1000x too slow)
+MIN_RATE_HZ = 5.0
+MAX_RATE_HZ = 50_000.0
+
+#: an interval longer than this many nominal (or median) periods is a gap
+GAP_PERIODS = 1.75
+
+
+@dataclasses.dataclass(frozen=True)
+class Gap:
+    """A timestamp gap: samples ``sample - 1`` and ``sample`` are ``dt`` s apart
+    (``t`` is the time of ``sample``, the first sample after the gap)."""
+
+    sample: int
+    t: float
+    dt: float
+
+    def as_dict(self) -> dict:
+        return {"sample": self.sample, "t": self.t, "dt": self.dt}
+
+
+def find_gaps(t: np.ndarray, nominal_rate_hz: float | None = None, min_dt: float = 0.0) -> list[Gap]:
+    """Every interval of ``t`` longer than :data:`GAP_PERIODS` periods (the nominal
+    period if given, else the median, whichever is longer) and than ``min_dt`` s,
+    in order. This is the one gap definition: ``info``, the warnings and the
+    estimators (which must bridge or refuse them, never integrate across) use it."""
+    t = np.asarray(t, float)
+    if len(t) < 2:
+        return []
+    dt = np.diff(t)
+    med = float(np.median(dt))
+    period = 1.0 / nominal_rate_hz if nominal_rate_hz else med
+    idx = np.flatnonzero((dt > GAP_PERIODS * max(period, med)) & (dt > min_dt))
+    return [Gap(int(i + 1), float(t[i + 1]), float(dt[i])) for i in idx]
+
+
+def recording_gaps(rec: Recording, min_dt: float = 0.0) -> list[Gap]:
+    """:func:`find_gaps` of the recording's primary stream (the one whose sample
+    indices trajectories and truth use)."""
+    s = rec.primary
+    return find_gaps(s.t, s.nominal_rate_hz, min_dt)
+
+
+def check_rate(stream: ImuStream, path=None) -> None:
+    """:class:`DataError` when the median sample rate is outside
+    [:data:`MIN_RATE_HZ`, :data:`MAX_RATE_HZ`]: the time column is in another
+    unit than it was read in (the hint says which)."""
+    rate = stream.measured_rate_hz
+    if not np.isfinite(rate):
+        return
+    where = f"stream {stream.name!r}"
+    if rate < MIN_RATE_HZ:
+        hint = ("timestamps in milliseconds read as seconds? (generic-csv: --format 'generic-csv?units=t=ms')"
+                if 1000 * rate >= MIN_RATE_HZ else "timestamps in the wrong unit?")
+        raise DataError(f"{where}: median sample rate {rate:.3g} Hz is implausibly low for an IMU "
+                        f"(below {MIN_RATE_HZ:g} Hz); {hint}", path=path)
+    if rate > MAX_RATE_HZ:
+        raise DataError(f"{where}: median sample rate {rate:.3g} Hz is implausibly high for an IMU "
+                        f"(above {MAX_RATE_HZ:g} Hz); timestamps in seconds read as milli- or microseconds?",
+                        path=path)
+
+
 def timing_report(t: np.ndarray, nominal_rate_hz: float | None = None) -> dict:
     """Rate statistics and gaps: ``{median, min, max}`` rate in Hz and the list of
     gaps (intervals longer than 1.75 nominal periods) as ``{sample, t, dt}``."""
@@ -88,7 +152,7 @@ def timing_report(t: np.ndarray, nominal_rate_hz: float | None = None) -> dict:
 def _timing_report(t: np.ndarray, dt: np.ndarray, med: float, nominal_rate_hz: float | None) -> dict:
     """:func:`timing_report` given ``dt = diff(t)`` (non-empty) and its median."""
     period = 1.0 / nominal_rate_hz if nominal_rate_hz else med
-    gap_idx = np.flatnonzero(dt > 1.75 * max(period, med))
+    gap_idx = np.flatnonzero(dt > GAP_PERIODS * max(period, med))
     gaps = [{"sample": int(i + 1), "t": float(t[i + 1]), "dt": float(dt[i])} for i in gap_idx]
     pos = dt[dt > 0]
     return {
@@ -135,11 +199,37 @@ def timing_warnings(stream: ImuStream) -> list[str]:
 
 
 
+#: most samples a resampled stream may have (10 columns of float64: 8 GB)
+MAX_RESAMPLED_SAMPLES = 100_000_000
+
+
+def check_resample_rate(stream: ImuStream, rate_hz, path=None) -> None:
+    """:class:`DataError` unless resampling ``stream`` at ``rate_hz`` gives a usable
+    stream: a finite rate within [:data:`MIN_RATE_HZ`, :data:`MAX_RATE_HZ`], at
+    least 10 samples and at most :data:`MAX_RESAMPLED_SAMPLES` (checked before any
+    memory is allocated)."""
+    try:
+        rate = float(rate_hz)
+    except (TypeError, ValueError):
+        rate = float("nan")
+    if not np.isfinite(rate) or rate <= 0:
+        raise DataError(f"resampling rate must be a positive number of Hz, got {rate_hz!r}", path=path)
+    if not MIN_RATE_HZ <= rate <= MAX_RATE_HZ:
+        raise DataError(f"resampling rate {rate:g} Hz is outside the usable {MIN_RATE_HZ:g}-{MAX_RATE_HZ:g} Hz "
+                        "of an IMU recording", path=path)
+    n = math.floor(stream.duration_s * rate + 1e-9) + 1
+    if n < 10:
+        raise DataError(f"resampling {stream.duration_s:.3g} s at {rate:g} Hz gives {n} sample(s); "
+                        "a usable recording needs at least 10", path=path)
+    if n > MAX_RESAMPLED_SAMPLES:
+        raise DataError(f"resampling {stream.duration_s:.3g} s at {rate:g} Hz gives {n:.3g} samples "
+                        f"(more than {MAX_RESAMPLED_SAMPLES:.0e}); choose a lower rate", path=path)
+
+
 def resample_uniform(stream: ImuStream, rate_hz: float) -> ImuStream:
     """The stream linearly interpolated onto a uniform grid at ``rate_hz`` from its
     first timestamp (gaps are bridged by interpolation; check the warnings first)."""
-    if not rate_hz or rate_hz <= 0 or not np.isfinite(rate_hz):
-        raise DataError(f"resampling rate must be a positive number of Hz, got {rate_hz!r}")
+    check_resample_rate(stream, rate_hz)
     t0, t1 = float(stream.t[0]), float(stream.t[-1])
     n = int(np.floor((t1 - t0) * rate_hz + 1e-9)) + 1
     t = t0 + np.arange(n) / rate_hz
@@ -159,6 +249,8 @@ def resample_recording(rec: Recording, rate_hz: float) -> Recording:
     truth's sample indices (footprints, step events) moved to the nearest new
     sample of the primary stream and zero-velocity labels resampled by nearest
     neighbour. Time-stamped truth (positions) is unchanged."""
+    for s in rec.streams:  # every stream before any work
+        check_resample_rate(s, rate_hz, path=rec.source.path or None)
     streams = [resample_uniform(s, rate_hz) for s in rec.streams]
     old_t, new_t = rec.primary.t, streams[0].t
 
