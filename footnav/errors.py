@@ -68,6 +68,11 @@ class OutputExistsError(FootnavError):
         super().__init__(f"{self.path}: exists; pass --force to overwrite it")
 
 
+class OutputError(FootnavError):
+    """An output cannot be written: its folder is missing or not writable, the path
+    is a folder, the disk is full, ... The message names the path and the cause."""
+
+
 class EstimationError(FootnavError):
     """An estimator could not produce a trustworthy trajectory (for example no stance
     was detected, or a solve diverged). The message names the likely cause."""

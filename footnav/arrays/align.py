@@ -268,13 +268,22 @@ def align_recordings(recordings: list[Recording], aligner: TimeAligner | None = 
     if not recordings:
         raise DataError("no recordings to align")
     streams: list[ImuStream] = []
+    owner: dict[str, str] = {}  # stream name -> the file it came from, for the errors
     for k, rec in enumerate(recordings):
         for j, s in enumerate(rec.streams):
             name = s.name if all(s.name != o.name for o in streams) else f"imu{k}_{j}"
             streams.append(dataclasses.replace(s, name=name))
+            owner[name] = rec.source.path
     merged = dataclasses.replace(recordings[0], streams=tuple(streams))
     aligner = aligner or TimeAligner()
-    return aligner.fit_transform(merged)
+    try:
+        return aligner.fit_transform(merged)
+    except DataError as exc:
+        if exc.path is not None:
+            raise
+        named = [n for n in owner if f"stream {n!r}" in exc.message]
+        path = owner[named[0]] if named and owner[named[0]] else "; ".join(p for p in owner.values() if p)
+        raise DataError(exc.message, path=path or None, sample=exc.sample) from None
 
 
 __all__ = ["ClockModel", "TimeAligner", "align_recordings", "slice_truth"]

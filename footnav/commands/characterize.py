@@ -30,17 +30,12 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from footnav.data.readers import load_recording
-    from footnav.errors import FootnavError
     from footnav.eval.characterize import StaticCharacterization, output_paths, write_outputs
-    from footnav.outputs import check_writable
+    from footnav.outputs import check_folder
 
     out = Path(args.out)
     char = StaticCharacterization(stream=args.stream, datasheet=args.datasheet, fit_method=args.fit)
-    if out.exists() and not out.is_dir():
-        raise FootnavError(f"{out}: exists and is not a folder")
-    if out.is_dir():
-        for p in output_paths(out):
-            check_writable(p, args.force)
+    check_folder(out, [p.name for p in output_paths(out)], args.force)
     rec = load_recording(Path(args.path), format=args.format)
     char.run(rec)
     out.mkdir(parents=True, exist_ok=True)

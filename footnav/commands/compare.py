@@ -59,13 +59,11 @@ def run(args) -> int:
     from footnav.data.readers import load_recording
     from footnav.eval.compare import compare
     from footnav.eval.report import OUTPUT_FILES, write_outputs
-    from footnav.outputs import check_writable
+    from footnav.outputs import check_folder
 
     names = parse_estimators(args.estimators)
     out = Path(args.out)
-    if out.exists():
-        for f in OUTPUT_FILES:
-            check_writable(out / f, args.force)
+    check_folder(out, OUTPUT_FILES, args.force)  # before the work
     if args.paths:
         recordings = [load_recording(Path(p), format=args.format) for p in args.paths]
     else:

@@ -9,12 +9,14 @@ nearest new sample).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from footnav.commands.common import add_input_args
 from footnav.data.native import write_recording
 from footnav.data.readers import load_recording
 from footnav.data.validation import resample_recording
+from footnav.data.validation.timing import MAX_RATE_HZ, MIN_RATE_HZ
 from footnav.errors import ConfigError
 from footnav.outputs import check_writable
 
@@ -33,11 +35,11 @@ def _run(args) -> int:
     if out.suffix.lower() not in (".h5", ".hdf5"):
         raise ConfigError(f"--out {out}: the native format is HDF5, use a .h5 file name")
     check_writable(out, args.force)  # fail before reading a big input
+    if args.resample is not None and not (math.isfinite(args.resample) and MIN_RATE_HZ <= args.resample <= MAX_RATE_HZ):
+        raise ConfigError(f"--resample must be a rate between {MIN_RATE_HZ:g} and {MAX_RATE_HZ:g} Hz, got {args.resample}")
     rec = load_recording(args.path, format=args.format)
     if args.resample is not None:
-        if not args.resample > 0:
-            raise ConfigError(f"--resample must be a positive rate in Hz, got {args.resample}")
-        rec = resample_recording(rec, args.resample)
+        rec = resample_recording(rec, args.resample)  # refuses too few or too many samples before allocating
     write_recording(rec, out, force=args.force)
     s = rec.primary
     print(f"wrote {out}: {len(rec.streams)} stream(s), {s.n_samples} samples, {s.duration_s:.2f} s"

@@ -66,16 +66,34 @@ def prepare_recording(est, rec, fusion: str | None):
     return rec
 
 
+def _warn_gaps(rec) -> None:
+    """One line on stderr for timestamp gaps too long to integrate across (the
+    estimators bridge them and say how in their notes)."""
+    import sys
+
+    from footnav.data.validation import recording_gaps
+    from footnav.data.validation.timing import LONG_GAP_S
+
+    gaps = recording_gaps(rec, min_dt=LONG_GAP_S)
+    if gaps:
+        worst = max(gaps, key=lambda g: g.dt)
+        print(f"footnav: warning: {rec.source.path or rec.name}: {len(gaps)} timestamp gap(s) longer than "
+              f"{LONG_GAP_S:g} s, longest {worst.dt:.3g} s before sample {worst.sample} (t={worst.t:.3f} s); "
+              "the motion in a gap is unknown (the estimator's notes say how it bridged them)", file=sys.stderr)
+
+
 def run(args) -> int:
     from footnav.data import native
-    from footnav.outputs import check_writable, write_trajectory_csv
+    from footnav.outputs import check_distinct, check_folder, check_writable, write_trajectory_csv
 
     out = Path(args.out)
     check_writable(out, args.force)
     plot_dir = Path(args.plot) if args.plot else None
-    if plot_dir is not None:
-        plot_dir.mkdir(parents=True, exist_ok=True)
+    if plot_dir is not None:  # checked before the work, created only after it
+        check_distinct(out, plot_dir)
+        check_folder(plot_dir)
     rec = load_inputs(args.paths, args.format, as_array=args.imus_are_array)
+    _warn_gaps(rec)
     est = build_estimator(args)
     rec = prepare_recording(est, rec, args.fusion)
     t0 = time.perf_counter()
@@ -87,6 +105,7 @@ def run(args) -> int:
         write_trajectory_csv(traj, out, force=args.force)
     written = [str(out)]
     if plot_dir is not None:
+        plot_dir.mkdir(exist_ok=True)
         written += [str(p) for p in est.plots(rec, traj, plot_dir, force=args.force)]
     print(f"{est.name}: {traj.n_samples} samples in {elapsed:.3f} s -> {', '.join(written)}")
     for note in est.notes():

@@ -7,6 +7,7 @@ each on its own logger clock unless ``--synchronous``. See
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 
@@ -21,7 +22,7 @@ def register(sub) -> None:
     p.add_argument("--rate", type=float, default=None, help="uniform sample rate in Hz instead of the YEI's 61.5/63.3 Hz with drops")
     p.add_argument("--synchronous", action="store_true", help="one logger for all units (shared clock and sample instants)")
     p.add_argument("--ideal", action="store_true", help="error-free sensors")
-    p.add_argument("--duration", type=float, default=None, help="length of a static recording, s")
+    p.add_argument("--duration", type=float, default=None, help="length of a static recording, s (static scenario only)")
     p.add_argument("--out", required=True, help="output .h5")
     p.add_argument("--force", action="store_true", help="overwrite an existing output")
     p.set_defaults(func=run)
@@ -30,10 +31,22 @@ def register(sub) -> None:
 def run(args) -> int:
     from footnav.data.native import write_recording
     from footnav.data.simulate import SampleTiming, simulate
+    from footnav.data.validation.timing import MAX_RATE_HZ, MIN_RATE_HZ
+    from footnav.errors import ConfigError
     from footnav.outputs import check_writable
 
     out = Path(args.out)
+    if out.suffix.lower() not in (".h5", ".hdf5"):
+        raise ConfigError(f"--out {out}: simulate writes footnav's native HDF5 format, use a .h5 file name")
     check_writable(out, args.force)
+    if args.rate is not None and not (math.isfinite(args.rate) and MIN_RATE_HZ <= args.rate <= MAX_RATE_HZ):
+        raise ConfigError(f"--rate must be a sample rate between {MIN_RATE_HZ:g} and {MAX_RATE_HZ:g} Hz, got {args.rate}")
+    if args.duration is not None:
+        if args.scenario != "static":
+            raise ConfigError(f"--duration is used by the static scenario only; the {args.scenario} scenario lasts "
+                              "as long as its path takes to walk")
+        if not (math.isfinite(args.duration) and args.duration >= 1.0):
+            raise ConfigError(f"--duration must be at least 1 s, got {args.duration}")
     kwargs = {}
     if args.rate is not None:
         kwargs.update(timing=None, rate_hz=args.rate)

@@ -32,7 +32,7 @@ import numpy as np
 
 from footnav.data.model import GroundTruth, ImuStream, Recording, SourceInfo, Trajectory
 from footnav.errors import DataError
-from footnav.outputs import atomic_path
+from footnav.outputs import atomic_output, check_writable
 
 RECORDING_FORMAT = "footnav-recording"
 TRAJECTORY_FORMAT = "footnav-trajectory"
@@ -69,45 +69,73 @@ def is_hdf5(path: str | Path) -> bool:
 
 
 def write_recording(rec: Recording, path: str | Path, force: bool = False) -> Path:
-    """Write ``rec`` atomically to ``path`` (refuses to overwrite unless ``force``)."""
+    """Write ``rec`` atomically to ``path`` (refuses to overwrite unless ``force``).
+
+    The destination is checked first; the file is made in memory and written by
+    :func:`footnav.outputs.atomic_output`, so a failure (full disk, h5py error,
+    signal) is one line and leaves no partial file."""
+
+    def fill(f) -> None:
+        f.attrs["format"] = RECORDING_FORMAT
+        f.attrs["version"] = VERSION
+        f.attrs["metadata"] = json.dumps(rec.metadata, default=_json_default)
+        f.attrs["source_path"] = rec.source.path
+        f.attrs["source_format"] = rec.source.format
+        f.attrs["licence"] = rec.source.licence
+        f.attrs["attribution"] = rec.source.attribution
+        streams = f.create_group("streams")
+        for order, s in enumerate(rec.streams):
+            g = streams.create_group(s.name)
+            g.attrs["order"] = order
+            opts = dict(compression="gzip", compression_opts=6, shuffle=True)
+            g.create_dataset("t", data=s.t, **opts)
+            g.create_dataset("gyro", data=s.gyro, **opts)
+            g.create_dataset("accel", data=s.accel, **opts)
+            if s.mag is not None:
+                g.create_dataset("mag", data=s.mag, **opts)
+            g.attrs["mag_unit"] = s.mag_unit
+            g.attrs["placement"] = s.placement
+            g.attrs["mounting"] = s.mounting
+            g.attrs["lever_arm"] = s.lever_arm
+            g.attrs["nominal_rate_hz"] = np.nan if s.nominal_rate_hz is None else s.nominal_rate_hz
+        if rec.truth is not None:
+            tr = rec.truth
+            g = f.create_group("truth")
+            g.attrs["closed_loop"] = bool(tr.closed_loop)
+            g.attrs["path_length_m"] = np.nan if tr.path_length_m is None else tr.path_length_m
+            g.attrs["frame"] = tr.frame
+            for key in _TRUTH_ARRAYS:
+                val = getattr(tr, key)
+                if val is not None:
+                    g.create_dataset(key, data=val, compression="gzip")
+            zv = g.create_group("zero_velocity")
+            for label, flags in tr.zero_velocity.items():
+                zv.create_dataset(label, data=flags.astype(np.uint8), compression="gzip")
+
+    check_writable(path, force)  # before the work
+    return _write_image(path, force, fill)
+
+
+def _h5_image(fill) -> bytes:
+    """The bytes of an HDF5 file made in memory by ``fill(file)``.
+
+    h5py never touches the disk: a full disk or a signal then meets footnav's own
+    write of these bytes (:func:`footnav.outputs.atomic_output`), which fails
+    cleanly, instead of HDF5's cached writes, which fail while objects are freed
+    and have crashed the interpreter (exit 139) with a partial file left behind."""
+    import io
+
     h5py = _h5py()
-    with atomic_path(path, force, suffix=".h5") as tmp:
-        with h5py.File(tmp, "w") as f:
-            f.attrs["format"] = RECORDING_FORMAT
-            f.attrs["version"] = VERSION
-            f.attrs["metadata"] = json.dumps(rec.metadata, default=_json_default)
-            f.attrs["source_path"] = rec.source.path
-            f.attrs["source_format"] = rec.source.format
-            f.attrs["licence"] = rec.source.licence
-            f.attrs["attribution"] = rec.source.attribution
-            streams = f.create_group("streams")
-            for order, s in enumerate(rec.streams):
-                g = streams.create_group(s.name)
-                g.attrs["order"] = order
-                opts = dict(compression="gzip", compression_opts=6, shuffle=True)
-                g.create_dataset("t", data=s.t, **opts)
-                g.create_dataset("gyro", data=s.gyro, **opts)
-                g.create_dataset("accel", data=s.accel, **opts)
-                if s.mag is not None:
-                    g.create_dataset("mag", data=s.mag, **opts)
-                g.attrs["mag_unit"] = s.mag_unit
-                g.attrs["placement"] = s.placement
-                g.attrs["mounting"] = s.mounting
-                g.attrs["lever_arm"] = s.lever_arm
-                g.attrs["nominal_rate_hz"] = np.nan if s.nominal_rate_hz is None else s.nominal_rate_hz
-            if rec.truth is not None:
-                tr = rec.truth
-                g = f.create_group("truth")
-                g.attrs["closed_loop"] = bool(tr.closed_loop)
-                g.attrs["path_length_m"] = np.nan if tr.path_length_m is None else tr.path_length_m
-                g.attrs["frame"] = tr.frame
-                for key in _TRUTH_ARRAYS:
-                    val = getattr(tr, key)
-                    if val is not None:
-                        g.create_dataset(key, data=val, compression="gzip")
-                zv = g.create_group("zero_velocity")
-                for label, flags in tr.zero_velocity.items():
-                    zv.create_dataset(label, data=flags.astype(np.uint8), compression="gzip")
+    bio = io.BytesIO()
+    with h5py.File(bio, "w") as f:
+        fill(f)
+    return bio.getvalue()
+
+
+def _write_image(path: str | Path, force: bool, fill) -> Path:
+    data = _h5_image(fill)
+    with atomic_output(path, force, mode="wb", need_bytes=len(data)) as fh:
+        fh.write(data)
     return Path(path)
 
 
@@ -256,23 +284,24 @@ def _read_recording(f, path: Path) -> Recording:
 
 
 def write_trajectory(traj: Trajectory, path: str | Path, force: bool = False) -> Path:
-    """Write a trajectory atomically as HDF5."""
-    h5py = _h5py()
-    with atomic_path(path, force, suffix=".h5") as tmp:
-        with h5py.File(tmp, "w") as f:
-            f.attrs["format"] = TRAJECTORY_FORMAT
-            f.attrs["version"] = VERSION
-            f.attrs["estimator"] = traj.estimator
-            f.attrs["settings"] = json.dumps(traj.settings, default=_json_default)
-            for key in ("t", "position", "velocity", "attitude"):
-                f.create_dataset(key, data=getattr(traj, key), compression="gzip")
-            f.create_dataset("stance", data=traj.stance.astype(np.uint8), compression="gzip")
-            if traj.position_cov is not None:
-                f.create_dataset("position_cov", data=traj.position_cov, compression="gzip")
-            ex = f.create_group("extras")
-            for key, val in traj.extras.items():
-                ex.create_dataset(key.replace("/", "|"), data=val)
-    return Path(path)
+    """Write a trajectory atomically as HDF5 (checks as :func:`write_recording`)."""
+
+    def fill(f) -> None:
+        f.attrs["format"] = TRAJECTORY_FORMAT
+        f.attrs["version"] = VERSION
+        f.attrs["estimator"] = traj.estimator
+        f.attrs["settings"] = json.dumps(traj.settings, default=_json_default)
+        for key in ("t", "position", "velocity", "attitude"):
+            f.create_dataset(key, data=getattr(traj, key), compression="gzip")
+        f.create_dataset("stance", data=traj.stance.astype(np.uint8), compression="gzip")
+        if traj.position_cov is not None:
+            f.create_dataset("position_cov", data=traj.position_cov, compression="gzip")
+        ex = f.create_group("extras")
+        for key, val in traj.extras.items():
+            ex.create_dataset(key.replace("/", "|"), data=val)
+
+    check_writable(path, force)
+    return _write_image(path, force, fill)
 
 
 def read_trajectory(path: str | Path) -> Trajectory:

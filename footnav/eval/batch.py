@@ -176,9 +176,27 @@ def load_result(tasks_dir: str | Path, task: BenchTask) -> dict[str, Any] | None
     if not p.exists():
         return None
     try:
-        return json.loads(p.read_text())
-    except (OSError, json.JSONDecodeError):
+        record = json.loads(p.read_text())
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError):
         return None  # a damaged file: the task runs again
+    if not _is_record(record, task):
+        return None  # valid JSON but not a task record (e.g. [] or {"status": "ok"}): rerun
+    return record
+
+
+_RECORD_KEYS = {"key": str, "path": str, "estimator": str, "status": str, "metrics": dict}
+
+
+def _is_record(record: Any, task: BenchTask) -> bool:
+    """A stored task record of ``task``: a dict with the keys a record has, its
+    ``key`` the task's, a known status and an error message when it failed."""
+    if not isinstance(record, dict) or record.get("key") != task.key:
+        return False
+    if any(not isinstance(record.get(k), t) for k, t in _RECORD_KEYS.items()):
+        return False
+    if record["status"] not in ("ok", "error"):
+        return False
+    return record["status"] == "ok" or isinstance(record.get("error"), str)
 
 
 # ------------------------------------------------------------------ assembling

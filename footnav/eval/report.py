@@ -13,7 +13,6 @@ only when everything succeeded; existing files are kept unless ``force``.
 from __future__ import annotations
 
 import base64
-import contextlib
 import datetime as _dt
 import html
 import json
@@ -24,10 +23,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from footnav.errors import FootnavError
 from footnav.eval import figures as F
 from footnav.eval.compare import Comparison, median_metric, pairwise, verdict
-from footnav.outputs import atomic_output, check_writable
+from footnav.outputs import atomic_output, check_folder, check_writable
 
 OUTPUT_FILES = ("metrics.json", "report.html")
 
@@ -255,34 +253,25 @@ def write_outputs(comp: Comparison, out_dir: str | Path, force: bool = False) ->
     missing); refuses to replace existing files unless ``force``."""
     out_dir = Path(out_dir)
     targets = [out_dir / f for f in OUTPUT_FILES]
-    if out_dir.exists():
-        if not out_dir.is_dir():
-            raise FootnavError(f"{out_dir}: exists and is not a folder")
-        for t in targets:
-            check_writable(t, force)
-    parent = out_dir.parent if str(out_dir.parent) else Path(".")
-    if not parent.exists():
-        raise FootnavError(f"{out_dir}: folder {parent} does not exist")
+    check_folder(out_dir, OUTPUT_FILES, force)
     doc = _clean(metrics_document(comp))
     page = report_html(comp)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=parent))
+    out_dir.mkdir(exist_ok=True)
+    # staged inside the destination (a writable folder may sit in a read-only parent),
+    # every file checked before the first is moved, so the folder is never half-updated
+    tmp = Path(tempfile.mkdtemp(prefix=".footnav-report.", dir=out_dir))
     try:
         with atomic_output(tmp / "metrics.json") as fh:
             json.dump(doc, fh, indent=2, allow_nan=False)
             fh.write("\n")
         with atomic_output(tmp / "report.html") as fh:
             fh.write(page)
-        _public(tmp, 0o777)
         for name in OUTPUT_FILES:
             _public(tmp / name, 0o666)
-        if not out_dir.exists():
-            with contextlib.suppress(OSError):
-                os.rename(tmp, out_dir)  # whole folder in one step
-        if tmp.exists():
-            out_dir.mkdir(exist_ok=True)
-            for name in OUTPUT_FILES:
-                check_writable(out_dir / name, force)
-                os.replace(tmp / name, out_dir / name)
+        for name in OUTPUT_FILES:
+            check_writable(out_dir / name, force)
+        for name in OUTPUT_FILES:
+            os.replace(tmp / name, out_dir / name)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return targets

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Callable
 
 from footnav.data.model import Recording
+from footnav.data.readers._files import input_problem
 from footnav.errors import DataError
 
 
@@ -66,10 +67,9 @@ def detect_format(path: str | Path) -> str:
     """The format name of ``path``; :class:`DataError` if no reader recognises it."""
     _load_modules()
     path = Path(path)
-    if not path.exists():
-        raise DataError("no such file", path=path)
-    if path.is_dir():
-        raise DataError("is a folder, not a recording file", path=path)
+    problem = input_problem(path)
+    if problem:
+        raise DataError(problem, path=path)
     for reader in READERS.values():
         if reader.sniff(path):
             return reader.name
@@ -109,8 +109,9 @@ def load_recording(path: str | Path, format: str | None = None, **options) -> Re
         format = detect_format(path)
     if format not in READERS:
         raise DataError(f"unknown format {format!r}; known: {', '.join(sorted(READERS))}", path=path)
-    if not path.exists():
-        raise DataError("no such file", path=path)
+    problem = input_problem(path)
+    if problem:
+        raise DataError(problem, path=path)
     return READERS[format].read(path, **options)
 
 

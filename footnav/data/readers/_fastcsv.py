@@ -22,6 +22,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from footnav.data.readers._files import input_problem
 from footnav.errors import DataError
 
 _POW10 = np.array([float(f"1e{k}") for k in range(309)])  # correctly rounded powers of ten
@@ -473,12 +474,25 @@ def split_header(data: bytes, n_header_lines: int, path: str | Path | None = Non
 
 
 MMAP_MIN_BYTES = 1 << 20
+_BOM = b"\xef\xbb\xbf"
+
+
+def _normalise(data):
+    """A leading UTF-8 byte-order mark dropped, and lone-CR line endings (classic
+    Mac) turned into ``\n``: every reader then sees plain lines. Clean data is
+    returned as is (no copy)."""
+    if data[:3] == _BOM:
+        data = bytes(data[3:])
+    if data.find(b"\n", 0, 1 << 16) < 0 and data.find(b"\r", 0, 1 << 16) >= 0:
+        data = bytes(data).replace(b"\r", b"\n")
+    return data
 
 
 def read_bytes(path: str | Path):
     """The file's bytes: ``bytes`` for small files, a read-only ``mmap`` (no copy;
     supports ``find``, slicing and the buffer protocol) from 1 MiB up. The map is
-    closed when the last reference goes."""
+    closed when the last reference goes. A BOM or lone-CR line endings are
+    normalised (:func:`_normalise`; a copy then)."""
     try:
         size = Path(path).stat().st_size
         if size >= MMAP_MIN_BYTES:
@@ -487,18 +501,19 @@ def read_bytes(path: str | Path):
             with open(path, "rb") as fh:
                 flags = mmap.MAP_SHARED | getattr(mmap, "MAP_POPULATE", 0)
                 try:
-                    return mmap.mmap(fh.fileno(), 0, flags=flags, prot=mmap.PROT_READ)
+                    return _normalise(mmap.mmap(fh.fileno(), 0, flags=flags, prot=mmap.PROT_READ))
                 except (AttributeError, TypeError, ValueError, OSError):
-                    return mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
-        return Path(path).read_bytes()
-    except OSError as exc:
-        raise DataError(f"cannot read file ({exc.strerror})", path=path) from None
+                    return _normalise(mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ))
+        return _normalise(Path(path).read_bytes())
+    except OSError:
+        raise DataError(input_problem(path) or "cannot read file", path=path) from None
 
 
 def head(path: str | Path, n: int = 4096) -> bytes:
-    """First ``n`` bytes of a file (for sniffing); ``b""`` if unreadable."""
+    """First ``n`` bytes of a file (for sniffing; normalised as :func:`read_bytes`
+    does); ``b""`` if unreadable."""
     try:
         with open(path, "rb") as fh:
-            return fh.read(n)
+            return _normalise(fh.read(n))
     except OSError:
         return b""

@@ -83,6 +83,10 @@ MAX_RATE_HZ = 50_000.0
 
 #: an interval longer than this many nominal (or median) periods is a gap
 GAP_PERIODS = 1.75
+#: a gap longer than this (s) must not be integrated across: estimators bridge it
+#: (with a note) and ``footnav run`` warns; 0.25 s, a quarter stride, leaves the
+#: ordinary dropped samples of the datasets (tens of ms) integrated as before
+LONG_GAP_S = 0.25
 
 
 @dataclasses.dataclass(frozen=True)

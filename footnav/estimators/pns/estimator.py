@@ -14,6 +14,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from footnav.data.model import Recording, Trajectory, intervals
+from footnav.data.validation.timing import LONG_GAP_S, find_gaps
 from footnav.detectors.angular_rate import AngularRateDetector, angular_rate_metric, hysteresis
 from footnav.detectors.base import ZeroVelocityDetector
 from footnav.errors import ConfigError, DataError, EstimationError
@@ -28,6 +29,22 @@ CF_METRICS = ("xy", "xyz", "detector")
 
 
 @dataclass
+#: timestamp gaps longer than this (s) are bridged, not integrated across: the motion
+#: in a gap is unknown, and integrating a 1e6 s gap moves the foot by ~1e6 m
+BRIDGE_GAP_S = LONG_GAP_S
+
+
+def bridged_time(t: np.ndarray, gaps) -> np.ndarray:
+    """``t`` with every gap in ``gaps`` (:class:`~footnav.data.validation.Gap`)
+    shortened to the median sample period: the integration clock, on which the
+    samples after a gap follow those before it as if none were lost."""
+    dt = np.diff(t)
+    med = float(np.median(dt))
+    for g in gaps:
+        dt[g.sample - 1] = med
+    return t[0] + np.concatenate([[0.0], np.cumsum(dt)])
+
+
 class PNS(Estimator):
     """Complementary-filter PNS: angular-rate gait phase, FQA + gyro attitude with
     adaptive gains, per-swing linear ZUPT (Johnson 2016, §III.B; Calusdian 2010).
@@ -180,7 +197,9 @@ class PNS(Estimator):
                 f"{recording.name}: no stance detected by {getattr(det, 'name', type(det).__name__)!r} "
                 f"(threshold {getattr(det, 'threshold', '?')}); raise the threshold or check the gyro units"
             )
-        t = np.ascontiguousarray(s.t, dtype=float)
+        t_out = np.ascontiguousarray(s.t, dtype=float)
+        self.gaps_ = find_gaps(t_out, s.nominal_rate_hz, min_dt=BRIDGE_GAP_S)
+        t = bridged_time(t_out, self.gaps_) if self.gaps_ else t_out
         gyro = np.ascontiguousarray(s.gyro, dtype=float)
         accel = np.ascontiguousarray(s.accel, dtype=float)
         use_mag = bool(self.use_magnetometer and s.mag is not None)
@@ -207,6 +226,7 @@ class PNS(Estimator):
         vel = zupt_velocity(t, acc_n, stance, self.samples_to_save)
         pos = integrate_position(t, vel)
         scale = self.scale
+        t = t_out  # the trajectory keeps the recording's own timestamps
         traj = self._trajectory(t, pos, vel, q, stance, metric, scale)
         if self.fit_path_length:
             known = recording.truth.path_length_m if recording.truth is not None else None
@@ -217,6 +237,15 @@ class PNS(Estimator):
                 raise EstimationError(f"{recording.name}: estimated path length is 0; cannot fit a scale factor")
             traj = self._trajectory(t, pos, vel, q, stance, metric, known / est)
         return traj
+
+    def notes(self) -> list[str]:
+        gaps = getattr(self, "gaps_", [])
+        if not gaps:
+            return []
+        worst = max(gaps, key=lambda g: g.dt)
+        return [f"bridged {len(gaps)} timestamp gap(s) longer than {BRIDGE_GAP_S:g} s (longest {worst.dt:.3g} s "
+                f"before sample {worst.sample}, t={worst.t:.3f} s): the motion in a gap is unknown, the trajectory "
+                "joins its two ends instead of integrating across it"]
 
     def _trajectory(self, t, pos, vel, q, stance, metric, scale) -> Trajectory:
         settings = self.get_params()
