@@ -87,10 +87,10 @@ def run(args) -> int:
     from footnav.outputs import check_distinct, check_folder, check_writable, write_trajectory_csv
 
     out = Path(args.out)
-    check_writable(out, args.force)
     plot_dir = Path(args.plot) if args.plot else None
+    check_distinct(out, plot_dir)
+    check_writable(out, args.force)
     if plot_dir is not None:  # checked before the work, created only after it
-        check_distinct(out, plot_dir)
         check_folder(plot_dir)
     rec = load_inputs(args.paths, args.format, as_array=args.imus_are_array)
     _warn_gaps(rec)

@@ -28,7 +28,6 @@ from footnav.estimators.pns.zupt import integrate_position, nav_acceleration, zu
 CF_METRICS = ("xy", "xyz", "detector")
 
 
-@dataclass
 #: timestamp gaps longer than this (s) are bridged, not integrated across: the motion
 #: in a gap is unknown, and integrating a 1e6 s gap moves the foot by ~1e6 m
 BRIDGE_GAP_S = LONG_GAP_S
@@ -45,6 +44,7 @@ def bridged_time(t: np.ndarray, gaps) -> np.ndarray:
     return t[0] + np.concatenate([[0.0], np.cumsum(dt)])
 
 
+@dataclass
 class PNS(Estimator):
     """Complementary-filter PNS: angular-rate gait phase, FQA + gyro attitude with
     adaptive gains, per-swing linear ZUPT (Johnson 2016, §III.B; Calusdian 2010).
