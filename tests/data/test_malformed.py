@@ -150,7 +150,8 @@ def test_dead_gyro(tmp_path, walk, capsys):
     g = walk.primary.gyro.copy()
     g[:, 2] = 0.0
     p2 = _csv(tmp_path / "deadz.csv", walk, gyro=g)
-    assert "gyro axis z reads exactly 0" in _err(capsys, ["info", str(p2)])
+    assert main(["info", str(p2)]) == 0  # one dead axis: a warning (ideal planar test walks have them)
+    assert "  - stream 'imu0': gyro axis z reads exactly 0 in all 7196 samples" in capsys.readouterr().out
 
 
 def test_deg_s_static_recording_names_the_unit(tmp_path, still, capsys):
@@ -160,7 +161,8 @@ def test_deg_s_static_recording_names_the_unit(tmp_path, still, capsys):
     p = _csv(tmp_path / "degs.csv", still, gyro=np.degrees(g))
     for cmd in (["info", str(p)], ["run", str(p), "--estimator", "pns", "--out", str(tmp_path / "x.csv")]):
         line = _err(capsys, cmd)
-        assert "the accelerometer is still for" in line and "this looks like deg/s, not rad/s" in line
+        assert "the accelerometer is still for" in line and "but the gyro says it tilts at" in line
+        assert "this looks like deg/s, not rad/s" in line
 
 
 def _as_native(tmp_path, rec, name, **stream_changes):

@@ -165,7 +165,7 @@ def test_cli_run_with_preset_set_and_plot(short_walk, tmp_path, capsys):
     assert rows.shape == (rec.primary.n_samples, 12)
     direct = PNS.from_preset("foot-yei-lap6", k_d=0.01, detector__n_consecutive=4).estimate(rec)
     assert np.allclose(rows[:, 1:4], direct.position, atol=1e-6)
-    assert sorted(p.name for p in figs.iterdir()) == ["synthetic-walk_pns_gait.png", "synthetic-walk_pns_steps.png"]  # named after the source
+    assert sorted(p.name for p in figs.iterdir()) == ["walk_pns_gait.png", "walk_pns_steps.png"]  # named after the file read
     # a bad setting is one line on stderr, exit status 2
     code = main(["run", str(src), "--estimator", "pns", "--set", "blend=avg", "--out", str(tmp_path / "b.csv")])
     assert code == 2 and "blend" in capsys.readouterr().err

@@ -88,13 +88,13 @@ class FailingEstimator(FakeEstimator):
 def walking_recording(seconds: float = 40.0, rate: float = 100.0, name: str = "walk",
                       footprints: bool = False) -> Recording:
     """A synthetic walk around a 6 m × 3 m rectangle: stance 0.3 s, swing 0.7 s (gyro
-    zero in stance, 3 rad/s in swing), truth positions (or footprints) included."""
+    zero in stance, 3 rad/s about the vertical in swing), truth positions (or footprints) included."""
     n = int(seconds * rate)
     t = np.arange(n) / rate
     phase = (t % 1.0)
     stance = phase < 0.3
     gyro = np.zeros((n, 3))
-    gyro[~stance, 1] = 3.0
+    gyro[~stance, 2] = 3.0  # about the vertical: the constant accelerometer stays physical
     accel = np.tile([0.0, 0.0, -9.81], (n, 1))
     # distance along the rectangle: advances 1.2 m per swing
     prog = np.floor(t) * 1.2 + np.clip((phase - 0.3) / 0.7, 0, 1) * 1.2

@@ -6,7 +6,7 @@ line and column of the first field it cannot read (a truncated last line, a
 missing or extra column, a stray character).
 
 Numbers are read with the exact "fast path" of decimal → binary conversion: a
-mantissa of the first 19 digits (leading zeros included) times a power of ten.
+mantissa of the first 19 significant digits times a power of ten.
 When the mantissa is below 2**53 and the exponent within ±22 (every sensor file
 we know) the result is correctly rounded, i.e. identical to :func:`float`; longer
 mantissas or larger exponents cost one extra rounding (at most ~2 ulp).
@@ -63,14 +63,16 @@ def _parse_kernel(buf, pos, ncols, delim, alt_delim, out, pow10):
                 pos += 1
             mant = np.uint64(0)
             digits = 0
+            sig = 0  # significant digits in mant (leading zeros do not count)
             exp10 = 0
             last = np.uint8(1)
             while pos < n:
                 d = np.uint8(buf[pos] - np.uint8(48))
                 if d > 9:
                     break
-                if digits < 19:
+                if sig < 19:
                     mant = mant * np.uint64(10) + np.uint64(d)
+                    sig += mant != 0
                 else:
                     exp10 += 1
                 digits += 1
@@ -81,8 +83,9 @@ def _parse_kernel(buf, pos, ncols, delim, alt_delim, out, pow10):
                     d = np.uint8(buf[pos] - np.uint8(48))
                     if d > 9:
                         break
-                    if digits < 19:
+                    if sig < 19:
                         mant = mant * np.uint64(10) + np.uint64(d)
+                        sig += mant != 0
                         exp10 -= 1
                         last = d
                     digits += 1
@@ -193,13 +196,15 @@ def _fast_rows(buf, end, ncols, delim, out, pow10):
                 pos += 1
             mant = np.uint64(0)
             digits = 0
+            sig = 0  # significant digits in mant (leading zeros do not count)
             exp10 = 0
             while True:
                 d = np.uint8(buf[pos] - np.uint8(48))
                 if d > 9:
                     break
-                if digits < 19:
+                if sig < 19:
                     mant = mant * np.uint64(10) + np.uint64(d)
+                    sig += mant != 0
                 else:
                     exp10 += 1
                 digits += 1
@@ -211,8 +216,9 @@ def _fast_rows(buf, end, ncols, delim, out, pow10):
                     d = np.uint8(buf[pos] - np.uint8(48))
                     if d > 9:
                         break
-                    if digits < 19:
+                    if sig < 19:
                         mant = mant * np.uint64(10) + np.uint64(d)
+                        sig += mant != 0
                         exp10 -= 1
                         last = d
                     digits += 1

@@ -23,6 +23,7 @@ from footnav.data.validation.motion import (
     check_gyro,
     check_units,
     find_static_periods,
+    gyro_warnings,
     frame_warnings,
     gyro_accel_agreement,
     rest_gravity,
@@ -64,7 +65,7 @@ def validate_stream(stream: ImuStream, path=None, check_unit: bool = True) -> li
         check_units(stream, path, rest)
         check_gyro(stream, path)
     return (timing_warnings(stream) + saturation_warnings(stream) + (unit_warnings(stream, rest) if check_unit else [])
-            + frame_warnings(stream))
+            + gyro_warnings(stream) + frame_warnings(stream))
 
 
 
@@ -101,6 +102,7 @@ __all__ = [
     "GRAVITY",
     "Gap",
     "check_gyro",
+    "gyro_warnings",
     "check_rate",
     "check_resample_rate",
     "find_gaps",

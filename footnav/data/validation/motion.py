@@ -166,11 +166,12 @@ MOVING_ACCEL_SPREAD = 3.0
 def check_gyro(stream: ImuStream, path=None) -> None:
     """:class:`DataError` when the gyro cannot be a working rad/s gyro:
 
-    - an axis (or all) exactly zero in every sample: a dead sensor or a column
-      filled with zeros;
-    - the accelerometer still (≥ 0.3 s) but the median rate there above
-      :data:`MAX_REST_RATE`: deg/s read as rad/s (its bias alone is tens of "rad/s"
-      units... of degrees);
+    - every axis exactly zero in every sample: a dead sensor or columns filled
+      with zeros (one dead axis is a warning, :func:`gyro_warnings`: ideal
+      synthetic planar motion has them);
+    - the accelerometer still (≥ 0.3 s) but the median rate about horizontal axes
+      there above :data:`MAX_REST_RATE` (a tilt would move gravity in the sensor
+      frame): deg/s read as rad/s, its bias alone then reads as rad/s;
     - the accelerometer clearly moving but the rate never above
       :data:`MIN_MOVING_RATE`: rad/s declared as deg/s (divided by 57.3).
     """
@@ -182,21 +183,23 @@ def check_gyro(stream: ImuStream, path=None) -> None:
     if zero.all():
         raise DataError(f"{where}: the gyro reads exactly 0 on every axis in all {stream.n_samples} samples "
                         "(dead sensor, or a missing gyro column filled with zeros)", path=path)
-    if zero.any():
-        axes = "".join("xyz"[k] for k in np.flatnonzero(zero))
-        raise DataError(f"{where}: gyro axis {axes} reads exactly 0 in all {stream.n_samples} samples "
-                        "(dead axis, or a missing column filled with zeros)", path=path)
     norm = np.linalg.norm(gyro, axis=1)
     iv = _quiet_intervals(stream)
     if len(iv):
-        still = np.concatenate([norm[a:b] for a, b in iv])
+        # only the rate about horizontal axes: spinning about gravity (a turntable, a
+        # foot pivoting flat) keeps the accelerometer still, tilting cannot
+        idx = np.concatenate([np.arange(a, b) for a, b in iv])
+        acc = np.asarray(stream.accel, float)[idx]
+        up = acc / np.maximum(np.linalg.norm(acc, axis=1, keepdims=True), 1e-12)
+        w = gyro[idx]
+        still = np.linalg.norm(w - np.sum(w * up, axis=1, keepdims=True) * up, axis=1)
         at_rest = float(np.median(still))
         if at_rest > MAX_REST_RATE:
             secs = float(sum(stream.t[b - 1] - stream.t[a] for a, b in iv))
             hint = ("this looks like deg/s, not rad/s (multiply by π/180)" if at_rest / 57.2958 < 0.05
                     else "a gyro at rest reads below 0.05 rad/s: wrong unit or scale?")
-            raise DataError(f"{where}: the accelerometer is still for {secs:.1f} s but the angular rate there is "
-                            f"{at_rest:.3g} rad/s (median); {hint}", path=path)
+            raise DataError(f"{where}: the accelerometer is still for {secs:.1f} s but the gyro says it tilts at "
+                            f"{at_rest:.3g} rad/s there (median); {hint}", path=path)
     an = np.linalg.norm(np.asarray(stream.accel, float), axis=1)
     spread = float(np.percentile(np.abs(an - np.median(an)), 99.0))
     peak = float(np.percentile(norm, 99.5))
@@ -204,6 +207,17 @@ def check_gyro(stream: ImuStream, path=None) -> None:
         raise DataError(f"{where}: the accelerometer shows motion (its magnitude varies by {spread:.1f} m/s²) but the "
                         f"angular rate never exceeds {peak:.3g} rad/s; a moving foot turns at several rad/s: "
                         "rad/s declared as deg/s (divided by 57.3)?", path=path)
+
+
+def gyro_warnings(stream: ImuStream) -> list[str]:
+    """A gyro axis that reads exactly 0 in every sample (but not all axes, which
+    :func:`check_gyro` refuses)."""
+    zero = ~np.any(np.asarray(stream.gyro) != 0.0, axis=0)
+    if stream.n_samples < 10 or not zero.any() or zero.all():
+        return []
+    axes = "".join("xyz"[k] for k in np.flatnonzero(zero))
+    return [f"stream {stream.name!r}: gyro axis {axes} reads exactly 0 in all {stream.n_samples} samples "
+            "(dead axis, or a missing column filled with zeros?)"]
 
 
 def unit_warnings(stream: ImuStream, rest: float | None | str = "compute") -> list[str]:
