@@ -246,3 +246,17 @@ def test_unavailable_estimator_is_skipped_with_a_note(monkeypatch, tmp_path):
     tasks, notes = plan_tasks([tmp_path / "a.mat"], ["pns", "ghost"])
     assert [t.estimator for t in tasks] == ["pns"]
     assert notes == ["skipped estimator 'ghost': estimator 'ghost' is not available in this build"]
+
+
+@pytest.mark.parametrize("content", ["[]", '{"status": "ok"}', '"ok"', '{"key": "k1", "status": "weird"}', "\xff\xfe"])
+def test_a_malformed_cache_record_is_rerun_not_a_crash(tmp_path, content):
+    """Issue 18: a task file holding [] or {"status": "ok"} gave AttributeError/KeyError."""
+    from footnav.eval.batch import BenchTask, load_result, task_file
+
+    task = BenchTask(path="/x/a.mat", estimator="pns", dataset="x", key="k1")
+    p = task_file(tmp_path, task)
+    p.write_bytes(content.encode("latin-1"))
+    assert load_result(tmp_path, task) is None
+    good = {"key": "k1", "path": "/x/a.mat", "estimator": "pns", "status": "ok", "metrics": {}}
+    p.write_text(json.dumps(good))
+    assert load_result(tmp_path, task) == good
