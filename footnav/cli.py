@@ -38,6 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     debug = "--debug" in argv
+    from footnav.outputs import exit_cleanly_on_signals
+
+    exit_cleanly_on_signals()  # SIGTERM/SIGHUP unwind like Ctrl-C: temporary outputs are removed
     try:
         args = build_parser().parse_args(argv)
         return int(args.func(args) or 0)

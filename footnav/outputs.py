@@ -162,6 +162,18 @@ def _on_signal(signum, frame):  # noqa: ARG001 - signal API
     raise _Terminated(128 + signum)
 
 
+def exit_cleanly_on_signals() -> None:
+    """Make SIGTERM and SIGHUP raise ``SystemExit(128 + signal)`` in the main thread
+    (where their action is still the default), so ``finally`` blocks and the
+    writers' cleanup run, as they do for Ctrl-C. The CLI calls this at start."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for sig in _CLEANUP_SIGNALS:
+        with contextlib.suppress(ValueError, OSError):
+            if signal.getsignal(sig) in (signal.SIG_DFL, None):
+                signal.signal(sig, _on_signal)
+
+
 @contextlib.contextmanager
 def _registered(tmp: str) -> Iterator[None]:
     """Track ``tmp`` so that SIGTERM/SIGHUP remove it (handlers are installed only
@@ -283,6 +295,7 @@ __all__ = [
     "check_folder",
     "check_free_space",
     "check_writable",
+    "exit_cleanly_on_signals",
     "os_error_message",
     "write_trajectory_csv",
 ]

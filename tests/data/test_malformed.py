@@ -552,3 +552,31 @@ def test_no_desaturation_suggestion_in_warnings():
     import inspect
 
     assert "desaturation=true" not in inspect.getsource(motion)
+
+
+def test_sigterm_during_compare_leaves_no_staging_folder(tmp_path):
+    """The CLI turns SIGTERM into an orderly exit (status 143) at any point, so the
+    compare's staging folder and temporary files are removed too."""
+    code = (
+        "import sys, time\n"
+        "import footnav.eval.report as report\n"
+        "def slow(path, mode):\n"
+        "    print('writing', flush=True); time.sleep(60)\n"
+        "report._public = slow  # called once both files are staged\n"
+        "from footnav.cli import main\n"
+        "sys.exit(main(['compare', sys.argv[1], '--estimators', 'pns', '--out', sys.argv[2]]))\n"
+    )
+    src = tmp_path / "w.h5"
+    from footnav.data.simulate import simulate
+
+    native.write_recording(simulate("corridor", 1, seed=0, timing=None, rate_hz=100.0), src)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-c", code, str(src), str(out)], stdout=subprocess.PIPE, text=True,
+                            stderr=subprocess.DEVNULL)
+    while proc.stdout.readline().strip() != "writing":
+        pass
+    staged = [p.name for p in out.iterdir()]
+    assert len(staged) == 1 and staged[0].startswith(".footnav-report.")
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 128 + signal.SIGTERM
+    assert list(out.iterdir()) == []
