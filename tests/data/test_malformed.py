@@ -580,3 +580,15 @@ def test_sigterm_during_compare_leaves_no_staging_folder(tmp_path):
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=60) == 128 + signal.SIGTERM
     assert list(out.iterdir()) == []
+
+
+@pytest.mark.parametrize("value", ["abc", "nan", "0", "-100", "1e9"])
+def test_reader_rate_option_is_one_number_parser(tmp_path, walk, capsys, value):
+    """rate_hz of every reader goes through one parser (readers._common.rate_option)."""
+    s = walk.primary
+    p = tmp_path / "norate.csv"
+    np.savetxt(p, np.column_stack([s.gyro[:500], s.accel[:500]]), delimiter=",", fmt="%.9g",
+               header="gx,gy,gz,ax,ay,az", comments="")
+    line = _err(capsys, ["info", str(p), "--format", f"generic-csv?rate_hz={value}"])
+    want = "must be a number" if value == "abc" else "must be an IMU sample rate between 5 and 50000 Hz"
+    assert line.startswith(f"footnav: error: {p}: rate_hz ") and want in line

@@ -54,6 +54,31 @@ def read_simple_csv(path: Path, expected: list[str] | None = None) -> tuple[list
     return names, parse_numeric(body, len(names), path=path, first_line=2, columns=names)
 
 
+def rate_option(options: dict, default: float | None, path: Path, fmt: str | None = None,
+                allowed: tuple[str, ...] = ("rate_hz",)) -> float | None:
+    """The reader option ``rate_hz`` (popped from ``options``) as a plausible IMU
+    rate in Hz, else ``default``: the one parser of numeric reader options, so
+    ``rate_hz=abc``, ``nan``, ``0`` or ``1e9`` are one DataError, not a traceback or
+    a silently absurd time base. With ``fmt``, other leftover options are refused."""
+    from footnav.data.validation.timing import MAX_RATE_HZ, MIN_RATE_HZ
+
+    raw = options.pop("rate_hz", None)
+    if fmt is not None:
+        extra = sorted(k for k in options if k not in allowed)
+        if extra:
+            raise DataError(f"format {fmt} takes only {', '.join(repr(a) for a in allowed)}, got {extra}", path=path)
+    if raw is None:
+        return default
+    try:
+        rate = float(raw)
+    except (TypeError, ValueError):
+        raise DataError(f"rate_hz must be a number, got {raw!r}", path=path) from None
+    if not (np.isfinite(rate) and MIN_RATE_HZ <= rate <= MAX_RATE_HZ):
+        raise DataError(f"rate_hz must be an IMU sample rate between {MIN_RATE_HZ:g} and {MAX_RATE_HZ:g} Hz, got {raw!r}",
+                        path=path)
+    return rate
+
+
 def finish(rec: Recording, warnings: list[str] | None = None, check_unit: bool = True) -> Recording:
     """Keep the reader's own warnings (about the file: merged duplicates, lost
     packets, ...) in ``metadata["warnings"]`` and run :func:`validate_recording`,

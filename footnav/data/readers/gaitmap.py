@@ -42,7 +42,7 @@ import numpy as np
 
 from footnav.data.model import GroundTruth, ImuStream, Recording, SourceInfo
 from footnav.data.readers import Reader, register
-from footnav.data.readers._common import finish
+from footnav.data.readers._common import finish, rate_option
 from footnav.data.readers._fastcsv import head
 from footnav.data.readers._table import read_table
 from footnav.errors import DataError
@@ -79,9 +79,7 @@ def _side_file_error(path: Path) -> None:
 
 
 def read(path: Path, **options) -> Recording:
-    rate = float(options.pop("rate_hz", RATE_HZ))
-    if options:
-        raise DataError(f"format {FORMAT} takes only 'rate_hz', got {sorted(options)}", path=path)
+    rate = rate_option(options, RATE_HZ, path, FORMAT)
     _side_file_error(path)
     first = head(path, 4096).split(b"\n", 1)[0]
     if first.startswith(b",index,"):

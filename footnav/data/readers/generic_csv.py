@@ -41,7 +41,7 @@ import numpy as np
 
 from footnav.data.model import MAG_UNITS, ImuStream, Recording, SourceInfo
 from footnav.data.readers import Reader, register
-from footnav.data.readers._common import G0, finish
+from footnav.data.readers._common import G0, finish, rate_option
 from footnav.data.readers._fastcsv import head
 from footnav.data.readers._table import read_table
 from footnav.data.validation import merge_duplicate_times
@@ -175,11 +175,8 @@ def read(path: Path, **options) -> Recording:
         t = t - t[0] if np.isfinite(t[0]) else t
         rate = None
     else:
-        try:
-            rate = float(options.get("rate_hz", "nan"))
-        except ValueError:
-            raise DataError(f"rate_hz must be a number, got {options.get('rate_hz')!r}", path=path) from None
-        if not rate > 0:
+        rate = rate_option(dict(options), None, path)
+        if rate is None:
             raise DataError("no time column: pass columns=t=<name> or rate_hz=<Hz>", path=path)
         t = np.arange(len(accel)) / rate
     warnings = []

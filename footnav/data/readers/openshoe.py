@@ -20,7 +20,7 @@ import numpy as np
 
 from footnav.data.model import ImuStream, Recording, SourceInfo
 from footnav.data.readers import Reader, register
-from footnav.data.readers._common import finish, licence_beside, load_mat, mat_array
+from footnav.data.readers._common import finish, licence_beside, load_mat, mat_array, rate_option
 from footnav.data.readers._fastcsv import head, parse_numeric, read_bytes
 from footnav.errors import DataError
 
@@ -41,15 +41,7 @@ def sniff_openshoe(path: Path) -> bool:
 
 
 def _rate(options: dict, default: float, path: Path, fmt: str) -> float:
-    rate = options.pop("rate_hz", default)
-    if options:
-        raise DataError(f"format {fmt} takes only 'rate_hz', got {sorted(options)}", path=path)
-    try:
-        rate = float(rate)
-    except (TypeError, ValueError):
-        raise DataError(f"rate_hz must be a number, got {rate!r}", path=path) from None
-    if not rate > 0:
-        raise DataError(f"rate_hz must be positive, got {rate}", path=path)
+    rate = rate_option(options, default, path, fmt)
     return rate
 
 

@@ -39,7 +39,7 @@ import numpy as np
 
 from footnav.data.model import GroundTruth, ImuStream, Recording, SourceInfo
 from footnav.data.readers import Reader, register
-from footnav.data.readers._common import G0, finish, licence_beside
+from footnav.data.readers._common import G0, finish, licence_beside, rate_option
 from footnav.data.readers._fastcsv import head
 from footnav.data.readers._table import read_table
 from footnav.data.validation import merge_duplicate_times
@@ -101,9 +101,7 @@ def read_ngimu(path: Path, **options) -> Recording:
 
 
 def read_ximu(path: Path, **options) -> Recording:
-    rate = float(options.pop("rate_hz", XIMU_RATE_HZ))
-    if options:
-        raise DataError(f"format ximu-csv takes only 'rate_hz', got {sorted(options)}", path=path)
+    rate = rate_option(options, XIMU_RATE_HZ, path, "ximu-csv")
     tab = read_table(path)
     packets = tab.get(["Packet number"])[:, 0]
     mag_cols = list(XIMU_MAG) if all(c in tab.header[-1] for c in XIMU_MAG) else []
