@@ -33,7 +33,7 @@ from typing import Iterable, Iterator
 
 import numpy as np
 
-from footnav.errors import FootnavError, OutputError, OutputExistsError
+from footnav.errors import OutputError, OutputExistsError
 
 TRAJECTORY_CSV_HEADER = "t,x,y,z,vx,vy,vz,qw,qx,qy,qz,stance"
 
@@ -299,5 +299,3 @@ __all__ = [
     "os_error_message",
     "write_trajectory_csv",
 ]
-
-_ = FootnavError  # re-exported name kept for callers that import it from here
