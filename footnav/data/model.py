@@ -57,7 +57,10 @@ def step_events_from_flags(flags: np.ndarray) -> np.ndarray:
 
 
 def _frozen_array(value: Any, dtype: Any = float) -> np.ndarray:
-    arr = np.array(value, dtype=dtype, copy=True)
+    """A read-only C-contiguous copy: the one array layout at the data-model
+    boundary whatever a reader produced (Fortran-order CSV/.mat columns, float32,
+    ints), so numba kernels see one array type and compile once."""
+    arr = np.array(value, dtype=dtype, copy=True, order="C")
     arr.setflags(write=False)
     return arr
 
@@ -198,6 +201,8 @@ class GroundTruth:
     position_valid: optional (M,) bool over ``position``: False where the truth is
         a glitch (held or jumping; see :mod:`footnav.data.validation.truth`), which
         the metrics then skip. ``None``: all valid.
+    lap_times: (L,) s, the times the walker passed the lap start point (the first
+        is the start of lap 1), for lap constraints (:mod:`footnav.data.constraints`).
     """
 
     position_t: np.ndarray | None = None
@@ -210,9 +215,11 @@ class GroundTruth:
     step_events: np.ndarray | None = None
     frame: str = ""
     position_valid: np.ndarray | None = None
+    lap_times: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        set_(self, "lap_times", _optional_array(self.lap_times))
         set_(self, "position_t", _optional_array(self.position_t))
         set_(self, "position", _optional_array(self.position))
         set_(self, "footprint_indices", _optional_array(self.footprint_indices, np.int64))
@@ -252,6 +259,8 @@ class GroundTruth:
             out.append("zero_velocity")
         if self.step_events is not None:
             out.append("step_events")
+        if self.lap_times is not None:
+            out.append("lap_times")
         return out
 
 

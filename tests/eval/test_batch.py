@@ -33,8 +33,8 @@ def _rows(path: Path) -> list[dict]:
 
 
 def _comparable(rows: list[dict]) -> list[dict]:
-    """Rows without timing, keyed by recording × estimator."""
-    drop = {"runtime_s"}
+    """Rows without timing (runtime, warm-up compile time), keyed by recording × estimator."""
+    drop = {"runtime_s", "warmup_compile_s"}
     return sorted(({k: v for k, v in r.items() if k not in drop} for r in rows),
                   key=lambda r: (r["recording"], r["estimator"]))
 
@@ -130,11 +130,14 @@ def test_summary_pairs_estimators_recording_by_recording():
     # graph halves the error on 6 recordings: gain 50 % everywhere, sign test 2/64
     recs = [rec(i, "ekf", 1.0 + i) for i in range(6)] + [rec(i, "graph", 0.5 * (1.0 + i)) for i in range(6)]
     md = summary_markdown(recs)
-    assert "| ate_m | graph vs ekf | 6/6 | +50.0 | +50.0 to +50.0 | 0.031 |" in md
+    assert "| ate_m | graph is 50.0 % lower than ekf | 6/6 | +50.0 to +50.0 | 0.031 |" in md
+    # the denominator is the worse one: an error of 3 against 1 is "66.7 % lower", never "-200 %"
+    worse = [rec(i, "ekf", 1.0) for i in range(6)] + [rec(i, "graph", 3.0) for i in range(6)]
+    assert "| ate_m | ekf is 66.7 % lower than graph | 6/6 |" in summary_markdown(worse)
     # a metric with the same numbers as one already paired is not listed again
     for r in recs:
         r["metrics"]["footprint_rmse_m"] = r["metrics"]["ate_m"]
-    assert "| footprint_rmse_m | graph vs ekf" not in summary_markdown(recs)
+    assert "| footprint_rmse_m | graph is" not in summary_markdown(recs)
 
 
 def test_bench_local_then_resume_then_external_scheduler(tmp_path):
@@ -219,15 +222,15 @@ def test_full_pyshoe_vicon_bench_all_estimators(tmp_path):
 
 
 def test_set_option_parses_per_estimator_overrides():
-    from footnav.commands.bench import _settings
     from footnav.errors import ConfigError
+    from footnav.pipeline import parse_specs
 
-    assert _settings(["pns:detector.threshold=0.4", "pns:k_d=0.01", "ekf:zupt_sigma=0.02"]) == {
-        "pns": {"detector__threshold": 0.4, "k_d": 0.01}, "ekf": {"zupt_sigma": 0.02}}
-    with pytest.raises(ConfigError, match="ESTIMATOR:KEY=VALUE"):
-        _settings(["detector.threshold=0.4"])
-    tasks, _ = plan_tasks(["/x/a.mat"], ["pns"], _settings(["pns:detector.threshold=0.4"]))
-    assert tasks[0].params["detector"]["threshold"] == 0.4
+    pns, ekf = parse_specs(["pns", "ekf"], ["pns:detector.threshold=0.4", "pns:k_d=0.01", "ekf:zupt_sigma=0.02"])
+    assert pns.settings == {"detector__threshold": "0.4", "k_d": "0.01"} and ekf.settings == {"zupt_sigma": "0.02"}
+    with pytest.raises(ConfigError, match="'graph' is not one of the estimators"):
+        parse_specs(["pns"], ["graph:k_d=1"])
+    tasks, _ = plan_tasks(["/x/a.mat"], [pns])
+    assert tasks[0].params["detector"]["threshold"] == 0.4 and tasks[0].params["k_d"] == 0.01
 
 
 def test_find_recordings_skips_unrecognised_files():
@@ -248,15 +251,121 @@ def test_unavailable_estimator_is_skipped_with_a_note(monkeypatch, tmp_path):
     assert notes == ["skipped estimator 'ghost': estimator 'ghost' is not available in this build"]
 
 
-@pytest.mark.parametrize("content", ["[]", '{"status": "ok"}', '"ok"', '{"key": "k1", "status": "weird"}', "\xff\xfe"])
-def test_a_malformed_cache_record_is_rerun_not_a_crash(tmp_path, content):
-    """Issue 18: a task file holding [] or {"status": "ok"} gave AttributeError/KeyError."""
-    from footnav.eval.batch import BenchTask, load_result, task_file
+def test_run_task_warms_up_once_per_estimator_setting_and_times_after_it(tmp_path, monkeypatch):
+    from footnav.data import native
+    from footnav.estimators import REGISTRY
+    from footnav.eval import batch
+    from footnav.eval.batch import plan_tasks, run_task
+    from tests.eval.fakes import CompilingGraph, walking_recording
 
-    task = BenchTask(path="/x/a.mat", estimator="pns", dataset="x", key="k1")
-    p = task_file(tmp_path, task)
-    p.write_bytes(content.encode("latin-1"))
-    assert load_result(tmp_path, task) is None
-    good = {"key": "k1", "path": "/x/a.mat", "estimator": "pns", "status": "ok", "metrics": {}}
-    p.write_text(json.dumps(good))
-    assert load_result(tmp_path, task) == good
+    monkeypatch.setitem(REGISTRY, "graph", "tests.eval.fakes:CompilingGraph")
+    monkeypatch.setattr(batch, "_WARMED", {})
+    CompilingGraph.compiled = False
+    paths = []
+    for name in ("a", "b"):
+        paths.append(tmp_path / f"{name}.h5")
+        native.write_recording(walking_recording(name=name), paths[-1])
+    tasks, _ = plan_tasks(paths, ["graph"])
+    first, second = (run_task(t, tmp_path) for t in tasks)
+    assert first["status"] == second["status"] == "ok"
+    assert first["warmup"]["compile_s"] >= 0.9 * CompilingGraph.compile_s
+    assert first["runtime_s"] < CompilingGraph.compile_s and "warmup" not in second
+    md = summary_markdown([first, second])
+    assert "after a warm-up" in md and f"graph {first['warmup']['compile_s']:.2f} s" in md
+
+
+def _one_recording_folder(tmp_path):
+    from footnav.data import native
+    from tests.eval.fakes import walking_recording
+
+    folder = tmp_path / "recs"
+    folder.mkdir()
+    native.write_recording(walking_recording(seconds=6.0), folder / "walk.h5")
+    return folder
+
+
+def test_task_key_covers_recording_content_format_fusion_and_version(tmp_path):
+    """issue 18.1: a recording replaced at the same path (same size, even the same
+    mtime), other reader options or another footnav version is a new task."""
+    p = tmp_path / "a.csv"
+    p.write_text("t,ax\n0,1\n")
+    (t1,), _ = plan_tasks([p], ["pns"])
+    st = p.stat()
+    p.write_text("t,ax\n0,2\n")  # same size
+    os.utime(p, ns=(st.st_atime_ns, st.st_mtime_ns))  # same mtime
+    (t2,), _ = plan_tasks([p], ["pns"])
+    assert t1.source["size"] == t2.source["size"] and t1.source["mtime_ns"] == t2.source["mtime_ns"]
+    assert t1.source["sha256"] != t2.source["sha256"] and t1.key != t2.key
+    (t3,), _ = plan_tasks([p], ["pns"], fmt="generic-csv?units=accel=g")
+    assert t3.key != t2.key
+    base = dict(source=t2.source, fmt=None)
+    assert task_key(p, "pns", t2.params, **base) == t2.key
+    assert task_key(p, "pns", t2.params, **base, version="0.0.0-other") != t2.key
+    assert task_key(p, "pns", t2.params, **base, fusion="weighted") != t2.key
+    (missing,), _ = plan_tasks([tmp_path / "gone.mat"], ["pns"])
+    assert missing.source == {"missing": True}
+
+
+@pytest.mark.parametrize("content, why", [
+    ("[]", "holds a JSON list, not a task record"),
+    ('{"status": "ok"}', "lacks key, path, dataset, recording, estimator, metrics"),
+    ("{not json", "unreadable (JSONDecodeError)"),
+])
+def test_a_malformed_task_file_is_a_miss_with_a_note(tmp_path, content, why):
+    """issue 18.7: ``[]`` or ``{"status":"ok"}`` in a task file gave AttributeError/KeyError."""
+    from footnav.eval.batch import load_result, task_file
+
+    (task,), _ = plan_tasks([tmp_path / "a.mat"], ["pns"])
+    f = task_file(tmp_path, task)
+    f.write_text(content)
+    notes = []
+    assert load_result(tmp_path, task, notes) is None
+    assert notes == [f"{f}: {why}; ran the task again"]
+
+
+def test_a_task_file_of_another_task_is_a_miss(tmp_path):
+    from footnav.eval.batch import load_result, task_file
+
+    (a,), _ = plan_tasks([tmp_path / "a.mat"], ["pns"])
+    (b,), _ = plan_tasks([tmp_path / "b.mat"], ["pns"])
+    record = {"key": b.key, "path": b.path, "dataset": b.dataset, "recording": b.recording, "estimator": "pns",
+              "status": "ok", "metrics": {}, "error": None}
+    task_file(tmp_path, a).write_text(json.dumps(record))
+    notes = []
+    assert load_result(tmp_path, a, notes) is None and notes == [f"{task_file(tmp_path, a)}: is the record of task {b.key}; ran the task again"]
+    task_file(tmp_path, b).write_text(json.dumps(record))
+    assert load_result(tmp_path, b, notes) == record and len(notes) == 1
+
+
+def test_bench_exits_1_and_says_how_many_tasks_failed(tmp_path, capsys):
+    """issue 18.13: bench exited 0 when tasks failed. Failed records are stored (and
+    reused, so no Dask cluster is needed here): the rerun reports them."""
+    from footnav.eval.batch import TASKS_DIR, find_recordings, task_file
+
+    folder = _one_recording_folder(tmp_path)
+    out = tmp_path / "out"
+    (out / TASKS_DIR).mkdir(parents=True)
+    paths, _ = find_recordings(folder)
+    tasks, _ = plan_tasks(paths, ["pns", "ekf"])
+    for t in tasks:
+        status, error = ("error", "EstimationError: no stance") if t.estimator == "ekf" else ("ok", None)
+        task_file(out / TASKS_DIR, t).write_text(json.dumps({
+            "key": t.key, "path": t.path, "dataset": t.dataset, "recording": t.recording, "estimator": t.estimator,
+            "status": status, "error": error, "metrics": {"ate_m": 0.5}, "runtime_s": 0.1}))
+    code = main(["bench", str(folder), "--out", str(out), "--estimators", "pns,ekf", "--no-progress"])
+    cap = capsys.readouterr()
+    assert code == 1
+    assert "2 tasks (1 recordings × 2 estimators): 0 run, 2 reused, 1 failed" in cap.out
+    assert cap.err.strip() == f"footnav: error: 1 of 2 tasks failed (see {out / 'summary.md'})"
+    assert "walk × ekf: EstimationError: no stance" in (out / "summary.md").read_text()
+
+
+def test_bench_set_reaches_every_estimator_that_has_the_setting(tmp_path, capsys):
+    folder = _one_recording_folder(tmp_path)
+    assert main(["bench", str(folder), "--out", str(tmp_path / "o"), "--estimators", "pns,ekf",
+                 "--set", "no_such_setting=1"]) == 2
+    assert "no estimator of pns, ekf has a setting 'no_such_setting'" in capsys.readouterr().err
+    assert main(["bench", str(folder), "--out", str(tmp_path / "o"), "--estimators", "ekf",
+                 "--set", "estimate_biases=maybe"]) == 2
+    assert "'estimate_biases' is a boolean" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
