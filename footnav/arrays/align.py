@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from footnav.base import Algorithm
-from footnav.data.model import GroundTruth, ImuStream, Recording, intervals
+from footnav.data.model import GroundTruth, ImuStream, Recording, step_events_from_flags
 from footnav.errors import DataError
 
 
@@ -255,9 +255,9 @@ def slice_truth(truth: GroundTruth | None, i0: int, i1: int, n: int) -> GroundTr
     steps = None
     if truth.step_events is not None:
         ev = truth.step_events
-        steps = ev[(ev[:, 0] >= i0) & (ev[:, 1] <= i1)] - i0
+        steps = ev[(ev[:, 0] >= i0) & (ev[:, 1] < i1)] - i0  # end inclusive
     if "truth" in zv:
-        steps = intervals(zv["truth"])
+        steps = step_events_from_flags(zv["truth"])
     return dataclasses.replace(truth, zero_velocity=zv, step_events=steps, **kw)
 
 
@@ -268,13 +268,22 @@ def align_recordings(recordings: list[Recording], aligner: TimeAligner | None = 
     if not recordings:
         raise DataError("no recordings to align")
     streams: list[ImuStream] = []
+    owner: dict[str, str] = {}  # stream name -> the file it came from, for the errors
     for k, rec in enumerate(recordings):
         for j, s in enumerate(rec.streams):
             name = s.name if all(s.name != o.name for o in streams) else f"imu{k}_{j}"
             streams.append(dataclasses.replace(s, name=name))
+            owner[name] = rec.source.path
     merged = dataclasses.replace(recordings[0], streams=tuple(streams))
     aligner = aligner or TimeAligner()
-    return aligner.fit_transform(merged)
+    try:
+        return aligner.fit_transform(merged)
+    except DataError as exc:
+        if exc.path is not None:
+            raise
+        named = [n for n in owner if f"stream {n!r}" in exc.message]
+        path = owner[named[0]] if named and owner[named[0]] else "; ".join(p for p in owner.values() if p)
+        raise DataError(exc.message, path=path or None, sample=exc.sample) from None
 
 
 __all__ = ["ClockModel", "TimeAligner", "align_recordings", "slice_truth"]
