@@ -35,6 +35,7 @@ from footnav.data import load_recording
 from footnav.data.datasets import dataset_dir
 from footnav.data.readers.pyshoe import published_best_error
 from footnav.detectors.labels import GivenStance
+from footnav.estimators import estimator_class
 from footnav.pipeline import RunSpec, run_one
 from footnav.eval.metrics import ate_horizontal, estimate_at_truth, pyshoe_error
 from footnav.eval.statistics import bootstrap_interval
@@ -72,8 +73,9 @@ def _trial(task) -> dict[str, tuple[float, float]]:
         out[f"output {k:+d} sample"] = _score(dataclasses.replace(traj, t=traj.t - k * period), rec.truth)
     flags = np.asarray(traj.stance, bool)
     for k in (0, *FLAG_SHIFTS):
-        settings = {"gap_fill": 0} if name == "graph" else {}
-        spec = RunSpec(name, settings={"detector": GivenStance.of(_shift_flags(flags, k)), **settings})
+        settings = {"stance__gap_fill": 0} if name == "graph" else {}
+        key = estimator_class(name).detector_setting
+        spec = RunSpec(name, settings={key: GivenStance.of(_shift_flags(flags, k)), **settings})
         label = "own flags replayed" if k == 0 else f"flags {k:+d} sample"
         out[label] = _score(run_one(spec, rec).trajectory, rec.truth)
     return out

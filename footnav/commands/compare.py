@@ -81,16 +81,14 @@ def run(args) -> int:
     from footnav.data.readers import load_recording
     from footnav.eval.compare import compare
     from footnav.eval.report import OUTPUT_FILES, write_outputs
-    from footnav.outputs import check_writable
+    from footnav.outputs import check_folder
     from footnav.pipeline import specs_from_args
 
     names = parse_estimators(args.estimators)
     specs = specs_from_args(args, names)
     window = parse_window(args.gait_window)
     out = Path(args.out)
-    if out.exists():
-        for f in OUTPUT_FILES:
-            check_writable(out / f, args.force)
+    check_folder(out, OUTPUT_FILES, args.force)  # before the work
     if args.paths:
         recordings = [load_recording(Path(p), format=args.format) for p in args.paths]
     else:
