@@ -79,9 +79,6 @@ class Run:
             out["settings"] = _jsonable(self.trajectory.settings)
         return out
 
-    #: the old name, kept while eval/report.py (reworked on another branch) still calls it
-    as_json = to_dict
-
 
 @dataclass
 class Comparison:

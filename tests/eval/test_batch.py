@@ -34,7 +34,7 @@ def _rows(path: Path) -> list[dict]:
 
 def _comparable(rows: list[dict]) -> list[dict]:
     """Rows without timing, keyed by recording × estimator."""
-    drop = {"runtime_s"}
+    drop = {"runtime_s", "warmup_compile_s"}  # timings differ from run to run
     return sorted(({k: v for k, v in r.items() if k not in drop} for r in rows),
                   key=lambda r: (r["recording"], r["estimator"]))
 
