@@ -141,18 +141,18 @@ class RunSpec:
         else:
             est = make_estimator(self.estimator, preset=self.preset)
         if self.detector is not None or self.threshold is not None:
-            params = est.get_params(deep=False)
-            if "detector" not in params:
+            current = est.current_detector()  # the graph's sits in its stance pipeline
+            if current is None:
                 raise ConfigError(f"estimator {self.name!r} takes no --detector/--threshold")
             if self.detector:
                 from footnav.detectors import make_detector
 
                 det = make_detector(self.detector)
             else:
-                det = params["detector"].clone()
+                det = current.clone()
             if self.threshold is not None:
                 det.set_params(threshold=float(self.threshold))
-            est.set_params(detector=det)
+            est.set_params(**{est.detector_setting: det})
         if self.settings:
             est.set_params(**coerce_settings(est, self.settings))
         return est
@@ -217,7 +217,7 @@ def parse_specs(estimators: Sequence[str | Estimator], sets: Sequence[str] | Non
         for s in chosen:
             s.settings[key] = raw
     if detector is not None or threshold is not None:
-        takers = [s for s in specs if protos[s.name] is None or "detector" in protos[s.name].get_params(deep=False)]
+        takers = [s for s in specs if protos[s.name] is None or protos[s.name].current_detector() is not None]
         if not takers:
             raise ConfigError(f"none of {', '.join(by_name)} takes --detector/--threshold")
         for s in takers:
