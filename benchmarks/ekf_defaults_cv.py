@@ -4,15 +4,16 @@ gate and gyro trust-limit treatment; writes docs/results/ekf-defaults.md.
 Run: /work/bin/heavy python benchmarks/ekf_defaults_cv.py [--workers 2] [--out docs/results/ekf-defaults.md]
 
 Datasets with truth (each scored by its own metric, never mixed in one median):
-pyshoe-vicon (40 trials, pyshoe-style error, m) and llio-own (11 walks, footprint
-RMSE against ``GCP_meters``, m). For every candidate the per-recording errors are
+pyshoe-vicon (40 trials, pyshoe-style error, m), llio-own (11 walks, footprint
+RMSE against ``GCP_meters``, m) and xio-gait-tracking (one closed walk,
+horizontal end-to-start distance, m; the publisher reports 0.082 m). For every candidate the per-recording errors are
 computed once; then, for each held-out dataset, the candidate with the lowest score
 on the other datasets is chosen and its held-out median reported. The score of a
 dataset is its median error divided by that dataset's target (pyshoe-vicon
-0.055 m, llio-own 1.0 m, issue 15), so datasets with different units weigh alike.
-With two datasets, "chosen on the others" means chosen on the one other; the
-final default is the candidate with the lowest summed score over both, whose
-figures are therefore in-sample (the table says so).
+0.055 m, llio-own 1.0 m: issue 15; xio-gait-tracking 0.082 m: the publisher's),
+so datasets with different metrics weigh alike. The final default is the
+candidate with the lowest summed score over all datasets, whose figures are
+therefore in-sample (the tables say so).
 """
 
 from __future__ import annotations
@@ -33,9 +34,13 @@ from footnav.detectors import make_detector
 from footnav.estimators import make_estimator
 from footnav.eval.metrics import estimate_at_truth, footprint_rmse, pyshoe_error
 
-TARGETS = {"pyshoe-vicon": 0.055, "llio-own": 1.0}
-THRESHOLDS = (1e8, 3e8, 1e9)
-GATES = (0.0, 16.3, 50.0, 200.0)  # 16.3: chi-square 3 dof at 99.9 %
+TARGETS = {"pyshoe-vicon": 0.055, "llio-own": 1.0, "xio-gait-tracking": 0.082}
+#: (detector, walking threshold, sensor models that keep the threshold fixed); the
+#: per-sensor variants come last so that a tie on datasets without that sensor
+#: goes to the rule that does not know it (held-out figures stay honest)
+DETECTORS = (("shoe", 1e8, ()), ("shoe", 3e8, ()), ("shoe-adaptive", 1e8, ()), ("shoe-adaptive", 3e8, ()),
+             ("shoe-adaptive", 3e8, ("3dm-gx5-25",)))
+GATES = (0.0, 16.3, 100.0)  # 16.3: chi-square 3 dof at 99.9 %
 LIMITS = ("auto", None)
 
 
@@ -47,16 +52,21 @@ def recordings() -> dict[str, list[Path]]:
     root = dataset_dir("llio-own")
     if root is not None:
         out["llio-own"] = sorted(p for p in root.glob("SensorConnectData_*.csv") if "stride" not in p.name)
+    root = dataset_dir("xio-gait-tracking")
+    if root is not None:
+        out["xio-gait-tracking"] = sorted(root.glob("*.csv"))
     return out
 
 
 def candidates() -> list[dict]:
-    return [{"threshold": th, "zupt_gate": gate, "gyro_trust_limit": lim}
-            for th, gate, lim in itertools.product(THRESHOLDS, GATES, LIMITS)]
+    return [{"detector": det, "threshold": th, "fixed": fixed, "zupt_gate": gate, "gyro_trust_limit": lim}
+            for (det, th, fixed), gate, lim in itertools.product(DETECTORS, GATES, LIMITS)]
 
 
 def estimator(name: str, cand: dict):
-    det = make_detector("shoe-adaptive", threshold=cand["threshold"])
+    det = make_detector(cand["detector"], threshold=cand["threshold"])
+    if cand["fixed"]:
+        det.set_params(fixed_sensors=cand["fixed"])
     return make_estimator(name, detector=det, zupt_gate=cand["zupt_gate"], gyro_trust_limit=cand["gyro_trust_limit"])
 
 
@@ -70,8 +80,10 @@ def _errors(task) -> list[float]:
         except Exception:  # a failed run (no stance found...) scores as infinitely bad
             out.append(float("inf"))
             continue
-        if rec.truth.position is None:
+        if rec.truth.footprints is not None:
             out.append(float(footprint_rmse(traj, rec.truth)))
+        elif rec.truth.position is None:  # closed loop: horizontal end-to-start distance
+            out.append(float(np.linalg.norm(traj.position[-1, :2] - traj.position[0, :2])))
         else:
             _, est, true = estimate_at_truth(traj, rec.truth)
             out.append(float(pyshoe_error(est, true)))
@@ -89,7 +101,8 @@ def score(errs: dict[str, np.ndarray], datasets) -> np.ndarray:
 
 def label(c: dict) -> str:
     lim = "auto" if c["gyro_trust_limit"] == "auto" else "off"
-    return f"SHOE-adaptive {c['threshold']:.0e}, gate {c['zupt_gate']:g}, trust limit {lim}"
+    fixed = f" (fixed on {', '.join(c['fixed'])})" if c["fixed"] else ""
+    return f"{c['detector']} {c['threshold']:.0e}{fixed}, gate {c['zupt_gate']:g}, trust limit {lim}"
 
 
 def main() -> None:
@@ -122,11 +135,13 @@ def main() -> None:
         ]
         for ds in names:
             others = [o for o in names if o != ds]
-            i = int(np.argmin(score(errs, others)))
+            i = int(np.argmin(score(errs, others)))  # first of equals: the sensor-blind variant
             e = errs[ds][i]
             lines.append(f"| {ds} | {', '.join(others)} | {label(cands[i])} | {np.median(e):.4f} | {np.mean(e):.4f} |")
         best = int(np.argmin(score(errs, names)))
-        lines += ["", f"Default (lowest summed score over both datasets, **in-sample** on both): {label(cands[best])}.", "",
+        lines += ["", f"Default (lowest summed score over all datasets, **in-sample** on each): {label(cands[best])}. "
+                  "A per-sensor setting is in-sample for the dataset of that sensor by construction (each sensor model "
+                  "here is one dataset); the held-out rows above are for rules that do not know the sensor.", "",
                   "## Every candidate (EKF; in-sample medians per dataset)", "",
                   "| candidate | " + " | ".join(f"{ds} median" for ds in names) + " |",
                   "|---|" + "---|" * len(names)]

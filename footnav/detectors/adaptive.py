@@ -25,7 +25,8 @@ brisk walks too and fail there.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import copy
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
@@ -52,6 +53,8 @@ class AdaptiveSHOE(SHOE):
     percentile: float = 90.0
     snap: float = 0.3
     floor: float = 1e5
+    fixed_sensors: tuple = ()
+    _fixed: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -63,9 +66,21 @@ class AdaptiveSHOE(SHOE):
             raise ConfigError(f"shoe-adaptive: snap must be in (0, 1], got {self.snap!r}")
         if not 0 < self.floor <= self.threshold:
             raise ConfigError(f"shoe-adaptive: floor must be in (0, threshold], got {self.floor!r}")
+        if isinstance(self.fixed_sensors, str) or not all(isinstance(x, str) for x in self.fixed_sensors):
+            raise ConfigError(f"shoe-adaptive: fixed_sensors must be a list of sensor model names, got {self.fixed_sensors!r}")
+        self.fixed_sensors = tuple(self.fixed_sensors)
+
+    def prepare(self, recording) -> "AdaptiveSHOE":
+        """A copy for ``recording``: one whose sensor model (``metadata["sensor_model"]``)
+        is in ``fixed_sensors`` keeps ``threshold`` without adapting."""
+        bound = copy.copy(self)
+        bound._fixed = str(recording.metadata.get("sensor_model", "")) in self.fixed_sensors
+        return bound
 
     def threshold_for(self, statistic: np.ndarray) -> float:
         """The threshold applied to a recording with this statistic."""
+        if self._fixed:
+            return float(self.threshold)
         level = float(np.percentile(np.log10(np.maximum(np.asarray(statistic, float), 1.0)), self.percentile))
         gamma = min(float(self.threshold), 10.0 ** (level - self.margin))
         return float(self.threshold) if gamma >= self.snap * self.threshold else max(gamma, float(self.floor))

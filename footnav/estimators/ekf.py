@@ -49,7 +49,7 @@ from footnav.sensors import DEG, G0, sensor_model as lookup_sensor_model
 
 BACKENDS = ("numba", "filterpy")
 TIMINGS = ("timestamps", "median")
-INTEGRATIONS = ("trapezoid", "hold")
+INTEGRATIONS = ("quadratic", "trapezoid", "hold")
 POSITION_UPDATES = ("exact", "pyshoe")
 
 #: pyshoe's process noise, 0.5 m/s² and 0.5 °/s per sample at 200 Hz, as densities.
@@ -61,9 +61,15 @@ PYSHOE_GYRO_DENSITY = 0.5 * DEG * math.sqrt(1.0 / 200.0)  # rad/s/√Hz
 #: 3DM-GX5-25 walks pile up at 8.5-8.9 rad/s and its model states no limit.
 AUTO_LIMIT_FRACTION = 0.9
 AUTO_LIMIT_MIN = 5.0
-#: fixed default SHOE threshold: of 5e7, 1e8, 2e8, 3e8, 5e8 the one with the lowest median
-#: pyshoe-style error over the 40 pyshoe-vicon trials (pyshoe preset, block mode)
+#: fixed SHOE threshold of the ``pyshoe`` preset: of 5e7, 1e8, 2e8, 3e8, 5e8 the one
+#: with the lowest median pyshoe-style error over the 40 pyshoe-vicon trials
+#: (pyshoe preset, block mode)
 DEFAULT_SHOE_THRESHOLD = 1e8
+#: the default detector's walking threshold and the sensors that keep it fixed:
+#: chosen with benchmarks/ekf_defaults_cv.py (docs/results/ekf-defaults.md says
+#: which figures are held out and which in-sample)
+EKF_SHOE_THRESHOLD = 3e8
+EKF_FIXED_THRESHOLD_SENSORS = ("3dm-gx5-25",)
 
 #: The pyshoe authors' filter for their data (Wagstaff et al.): 9 states, process
 #: noise 0.5 m/s² and 0.5 °/s per sample, ZUPT σ 0.01 m/s, roll/pitch from 20
@@ -97,7 +103,7 @@ PYSHOE_PRESET = {
 def _default_detector() -> ZeroVelocityDetector:
     from footnav.detectors.adaptive import AdaptiveSHOE
 
-    return AdaptiveSHOE(threshold=DEFAULT_SHOE_THRESHOLD)
+    return AdaptiveSHOE(threshold=EKF_SHOE_THRESHOLD, fixed_sensors=EKF_FIXED_THRESHOLD_SENSORS)
 
 
 @dataclass
@@ -107,9 +113,11 @@ class ZuptEKF(Estimator):
     Parameters
     ----------
     detector: zero-velocity detector object (default: SHOE, sliding window of 5,
-        walking threshold 1e8 lowered for gentle motion,
-        :class:`~footnav.detectors.adaptive.AdaptiveSHOE`; the ``pyshoe`` preset
-        uses the plain SHOE).
+        walking threshold 3e8 lowered for gentle motion,
+        :class:`~footnav.detectors.adaptive.AdaptiveSHOE`, except on a MicroStrain
+        3DM-GX5-25, whose rest statistic sits about two decades above the
+        3DM-GX3-25's so the swing-level rule would lower it into the swing: there
+        3e8 is kept; the ``pyshoe`` preset uses the plain SHOE).
     desaturation: restore gyro peaks clipped at the sensor's range before
         estimating (:class:`~footnav.preprocessing.GyroDesaturation`; ``true`` or
         a dict of its settings from the command line); None (default) off.
@@ -147,10 +155,10 @@ class ZuptEKF(Estimator):
         stay exact) or ``"hold"`` (sample ``k`` held over its interval, the
         pyshoe/OpenShoe mechanisation); :mod:`footnav.estimators.strapdown`.
     gap_limit: s; an interval longer than this is a gap: it is bridged by the same
-        integration with the velocity variance raised by ``(gap_accel_sigma Δt)²``
-        and the attitude variance by ``(gap_rate_sigma Δt)²`` (m/s², rad/s: what
-        a foot can do unseen), and reported in :meth:`notes`; None turns the
-        inflation off. Default 0.05 s, twice the longest interval of the 25 Hz
+        integration and reported in :meth:`notes`; unless both its ends are in
+        stance (the foot stood), the velocity variance is raised by
+        ``(gap_accel_sigma Δt)²`` and the attitude variance by ``(gap_rate_sigma
+        Δt)²`` (m/s², rad/s: what a foot can do unseen). None turns this off. Default 0.05 s, twice the longest interval of the 25 Hz
         drops seen in irregular loggers, so those are integrated as they are.
     zupt_gate: chi-square (3 dof) threshold on each ZUPT's normalised innovation
         ``vᵀ (P_vv + σ² I)⁻¹ v``; a ZUPT above it is not applied (the filter's
@@ -200,11 +208,11 @@ class ZuptEKF(Estimator):
     init_velocity_sigma: float = 1e-5
     init_attitude_sigma: float = 0.1 * DEG
     timing: str = "timestamps"
-    integration: str = "trapezoid"
+    integration: str = "quadratic"
     gap_limit: float | None = 0.05
     gap_accel_sigma: float = 10.0
     gap_rate_sigma: float = 2.0
-    zupt_gate: float = 0.0
+    zupt_gate: float = 100.0
     gate_max_rejected: float = 0.1
     gate_stance_fraction: float = 0.5
     gate_protect: float = 0.1
@@ -290,13 +298,6 @@ class ZuptEKF(Estimator):
         if self.timing == "median":  # nominal period, except across real gaps (> 1.5 periods)
             diffs = np.where(diffs > 1.5 * period, diffs, period)
         dt = np.concatenate([[period], diffs])
-        qv_add = np.zeros(n)
-        qa_add = np.zeros(n)
-        gaps = np.zeros(n, bool)
-        if self.gap_limit is not None:
-            gaps[1:] = dt[1:] > self.gap_limit
-            qv_add[gaps] = (self.gap_accel_sigma * dt[gaps]) ** 2
-            qa_add[gaps] = (self.gap_rate_sigma * dt[gaps]) ** 2
         gscale = np.ones((n, 3))
         limit = self._gyro_limit(recording)
         beyond = np.zeros((n, 3), bool)
@@ -304,8 +305,10 @@ class ZuptEKF(Estimator):
             # sample k's interval uses samples k-1 and k (trapezoid) or k (hold)
             over = np.abs(stream.gyro) > limit
             beyond = over.copy()
-            if self.integration == "trapezoid":
+            if self.integration != "hold":
                 beyond[1:] |= over[:-1]
+            if self.integration == "quadratic":
+                beyond[2:] |= over[:-2]
             gscale[beyond] = float(self.gyro_limit_scale) ** 2
 
         det = self.detector.prepare(recording)
@@ -317,6 +320,16 @@ class ZuptEKF(Estimator):
             raise EstimationError(
                 f"detector {det.name!r} found no stance in {where}; raise its threshold (now {getattr(det, 'threshold', '?')})"
             )
+
+        qv_add = np.zeros(n)
+        qa_add = np.zeros(n)
+        gaps = np.zeros(n, bool)
+        moving_gaps = np.zeros(n, bool)
+        if self.gap_limit is not None:
+            gaps[1:] = dt[1:] > self.gap_limit
+            moving_gaps[1:] = gaps[1:] & ~(zv[1:] & zv[:-1])  # a gap between two stance samples: the foot stood
+            qv_add[moving_gaps] = (self.gap_accel_sigma * dt[moving_gaps]) ** 2
+            qa_add[moving_gaps] = (self.gap_rate_sigma * dt[moving_gaps]) ** 2
 
         f0 = stream.accel[: self.init_samples].mean(axis=0)
         q0 = level_attitude(f0, 0.0)
@@ -358,7 +371,7 @@ class ZuptEKF(Estimator):
             "dt": dt, "zv": zv, "metric": metric, "mag": np.ascontiguousarray(mag), "mag_sched": mag_sched,
             "q0": q0, "P0": P0, "noise": noise, "heading_ref": heading_ref, "dip_ref": dip_ref,
             "n_active": 15 if biases else 9, "period": period,
-            "gscale": gscale, "qv_add": qv_add, "qa_add": qa_add, "gaps": gaps, "beyond": beyond,
+            "gscale": gscale, "qv_add": qv_add, "qa_add": qa_add, "gaps": gaps, "moving_gaps": moving_gaps, "beyond": beyond,
             "gyro_limit": limit,
         }
 
@@ -409,6 +422,7 @@ class ZuptEKF(Estimator):
         ``beyond_limit_`` (samples with an axis past the trust limit)."""
         gaps = inp["gaps"]
         self.gaps_ = (int(gaps.sum()), float(inp["dt"][gaps].max()) if gaps.any() else 0.0)
+        self.moving_gaps_ = int(inp["moving_gaps"].sum())
         self.zupts_rejected_ = int((status == 2).sum())
         self.zupts_applied_ = int((status == 1).sum())
         self.gyro_limit_ = inp["gyro_limit"]
@@ -419,7 +433,7 @@ class ZuptEKF(Estimator):
         n_gaps, longest = getattr(self, "gaps_", (0, 0.0))
         if n_gaps:
             out.append(f"{self.name}: {n_gaps} timestamp gap(s) longer than {self.gap_limit:g} s (longest {longest:.3f} s) "
-                       f"bridged with inflated velocity/attitude covariance")
+                       f"bridged; {self.moving_gaps_} outside a stance with inflated velocity/attitude covariance")
         if getattr(self, "zupts_rejected_", 0):
             out.append(f"{self.name}: the chi-square gate ({self.zupt_gate:g}) rejected {self.zupts_rejected_} of "
                        f"{self.zupts_rejected_ + self.zupts_applied_} ZUPT samples (zupt_gate=0 turns it off)")
@@ -438,7 +452,7 @@ class ZuptEKF(Estimator):
             inp["noise"], float(self.gravity), float(self.zupt_sigma) ** 2, bool(self.zaru), float(self.zaru_sigma) ** 2,
             inp["heading_ref"], inp["dip_ref"], float(self.mag_dip_tolerance), float(self.mag_heading_sigma) ** 2,
             inp["n_active"], self._smooth, cut, max_seg, self.position_update == "pyshoe",
-            self.integration == "trapezoid", inp["gscale"], inp["qv_add"], inp["qa_add"], float(self.zupt_gate),
+            {"hold": 0, "trapezoid": 1, "quadratic": 2}[self.integration], inp["gscale"], inp["qv_add"], inp["qa_add"], float(self.zupt_gate),
             self._gate_allow(inp["zv"], inp["period"]), self._keep_after(inp["zv"], inp["dt"]),
         )
         if self.backend == "numba":

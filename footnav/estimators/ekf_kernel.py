@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from footnav.estimators.rts import apply_correction, link_step, smooth_segment
-from footnav.estimators.strapdown import quat_to_rot, strapdown_step, strapdown_step_trapezoid
+from footnav.estimators.strapdown import quat_to_rot, strapdown_step, strapdown_step_quadratic, strapdown_step_trapezoid
 
 
 @njit(cache=True)
@@ -250,7 +250,7 @@ def zupt_nis(P, v, zupt_var):
 
 @njit(cache=True)
 def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sched, noise, g, zupt_var, zaru,
-                zaru_var, heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, trapezoid, gscale,
+                zaru_var, heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, order, gscale,
                 qv_add, qa_add, gate, gate_allow, keep_after, rejected_run, since, status, replay):
     """Predict sample ``k`` from ``k-1`` and apply its updates; writes the nominal
     state at ``k``. ``status[k]``: 0 no ZUPT, 1 applied, 2 rejected by the gate
@@ -259,7 +259,12 @@ def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sche
     which the rest of that stance is applied, and none once ``since`` (s since the
     last applied ZUPT) reaches ``keep_after`` (> 0). Returns ``(P, P_pred, Φ, dx,
     rejected_run, since)``."""
-    if trapezoid:
+    quad = order == 2 and k >= 2 and 0.125 * dt[k - 1] <= dt[k] <= 8.0 * dt[k - 1]
+    if quad:
+        p, v, q, R, f_n = strapdown_step_quadratic(pos[k - 1], vel[k - 1], quat[k - 1], vel[k - 2], quat[k - 2],
+                                                   gyro[k - 2], gyro[k - 1], gyro[k], accel[k - 2], accel[k - 1],
+                                                   accel[k], bg[k - 1], ba[k - 1], dt[k - 1], dt[k], g)
+    elif order == 1:
         p, v, q, R, f_n = strapdown_step_trapezoid(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k - 1], gyro[k],
                                                    accel[k - 1], accel[k], bg[k - 1], ba[k - 1], dt[k], g)
     else:
@@ -328,7 +333,7 @@ def segment_ends(zv, cut_stance, max_seg):
 @njit(cache=True)
 def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, zaru, zaru_var,
                heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg, pyshoe_position,
-               trapezoid, gscale, qv_add, qa_add, gate, gate_allow, keep_after):
+               order, gscale, qv_add, qa_add, gate, gate_allow, keep_after):
     """Forward filter over all samples; with ``smooth``, a full-walk RTS pass
     (:mod:`footnav.estimators.rts`: segments of at most ``max_seg`` samples, each
     re-filtered from a stored checkpoint and linked to the next, so memory holds
@@ -361,7 +366,7 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
     for k in range(1, n):
         P, P_pred, Phi, dx, rejected_run, since = filter_step(
             k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sched, noise, g, zupt_var, zaru, zaru_var,
-            heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, trapezoid, gscale, qv_add, qa_add,
+            heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, order, gscale, qv_add, qa_add,
             gate, gate_allow, keep_after, rejected_run, since, status, False)
         pos_cov[k] = P[0:3, 0:3]
         for i in range(6):
@@ -397,7 +402,7 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
         for k in range(first + j0, last + 1):
             P, P_pred, Phi, dx, _r, _s = filter_step(
                 k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sched, noise, g, zupt_var, zaru,
-                zaru_var, heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, trapezoid, gscale,
+                zaru_var, heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, order, gscale,
                 qv_add, qa_add, gate, gate_allow, keep_after, 0, 0.0, status, True)
             j = k - first
             Pf_buf[j] = P

@@ -44,6 +44,19 @@ def strapdown_step_trapezoid(p, v, q, gyro_prev, gyro_k, accel_prev, accel_k, bg
     return p + 0.5 * (v + v_new) * dt, v_new, q_new, R, f_n
 
 
+def strapdown_step_quadratic(p, v, q, v_prev, q_prev, gyros, accels, bg, ba, h1, h, g):
+    """The quadratic step: samples ``k-2, k-1, k`` weighted as a quadratic's
+    integral over the last interval, plus the coning term."""
+    w = np.array([-h**3 / (6 * h1 * (h + h1)), h * (h + 3 * h1) / (6 * h1), h * (2 * h + 3 * h1) / (6 * (h + h1))])
+    om = np.asarray(gyros) - bg
+    q_new = quat_normalize(quat_multiply(q, quat_from_rotvec(w @ om + np.cross(om[1], om[2]) * h * h / 12.0)))
+    R = quat_to_matrix(q_new)
+    f = np.array([quat_to_matrix(qq) @ (a - ba) for qq, a in zip((q_prev, q, q_new), accels)])
+    dv = w @ f
+    v_new = v + dv + np.array([0.0, 0.0, g * h])
+    return p + w @ np.array([v_prev, v, v_new]), v_new, q_new, R, dv / h
+
+
 def transition(R, f_n, dt, noise, gscale=np.ones(3), qv_add=0.0, qa_add=0.0):
     """``Φ = I + Δt A`` and ``Q`` of the error state (δp, δv, δθ, δb_a, δb_g); the
     attitude block of ``Q`` is ``n_ω² Δt R diag(gscale) Rᵀ`` (trust-limit
@@ -97,7 +110,7 @@ def apply_correction(p, v, q, ba, bg, e, n_active):
 
 def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, zaru, zaru_var,
                heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg, pyshoe_position,
-               trapezoid, gscale, qv_add, qa_add, gate, gate_allow, keep_after):
+               order, gscale, qv_add, qa_add, gate, gate_allow, keep_after):
     """Same signature and outputs as the numba kernel; the smoother here is one
     RTS pass over the whole walk at once (every ``F, P, P⁻`` held in lists), the
     independent check of the kernel's segment-by-segment re-filtering."""
@@ -121,7 +134,11 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
     bias_var[0] = np.diag(kf.P)[9:15]
     rejected, since = 0, 0.0
     for k in range(1, n):
-        if trapezoid:
+        if order == 2 and k >= 2 and 0.125 * dt[k - 1] <= dt[k] <= 8.0 * dt[k - 1]:
+            p, v, q, R, f_n = strapdown_step_quadratic(pos[k - 1], vel[k - 1], quat[k - 1], vel[k - 2], quat[k - 2],
+                                                       gyro[k - 2:k + 1], accel[k - 2:k + 1], bg[k - 1], ba[k - 1],
+                                                       dt[k - 1], dt[k], g)
+        elif order == 1:
             p, v, q, R, f_n = strapdown_step_trapezoid(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k - 1], gyro[k],
                                                        accel[k - 1], accel[k], bg[k - 1], ba[k - 1], dt[k], g)
         else:

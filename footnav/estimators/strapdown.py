@@ -21,6 +21,11 @@ the mean of the two velocities: second order in ``Δt``, where holding one sampl
 over the interval is first order (on error-free walks at 100 Hz the held form
 drifts metres per lap, the trapezoidal one millimetres; tests).
 
+Quadratic variant (:func:`strapdown_step_quadratic`): the same with rate,
+acceleration and velocity quadratic through samples ``k-2, k-1, k`` on their own
+(irregular) stamps, third order; an interval whose length differs from the one
+before by more than 2× (a drop, a gap) falls back to the trapezoid.
+
 Quaternions are ``(w, x, y, z)`` body → NED (see :mod:`footnav.rotations`).
 """
 
@@ -153,6 +158,55 @@ def strapdown_step_trapezoid(p, v, q, gyro_prev, gyro_k, accel_prev, accel_k, bg
 
 
 @njit(cache=True)
+def quadratic_weights(h1, h):
+    """Weights of samples ``k-2, k-1, k`` in ``∫_{t_{k-1}}^{t_k} f dt`` for ``f``
+    quadratic through the three (``h1 = t_{k-1} - t_{k-2}``, ``h = t_k - t_{k-1}``;
+    at equal spacing ``h/12 (-1, 8, 5)``, the Adams-Moulton weights)."""
+    w2 = -h * h * h / (6.0 * h1 * (h + h1))
+    w1 = h * (h + 3.0 * h1) / (6.0 * h1)
+    w0 = h * (2.0 * h + 3.0 * h1) / (6.0 * (h + h1))
+    return w2, w1, w0
+
+
+@njit(cache=True)
+def strapdown_step_quadratic(p, v, q, v_prev, q_prev, gyro_2, gyro_1, gyro_0, accel_2, accel_1, accel_0,
+                             bg, ba, h1, h, g):
+    """Third-order step (module docstring): rate, navigation-frame acceleration and
+    velocity each taken as quadratic through samples ``k-2, k-1, k``
+    (:func:`quadratic_weights`), plus the two-sample coning term. ``p, v, q`` are
+    the state at ``k-1``, ``v_prev, q_prev`` at ``k-2``. Returns ``(p, v, q, R,
+    f_n)`` as :func:`strapdown_step_trapezoid`."""
+    w2, w1, w0 = quadratic_weights(h1, h)
+    c12 = h * h / 12.0
+    rv = np.empty(3)
+    a1 = np.empty(3)
+    b1 = np.empty(3)
+    for i in range(3):
+        a1[i] = gyro_1[i] - bg[i]
+        b1[i] = gyro_0[i] - bg[i]
+        rv[i] = w2 * (gyro_2[i] - bg[i]) + w1 * a1[i] + w0 * b1[i]
+    rv[0] += c12 * (a1[1] * b1[2] - a1[2] * b1[1])
+    rv[1] += c12 * (a1[2] * b1[0] - a1[0] * b1[2])
+    rv[2] += c12 * (a1[0] * b1[1] - a1[1] * b1[0])
+    q_new = quat_normalize(quat_mul(q, quat_exp(rv)))
+    R2 = quat_to_rot(q_prev)
+    R1 = quat_to_rot(q)
+    R = quat_to_rot(q_new)
+    f_n = np.empty(3)
+    p_new = np.empty(3)
+    v_new = np.empty(3)
+    for i in range(3):
+        f2 = R2[i, 0] * (accel_2[0] - ba[0]) + R2[i, 1] * (accel_2[1] - ba[1]) + R2[i, 2] * (accel_2[2] - ba[2])
+        f1 = R1[i, 0] * (accel_1[0] - ba[0]) + R1[i, 1] * (accel_1[1] - ba[1]) + R1[i, 2] * (accel_1[2] - ba[2])
+        f0 = R[i, 0] * (accel_0[0] - ba[0]) + R[i, 1] * (accel_0[1] - ba[1]) + R[i, 2] * (accel_0[2] - ba[2])
+        dv = w2 * f2 + w1 * f1 + w0 * f0
+        f_n[i] = dv / h
+        v_new[i] = v[i] + dv + (g * h if i == 2 else 0.0)
+        p_new[i] = p[i] + w2 * v_prev[i] + w1 * v[i] + w0 * v_new[i]
+    return p_new, v_new, q_new, R, f_n
+
+
+@njit(cache=True)
 def _strapdown(q0, v0, p0, gyro, accel, dt, g, bg, ba):
     n = gyro.shape[0]
     P = np.empty((n, 3))
@@ -204,4 +258,4 @@ def strapdown(
     )
 
 
-__all__ = ["strapdown", "strapdown_step", "strapdown_step_trapezoid", "quat_mul", "quat_exp", "quat_to_rot", "quat_normalize"]
+__all__ = ["strapdown", "strapdown_step", "strapdown_step_trapezoid", "strapdown_step_quadratic", "quadratic_weights", "quat_mul", "quat_exp", "quat_to_rot", "quat_normalize"]

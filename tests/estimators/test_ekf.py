@@ -224,6 +224,14 @@ def test_median_timing_smooths_jitter_but_keeps_gaps(static_recording):
     inp = est._inputs(rec)
     np.testing.assert_allclose(inp["dt"][1:], np.diff(t))
     assert np.flatnonzero(inp["gaps"]).tolist() == [600]
-    assert inp["qv_add"][600] == pytest.approx((est.gap_accel_sigma * (t[600] - t[599])) ** 2)
+    assert inp["qv_add"][600] == 0.0  # both ends in stance: the foot stood, nothing to inflate
     est.estimate(rec)
-    assert est.gaps_[0] == 1 and any("gap" in note for note in est.notes())
+    assert est.gaps_[0] == 1 and est.moving_gaps_ == 0 and any("1 timestamp gap" in n for n in est.notes())
+    from footnav.detectors.labels import GivenStance
+
+    flags = np.ones(s.n_samples, bool)
+    flags[590:610] = False  # the same gap inside a swing is bridged with inflated covariance
+    inp = ZuptEKF(detector=GivenStance.of(flags))._inputs(rec)
+    assert np.flatnonzero(inp["qv_add"]).tolist() == [600] == np.flatnonzero(inp["qa_add"]).tolist()
+    assert inp["qv_add"][600] == pytest.approx((est.gap_accel_sigma * (t[600] - t[599])) ** 2)
+    assert inp["qa_add"][600] == pytest.approx((est.gap_rate_sigma * (t[600] - t[599])) ** 2)

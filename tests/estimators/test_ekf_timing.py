@@ -1,0 +1,160 @@
+"""The EKF's timing, gate and trust-limit treatment on simulated error-free walks
+(known answers) and against the filterpy reference backend."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from footnav.data.model import intervals
+from footnav.data.simulate import Gait, simulate
+from footnav.data.simulate.sensors import SampleTiming
+from footnav.detectors import make_detector
+from footnav.detectors.labels import GivenStance
+from footnav.estimators.ekf import ZuptEKF, ZuptEKFRTS
+from footnav.estimators.ekf_kernel import shape_noise, transition
+from footnav.estimators.ekf_reference import transition as ref_transition
+from footnav.eval.metrics import horizontal_errors
+from footnav.rotations import euler_to_quat, quat_to_matrix
+
+#: a gentle walk (0.8 Hz, ±15° pitch, no heel-strike ringing): its IMU signals are
+#: smooth at 60 Hz, so what remains is the integration's own error
+GENTLE = Gait(heel_strike_peak_g=0.0, step_frequency_hz=0.8, toe_off_pitch_deg=-15.0,
+              heel_strike_pitch_deg=8.0, stride_length_m=1.0)
+#: 60, 150 and 400 Hz in clusters switching every 5 s on average, 0.5 ms jitter
+WIDE = SampleTiming(rates_hz=(60.0, 150.0, 400.0), dwell_s=5.0, drop_rates_hz=(), drops_per_min=0.0, jitter_s=5e-4)
+
+
+def _walk(timing, rate_hz=100.0, gait=GENTLE):
+    return simulate("track", ideal=True, timing=timing, rate_hz=rate_hz, seed=1, gait=gait)
+
+
+def _drop_in_stance(rec, seconds=(0.12, 0.2)):
+    """Remove samples inside two long true stances (gaps longer than the EKF's
+    limit, where the foot is still so the bridged interval is exactly known)."""
+    zv = rec.truth.zero_velocity["truth"]
+    t = rec.primary.t
+    keep = np.ones(len(t), bool)
+    # walking stances (not the rest at either end) long enough to hold the gap
+    long = [a for a, b in intervals(zv)[1:-1] if t[b - 1] - t[a] > max(seconds) + 0.2]
+    assert len(long) >= 2, "the simulated walk has no stance long enough for a gap"
+    for a, dur in zip((long[len(long) // 3], long[2 * len(long) // 3]), seconds):
+        keep &= ~((t > t[a] + 0.1) & (t < t[a] + 0.1 + dur))
+    s = rec.primary
+    stream = dataclasses.replace(s, t=s.t[keep], gyro=s.gyro[keep], accel=s.accel[keep],
+                                 mag=None if s.mag is None else s.mag[keep])
+    truth = dataclasses.replace(rec.truth, position=rec.truth.position[keep], position_t=rec.truth.position_t[keep],
+                                zero_velocity={"truth": zv[keep]}, step_events=None)
+    return dataclasses.replace(rec, streams=(stream,), truth=truth)
+
+
+def test_irregular_stamps_error_free_walk():
+    rec = _drop_in_stance(_walk(WIDE))
+    dt = np.diff(rec.primary.t)
+    rate = 1 / dt
+    assert dt.max() > 0.2 and rate.max() > 400 and np.any(np.abs(rate - 60) < 3)  # gaps, 60-400 Hz, jitter
+    est = ZuptEKF(detector=make_detector("labels", label="truth"))
+    traj = est.estimate(rec)
+    err = horizontal_errors(traj.position, rec.truth.position)
+    per_100m = 100 / rec.truth.path_length_m
+    assert est.gaps_[0] == 2 and any("2 timestamp gap" in n for n in est.notes())
+    # horizontal error after yaw + translation alignment: RMS within 1 cm per 100 m
+    # (issue 15), the worst sample within 1.5 cm per 100 m (measured 1.03 cm)
+    assert np.sqrt(np.mean(err**2)) * per_100m < 0.01, np.sqrt(np.mean(err**2)) * per_100m
+    assert err.max() * per_100m < 0.015, err.max() * per_100m
+    # the nominal-rate assumption this replaces is metres off on the same data
+    old = ZuptEKF(detector=make_detector("labels", label="truth"), timing="median", integration="hold")
+    assert horizontal_errors(old.estimate(rec).position, rec.truth.position).max() > 50 * err.max()
+
+
+def test_trapezoid_is_second_order_where_holding_is_first():
+    errs = {}
+    for rate in (100.0, 400.0):
+        rec = _walk(None, rate)
+        for integ in ("trapezoid", "hold"):
+            traj = ZuptEKF(detector=make_detector("labels", label="truth"), integration=integ).estimate(rec)
+            errs[integ, rate] = horizontal_errors(traj.position, rec.truth.position).max()
+    assert errs["trapezoid", 100.0] / errs["trapezoid", 400.0] > 10  # ~16 for second order
+    assert errs["hold", 100.0] / errs["hold", 400.0] < 8
+    assert errs["trapezoid", 400.0] < errs["hold", 400.0] / 5
+
+
+def _with_false_stances(zv):
+    """``zv`` plus a 4-sample stance flag in the middle of every other swing."""
+    d = np.diff(zv.astype(int))
+    ends = np.flatnonzero(d == -1) + 1
+    starts = np.flatnonzero(d == 1) + 1
+    starts = starts[starts > ends[0]]
+    false = np.zeros_like(zv)
+    for a, b in list(zip(ends, starts))[::2]:
+        false[(a + b) // 2:(a + b) // 2 + 4] = True
+    return false
+
+
+def test_gate_rejects_stance_flags_on_a_moving_foot():
+    rec = _walk(None, 100.0, Gait())
+    zv = rec.truth.zero_velocity["truth"].copy()
+    t = rec.primary.t
+    false = _with_false_stances(zv)
+    flags = zv | false
+    errs, rejected = {}, {}
+    for gate in (0.0, 16.3):
+        est = ZuptEKF(detector=GivenStance.of(flags), zupt_gate=gate)
+        traj = est.estimate(rec)
+        errs[gate] = horizontal_errors(traj.position, rec.truth.position).max()
+        rejected[gate] = traj.extras["zupt_status"] == 2
+    assert not rejected[0.0].any()
+    assert rejected[16.3][false].mean() > 0.9  # the false stances go
+    assert rejected[16.3][zv].mean() < 0.02  # the true ones stay
+    assert errs[16.3] < 0.2 * errs[0.0], errs
+    assert t[-1] > 60
+
+
+def test_gate_keeps_part_of_every_long_stance_and_stance_after_long_swing():
+    est = ZuptEKF(zupt_gate=16.3, gate_max_rejected=0.1, gate_stance_fraction=0.5, gate_protect=0.1)
+    zv = np.zeros(200, bool)
+    zv[10:14] = True  # 4 samples: short, may go whole
+    zv[50:60] = True  # 10 samples (0.1 s): at most half
+    zv[100:180] = True  # 80 samples: at most 0.1 s = 10
+    allow = est._gate_allow(zv, 0.01)
+    assert allow[10] == 4 and allow[50] == 5 and allow[100] == 10 and allow[0] == 0
+    swing = est._keep_after(zv, np.full(200, 0.01))
+    # swings of 35 and 39 samples, each spanning (n - 1) intervals of 0.01 s
+    assert swing == pytest.approx(1.3 * 0.35, abs=1e-9)  # swings 0.35, 0.39, 0.19 s; 0.09 s is below gate_protect
+
+
+def test_trust_limit_inflates_the_rotation_noise_of_that_body_axis():
+    R = quat_to_matrix(euler_to_quat(0.3, -0.2, 1.1))
+    noise = np.array([1e-3, 4e-7, 0.0, 0.0])
+    gscale = np.array([1.0, 2500.0, 1.0])
+    _, Q = transition(R, np.array([0.0, 0.0, -9.8]), 0.005, noise)
+    shape_noise(Q, R, 0.005, noise, gscale, 0.01, 0.02)
+    expect = noise[1] * 0.005 * R @ np.diag(gscale) @ R.T + 0.02 * np.eye(3)
+    np.testing.assert_allclose(Q[6:9, 6:9], expect, rtol=1e-12)
+    np.testing.assert_allclose(Q[3:6, 3:6], (noise[0] * 0.005 + 0.01) * np.eye(3), rtol=1e-12)
+    _, Qr = ref_transition(R, np.array([0.0, 0.0, -9.8]), 0.005, noise, gscale, 0.01, 0.02)
+    np.testing.assert_allclose(Q, Qr, rtol=1e-12, atol=1e-18)
+    # body-frame check: the inflated direction is the body y axis
+    Qb = R.T @ (Q[6:9, 6:9] - 0.02 * np.eye(3)) @ R
+    assert Qb[1, 1] == pytest.approx(2500 * Qb[0, 0])
+
+
+def test_defaults_backends_agree_with_gate_limit_and_gap():
+    rec = _drop_in_stance(_walk(SampleTiming(), 100.0, Gait()))
+    s = rec.primary
+    n = min(s.n_samples, 3000)
+    s = dataclasses.replace(s, t=s.t[:n], gyro=s.gyro[:n], accel=s.accel[:n], mag=None)
+    zv = rec.truth.zero_velocity["truth"][:n]
+    flags = zv | _with_false_stances(zv)
+    rec = dataclasses.replace(rec, streams=(s,), truth=None)
+    for cls in (ZuptEKF, ZuptEKFRTS):
+        est = cls(detector=GivenStance.of(flags), zupt_gate=16.3, gyro_trust_limit=2.0)
+        a = est.estimate(rec)
+        assert (a.extras["zupt_status"] == 2).any() and est.beyond_limit_ > 0
+        b = est.clone().set_params(backend="filterpy").estimate(rec)
+        np.testing.assert_allclose(a.position, b.position, atol=1e-8)
+        np.testing.assert_allclose(a.position_cov, b.position_cov, atol=1e-12)
+        np.testing.assert_array_equal(a.extras["zupt_status"], b.extras["zupt_status"])
+
