@@ -123,6 +123,41 @@ def build() -> dict:
     gm = "," + gm[1:]
     gm += "".join(f"{k},0,0,9.81,0,0,0\n" for k in range(50))
     add("gaitmap_missing_right_foot.csv", gm, args=["--format", "gaitmap-csv"], expect="right_sensor")
+    # issue 18: implausible timing/units, a field blamed on its own column, corrupt native files
+    si = rows.copy()
+    si[:, 1:4] *= 9.80665  # m/s², so only the defect under test is wrong
+    gen_si = lambda r: "t,ax,ay,az,gx,gy,gz\n" + "\n".join(",".join(f"{v:.6g}" for v in x[:7]) for x in r) + "\n"  # noqa: E731
+    ms = si.copy()
+    ms[:, 0] *= 1000.0
+    add("generic_time_in_ms.csv", gen_si(ms), expect="milliseconds read as seconds")
+    dead = si.copy()
+    dead[:, 4:7] = 0.0
+    add("generic_dead_gyro.csv", gen_si(dead), expect="the gyro reads exactly 0 on every axis")
+    degs = si.copy()
+    degs[:, 4:7] = np.degrees(degs[:, 4:7] + [0.02, -0.01, 0.015])  # a gyro at rest, in deg/s
+    add("generic_degs_at_rest.csv", gen_si(degs), expect="this looks like deg/s, not rad/s")
+    lines = gen_si(si).split("\n")
+    lines[42] = lines[42].rsplit(",", 1)[0] + ",12x"
+    add("generic_bad_last_column.csv", "\n".join(lines), expect="line 43, column 'gz': not a number: '12x'")
+
+    def streams_dataset(p):
+        with h5py.File(p, "w") as f:
+            f.attrs["format"] = "footnav-recording"
+            f.attrs["version"] = 1
+            f.create_dataset("streams", data=np.zeros(3))
+
+    add("native_streams_dataset.h5", streams_dataset, expect="/streams is not a group")
+
+    def bad_attribute(p):
+        with h5py.File(p, "w") as f:
+            f.attrs["format"] = "footnav-recording"
+            f.attrs["version"] = 1
+            g = f.create_group("streams/imu0")
+            for key, val in (("t", si[:, 0]), ("accel", si[:, 1:4]), ("gyro", si[:, 4:7])):
+                g.create_dataset(key, data=val)
+            g.attrs["mounting"] = "sideways"
+
+    add("native_bad_attribute.h5", bad_attribute, expect="attribute 'mounting' of stream 'imu0' is not numeric")
     (HERE / "MANIFEST.json").write_text(json.dumps(manifest, indent=1) + "\n", encoding="utf-8")
     return manifest
 
