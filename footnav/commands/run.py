@@ -41,7 +41,8 @@ def _warn_gaps(rec) -> None:
         worst = max(gaps, key=lambda g: g.dt)
         print(f"footnav: warning: {rec.source.path or rec.name}: {len(gaps)} timestamp gap(s) longer than "
               f"{LONG_GAP_S:g} s, longest {worst.dt:.3g} s before sample {worst.sample} (t={worst.t:.3f} s); "
-              "the motion in a gap is unknown (the estimator's notes say how it bridged them)", file=sys.stderr)
+              "the motion in a gap is unknown: trust the trajectory across one only where the estimator notes "
+              "that it bridged it", file=sys.stderr)
 
 
 def run(args) -> int:

@@ -180,9 +180,11 @@ def timing_warnings(stream: ImuStream) -> list[str]:
     gaps = rep["gaps"]
     if gaps:
         worst = max(gaps, key=lambda g: g["dt"])
+        hint = ("resample_uniform() can regrid" if worst["dt"] <= LONG_GAP_S else
+                f"the motion in gaps over {LONG_GAP_S:g} s is unknown: estimators must bridge them, not integrate")
         out.append(
             f"stream {stream.name!r}: {len(gaps)} timestamp gap(s), longest {worst['dt']:.3f} s "
-            f"before sample {worst['sample']} (t={worst['t']:.3f} s); resample_uniform() can regrid"
+            f"before sample {worst['sample']} (t={worst['t']:.3f} s); {hint}"
         )
     if len(dt):
         slow = (dt > 1.2 * period) & (dt <= 1.75 * period)
