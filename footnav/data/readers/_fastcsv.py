@@ -31,6 +31,74 @@ _POW10 = np.array([float(f"1e{k}") for k in range(309)])  # correctly rounded po
 _OK, _BAD_CHAR, _FEW_COLS, _MANY_COLS, _EMPTY_FIELD = 0, 1, 2, 3, 4
 
 
+@numba.njit(cache=True, nogil=True)
+def scan_number(buf, pos, n, pow10):
+    """(value, new_pos, ok) of the decimal number at ``pos`` of ``buf`` (uint8,
+    ``n`` bytes): ``[+-]digits[.digits][(e|E)[+-]digits]`` as a mantissa of its
+    first 18 significant digits times a power of ten (``pow10`` = :data:`_POW10`). The scanner for readers whose lines are not plain delimited
+    rows (YEI logs); :func:`parse_numeric` inlines the same steps in its kernels."""
+    neg = False
+    if pos < n and (buf[pos] == 45 or buf[pos] == 43):
+        neg = buf[pos] == 45
+        pos += 1
+    mant = np.int64(0)
+    ndig = 0
+    digits = 0
+    exp10 = 0
+    while pos < n and 48 <= buf[pos] <= 57:
+        digits += 1
+        if ndig < 18:
+            mant = mant * 10 + (buf[pos] - 48)
+            if mant != 0:
+                ndig += 1
+        else:
+            exp10 += 1
+        pos += 1
+    if pos < n and buf[pos] == 46:
+        pos += 1
+        while pos < n and 48 <= buf[pos] <= 57:
+            digits += 1
+            if ndig < 18:
+                mant = mant * 10 + (buf[pos] - 48)
+                if mant != 0:
+                    ndig += 1
+                exp10 -= 1
+            pos += 1
+    if digits == 0:
+        return 0.0, pos, False
+    if pos < n and (buf[pos] == 101 or buf[pos] == 69):
+        pos += 1
+        eneg = False
+        if pos < n and (buf[pos] == 45 or buf[pos] == 43):
+            eneg = buf[pos] == 45
+            pos += 1
+        e = 0
+        ed = 0
+        while pos < n and 48 <= buf[pos] <= 57:
+            if e < 10000:
+                e = e * 10 + (buf[pos] - 48)
+            ed += 1
+            pos += 1
+        if ed == 0:
+            return 0.0, pos, False
+        exp10 += -e if eneg else e
+    while mant != 0 and mant % 10 == 0 and exp10 < 0:
+        mant //= 10
+        exp10 += 1
+    v = float(mant)
+    k = exp10
+    while k < -308:
+        v /= 1e308
+        k += 308
+    if k > 308:
+        v = np.inf if mant != 0 else 0.0
+    elif k < 0:
+        v /= pow10[-k]
+    elif k > 0:
+        v *= pow10[k]
+    return (-v if neg else v), pos, True
+
+
 @numba.njit(cache=True, nogil=True, boundscheck=False)
 def _parse_kernel(buf, pos, ncols, delim, alt_delim, out, pow10):
     """Parse rows from ``buf[pos:]`` into ``out`` (flat, row-major).

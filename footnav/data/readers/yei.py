@@ -36,7 +36,7 @@ import numpy as np
 from footnav.data.model import ImuStream, Recording, SourceInfo
 from footnav.data.readers import Reader, register
 from footnav.data.readers._common import G0, finish
-from footnav.data.readers._fastcsv import _POW10, count_newlines, head
+from footnav.data.readers._fastcsv import _POW10, count_newlines, head, scan_number
 from footnav.errors import DataError
 
 FORMAT = "yei-3space-txt"
@@ -59,71 +59,6 @@ def _int_field(buf, pos, n, width):
             return -1
         v = v * 10 + (c - 48)
     return v
-
-
-@numba.njit(cache=True, nogil=True)
-def _number(buf, pos, n, pow10):
-    """(value, new_pos, ok) of the decimal number at ``pos``."""
-    neg = False
-    if pos < n and (buf[pos] == 45 or buf[pos] == 43):
-        neg = buf[pos] == 45
-        pos += 1
-    mant = np.int64(0)
-    ndig = 0
-    digits = 0
-    exp10 = 0
-    while pos < n and 48 <= buf[pos] <= 57:
-        digits += 1
-        if ndig < 18:
-            mant = mant * 10 + (buf[pos] - 48)
-            if mant != 0:
-                ndig += 1
-        else:
-            exp10 += 1
-        pos += 1
-    if pos < n and buf[pos] == 46:
-        pos += 1
-        while pos < n and 48 <= buf[pos] <= 57:
-            digits += 1
-            if ndig < 18:
-                mant = mant * 10 + (buf[pos] - 48)
-                if mant != 0:
-                    ndig += 1
-                exp10 -= 1
-            pos += 1
-    if digits == 0:
-        return 0.0, pos, False
-    if pos < n and (buf[pos] == 101 or buf[pos] == 69):
-        pos += 1
-        eneg = False
-        if pos < n and (buf[pos] == 45 or buf[pos] == 43):
-            eneg = buf[pos] == 45
-            pos += 1
-        e = 0
-        ed = 0
-        while pos < n and 48 <= buf[pos] <= 57:
-            if e < 10000:
-                e = e * 10 + (buf[pos] - 48)
-            ed += 1
-            pos += 1
-        if ed == 0:
-            return 0.0, pos, False
-        exp10 += -e if eneg else e
-    while mant != 0 and mant % 10 == 0 and exp10 < 0:
-        mant //= 10
-        exp10 += 1
-    v = float(mant)
-    k = exp10
-    while k < -308:
-        v /= 1e308
-        k += 308
-    if k > 308:
-        v = np.inf if mant != 0 else 0.0
-    elif k < 0:
-        v /= pow10[-k]
-    elif k > 0:
-        v *= pow10[k]
-    return (-v if neg else v), pos, True
 
 
 @numba.njit(cache=True, nogil=True)
@@ -153,7 +88,7 @@ def _parse_chunk(buf, datekey, tod, values, pow10):
             return row, _BAD_STAMP, line, 0
         if pos + 14 >= n or buf[pos + 2] not in (47, 45, 46) or buf[pos + 11] != 58 or buf[pos + 14] != 58:
             return row, _BAD_STAMP, line, 0
-        sec, p2, ok = _number(buf, pos + 15, n, pow10)
+        sec, p2, ok = scan_number(buf, pos + 15, n, pow10)
         if not ok or sec < 0 or sec >= 61:
             return row, _BAD_STAMP, line, 0
         datekey[row] = y * 10000 + m * 100 + d
@@ -173,7 +108,7 @@ def _parse_chunk(buf, datekey, tod, values, pow10):
                 return row, _EMPTY, line, k
             if k >= values.shape[1]:
                 return row, _MANY, line, k
-            v, pos, ok = _number(buf, pos, n, pow10)
+            v, pos, ok = scan_number(buf, pos, n, pow10)
             if not ok or (pos < n and buf[pos] not in (44, 32, 9, 13, 10)):
                 return row, _BAD_NUMBER, line, k
             values[row, k] = v
