@@ -113,7 +113,9 @@ class RunSpec:
     keys; values may still be command-line text, parsed strictly against the
     estimator's parameters), ``detector`` / ``threshold`` (a registered detector
     name and its threshold in the detector's unit), ``fusion`` (strategy for a
-    multi-IMU recording) and ``constraints`` (None: no after-the-fact knowledge)."""
+    multi-IMU recording), ``constraints`` (None: no after-the-fact knowledge) and
+    ``label`` (the run's name when not the estimator's, e.g. the ablation variant
+    ``graph[-rejection]``)."""
 
     estimator: str | Estimator
     preset: str | None = None
@@ -122,9 +124,12 @@ class RunSpec:
     threshold: float | None = None
     fusion: str | None = None
     constraints: Any = None
+    label: str | None = None
 
     @property
     def name(self) -> str:
+        if self.label:
+            return self.label
         if isinstance(self.estimator, Estimator):
             return self.estimator.name or type(self.estimator).__name__
         return self.estimator
