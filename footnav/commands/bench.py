@@ -12,7 +12,9 @@ finished only for the same recording content, reader options, settings and footn
 version. Settings use the run-spec syntax of every command
 (:mod:`footnav.pipeline`): ``--set EST:KEY=VALUE`` for one estimator, ``--set
 KEY=VALUE`` for every estimator that has ``KEY``, ``--preset``, ``--detector``,
-``--threshold``, ``--fusion``. Exit status 1 (with how many) when any task failed.
+``--threshold``, ``--fusion``. ``--ablation`` also runs every estimator with each
+robustness step switched off in turn (:mod:`footnav.eval.ablation`); summary.md then
+ends with the ablation table (its main table keeps the defaults only). Exit status 1 (with how many) when any task failed.
 """
 
 from __future__ import annotations
@@ -32,6 +34,9 @@ def register(sub) -> None:
     p.add_argument("--workers", type=int, default=2, help="local Dask worker processes (default 2)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="use an existing Dask scheduler instead")
     add_spec_args(p, multi=True)
+    p.add_argument("--ablation", action="store_true",
+                   help="also run each estimator with each robustness step switched off (one at a time); "
+                        "summary.md gets the ablation table")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--force", action="store_true", help="rerun finished tasks; use a non-bench folder")
     p.set_defaults(func=run)
@@ -50,12 +55,18 @@ def run(args) -> int:
     specs = specs_from_args(args, names)
     check_out_dir(args.out, args.force)
     paths, notes = find_recordings(args.dir, args.pattern, args.format)
+    ablation = None
+    if args.ablation:
+        from footnav.eval.ablation import plan_ablation
+
+        ablation = plan_ablation(specs)
+        specs = specs + [v.spec for v in ablation.ablated]
     tasks, more = plan_tasks(paths, specs, fmt=args.format)
     notes += more
     if not tasks:
         raise ConfigError("no estimator of --estimators is available: " + "; ".join(more))
     report = run_bench(tasks, args.out, workers=args.workers, scheduler=args.scheduler, notes=notes,
-                       progress=not args.no_progress, force=args.force)
+                       progress=not args.no_progress, force=args.force, ablation=ablation)
     failed = sum(r["status"] != "ok" for r in report.records)
     print(f"{len(report.records)} tasks ({len(paths)} recordings × {len({t.estimator for t in tasks})} estimators): "
           f"{report.ran} run, {report.reused} reused, {failed} failed")

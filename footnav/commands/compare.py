@@ -11,7 +11,10 @@ with footnav. ``DIR`` defaults to ``./footnav-out``; existing outputs are kept
 unless ``--force``. Settings use the run-spec syntax of every command
 (:mod:`footnav.pipeline`): ``--set EST:KEY=VALUE`` for one estimator, ``--set
 KEY=VALUE`` for every estimator that has ``KEY``, ``--preset``, ``--detector``,
-``--threshold``, ``--fusion``. Estimators missing from this build are skipped with
+``--threshold``, ``--fusion``. ``--ablation`` adds the
+ablation table (:mod:`footnav.eval.ablation`: every estimator compared, the graph
+and the EKF-RTS by default, with each robustness step switched off in turn; steps
+it lacks shown "n/a"). Estimators missing from this build are skipped with
 a note; an estimator that fails on a recording is reported and the exit status is 1.
 """
 
@@ -37,6 +40,9 @@ def register(sub) -> None:
     add_spec_args(p, multi=True)
     p.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default: ./{DEFAULT_OUT})")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.add_argument("--ablation", action="store_true",
+                   help="also run each estimator with each robustness step of its stance pipeline switched off "
+                        "(one at a time) and add the ablation table to metrics.json and the report")
     p.add_argument("--gait-window", default=None, metavar="START:END",
                    help="seconds from each recording's start shown in the gait-phase figure "
                         "(default: the whole recording)")
@@ -98,6 +104,10 @@ def run(args) -> int:
         print(line, file=sys.stderr, flush=True)
 
     comp = compare(recordings, specs, progress=progress)
+    if args.ablation:
+        from footnav.eval.ablation import ablate_comparison, plan_ablation
+
+        comp.ablation = ablate_comparison(comp, plan_ablation(specs), progress=progress)
     for note in comp.notes:
         print(f"footnav: note: {note}", file=sys.stderr)
     for r in comp.runs:

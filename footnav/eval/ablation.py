@@ -62,6 +62,9 @@ STEPS: tuple[Step, ...] = (
 
 #: errors an ablation table reports (those a group has values of)
 ABLATION_METRICS = ("ate_m", "pyshoe_m", "footprint_rmse_m")
+#: the errors reported per kind of truth (:func:`footnav.eval.metrics.evaluate`'s
+#: ``truth_kind``): trajectory and footprint errors are never mixed
+TRUTH_METRICS = {"trajectory": ("ate_m", "pyshoe_m"), "footprints": ("footprint_rmse_m",)}
 
 ON, OFF_BY_DEFAULT, NA = "on", "off by default", "n/a"
 
@@ -141,9 +144,14 @@ def plan_ablation(specs: Sequence[RunSpec]) -> AblationPlan:
     with each step it runs switched off, one at a time. The variant specs carry the
     setting in ``settings`` and a ``label`` naming them; everything else (preset,
     detector, fusion, the user's own settings) is the default's."""
+    from footnav.errors import EstimatorUnavailable
+
     plan = AblationPlan()
     for spec in specs:
-        params = spec.build().get_params(deep=True)
+        try:
+            params = spec.build().get_params(deep=True)
+        except EstimatorUnavailable:  # the comparison notes it already
+            continue
         found = step_switches(params)
         status = {}
         plan.variants.append(Variant(spec.name, spec.name, None, None, spec))
@@ -213,5 +221,38 @@ def ablation_markdown(rows: Sequence[Mapping[str, Any]], plan: AblationPlan) -> 
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["ABLATION_METRICS", "AblationPlan", "NA", "OFF_BY_DEFAULT", "ON", "STEPS", "Step", "Variant",
+def _scored(metrics: Mapping[str, Any]) -> dict[str, Any]:
+    """The errors of :data:`TRUTH_METRICS` for the run's kind of truth."""
+    return {m: metrics.get(m) for m in TRUTH_METRICS.get(metrics.get("truth_kind"), ())}
+
+
+def ablate_comparison(comp, plan: AblationPlan, progress=None) -> dict[str, Any]:
+    """Run ``plan``'s ablated variants on the recordings of ``comp`` (a
+    :class:`~footnav.eval.compare.Comparison` that holds the defaults' runs, so
+    those are not run twice; no warm-up, runtimes are not part of an ablation) and
+    return the JSON-friendly ablation: ``plan``, ``rows`` (:func:`ablation_table`,
+    grouped by kind of truth), ``markdown`` and ``notes`` (failed variant runs)."""
+    from footnav.eval.compare import compare
+
+    runs = list(comp.runs)
+    if plan.ablated:
+        runs += compare(list(comp.recordings.values()), [v.spec for v in plan.ablated], progress=progress,
+                        warmup=False).runs
+    names = {v.name for v in plan.variants}
+    entries = [(r.metrics.get("truth_kind"), r.recording, r.estimator, _scored(r.metrics))
+               for r in runs if r.status == "ok" and r.estimator in names and r.metrics.get("truth_kind")]
+    notes = [r.note for r in runs if r.status != "ok" and r.estimator in names and r.note]
+    rows = ablation_table(entries, plan)
+    return {**plan.to_dict(), "rows": rows, "markdown": ablation_markdown(rows, plan), "notes": notes}
+
+
+def bench_ablation_markdown(records: Sequence[Mapping[str, Any]], plan: AblationPlan) -> str:
+    """The ablation table of bench task records (grouped by dataset)."""
+    names = {v.name for v in plan.variants}
+    entries = [(r["dataset"], r["recording"], r["estimator"], _scored(r.get("metrics") or {}))
+               for r in records if r.get("status") == "ok" and r["estimator"] in names]
+    return ablation_markdown(ablation_table(entries, plan), plan)
+
+
+__all__ = ["TRUTH_METRICS", "ablate_comparison", "bench_ablation_markdown", "ABLATION_METRICS", "AblationPlan", "NA", "OFF_BY_DEFAULT", "ON", "STEPS", "Step", "Variant",
            "ablation_markdown", "ablation_table", "flat_params", "plan_ablation", "step_switches"]

@@ -466,12 +466,15 @@ def prepare_out_dir(out: str | Path, force: bool = False) -> Path:
 
 
 def run_bench(tasks: list[BenchTask], out: str | Path, workers: int = 2, scheduler: str | None = None,
-              notes: Iterable[str] = (), progress: bool = True, force: bool = False) -> BenchReport:
+              notes: Iterable[str] = (), progress: bool = True, force: bool = False,
+              ablation: Any = None) -> BenchReport:
     """Run the unfinished ``tasks`` on Dask and write results.csv and summary.md.
 
     ``force`` reruns finished tasks too. Outputs go to ``out`` (see
     :func:`prepare_out_dir`); results.csv/summary.md are an index of the task files
-    and are rewritten by every run into the same bench folder.
+    and are rewritten by every run into the same bench folder. ``ablation``: an
+    :class:`~footnav.eval.ablation.AblationPlan` whose variants are among the tasks;
+    summary.md's tables then keep the defaults and end with the ablation table.
     """
     from tqdm import tqdm
 
@@ -512,7 +515,14 @@ def run_bench(tasks: list[BenchTask], out: str | Path, workers: int = 2, schedul
     with atomic_output(outputs[0], force=True) as fh:
         fh.write(results_csv_text(records))
     with atomic_output(outputs[1], force=True) as fh:
-        fh.write(summary_markdown(records, notes))
+        if ablation is None:
+            fh.write(summary_markdown(records, notes))
+        else:
+            from footnav.eval.ablation import bench_ablation_markdown
+
+            ablated = {v.name for v in ablation.ablated}
+            fh.write(summary_markdown([r for r in records if r["estimator"] not in ablated], notes)
+                     + "\n## Ablation\n\n" + bench_ablation_markdown(records, ablation))
     return BenchReport(records=records, ran=len(todo), reused=reused, notes=notes, outputs=outputs)
 
 

@@ -93,6 +93,9 @@ class Comparison:
     #: estimator name → its warm-up (:func:`footnav.eval.timing.warm_up`, plus the
     #: ``recording`` it ran on); every ``runtime_s`` is measured after it
     warmup: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: the ablation of the robustness steps (``footnav compare --ablation``,
+    #: :func:`footnav.eval.ablation.ablate_comparison`), None when not asked for
+    ablation: dict[str, Any] | None = None
 
     def run(self, recording: str, estimator: str) -> Run | None:
         for r in self.runs:

@@ -105,6 +105,7 @@ def metrics_document(comp: Comparison) -> dict[str, Any]:
         "warmup": {e: dict(w) for e, w in comp.warmup.items()},
         "verdict": verdict(comp),
         "notes": comp.notes,
+        **({"ablation": comp.ablation} if comp.ablation is not None else {}),
     }
 
 
@@ -209,6 +210,23 @@ def _warmup_table(comp: Comparison) -> str:
             "same short run repeated warm.</p>")
 
 
+def _ablation_section(ab: dict[str, Any]) -> str:
+    """The ablation table (:mod:`footnav.eval.ablation`): per kind of truth, metric
+    and variant the median and the change against the default; then the steps."""
+    rows = "".join(
+        f"<tr><td>{html.escape(str(r['group']))}</td><td>{html.escape(r['metric'])}</td>"
+        f"<td>{html.escape(r['variant'])}</td><td>{_fmt(r['median'], '{:.4f}')}</td><td>{r['n']}</td>"
+        f"<td>{html.escape('default' if r['step'] is None else (r['change'] or '–'))}</td></tr>" for r in ab["rows"])
+    steps = "".join(f"<tr><td>{html.escape(e)}</td>" + "".join(f"<td>{html.escape(v)}</td>" for v in st.values())
+                    + "</tr>" for e, st in ab["steps"].items())
+    head = "".join(f"<th>{html.escape(k)}</th>" for k in next(iter(ab["steps"].values()), {}))
+    return ("<h2 id='ablation'>Ablation</h2><p class='note'>Each variant is the estimator's default with one "
+            "robustness step switched off.</p><table class='ablation'><tr><th>truth</th><th>metric</th>"
+            "<th>variant</th><th>median (m)</th><th>n</th><th>against the default</th></tr>" + rows + "</table>"
+            "<table class='ablation-steps'><tr><th>estimator</th>" + head + "</tr>" + steps + "</table>"
+            + "".join(f"<p class='fail'>{html.escape(n)}</p>" for n in ab.get("notes", [])))
+
+
 def _img(fig, kind: str, recording: str, caption: str) -> str:
     data = base64.b64encode(F.png_bytes(fig)).decode("ascii")
     fig.clear()
@@ -279,6 +297,8 @@ def report_html(comp: Comparison, gait_window: tuple[float, float] | None = None
                                                     or "none") + "; smoothers (whole recording): "
                  + html.escape(", ".join(e for e in names if comp.kinds.get(e) == "smoother") or "none") + ".</p>")
     parts.append(_warmup_table(comp))
+    if comp.ablation is not None:
+        parts.append(_ablation_section(comp.ablation))
     summary = F.summary_plot(comp)
     if summary is not None:
         parts.append(_img(summary, "summary", "all", "Primary error per recording and estimator, one panel "
