@@ -165,6 +165,8 @@ class RunSpec:
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly form (an estimator object becomes its name and parameters)."""
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        if self.label is None:  # only ablation variants and the like carry a label
+            del d["label"]
         if isinstance(self.estimator, Estimator):
             d["estimator"] = {"name": self.name, **self.estimator.get_params()}
         return d
