@@ -31,6 +31,7 @@ from footnav.data import load_recording
 from footnav.data.datasets import dataset_dir
 from footnav.detectors import make_detector
 from footnav.estimators import make_estimator
+from footnav.pipeline import RunSpec, run_one
 from footnav.eval.metrics import estimate_at_truth, footprint_rmse, pyshoe_error
 
 TARGETS = {"pyshoe-vicon": 0.055, "llio-own": 1.0}
@@ -66,7 +67,7 @@ def _errors(task) -> list[float]:
     out = []
     for cand in cands:
         try:
-            traj = estimator(name, cand).estimate(rec)
+            traj = run_one(RunSpec(estimator(name, cand)), rec).trajectory
         except Exception:  # a failed run (no stance found...) scores as infinitely bad
             out.append(float("inf"))
             continue
