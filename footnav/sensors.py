@@ -94,9 +94,8 @@ SENSOR_MODELS: Registry = Registry("sensor model", {
         accel_bias_rw=0.04e-3 * G0 / 30.0,
         gyro_bias_sigma=0.25 * DEG,
         accel_bias_sigma=3e-3 * G0,
-        # pyshoe-vicon's units pile up near -8.9 rad/s on y and top out at 9.2-9.8
-        # rad/s on every axis; beyond 9 rad/s a swing's heading goes wrong (see
-        # footnav.estimators.graph.gyro_limit for the measurement)
+        # the output piles up / tops out just above 9 rad/s, beyond which a swing's
+        # heading goes wrong (docs/results/graph-smoother.md, "Gyro trust limit")
         gyro_trust_limit=9.0,
     ),
     # YEI 3-Space (thesis Table 1): bias stability 4 °/h, ARW 0.45 °/√h; MMA8451Q

@@ -3,8 +3,7 @@
 One SHOE threshold cannot serve a walk and a crawl. The statistic of a stance is
 about the same in both (sensor noise, 1e4-1e6), but a swing's is not: ~1e10 in a
 walk or a run, ~1e8 in a crawl or a shuffle. A walking threshold (1e8) then calls
-most of a crawl a stance (on pyshoe-vicon's slow trials 75-96 % of the samples),
-and the pyshoe authors' optimal thresholds there are 5e5-7e6.
+most of a crawl a stance (docs/results/stance-pipeline.md).
 
 :class:`AdaptiveSHOE` measures the swing level as the ``percentile`` (90th) of
 log10 of the statistic and sets the threshold ``margin`` decades below it, but
@@ -16,11 +15,10 @@ walking threshold unchanged. :meth:`applied_threshold` gives the value used; an
 estimator that re-detects with raised thresholds at a run (the graph smoother's
 gap fill) leaves a lowered one alone.
 
-Defaults: ``margin`` 2.2 decades and ``snap`` 0.3, chosen on pyshoe-vicon by
-two-fold cross-validation over its 40 trials (both folds chose 2.2; held-out
-median pyshoe-style error 0.060 m against 0.067 m with the fixed threshold). Every
-llio-own walk keeps the walking threshold; margins of 2.6 and more lower it on
-brisk walks too and fail there.
+Defaults: ``margin`` 2.2 decades and ``snap`` 0.3, chosen by two-fold
+cross-validation over one dataset's trials, with the constraint that brisk walks
+keep the walking threshold (larger margins lower it there too); the figures, and
+that the choice is single-dataset, are in docs/results/stance-pipeline.md.
 """
 
 from __future__ import annotations

@@ -102,9 +102,9 @@ class SHOE(_WindowDetector):
     ----------
     threshold: γ, dimensionless (statistic is a likelihood ratio normalised by the
         noise variances). With the default σ values below, walking stances lie
-        around 1e4-1e6 and swings above 1e8; pyshoe-vicon's per-trial optima span
-        5e5-1e9 (median 3.9e7). Default 1e8 (the best single threshold on
-        those trials, see :data:`footnav.estimators.ekf.DEFAULT_SHOE_THRESHOLD`).
+        around 1e4-1e6 and swings above 1e8. Default 1e8: the best single
+        threshold over the per-trial optima of the pyshoe evaluation
+        (docs/results/stance-pipeline.md).
     window: W, samples (5 at 200 Hz = 25 ms).
     mode: ``"sliding"`` (centred window per sample) or ``"block"`` (pyshoe).
     accel_sigma: σ_a, accelerometer white noise per sample, m/s².

@@ -1,5 +1,5 @@
-"""Strapdown mechanisation in NED (numba), shared by the ZUPT EKF and the graph
-smoother's initialiser.
+"""Strapdown mechanisation in NED (numba) of the ZUPT EKF and its RTS smoother (the
+graph smoother has its own, GTSAM's convention: :mod:`footnav.estimators.graph.strapdown`).
 
 Model (flat, non-rotating Earth — adequate for walking over minutes to hours with
 MEMS gyros whose noise dwarfs Earth rate), sample ``k`` covering ``(t_{k-1}, t_k]``:

@@ -1,9 +1,8 @@
 """How sure a comparison over a set of recordings is: bootstrap intervals and the sign test.
 
 A median over tens of walks moves by several millimetres when one walk is swapped
-for another (``benchmarks/sensitivity_pyshoe.py``: on pyshoe-vicon's 40 trials the
-graph's 95 % interval is 0.038-0.057 m around a median of 0.043 m). So a
-comparison reports, beside its median:
+for another (``benchmarks/sensitivity_pyshoe.py``; the interval measured there is in
+docs/results/graph-smoother.md). So a comparison reports, beside its median:
 
 * :func:`bootstrap_interval`: the percentile interval of a statistic over
   recordings resampled with replacement (Efron's percentile bootstrap; paired

@@ -11,13 +11,13 @@ from footnav.errors import EstimationError
 from footnav.estimators.graph.builder import V
 
 #: relative error decrease at which Levenberg-Marquardt stops (the solution then
-#: moves by far less than its uncertainty; measured on pyshoe-vicon)
+#: moves by far less than its uncertainty)
 RELATIVE_ERROR_TOL = 1e-3
 
 #: initial Levenberg-Marquardt damping. GTSAM's 1e-5 is too small for a walk
 #: started from dead reckoning: the first iteration's trials at 1e-5 and 1e-4
-#: meet an indeterminate system and are thrown away (~0.2 s on a 5-minute 4-IMU
-#: walk); from 1e-3 the solution is the same (benchmarks/bench_graph.py).
+#: meet an indeterminate system and are thrown away; from 1e-3 the solution is
+#: the same and the waste is gone (benchmarks/bench_graph.py, docs/results/graph-smoother.md).
 LAMBDA_INITIAL = 1e-3
 
 #: 1-σ of the weak regulariser added to every variable before the marginals

@@ -17,13 +17,11 @@ than its peers, measured on stance data:
   raise the reference), ``scale_s = k_s²`` beyond :data:`SCALE_DEADBAND`, else 1.
   Squared: a noisier unit's deterministic errors (scale factor, misalignment,
   non-linearity) are correlated over a swing and do not average down like white
-  noise; with ``k_s`` alone the degraded unit of the simulated YEI array still
-  made the 4-unit result worse than the 3-unit one in the variant without
-  turn-on biases (seeds 0-3: 3.5 vs 2.9 m; squared 2.9 vs 2.9 m). Beyond
-  ``k_s`` > :data:`DROP_RATIO` (either sensor) the unit is in effect dropped
-  (:data:`DROPPED_SCALE`): it would add only its deterministic errors (20 seeds,
-  squared weights: 4-unit 3.98 m vs 3-unit 3.96 m). A unit as good as its peers
-  keeps the shared densities exactly; a single unit always does.
+  noise (with ``k_s`` alone a degraded unit still made a simulated array worse).
+  Beyond ``k_s`` > :data:`DROP_RATIO` (either sensor) the unit is in effect
+  dropped (:data:`DROPPED_SCALE`): it would add only its deterministic errors. A
+  unit as good as its peers keeps the shared densities exactly; a single unit
+  always does.
 
 The unit's white-noise densities and bias random walks are multiplied by its
 scale (gyro scale for the gyro terms, accelerometer scale for the accelerometer
@@ -37,12 +35,9 @@ updates. So in an M-unit array each unit's accelerometer white-noise density is 
 multiplied by ``M ** ARRAY_ACCEL_EXPONENT`` (1: the array's accelerometers
 together carry the information of one unit at √M × the single-unit density),
 M the effective number of units ``Σ 1/scale_a²`` (a unit down-weighted for its
-noise hardly counts).
-Measured on the simulated YEI 3-Space 2×2 array Monte Carlo (seeds 0-3,
-``benchmarks/montecarlo_arrays.py``, scale ``k_s``): mean end error at N = 2/3/4
-units 7.0/3.1/1.6 m with M, 7.1/6.0/5.7 m with √M (the fully-correlated count),
-7.4/6.6/6.4 m without; scaling the gyro densities the same way made it worse.
-A single unit is unaffected.
+noise hardly counts); chosen over √M and over no scaling on the simulated array
+Monte Carlo (``benchmarks/montecarlo_arrays.py``; figures in
+docs/results/graph-smoother.md). A single unit is unaffected.
 
 :func:`unit_models` also attaches each unit's turn-on bias estimate
 (:mod:`~footnav.estimators.graph.bias_init`) when asked.
