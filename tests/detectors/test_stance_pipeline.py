@@ -231,6 +231,15 @@ def test_run_is_detection_then_gap_fill_then_merging(walk):
     dt = float(np.median(np.diff(s.t)))
     merged = StancePipeline(detector=d, gap_fill=2.0, merge_swing=0.2, trust_limit=None).run(s)
     assert np.array_equal(merged.stance_, merge_short_swings(want, int(round(0.2 / dt))))
+    # swings are 0.6 s: a 0.7 s merge joins every stance into one, a 0.5 s merge none
+    d0 = _Busy(threshold=3e5)
+    d0._stat = np.where(flags, 1.0, 1e9)  # the walk without the missed stance
+    joined = StancePipeline(detector=d0, gap_fill=0.0, merge_swing=0.7, trust_limit=None).run(s)
+    inner = intervals(flags)
+    assert len(intervals(joined.stance_)) == 1 and joined.merged_ > 0 and "merging" in joined.notes_[-1]
+    assert np.array_equal(intervals(joined.stance_), [[inner[0, 0], inner[-1, 1]]])
+    kept = StancePipeline(detector=d0, gap_fill=0.0, merge_swing=0.5, trust_limit=None).run(s)
+    assert kept.merged_ == 0 and np.array_equal(kept.stance_, flags)
 
 
 def test_a_lowered_adaptive_threshold_skips_gap_fill(walk):
