@@ -113,7 +113,8 @@ class RunSpec:
     keys; values may still be command-line text, parsed strictly against the
     estimator's parameters), ``detector`` / ``threshold`` (a registered detector
     name and its threshold in the detector's unit), ``fusion`` (strategy for a
-    multi-IMU recording) and ``constraints`` (None: no after-the-fact knowledge)."""
+    multi-IMU recording) and ``constraints`` (a :class:`footnav.data.constraints.Constraints`;
+    None: no after-the-fact knowledge; an estimator without ``supports_constraints`` refuses them)."""
 
     estimator: str | Estimator
     preset: str | None = None
@@ -314,8 +315,12 @@ def run_one(spec: RunSpec, recording: Recording, default_fusion: str | None = DE
     silent NaN path); other errors propagate."""
     est = spec.build()
     rec, notes = prepare(recording, spec, est, default_fusion, label)
+    cons = spec.constraints
+    if cons is not None and not cons.empty and not est.supports_constraints:
+        raise ConfigError(f"estimator {est.name!r} takes no constraints (anchors, revisits, closed loop, laps); "
+                          "run it without them")
     t0 = time.perf_counter()
-    traj = est.estimate(rec)
+    traj = est.estimate(rec, constraints=cons) if cons is not None and not cons.empty else est.estimate(rec)
     elapsed = time.perf_counter() - t0
     if not traj.estimator:
         traj = dataclasses.replace(traj, estimator=spec.name)

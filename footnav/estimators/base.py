@@ -14,6 +14,9 @@ Class attributes:
 * ``supports_arrays``: True if the estimator uses every stream of a multi-IMU
   recording itself (the graph smoother's per-sensor bias chains); others need the
   array fused into one virtual IMU first (:mod:`footnav.arrays.fusion`).
+* ``supports_constraints``: True if :meth:`Estimator.estimate` takes
+  ``constraints=`` (:class:`footnav.data.constraints.Constraints`: anchors,
+  revisits, closed loop, laps known after the walk).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ class Estimator(Algorithm):
     name: ClassVar[str] = ""
     presets: ClassVar[Mapping[str, Mapping[str, Any]]] = {}
     supports_arrays: ClassVar[bool] = False
+    supports_constraints: ClassVar[bool] = False
 
     def estimate(self, recording: Recording) -> Trajectory:  # pragma: no cover - abstract
         raise NotImplementedError

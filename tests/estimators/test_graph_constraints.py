@@ -104,3 +104,52 @@ def test_snooping_flags_a_wrong_anchor_and_not_right_ones():
     P = gtsam.Marginals(g2, r2).marginalCovariance(X(6))[3:5, 3:5]
     nu = np.array([6.0, 3.0]) - r2.atPose3(X(6)).translation()[:2]
     assert T[3] == pytest.approx(nu @ np.linalg.solve(P + 0.05**2 * np.eye(2), nu), rel=1e-3)
+
+
+# ------------------------------------------------------------ on real walks
+def _llio(n):
+    from tests.conftest import require_dataset
+
+    d = require_dataset("llio-own")
+    from footnav.data import load_recording
+
+    return load_recording(d / f"SensorConnectData_{n}.csv")
+
+
+def _others_rmse(traj, rec, used):
+    from footnav.eval.metrics import stance_positions_at
+
+    e = stance_positions_at(traj, rec.truth.footprint_indices)[:, :2]
+    fp = rec.truth.footprints
+    return float(np.sqrt(np.mean(np.sum((e[~used] - fp[~used]) ** 2, axis=1))))
+
+
+def test_closed_loop_lowers_the_footprint_error_of_llio_exp15():
+    from footnav.estimators.graph import GraphSmoother
+    from footnav.eval.metrics import footprint_rmse
+
+    rec = _llio(15)
+    free = footprint_rmse(GraphSmoother(compute_covariance=False).estimate(rec), rec.truth)
+    est = GraphSmoother(compute_covariance=False)
+    closed = footprint_rmse(est.estimate(rec, constraints=Constraints(closed_loop=True)), rec.truth)
+    assert closed < 0.5 * free and closed < 0.45
+    assert est.constraints_ == {"anchors": 0, "revisits": 0, "closed_loop": True, "laps": 0}
+
+
+def test_anchors_put_llio_exp32_in_the_map_frame_and_a_wrong_one_is_rejected():
+    from footnav.data.constraints import anchors_from_footprints
+    from footnav.estimators.graph import GraphSmoother
+
+    rec = _llio(32)
+    anchors, used = anchors_from_footprints(rec, 10)
+    est = GraphSmoother(compute_covariance=False)
+    good = _others_rmse(est.estimate(rec, constraints=Constraints(anchors=anchors)), rec, used)
+    assert good < 0.25  # no alignment: the output is in the tile grid's frame
+    bad = list(anchors)
+    m = len(bad) // 2
+    bad[m] = Anchor(bad[m].t, bad[m].x + 5.0, bad[m].y, source="the wrong one")
+    est = GraphSmoother(compute_covariance=False)
+    worse = _others_rmse(est.estimate(rec, constraints=Constraints(anchors=tuple(bad))), rec, used)
+    assert abs(worse - good) < 0.1
+    assert [r[0] for r in est.rejected_constraints_] == ["the wrong one"]
+    assert any("rejected the wrong one" in n for n in est.notes())

@@ -286,3 +286,47 @@ def snap_note(snapped: Snapped) -> list[str]:
     if len(far) > 10:
         out.append(f"constraints: {len(far) - 10} more moved over {SNAP_WARN_S:g} s")
     return out
+
+
+def degrees_of_freedom(snapped: Snapped) -> np.ndarray:
+    """(n,) 2 for a horizontal anchor, 3 for a 3-D anchor or a revisit."""
+    return np.array([2 if np.isnan(a[1][2]) else 3 for a in snapped.anchors] + [3] * len(snapped.revisits))
+
+
+#: fewest active constraints for the outlier test: the variance factor it scales
+#: by is estimated from the constraints themselves, so it needs redundancy
+MIN_TESTABLE = 3
+
+
+def reject_outliers(problem, result, name: str, max_iterations: int, alpha: float):
+    """Data snooping with an estimated variance factor: solve, compute every
+    active constraint's statistic ``T`` (:func:`snooping_statistics`), scale it by
+    ``s0² = max(1, median(T / median χ²_dof))`` (the graph's position covariance
+    over long stretches is optimistic against real walks, so the test is relative
+    to how well the constraints agree with each other), drop the one most beyond
+    χ²_dof(1 − ``alpha``), solve again; repeat while one is beyond and at least
+    :data:`MIN_TESTABLE` remain. Returns ``(result, iterations, rejected)`` with
+    ``rejected`` a list of ``(label, T / s0², limit)``."""
+    from scipy.stats import chi2
+
+    from footnav.estimators.graph.solve import batch_marginals, solve_batch
+
+    cf = problem.constraints
+    sn = cf.snapped
+    dof = degrees_of_freedom(sn)
+    active = list(range(sn.n))
+    labs = labels(sn)
+    rejected, iterations = [], 0
+    while alpha > 0 and len(active) >= MIN_TESTABLE:
+        T = snooping_statistics(result, batch_marginals(problem.graph, result, name), sn, active)
+        s0 = max(1.0, float(np.nanmedian(T / chi2.median(dof))))
+        ratio = T / s0 / chi2.isf(alpha, dof)
+        j = int(np.nanargmax(ratio))
+        if not ratio[j] > 1:
+            break
+        problem.graph.remove(cf.factor_index[j])
+        active.remove(j)
+        rejected.append((labs[j], float(T[j] / s0), float(chi2.isf(alpha, dof[j]))))
+        result, its, _ = solve_batch(problem.graph, result, name, max_iterations)
+        iterations += its
+    return result, iterations, rejected

@@ -42,9 +42,11 @@ def report_keyframes(kfs) -> tuple[np.ndarray, np.ndarray]:
     return rep, rep_b
 
 
-def trajectory_from(problem: GraphProblem, result, marginals, name: str, estimator: str, settings: dict) -> Trajectory:
+def trajectory_from(problem: GraphProblem, result, marginals, name: str, estimator: str, settings: dict,
+                    relative: bool | None = None) -> Trajectory:
     """The :class:`~footnav.data.model.Trajectory` of a solved problem, on the
-    primary stream's own stamps."""
+    primary stream's own stamps. Positions start at the origin (``relative``;
+    default unless the problem is in a map frame given by anchors)."""
     kfs, streams = problem.keyframes, problem.streams
     K = kfs.n
     poses = gtsam.utilities.extractPose3(result)  # rows ordered by key: x0 … x(K-1)
@@ -64,7 +66,8 @@ def trajectory_from(problem: GraphProblem, result, marginals, name: str, estimat
     prim = streams[0]
     Rb, vb, pb = per_sample_states(problem.t, prim.gyro, prim.accel, kfs.index, R_nb, v_b, p_b, biases[0][:, 3:],
                                    biases[0][:, :3], problem.R_bs[0], problem.levers[0], problem.gravity)
-    pb = pb - pb[0].copy()
+    if (not problem.map_frame) if relative is None else relative:
+        pb = pb - pb[0].copy()
     extras: dict[str, np.ndarray] = {}
     rep, rep_b = report_keyframes(kfs)
     for si, s in enumerate(streams):

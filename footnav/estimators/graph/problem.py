@@ -29,6 +29,8 @@ import numpy as np
 
 from footnav.estimators.graph import builder
 from footnav.estimators.graph.builder import B, V, X, ImuNoise
+from footnav.estimators.graph.constraints import MapFit, Snapped, apply_fit, gauge_noise, map_fit
+from footnav.estimators.graph.constraints import add_factors as add_constraint_factors
 from footnav.estimators.graph.gyro_limit import loosen_beyond_limit
 from footnav.estimators.graph.heading import add_heading_factors, magnetic_headings, rotate_about_vertical
 from footnav.estimators.graph.initialise import initial_states
@@ -80,6 +82,8 @@ class GraphProblem:
     units: list[UnitModel] = field(default_factory=list)
     loosened_intervals: int = 0
     heading_factors: int = 0
+    constraints: "ConstraintFactors | None" = None
+    map_frame: bool = False
 
     @property
     def n_bias(self) -> int:
@@ -129,11 +133,30 @@ def _loosened_interval(axis_scale, i, *, noise, gravity, body_P_sensor, combined
                                 combined=combined)[0]
 
 
+@dataclass
+class ConstraintFactors:
+    """The constraints of a problem: ``snapped`` (:class:`~footnav.estimators.graph.constraints.Snapped`),
+    ``fit`` (how the initial path was put into the map frame) and ``factor_index``
+    (graph index of each constraint's factor, in ``snapped`` order)."""
+
+    snapped: Snapped
+    fit: MapFit
+    factor_index: list[int]
+
+
 def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuNoise, timing: dict,
-                  gyro_limit: float | None = None, gyro_limit_scale: float = 50.0) -> GraphProblem:
+                  gyro_limit: float | None = None, gyro_limit_scale: float = 50.0, snapped: Snapped | None = None,
+                  border=None) -> GraphProblem:
     """The factor graph of one walk. ``cfg`` carries the model settings (a
     :class:`~footnav.estimators.graph.GraphSmoother`); ``timing`` receives the
-    seconds spent in ``initialise``, ``preintegration`` and ``build``."""
+    seconds spent in ``initialise``, ``preintegration`` and ``build``.
+
+    ``snapped``: constraints tied to keyframes
+    (:mod:`~footnav.estimators.graph.constraints`): the initial path is fitted to
+    the anchors and the gauge frees what they fix. ``border``: a window's start
+    (:class:`~footnav.estimators.graph.windows.Border`): the initial path is moved
+    onto the previous window's solved state there, and priors from that state
+    replace the gauge and the first bias prior."""
     t0 = time.perf_counter()
     prim = streams[0]
     R_bs = [quat_to_matrix(s.mounting) for s in streams]
@@ -147,6 +170,12 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
         headings = magnetic_headings(prim, kfs, R_nb, cfg.declination, cfg.mag_sigma)
     if headings is not None:
         R_nb, p_b, v_b = rotate_about_vertical(headings[1], R_nb, p_b, v_b)
+    fit = MapFit()
+    if snapped is not None and snapped.anchors and border is None:
+        fit = map_fit(snapped, p_b)
+        R_nb, p_b, v_b = apply_fit(fit, R_nb, p_b, v_b)
+    if border is not None:
+        R_nb, p_b, v_b = border.move_onto(R_nb, p_b, v_b)
     timing["initialise"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -167,18 +196,30 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
         for b in range(n_bias):
             values.insert(B(si, b), gtsam.imuBias.ConstantBias(units[si].bias[:3], units[si].bias[3:]))
     for si in range(len(streams)):
-        _add_imu_and_bias_factors(graph, cfg.backend, combined, si, pims[si], units[si], kfs, bias_of, t)
-    _add_gauge(graph, R_nb[0], p_b[0], v_b[0], yaw_free=headings is not None)
+        _add_imu_and_bias_factors(graph, cfg.backend, combined, si, pims[si], units[si], kfs, bias_of, t,
+                                  bias_prior=border is None)
+    if border is not None:
+        border.add_priors(graph)
+    elif fit.in_map_frame:
+        graph.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(gtsam.Rot3(R_nb[0]), p_b[0]),
+                                         gauge_noise(R_nb[0], fit, 0.05, 1e-3, 1e-3, free_yaw=headings is not None)))
+        graph.add(gtsam.PriorFactorVector(V(0), v_b[0].copy(), gtsam.noiseModel.Isotropic.Sigma(3, 1.0)))
+    else:
+        _add_gauge(graph, R_nb[0], p_b[0], v_b[0], yaw_free=headings is not None)
     sm = stance_model(kfs, prim.gyro, prim.accel, g, cfg.zupt_sigma, cfg.zupt_lever, cfg.still_gyro, cfg.still_accel,
                       max(1, int(round(0.5 * cfg.stance_dt / max(np.median(np.diff(t)), 1e-6)))))
     zupt_factor = _add_stance_factors(graph, kfs, sm, cfg.zupt_huber, cfg.still_sigma_rot, cfg.still_sigma_pos)
     heading_factors = 0
     if headings is not None:
         heading_factors = add_heading_factors(graph, values, kfs, headings[0])
+    cons = None
+    if snapped is not None and snapped.n:
+        cons = ConstraintFactors(snapped, fit, add_constraint_factors(graph, snapped, R_nb, getattr(cfg, "constraint_huber", 0.0)))
     timing["build"] = time.perf_counter() - t0
     return GraphProblem(graph=graph, values=values, keyframes=kfs, streams=list(streams), t=t, stance=stance,
                         gravity=g, bias_of=bias_of, stance_model=sm, zupt_factor=zupt_factor, R_bs=R_bs,
-                        levers=levers, units=units, loosened_intervals=loosened, heading_factors=heading_factors)
+                        levers=levers, units=units, loosened_intervals=loosened, heading_factors=heading_factors,
+                        constraints=cons, map_frame=fit.in_map_frame or (border is not None and border.map_frame))
 
 
 def _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, backend, gyro_limit, scale):
@@ -198,7 +239,7 @@ def _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, backend
     return pims, loosened
 
 
-def _add_imu_and_bias_factors(graph, backend, combined, si, pims, unit, kfs, bias_of, t) -> None:
+def _add_imu_and_bias_factors(graph, backend, combined, si, pims, unit, kfs, bias_of, t, bias_prior: bool = True) -> None:
     """Stream ``si``'s IMU factors, its bias chain between gait cycles (unless the
     bias is per keyframe, inside the combined factors) and its turn-on bias prior."""
     noise = unit.noise
@@ -220,6 +261,8 @@ def _add_imu_and_bias_factors(graph, backend, combined, si, pims, unit, kfs, bia
             sig = np.maximum(rw * np.sqrt(dtb), floor)
             graph.add(gtsam.BetweenFactorConstantBias(B(si, b), B(si, b + 1), gtsam.imuBias.ConstantBias(),
                                                       gtsam.noiseModel.Diagonal.Sigmas(sig)))
+    if not bias_prior:
+        return
     b0 = gtsam.imuBias.ConstantBias(unit.bias[:3], unit.bias[3:])
     graph.add(gtsam.PriorFactorConstantBias(B(si, 0), b0, gtsam.noiseModel.Gaussian.Covariance(unit.bias_cov)))
 

@@ -47,7 +47,9 @@ from footnav.estimators.graph import builder
 from footnav.estimators.graph.keyframes import select_keyframes
 from footnav.estimators.graph.output import trajectory_from
 from footnav.estimators.graph.problem import GraphProblem, build_problem, imu_noise, resolve_sensor_model
-from footnav.estimators.graph.solve import solve_with_rejection
+from footnav.data.constraints import Constraints
+from footnav.estimators.graph.constraints import reject_outliers, snap, snap_note
+from footnav.estimators.graph.solve import batch_marginals, solve_with_rejection
 from footnav.estimators.graph.stance_selection import HeldOutStanceSelection, as_stance_selection
 from footnav.estimators.graph.unit_noise import BIAS_INITS
 from footnav.preprocessing.saturation import GyroDesaturation, as_desaturation, desaturate_recording
@@ -125,16 +127,32 @@ class GraphSmoother(Estimator):
     mode: ``"batch"`` or ``"incremental"`` (ISAM2, keyframe by keyframe).
     compute_covariance: marginal position covariance at each stance, bias sigmas.
     max_iterations: Levenberg-Marquardt iteration limit.
+    constraint_huber: Huber k (in σ) on the constraint factors; 0 (default): Gaussian
+        factors and the outlier test below, which needs Gaussian statistics.
+    constraint_alpha: false-alarm rate of the outlier test on the constraints
+        (:func:`~footnav.estimators.graph.constraints.reject_outliers`; each rejection
+        is named in :meth:`notes`); 0 off.
+    constrained_bias_prior_scale: ``bias_prior_scale`` used when constraints are given
+        (None: unchanged). Anchors and revisits observe the gyro bias that a free
+        walk cannot, so its turn-on prior is loosened to the sensor's own σ (chosen on
+        the anchored llio-own walks 31-44, ``benchmarks/bench_constraints.py``).
+
+    Constraints (:mod:`footnav.data.constraints`) are passed to :meth:`estimate`; with
+    anchors the output is in their map frame (not from the origin), see
+    :mod:`~footnav.estimators.graph.constraints`.
 
     Results (after :meth:`estimate`): ``timing_`` (s per stage), ``keyframes_``,
     ``problem_`` (:class:`~footnav.estimators.graph.problem.GraphProblem`),
     ``iterations_``, ``final_error_`` (½ Σ whitened residual²), ``rejected_zupts_``
     (keyframe positions whose ZUPT was dropped), ``heading_factors_``, ``gyro_limit_``
-    (rad/s or None) and ``loosened_intervals_``.
+    (rad/s or None) and ``loosened_intervals_``; with constraints ``constraints_``
+    (what was used, :meth:`~footnav.data.constraints.Constraints.describe`) and
+    ``rejected_constraints_`` (label, data-snooping statistic, its limit).
     """
 
     name: ClassVar[str] = "graph"
     supports_arrays: ClassVar[bool] = True
+    supports_constraints: ClassVar[bool] = True
 
     detector: ZeroVelocityDetector = field(default_factory=_default_detector)
     desaturation: GyroDesaturation | None = None
@@ -173,6 +191,9 @@ class GraphSmoother(Estimator):
     mode: str = "batch"
     compute_covariance: bool = True
     max_iterations: int = 50
+    constraint_huber: float = 0.0
+    constraint_alpha: float = 1e-3
+    constrained_bias_prior_scale: float | None = 1.0
 
     def __post_init__(self) -> None:
         self.desaturation = as_desaturation(self.desaturation, self.name)
@@ -232,9 +253,10 @@ class GraphSmoother(Estimator):
         return stance
 
     # ---------------------------------------------------------------- estimate
-    def build(self, recording: Recording) -> GraphProblem:
+    def build(self, recording: Recording, constraints: Constraints | None = None) -> GraphProblem:
         """The walk's :class:`~footnav.estimators.graph.problem.GraphProblem`:
-        desaturation, time base, stance flags, keyframes, then the factors."""
+        desaturation, time base, stance flags, keyframes, then the factors
+        (with ``constraints`` tied to stance keyframes)."""
         self.timing_ = timing = {}
         t0 = time.perf_counter()
         recording = desaturate_recording(recording, self.desaturation)
@@ -253,16 +275,32 @@ class GraphSmoother(Estimator):
         if not kfs.in_stance.any():
             raise EstimationError(f"graph: every detected stance in {recording.name!r} is shorter than 3 samples")
         self.gyro_limit_ = self._gyro_limit(recording)
-        problem = build_problem(self, streams, t, stance, kfs, g, imu_noise(self, resolve_sensor_model(self.sensor, recording)), timing, self.gyro_limit_,
-                                self.gyro_limit_scale)
+        noise = imu_noise(self, resolve_sensor_model(self.sensor, recording))
+        snapped = None
+        if constraints is not None and not constraints.empty:
+            snapped = snap(constraints, prim.t[kfs.index], kfs.in_stance, repr(recording.name))
+            self.snapped_ = snapped
+            if self.constrained_bias_prior_scale is not None:
+                f = self.constrained_bias_prior_scale / self.bias_prior_scale
+                noise = dataclasses.replace(noise, gyro_bias_sigma=noise.gyro_bias_sigma * f,
+                                            accel_bias_sigma=noise.accel_bias_sigma * f)
+        problem = build_problem(self, streams, t, stance, kfs, g, noise, timing, self.gyro_limit_,
+                                self.gyro_limit_scale, snapped=snapped)
         self.loosened_intervals_ = problem.loosened_intervals
         self.heading_factors_ = problem.heading_factors
         self.keyframes_ = kfs
         self.problem_ = problem
         return problem
 
-    def estimate(self, recording: Recording) -> Trajectory:
-        problem = self.build(recording)
+    def estimate(self, recording: Recording, constraints: Constraints | None = None) -> Trajectory:
+        """Smooth ``recording``; ``constraints``: what is known after the walk
+        (:class:`~footnav.data.constraints.Constraints`, None: nothing)."""
+        if constraints is not None and not isinstance(constraints, Constraints):
+            raise ConfigError(f"graph: constraints must be a footnav.data.constraints.Constraints, got {type(constraints).__name__}")
+        self.snapped_ = None
+        self.constraints_ = None if constraints is None or constraints.empty else constraints.describe()
+        self.rejected_constraints_ = []
+        problem = self.build(recording, constraints)
         t1 = time.perf_counter()
         if self.mode == "incremental":
             from footnav.estimators.graph.incremental import solve_incremental
@@ -276,6 +314,13 @@ class GraphSmoother(Estimator):
                                        self.compute_covariance)
             result, marginals = sol.result, sol.marginals
             self.iterations_, self.final_error_, self.rejected_zupts_ = sol.iterations, sol.final_error, sol.rejected
+            if problem.constraints is not None and self.constraint_alpha > 0 and not self.constraint_huber:
+                result, its, self.rejected_constraints_ = reject_outliers(problem, result, recording.name,
+                                                                          self.max_iterations, self.constraint_alpha)
+                self.iterations_ += its
+                if self.rejected_constraints_:
+                    self.final_error_ = float(problem.graph.error(result))
+                    marginals = batch_marginals(problem.graph, result, recording.name) if self.compute_covariance else None
         self.timing_["solve"] = time.perf_counter() - t1
         t2 = time.perf_counter()
         traj = trajectory_from(problem, result, marginals, recording.name, self.name, self.get_params())
@@ -290,4 +335,13 @@ class GraphSmoother(Estimator):
                        f"(x{self.gyro_limit_scale:g}; gyro_trust_limit=null turns this off)")
         if self.stance_selection is not None and hasattr(self.stance_selection, "scores_"):
             out.append(self.stance_selection.describe())
+        if getattr(self, "snapped_", None) is not None:
+            out += snap_note(self.snapped_)
+            if self.problem_.map_frame:
+                out.append("constraints: the output is in the anchors' map frame (yaw and translation solved)"
+                           if self.problem_.constraints.fit.free_yaw else
+                           "constraints: the output is translated into the anchors' map frame (one place: yaw kept)")
+        for label, stat, limit in getattr(self, "rejected_constraints_", []):
+            out.append(f"constraints: rejected {label} as an outlier (data-snooping statistic {stat:.1f} > {limit:.1f}, "
+                       f"alpha={self.constraint_alpha:g}); the walk was solved without it")
         return out
