@@ -32,6 +32,9 @@ def register(sub) -> None:
     p.add_argument("--workers", type=int, default=2, help="local Dask worker processes (default 2)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="use an existing Dask scheduler instead")
     add_spec_args(p, multi=True)
+    p.add_argument("--anchor-every", type=int, default=None, metavar="K",
+                   help="give every K-th measured footprint as an anchor to estimators that take constraints; "
+                        "score the others as anchored_rmse_m")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--force", action="store_true", help="rerun finished tasks; use a non-bench folder")
     p.set_defaults(func=run)
@@ -50,7 +53,7 @@ def run(args) -> int:
     specs = specs_from_args(args, names)
     check_out_dir(args.out, args.force)
     paths, notes = find_recordings(args.dir, args.pattern, args.format)
-    tasks, more = plan_tasks(paths, specs, fmt=args.format)
+    tasks, more = plan_tasks(paths, specs, fmt=args.format, anchor_every=args.anchor_every)
     notes += more
     if not tasks:
         raise ConfigError("no estimator of --estimators is available: " + "; ".join(more))

@@ -57,3 +57,28 @@ def require_single_stream(rec: Recording, what: str) -> None:
     from footnav.pipeline import require_single_stream as check
 
     check(rec, what)
+
+
+def add_constraint_args(p) -> None:
+    """What the user knows after the walk (:mod:`footnav.data.constraints`)."""
+    p.add_argument("--anchors", default=None, metavar="FILE.csv",
+                   help="known positions: header t,x,y[,z][,sigma_m]; map frame x,y horizontal, z down (negate y of a "
+                        "z-up map); t in the recording's seconds; sigma_m default 0.05 m")
+    p.add_argument("--revisits", default=None, metavar="FILE.csv",
+                   help="the foot was at the same place at t1 and t2: header t1,t2[,sigma_m]")
+    p.add_argument("--closed-loop", action="store_true", help="the first and last stances are at the same place")
+    p.add_argument("--laps", default=None, metavar="FILE.csv|T1,T2,...",
+                   help="lap boundary times (a CSV with a t column, or a list): each revisits the first; "
+                        "the laps are the smoothing windows")
+
+
+def constraints_from_args(args):
+    """The :class:`~footnav.data.constraints.Constraints` of :func:`add_constraint_args`'s
+    options, or None when none was given."""
+    from footnav.data.constraints import Constraints, parse_laps, read_anchors, read_revisits
+
+    anchors = read_anchors(args.anchors) if getattr(args, "anchors", None) else ()
+    revisits = read_revisits(args.revisits) if getattr(args, "revisits", None) else ()
+    laps = parse_laps(args.laps) if getattr(args, "laps", None) else None
+    cons = Constraints(anchors=anchors, revisits=revisits, closed_loop=bool(getattr(args, "closed_loop", False)), laps=laps)
+    return None if cons.empty else cons

@@ -33,6 +33,9 @@ def register(sub) -> None:
     p.add_argument("--estimators", default="pns,ekf,ekf-rts,graph",
                    help="comma-separated estimator names (default: pns,ekf,ekf-rts,graph)")
     add_spec_args(p, multi=True)
+    p.add_argument("--anchor-every", type=int, default=None, metavar="K",
+                   help="give every K-th measured footprint as an anchor to the estimators that take constraints; "
+                        "score the others (map frame, no alignment) as anchored_rmse_m")
     p.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default: ./{DEFAULT_OUT})")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=run)
@@ -80,7 +83,7 @@ def run(args) -> int:
     def progress(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
-    comp = compare(recordings, specs, progress=progress)
+    comp = compare(recordings, specs, progress=progress, anchor_every=args.anchor_every)
     for note in comp.notes:
         print(f"footnav: note: {note}", file=sys.stderr)
     for r in comp.runs:

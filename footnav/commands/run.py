@@ -5,13 +5,21 @@ Runs one estimator on one recording (or on several files of one IMU array with
 header ``t,x,y,z,vx,vy,vz,qw,qx,qy,qz,stance``, NED metres, origin at the first
 sample) or, for a ``.h5`` output, footnav's native HDF5 trajectory. Outputs are
 written atomically and never overwrite a file without ``--force``.
+
+Constraints (``--anchors``, ``--revisits``, ``--closed-loop``, ``--laps``,
+:mod:`footnav.data.constraints`) go to estimators that take them (the graph); with
+anchors the output is in their map frame instead of from the origin. How far each
+constraint time moved to its stance, and any constraint rejected as an outlier, are
+printed as notes.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from footnav.commands.common import add_input_args, load_inputs
+from footnav.errors import ConfigError
+
+from footnav.commands.common import add_constraint_args, add_input_args, constraints_from_args, load_inputs
 
 
 def register(sub) -> None:
@@ -21,6 +29,7 @@ def register(sub) -> None:
     add_input_args(p, many=True)
     p.add_argument("--estimator", required=True, help="pns, ekf, ekf-rts or graph")
     add_spec_args(p)
+    add_constraint_args(p)
     p.add_argument("--imus-are-array", action="store_true", help="several PATHs are co-located IMUs of one array")
     p.add_argument("--out", required=True, help="trajectory output (.csv or .h5)")
     p.add_argument("--plot", default=None, metavar="DIR", help="also write the estimator's figures into DIR")
@@ -36,7 +45,10 @@ def run(args) -> int:
     out = Path(args.out)
     check_writable(out, args.force)
     (spec,) = specs_from_args(args, [args.estimator])
-    spec.build()  # bad settings fail before the recording is read
+    est0 = spec.build()  # bad settings (and constraint files) fail before the recording is read
+    spec.constraints = constraints_from_args(args)
+    if spec.constraints is not None and not est0.supports_constraints:
+        raise ConfigError(f"estimator {args.estimator!r} takes no --anchors/--revisits/--closed-loop/--laps; use graph")
     plot_dir = Path(args.plot) if args.plot else None
     if plot_dir is not None:
         plot_dir.mkdir(parents=True, exist_ok=True)

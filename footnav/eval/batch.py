@@ -76,6 +76,7 @@ class BenchTask:
     format: str | None = None
     spec: Any = None
     source: Mapping[str, Any] = field(default_factory=dict)
+    anchor_every: int | None = None
 
     @property
     def recording(self) -> str:
@@ -142,11 +143,12 @@ def find_recordings(folder: str | Path, pattern: str = "*", fmt: str | None = No
 
 def plan_tasks(paths: Iterable[str | Path], estimators: Iterable[Any],
                settings: Mapping[str, Mapping[str, Any]] | None = None,
-               fmt: str | None = None) -> tuple[list[BenchTask], list[str]]:
+               fmt: str | None = None, anchor_every: int | None = None) -> tuple[list[BenchTask], list[str]]:
     """Tasks for every path × estimator; estimators not available in this build are
     left out with a note. ``estimators``: registry names (with ``settings``:
     estimator name → overrides) or :class:`~footnav.pipeline.RunSpec`. Bad settings
-    fail here, before any work."""
+    fail here, before any work. ``anchor_every``: every K-th footprint as an anchor
+    (:mod:`footnav.eval.constrained`; part of the key)."""
     from footnav.errors import EstimatorUnavailable
     from footnav.pipeline import RunSpec
 
@@ -161,6 +163,8 @@ def plan_tasks(paths: Iterable[str | Path], estimators: Iterable[Any],
             continue
         specs.append(spec)
         params_of[spec.name] = json.loads(canonical_json(est.get_params()))
+        if anchor_every:
+            params_of[spec.name]["anchor_every"] = int(anchor_every)
     tasks = []
     for path in paths:
         path = Path(path).resolve()
@@ -170,7 +174,7 @@ def plan_tasks(paths: Iterable[str | Path], estimators: Iterable[Any],
             tasks.append(BenchTask(path=str(path), estimator=spec.name, dataset=path.parent.name,
                                    key=task_key(path, spec.name, params, source=source, fmt=fmt, fusion=spec.fusion),
                                    settings=dict(spec.settings), params=params, format=fmt, spec=spec,
-                                   source=source))
+                                   source=source, anchor_every=anchor_every))
     return tasks, notes
 
 
@@ -197,10 +201,18 @@ def run_task(task: BenchTask, tasks_dir: str | Path) -> dict[str, Any]:
     try:
         rec = load_recording(task.path, format=task.format)
         spec = task.spec if task.spec is not None else RunSpec(task.estimator, settings=dict(task.settings))
+        used, cnote = None, ""
+        if task.anchor_every:
+            from footnav.eval.constrained import anchored_spec
+
+            spec, used, cnote = anchored_spec(spec, rec, task.anchor_every)
         run = run_one(spec, rec)
         record["runtime_s"] = run.runtime_s
-        record["notes"] = run.notes
+        record["notes"] = run.notes + ([cnote] if cnote else [])
         record["metrics"] = evaluate(run.trajectory, run.input)
+        from footnav.eval.constrained import anchored_metrics
+
+        record["metrics"].update(anchored_metrics(run.trajectory, run.input, used, spec))
     except FootnavError as exc:
         record.update(status="error", error=f"{type(exc).__name__}: {exc}")
     except Exception as exc:  # a bug: report, do not store, so a rerun retries it

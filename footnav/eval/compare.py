@@ -34,6 +34,7 @@ import numpy as np
 from footnav.data.model import Recording, Trajectory
 from footnav.errors import ConfigError, EstimationError, EstimatorUnavailable
 from footnav.estimators.base import Estimator
+from footnav.eval.constrained import anchored_metrics, anchored_spec
 from footnav.eval.metrics import evaluate
 from footnav.eval.statistics import paired_gain
 from footnav.pipeline import DEFAULT_FUSION, RunSpec, run_one
@@ -149,6 +150,7 @@ def compare(
     fusion: str | None = None,
     make: Callable[[str], Estimator] | None = None,
     progress: Callable[[str], None] | None = None,
+    anchor_every: int | None = None,
 ) -> Comparison:
     """Run every estimator on every recording (see the module docstring) through
     :func:`footnav.pipeline.run_one`.
@@ -157,7 +159,9 @@ def compare(
     fresh clone) or :class:`~footnav.pipeline.RunSpec`. ``fusion``: fusion strategy
     for multi-IMU recordings given to single-IMU estimators (for specs without
     one). ``make``: how names become estimators (default: the registry).
-    ``progress``: called with one line per finished run.
+    ``progress``: called with one line per finished run. ``anchor_every``: give
+    every K-th measured footprint as an anchor to the estimators that take
+    constraints and score the others (:mod:`footnav.eval.constrained`).
     """
     if not recordings:
         raise ConfigError("nothing to compare: no recordings given")
@@ -177,6 +181,11 @@ def compare(
             if spec is None:
                 runs.append(Run(rname, name, "unavailable", metrics={}, note=note))
                 continue
+            used = None
+            if anchor_every:
+                spec, used, cnote = anchored_spec(spec, rec, anchor_every)
+                if cnote and cnote not in notes:
+                    notes.append(cnote)
             try:
                 result = run_one(spec, rec, default_fusion=DEFAULT_FUSION, label=rname)
             except EstimationError as exc:
@@ -188,6 +197,7 @@ def compare(
             notes += [n for n in result.notes if n not in notes]
             metrics = evaluate(result.trajectory, result.input)
             metrics["runtime_s"] = result.runtime_s
+            metrics.update(anchored_metrics(result.trajectory, result.input, used, spec))
             runs.append(Run(rname, name, "ok", trajectory=result.trajectory, metrics=metrics, input=result.input))
             if progress:
                 ate = metrics.get("ate_m")

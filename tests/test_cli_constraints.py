@@ -1,0 +1,59 @@
+"""``footnav run --anchors/--revisits/--closed-loop/--laps`` and ``compare --anchor-every``."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from footnav.cli import main
+from tests.conftest import require_dataset
+
+
+def _exp(n):
+    return require_dataset("llio-own") / f"SensorConnectData_{n}.csv"
+
+
+def test_bad_constraint_file_is_one_line_naming_file_and_row(tmp_path, capsys):
+    bad = tmp_path / "rev.csv"
+    bad.write_text("t1,t2\n1.0,2.0\n3.0,x\n")
+    rc = main(["run", str(_exp(15)), "--estimator", "graph", "--revisits", str(bad), "--out", str(tmp_path / "o.csv")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and err.count("\n") == 0 and "rev.csv, line 3: t2 is 'x', not a number" in err
+    late = tmp_path / "a.csv"
+    late.write_text("t,x,y\n1e6,0,0\n")
+    rc = main(["run", str(_exp(15)), "--estimator", "graph", "--anchors", str(late), "--out", str(tmp_path / "o.csv")])
+    assert rc == 2 and "a.csv line 2: time 1e+06 s is outside" in capsys.readouterr().err
+
+
+def test_an_estimator_without_constraints_refuses_them(tmp_path, capsys):
+    rc = main(["run", str(_exp(15)), "--estimator", "ekf", "--closed-loop", "--out", str(tmp_path / "o.csv")])
+    assert rc == 2 and "takes no --anchors" in capsys.readouterr().err
+
+
+def test_anchors_from_a_file_put_the_output_in_the_map_frame(tmp_path, capsys):
+    from footnav.data import load_recording
+
+    rec = load_recording(_exp(32))
+    idx, fp = rec.truth.footprint_indices, rec.truth.footprints
+    rows = [f"{rec.primary.t[idx[k]]:.4f},{fp[k, 0]:.3f},{fp[k, 1]:.3f}" for k in range(0, len(idx), 10)]
+    (tmp_path / "a.csv").write_text("t,x,y\n" + "\n".join(rows) + "\n")
+    out = tmp_path / "o.csv"
+    rc = main(["run", str(_exp(32)), "--estimator", "graph", "--anchors", str(tmp_path / "a.csv"), "--out", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 0 and "snapped to stance keyframes" in text and "map frame" in text
+    traj = np.loadtxt(out, delimiter=",", skiprows=1)
+    k = idx[10]
+    assert np.linalg.norm(traj[k, 1:3] - fp[10]) < 0.3  # an anchored footprint, in the tile grid's frame
+
+
+def test_compare_anchor_every_scores_the_others_and_records_constraints(tmp_path):
+    out = tmp_path / "cmp"
+    rc = main(["compare", str(_exp(32)), "--estimators", "ekf,graph", "--anchor-every", "10", "--out", str(out)])
+    assert rc == 0
+    m = json.loads((out / "metrics.json").read_text())
+    runs = m["recordings"]["SensorConnectData_32"]["estimators"]
+    assert runs["graph"]["constraints"]["anchors"] == 7 and runs["graph"]["anchored_rmse_frame"] == "map"
+    assert runs["ekf"]["constraints"] is None and runs["ekf"]["anchored_rmse_frame"] == "aligned"
+    assert runs["graph"]["anchored_rmse_m"] < 0.25
