@@ -294,8 +294,9 @@ def degrees_of_freedom(snapped: Snapped) -> np.ndarray:
 
 
 #: fewest active constraints for the outlier test: the variance factor it scales
-#: by is estimated from the constraints themselves, so it needs redundancy
-MIN_TESTABLE = 3
+#: by is the median over the constraints themselves, which needs several (with
+#: three, true lap constraints on a simulated 3-lap walk were rejected)
+MIN_TESTABLE = 5
 
 
 def reject_outliers(problem, result, name: str, max_iterations: int, alpha: float):

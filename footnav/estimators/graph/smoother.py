@@ -49,6 +49,7 @@ from footnav.estimators.graph.output import trajectory_from
 from footnav.estimators.graph.problem import GraphProblem, build_problem, imu_noise, resolve_sensor_model
 from footnav.data.constraints import Constraints
 from footnav.estimators.graph.constraints import reject_outliers, snap, snap_note
+from footnav.estimators.graph.builder import X
 from footnav.estimators.graph.solve import batch_marginals, solve_with_rejection
 from footnav.estimators.graph.stance_selection import HeldOutStanceSelection, as_stance_selection
 from footnav.estimators.graph.unit_noise import BIAS_INITS
@@ -62,8 +63,28 @@ DEFAULT_SHOE_THRESHOLD = 1e8
 
 
 #: settings that take one of a few names
-_CHOICES = {"backend": builder.BACKENDS, "accel_rotation": ("start", "midpoint"), "bias_chain": ("keyframe", "stance"),
+_CHOICES = {"window": ("auto", "off", "laps", "fixed"), "backend": builder.BACKENDS, "accel_rotation": ("start", "midpoint"), "bias_chain": ("keyframe", "stance"),
             "bias_init": BIAS_INITS, "mode": ("batch", "incremental")}
+
+
+@dataclass
+class _Prepared:
+    streams: list
+    t: np.ndarray  # s from the first sample
+    stance: np.ndarray
+    kfs: object
+    g: float
+    noise: object
+    snapped: object
+    t_abs: np.ndarray  # the recording's own stamps
+
+
+def _progress(total: int, desc: str, enabled: bool):
+    """A tqdm bar on stderr (shown on a terminal, for runs of several windows)."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="window", disable=None if (enabled and total > 1) else True,
+                leave=False, mininterval=1.0)
 
 
 def _default_detector() -> ZeroVelocityDetector:
@@ -137,6 +158,15 @@ class GraphSmoother(Estimator):
         walk cannot, so its turn-on prior is loosened to the sensor's own σ (chosen on
         the anchored llio-own walks 31-44, ``benchmarks/bench_constraints.py``).
 
+    window: ``"auto"`` (default): smooth lap by lap when lap times are given, else in
+        windows of ``window_s`` when the walk is longer than ``window_above_s``
+        (:mod:`~footnav.estimators.graph.windows`; a single batch's iterations and
+        stack depth grow with the walk, see ``benchmarks/bench_long_walks.py``);
+        ``"off"``: one batch; ``"laps"``, ``"fixed"``: always windows.
+    window_s, window_overlap_s, window_above_s: window length, the overlap each
+        window re-solves before its cut, and the auto-switch length, s.
+    progress: a progress bar over the windows on a terminal.
+
     Constraints (:mod:`footnav.data.constraints`) are passed to :meth:`estimate`; with
     anchors the output is in their map frame (not from the origin), see
     :mod:`~footnav.estimators.graph.constraints`.
@@ -194,6 +224,11 @@ class GraphSmoother(Estimator):
     constraint_huber: float = 0.0
     constraint_alpha: float = 1e-3
     constrained_bias_prior_scale: float | None = 1.0
+    window: str = "auto"
+    window_s: float = 300.0
+    window_overlap_s: float = 30.0
+    window_above_s: float = 900.0
+    progress: bool = True
 
     def __post_init__(self) -> None:
         self.desaturation = as_desaturation(self.desaturation, self.name)
@@ -210,6 +245,11 @@ class GraphSmoother(Estimator):
             raise ConfigError(f"graph: unknown sensor model {self.sensor!r}; known: auto, {', '.join(SENSOR_MODELS)}")
         if not self.reject_keep_ratio >= 0:
             raise ConfigError(f"graph: reject_keep_ratio must be >= 0, got {self.reject_keep_ratio!r}")
+        for name in ("window_s", "window_above_s"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"graph: {name} must be > 0 s, got {getattr(self, name)!r}")
+        if not self.window_overlap_s >= 0:
+            raise ConfigError(f"graph: window_overlap_s must be >= 0 s, got {self.window_overlap_s!r}")
         for name in ("stance_dt", "swing_dt", "accel_noise", "gyro_noise", "integration_sigma", "zupt_sigma", "still_sigma_rot", "still_sigma_pos"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"graph: {name} must be > 0, got {getattr(self, name)!r}")
@@ -257,6 +297,17 @@ class GraphSmoother(Estimator):
         """The walk's :class:`~footnav.estimators.graph.problem.GraphProblem`:
         desaturation, time base, stance flags, keyframes, then the factors
         (with ``constraints`` tied to stance keyframes)."""
+        p = self._prepare(recording, constraints)
+        problem = build_problem(self, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, self.timing_, self.gyro_limit_,
+                                self.gyro_limit_scale, snapped=p.snapped)
+        self.loosened_intervals_ = problem.loosened_intervals
+        self.heading_factors_ = problem.heading_factors
+        self.problem_ = problem
+        return problem
+
+    def _prepare(self, recording: Recording, constraints: Constraints | None) -> "_Prepared":
+        """Everything before the factors: time base, stance, keyframes, gravity,
+        noise, the constraints snapped to stance keyframes."""
         self.timing_ = timing = {}
         t0 = time.perf_counter()
         recording = desaturate_recording(recording, self.desaturation)
@@ -284,13 +335,8 @@ class GraphSmoother(Estimator):
                 f = self.constrained_bias_prior_scale / self.bias_prior_scale
                 noise = dataclasses.replace(noise, gyro_bias_sigma=noise.gyro_bias_sigma * f,
                                             accel_bias_sigma=noise.accel_bias_sigma * f)
-        problem = build_problem(self, streams, t, stance, kfs, g, noise, timing, self.gyro_limit_,
-                                self.gyro_limit_scale, snapped=snapped)
-        self.loosened_intervals_ = problem.loosened_intervals
-        self.heading_factors_ = problem.heading_factors
         self.keyframes_ = kfs
-        self.problem_ = problem
-        return problem
+        return _Prepared(streams, t, stance, kfs, g, noise, snapped, prim.t)
 
     def estimate(self, recording: Recording, constraints: Constraints | None = None) -> Trajectory:
         """Smooth ``recording``; ``constraints``: what is known after the walk
@@ -300,32 +346,131 @@ class GraphSmoother(Estimator):
         self.snapped_ = None
         self.constraints_ = None if constraints is None or constraints.empty else constraints.describe()
         self.rejected_constraints_ = []
-        problem = self.build(recording, constraints)
+        self.windows_ = None
+        self.map_fit_ = None
+        p = self._prepare(recording, constraints)
+        cuts, reason = self._window_cuts(p, constraints)
+        if cuts is not None:
+            return self._estimate_windowed(recording, p, cuts, reason)
+        problem = build_problem(self, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, self.timing_, self.gyro_limit_,
+                                self.gyro_limit_scale, snapped=p.snapped)
+        self.loosened_intervals_ = problem.loosened_intervals
+        self.heading_factors_ = problem.heading_factors
+        self.problem_ = problem
+        self.map_fit_ = problem.constraints.fit if problem.constraints is not None else None
         t1 = time.perf_counter()
-        if self.mode == "incremental":
-            from footnav.estimators.graph.incremental import solve_incremental
-
-            result = solve_incremental(problem.graph, problem.values, problem.keyframes.n, len(problem.streams))
-            marginals, self.iterations_ = None, 0
-            self.final_error_ = float(problem.graph.error(result))
-            self.rejected_zupts_ = np.zeros(0, dtype=np.int64)
-        else:
-            sol = solve_with_rejection(problem, recording.name, self.max_iterations, self._rejection(),
-                                       self.compute_covariance)
-            result, marginals = sol.result, sol.marginals
-            self.iterations_, self.final_error_, self.rejected_zupts_ = sol.iterations, sol.final_error, sol.rejected
-            if problem.constraints is not None and self.constraint_alpha > 0 and not self.constraint_huber:
-                result, its, self.rejected_constraints_ = reject_outliers(problem, result, recording.name,
-                                                                          self.max_iterations, self.constraint_alpha)
-                self.iterations_ += its
-                if self.rejected_constraints_:
-                    self.final_error_ = float(problem.graph.error(result))
-                    marginals = batch_marginals(problem.graph, result, recording.name) if self.compute_covariance else None
+        result, marginals = self._solve(problem, recording.name)
         self.timing_["solve"] = time.perf_counter() - t1
         t2 = time.perf_counter()
         traj = trajectory_from(problem, result, marginals, recording.name, self.name, self.get_params())
         self.timing_["output"] = time.perf_counter() - t2
         return traj
+
+    def _solve(self, problem: GraphProblem, name: str, compute_covariance: bool | None = None):
+        """(result, marginals) of one problem; sets ``iterations_``, ``final_error_``,
+        ``rejected_zupts_``, ``rejected_constraints_``, ``converged_``."""
+        cov = self.compute_covariance if compute_covariance is None else compute_covariance
+        self.converged_ = True
+        self.rejected_constraints_ = []
+        if self.mode == "incremental":
+            from footnav.estimators.graph.incremental import solve_incremental
+
+            result = solve_incremental(problem.graph, problem.values, problem.keyframes.n, len(problem.streams))
+            self.iterations_, self.final_error_ = 0, float(problem.graph.error(result))
+            self.rejected_zupts_ = np.zeros(0, dtype=np.int64)
+            return result, None
+        sol = solve_with_rejection(problem, name, self.max_iterations, self._rejection(), cov)
+        result, marginals = sol.result, sol.marginals
+        self.iterations_, self.final_error_, self.rejected_zupts_ = sol.iterations, sol.final_error, sol.rejected
+        self.converged_ = sol.converged
+        if problem.constraints is not None and self.constraint_alpha > 0 and not self.constraint_huber:
+            result, its, self.rejected_constraints_ = reject_outliers(problem, result, name, self.max_iterations,
+                                                                      self.constraint_alpha)
+            self.iterations_ += its
+            if self.rejected_constraints_:
+                self.final_error_ = float(problem.graph.error(result))
+                marginals = batch_marginals(problem.graph, result, name) if cov else None
+        return result, marginals
+
+    # ---------------------------------------------------------------- windows
+    def _window_cuts(self, p: "_Prepared", constraints: Constraints | None):
+        """(cut times in the recording's seconds, reason) or (None, "") for one batch."""
+        if self.window == "off" or self.mode == "incremental":
+            return None, ""
+        laps = constraints.laps if constraints is not None else None
+        duration = float(p.t[-1])
+        if laps is not None and len(laps.times) >= 2 and self.window in ("auto", "laps"):
+            return list(laps.times), f"{len(laps.times)} lap times given: smoothed lap by lap"
+        if self.window == "laps":
+            raise ConfigError("graph: window='laps' needs lap times (--laps)")
+        if self.window == "fixed" or duration > self.window_above_s:
+            n = max(1, int(round(duration / self.window_s)))
+            step = duration / n
+            why = (f"the walk is {duration / 60:.0f} min, over window_above_s={self.window_above_s:g} s" if self.window == "auto"
+                   else "window='fixed'")
+            return [float(p.t_abs[0]) + step * i for i in range(1, n)], f"{why}: smoothed in {n} windows of {step:.0f} s"
+        return None, ""
+
+    def _estimate_windowed(self, recording: Recording, p: "_Prepared", cuts, reason: str) -> Trajectory:
+        from footnav.estimators.graph import windows as wn
+
+        kfs = p.kfs
+        kf_t = p.t_abs[kfs.index]
+        plan = wn.plan_windows(kf_t, kfs.in_stance, cuts, self.window_overlap_s)
+        report = wn.WindowReport(windows=plan, reason=reason)
+        solved: dict[int, np.ndarray] = {}
+        pieces, border, map_frame = [], None, False
+        timing = self.timing_
+        loosened, headings, its_total, rej_z = 0, 0, 0, []
+        t_start = time.perf_counter()
+        bar = _progress(len(plan), f"graph {recording.name}", self.progress)
+        for wi, w in enumerate(plan):
+            t0 = time.perf_counter()
+            sub, s0 = wn.sub_keyframes(kfs, w)
+            e = s0 + int(sub.index[-1]) + 1
+            streams = [s.slice(s0, e) for s in p.streams]
+            t_sub = p.t[s0:e] - p.t[s0]
+            wc = wn.window_constraints(p.snapped, w, solved)
+            problem = build_problem(self, streams, t_sub, p.stance[s0:e], sub, p.g, p.noise, {}, self.gyro_limit_,
+                                    self.gyro_limit_scale, snapped=wc, border=border)
+            map_frame = map_frame or problem.map_frame
+            if wi == 0:
+                self.map_fit_ = problem.constraints.fit if problem.constraints is not None else None
+            loosened += problem.loosened_intervals
+            headings += problem.heading_factors
+            last = wi == len(plan) - 1
+            result, marginals = self._solve(problem, f"{recording.name} window {wi + 1}",
+                                            compute_covariance=self.compute_covariance or not last)
+            its_total += self.iterations_
+            rej_z += [int(k) + w.a for k in self.rejected_zupts_]
+            report.iterations.append(self.iterations_)
+            report.converged.append(self.converged_)
+            report.rejected += self.rejected_constraints_
+            # solved stance positions, for revisits reaching back to this window
+            for k in np.flatnonzero(sub.in_stance):
+                solved[int(k) + w.a] = np.asarray(result.atPose3(X(int(k))).translation())
+            if not last:
+                nxt = plan[wi + 1]
+                kb = nxt.a - w.a
+                border = wn.border_from(result, marginals, kb, int(problem.bias_of[kb]), len(streams), map_frame)
+                nxt_sub, _ = wn.sub_keyframes(kfs, nxt)
+                from footnav.estimators.graph.problem import bias_index
+
+                border.bias_key = int(bias_index(nxt_sub, self.bias_chain)[0])
+            traj_w = trajectory_from(problem, result, marginals if self.compute_covariance else None, recording.name,
+                                     self.name, {}, relative=False)
+            pieces.append((s0, int(kfs.index[w.keep]), traj_w))
+            report.seconds.append(time.perf_counter() - t0)
+            bar.update(1)
+        bar.close()
+        self.iterations_, self.rejected_zupts_ = its_total, np.array(sorted(set(rej_z)), dtype=np.int64)
+        self.rejected_constraints_ = report.rejected
+        self.converged_ = all(report.converged)
+        self.loosened_intervals_, self.heading_factors_ = loosened, headings
+        self.windows_ = report
+        self.problem_ = None
+        timing["solve"] = time.perf_counter() - t_start
+        return wn.stitch(pieces, p.t_abs, p.stance, self.name, self.get_params(), map_frame)
 
     def notes(self) -> list[str]:
         out = []
@@ -337,10 +482,22 @@ class GraphSmoother(Estimator):
             out.append(self.stance_selection.describe())
         if getattr(self, "snapped_", None) is not None:
             out += snap_note(self.snapped_)
-            if self.problem_.map_frame:
+            fit = getattr(self, "map_fit_", None)
+            if fit is not None and fit.in_map_frame:
                 out.append("constraints: the output is in the anchors' map frame (yaw and translation solved)"
-                           if self.problem_.constraints.fit.free_yaw else
+                           if fit.free_yaw else
                            "constraints: the output is translated into the anchors' map frame (one place: yaw kept)")
+        rep = getattr(self, "windows_", None)
+        if rep is not None:
+            out.append(f"windows: {rep.reason} ({len(rep.windows)} windows, LM iterations "
+                       f"{min(rep.iterations)}-{max(rep.iterations)}, {sum(rep.seconds):.1f} s); window='off' solves "
+                       "the walk in one batch")
+            bad = [i + 1 for i, c in enumerate(rep.converged) if not c]
+            if bad:
+                out.append(f"solver: window(s) {', '.join(map(str, bad))} stopped at max_iterations={self.max_iterations} "
+                           "before converging")
+        elif getattr(self, "converged_", True) is False:
+            out.append(f"solver: Levenberg-Marquardt stopped at max_iterations={self.max_iterations} before converging")
         for label, stat, limit in getattr(self, "rejected_constraints_", []):
             out.append(f"constraints: rejected {label} as an outlier (data-snooping statistic {stat:.1f} > {limit:.1f}, "
                        f"alpha={self.constraint_alpha:g}); the walk was solved without it")

@@ -87,6 +87,7 @@ class Solution:
     iterations: int
     final_error: float
     rejected: np.ndarray
+    converged: bool = True  # no round stopped at the iteration limit
 
 
 def solve_with_rejection(problem, name: str, max_iterations: int, rejection=None,
@@ -100,6 +101,7 @@ def solve_with_rejection(problem, name: str, max_iterations: int, rejection=None
     graph = problem.graph
     kfs = problem.keyframes
     result, iterations, final_error = solve_batch(graph, problem.values, name, max_iterations)
+    converged = iterations < max_iterations
     sig = problem.stance_model.zupt_sigma
     active = dict(problem.zupt_factor)
     rejected: list[int] = []
@@ -115,5 +117,6 @@ def solve_with_rejection(problem, name: str, max_iterations: int, rejection=None
         rejected += drop
         result, its, final_error = solve_batch(graph, result, name, max_iterations)
         iterations += its
+        converged = converged and its < max_iterations
     marginals = batch_marginals(graph, result, name) if compute_covariance else None
-    return Solution(result, marginals, iterations, final_error, np.array(sorted(rejected), dtype=np.int64))
+    return Solution(result, marginals, iterations, final_error, np.array(sorted(rejected), dtype=np.int64), converged)

@@ -1,0 +1,149 @@
+"""Long walks: time, peak memory, convergence and loop-closure error of the graph
+smoother (windowed automatically above ``window_above_s``) against the EKF.
+
+    python benchmarks/bench_long_walks.py [--minutes 5 30 60 120] [--out docs/results/long-walks.md]
+    python benchmarks/bench_long_walks.py --batch-minutes 5 10 20   # one batch, LM iterations
+
+Inputs: the simulator's ``track`` scenario (the thesis's 404.6 m lap, about 4.9 min
+per lap) walked ``N`` laps at 200 Hz, 3DM-GX5-25 error model, seed 0; a walk of M
+minutes is ``round(M / 4.9)`` laps. Each length runs in its own process (peak
+resident memory by ``resource.getrusage``, which sees GTSAM's C++ allocations;
+tracemalloc would see only Python's), the estimators called on the loaded
+recording (simulation not timed). Loop-closure error: horizontal distance between
+the first and last sample of the estimate (the track ends where it starts). No
+constraints are given: this is the free walk. Writes a markdown table stamped with
+the commit and the machine's load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+LAP_MIN = 4.9
+
+
+def walk(minutes: float):
+    from footnav.data.simulate import simulate
+
+    laps = max(1, int(round(minutes / LAP_MIN)))
+    return simulate("track", laps=laps, rate_hz=200.0, timing=None, synchronous=True, sensor="3dm-gx5-25", seed=0)
+
+
+def one(minutes: float, estimator: str, settings: dict) -> dict:
+    from footnav.estimators import make_estimator
+
+    rec = walk(minutes)
+    est = make_estimator(estimator)
+    if settings:
+        est.set_params(**settings)
+    if estimator == "graph":
+        est.set_params(compute_covariance=False, progress=False)
+    est.clone().estimate(rec.with_streams([rec.primary.slice(0, 4000)]))  # warm-up: numba compile / cache load
+    t0 = time.perf_counter()
+    traj = est.estimate(rec)
+    dt = time.perf_counter() - t0
+    p = traj.position
+    out = {"minutes": rec.primary.duration_s / 60, "samples": rec.primary.n_samples, "estimator": estimator,
+           "seconds": dt, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+           "loop_error_m": float(np.linalg.norm(p[-1, :2] - p[0, :2]))}
+    if estimator == "graph":
+        rep = est.windows_
+        out.update(iterations=int(est.iterations_), converged=bool(est.converged_),
+                   windows=0 if rep is None else len(rep.windows),
+                   max_window_iterations=None if rep is None else int(max(rep.iterations)),
+                   notes=est.notes())
+    return out
+
+
+def run_child(minutes: float, estimator: str, settings: dict) -> dict:
+    cmd = [sys.executable, __file__, "--child", str(minutes), estimator, json.dumps(settings)]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        return {"minutes": minutes, "estimator": estimator, "error": (res.stderr.strip().splitlines() or ["?"])[-1],
+                "returncode": res.returncode}
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                              cwd=Path(__file__).parent).stdout.strip() or "?"
+    except OSError:
+        return "?"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--minutes", type=float, nargs="*", default=[5, 30, 60, 120])
+    ap.add_argument("--batch-minutes", type=float, nargs="*", default=[],
+                    help="also one batch (window=off) at these lengths")
+    ap.add_argument("--out", default=None, help="markdown file to write (default: print only)")
+    ap.add_argument("--child", nargs=3, default=None, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        m, est, settings = args.child
+        print(json.dumps(one(float(m), est, json.loads(settings))))
+        return
+    rows = []
+    for m in args.minutes:
+        g = run_child(m, "graph", {})
+        e = run_child(m, "ekf", {})
+        rows.append((g, e))
+        print(json.dumps(g), json.dumps(e), flush=True)
+    batch = []
+    for m in args.batch_minutes:
+        b = run_child(m, "graph", {"window": "off"})
+        batch.append(b)
+        print(json.dumps(b), flush=True)
+    lines = [f"# Long walks: graph smoother (windowed) vs EKF", "",
+             f"Commit {commit()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load average "
+             f"{os.getloadavg()[0]:.1f} (2 cores shared), `python benchmarks/bench_long_walks.py`.",
+             "Dataset: simulated `track` laps (404.6 m each), 200 Hz, 3DM-GX5-25 error model, seed 0; "
+             "no constraints; compute_covariance off.", "",
+             "| walk | samples | graph s | graph peak MB | windows | LM iterations (max per window) | converged | "
+             "graph loop error m | EKF s | EKF peak MB | EKF loop error m |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for g, e in rows:
+        if "error" in g:
+            lines.append(f"| {g['minutes']:.0f} min | | failed: {g['error']} | | | | | | | | |")
+            continue
+        lines.append(f"| {g['minutes']:.1f} min | {g['samples']} | {g['seconds']:.1f} | {g['peak_mb']:.0f} | {g['windows']} | "
+                     f"{g['iterations']} ({g['max_window_iterations'] if g['max_window_iterations'] is not None else g['iterations']}) | "
+                     f"{g['converged']} | {g['loop_error_m']:.2f} | {e.get('seconds', float('nan')):.2f} | "
+                     f"{e.get('peak_mb', float('nan')):.0f} | {e.get('loop_error_m', float('nan')):.2f} |")
+    ok = [g for g, _ in rows if "error" not in g]
+    if len(ok) >= 2:
+        n = np.log([g["samples"] for g in ok])
+        s = np.log([g["seconds"] for g in ok])
+        lines += ["", f"Graph time grows as n^{np.polyfit(n, s, 1)[0]:.2f} from {ok[0]['minutes']:.0f} to "
+                      f"{ok[-1]['minutes']:.0f} min (least-squares slope of log time on log samples)."]
+    if batch:
+        lines += ["", "One batch (window='off'):", "", "| walk | s | peak MB | LM iterations | converged | loop error m |",
+                  "|---|---|---|---|---|---|"]
+        for b in batch:
+            if "error" in b:
+                lines.append(f"| {b['minutes']:.0f} min | failed: {b['error']} (exit {b['returncode']}) | | | | |")
+            else:
+                lines.append(f"| {b['minutes']:.1f} min | {b['seconds']:.1f} | {b['peak_mb']:.0f} | {b['iterations']} | "
+                             f"{b['converged']} | {b['loop_error_m']:.2f} |")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.out:
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_suffix(".tmp")
+        tmp.write_text(text)
+        os.replace(tmp, out)
+
+
+if __name__ == "__main__":
+    main()

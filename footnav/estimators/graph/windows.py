@@ -1,0 +1,221 @@
+"""Windowed smoothing of long walks: the walk solved window after window.
+
+A single batch over a long walk costs more than linear time (Levenberg-Marquardt
+needs more iterations as the walk grows, and GTSAM's elimination recurses deeply
+enough on hours of keyframes to overflow the default stack). Here the walk is cut
+into windows at stance keyframes: per lap when lap times are given, otherwise
+every ``window_s`` seconds. Window ``w`` covers its own stretch plus an overlap of
+about ``overlap_s`` before it, and starts at a stance keyframe the previous window
+solved (its *border*). The windows are joined by
+
+* continuity at the border: priors on the border's pose, velocity and each unit's
+  bias from the previous window's solution with their marginal covariances
+  (:class:`Border`; they replace the gauge and the turn-on bias prior), the
+  initial path moved rigidly onto the border pose;
+* the constraints: those inside a window are its factors; a revisit (a lap
+  boundary) whose first time lies in an earlier window becomes an anchor on the
+  solved position there.
+
+Each window's output is kept from its own cut to the next, so time and memory
+grow linearly with the walk. A window is corrected only by constraints inside it
+or before it (a forward pass): that is the price of bounded cost.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+import gtsam
+import numpy as np
+
+from footnav.data.model import Trajectory
+from footnav.estimators.graph.builder import B, V, X
+from footnav.estimators.graph.constraints import Snapped
+from footnav.estimators.graph.keyframes import Keyframes
+
+
+@dataclass
+class Border:
+    """A window's start state from the previous window: ``pose`` (gtsam.Pose3, body →
+    map/NED), ``velocity`` (3,) m/s, ``biases`` (per unit, ``imuBias.ConstantBias``)
+    and their marginal covariances (Pose3 tangent 6×6, 3×3, 6×6 each)."""
+
+    pose: gtsam.Pose3
+    velocity: np.ndarray
+    biases: list
+    pose_cov: np.ndarray
+    velocity_cov: np.ndarray
+    bias_covs: list
+    map_frame: bool = False
+    bias_key: int = 0
+
+    def move_onto(self, R_nb: np.ndarray, p_b: np.ndarray, v_b: np.ndarray):
+        """The window's dead-reckoned keyframe states turned about z and shifted so
+        that its first pose has the border's heading and position."""
+        R0 = self.pose.rotation().matrix()
+        dyaw = np.arctan2(R0[1, 0], R0[0, 0]) - np.arctan2(R_nb[0][1, 0], R_nb[0][0, 0])
+        c, s = np.cos(dyaw), np.sin(dyaw)
+        Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        p = (p_b - p_b[0]) @ Rz.T + self.pose.translation()
+        return Rz @ R_nb, p, v_b @ Rz.T
+
+    def add_priors(self, graph, bias_key: int | None = None) -> None:
+        k = self.bias_key if bias_key is None else bias_key
+        graph.add(gtsam.PriorFactorPose3(X(0), self.pose, gtsam.noiseModel.Gaussian.Covariance(_spd(self.pose_cov))))
+        graph.add(gtsam.PriorFactorVector(V(0), np.asarray(self.velocity, float),
+                                          gtsam.noiseModel.Gaussian.Covariance(_spd(self.velocity_cov))))
+        for si, (b, C) in enumerate(zip(self.biases, self.bias_covs)):
+            graph.add(gtsam.PriorFactorConstantBias(B(si, k), b, gtsam.noiseModel.Gaussian.Covariance(_spd(C))))
+
+
+def _spd(C: np.ndarray, floor: float = 1e-12) -> np.ndarray:
+    C = 0.5 * (np.asarray(C, float) + np.asarray(C, float).T)
+    w, U = np.linalg.eigh(C)
+    return (U * np.maximum(w, floor)) @ U.T
+
+
+def border_from(result, marginals, k: int, bias_key: int, n_streams: int, map_frame: bool) -> Border:
+    """The :class:`Border` at keyframe ``k`` of a solved window (bias key ``bias_key``)."""
+    pose = result.atPose3(X(k))
+    return Border(
+        pose=pose, velocity=np.asarray(result.atVector(V(k)), float),
+        biases=[result.atConstantBias(B(si, bias_key)) for si in range(n_streams)],
+        pose_cov=marginals.marginalCovariance(X(k)), velocity_cov=marginals.marginalCovariance(V(k)),
+        bias_covs=[marginals.marginalCovariance(B(si, bias_key)) for si in range(n_streams)], map_frame=map_frame,
+    )
+
+
+@dataclass(frozen=True)
+class Window:
+    """Keyframe positions (into the whole walk's keyframes) of a window: it solves
+    ``a..b`` and keeps its output from keyframe ``keep`` on (samples from
+    ``index[keep]`` up to the next window's ``keep``)."""
+
+    a: int
+    keep: int
+    b: int
+
+
+#: a cut closer than this to the walk's ends or to the previous cut is dropped, s
+MIN_WINDOW_S = 30.0
+
+
+def plan_windows(kf_t: np.ndarray, in_stance: np.ndarray, cuts_t, overlap_s: float,
+                 min_window_s: float = MIN_WINDOW_S) -> list[Window]:
+    """Windows cut at the stance keyframes nearest ``cuts_t`` (s, the recording's
+    times; cuts within ``min_window_s`` of the ends or of the previous cut are
+    dropped: a lap boundary at the start is no cut), each starting at the stance
+    keyframe nearest ``overlap_s`` before its cut (at the previous cut at the earliest)."""
+    kf_t = np.asarray(kf_t, float)
+    pos = np.flatnonzero(in_stance)
+    st = kf_t[pos]
+    cuts = []
+    for c in sorted(cuts_t):
+        j = int(np.clip(np.searchsorted(st, c), 0, len(st) - 1))
+        if j > 0 and abs(st[j - 1] - c) < abs(st[j] - c):
+            j -= 1
+        k = int(pos[j])
+        prev = kf_t[cuts[-1]] if cuts else kf_t[0]
+        if kf_t[k] - prev >= min_window_s and kf_t[-1] - kf_t[k] >= min_window_s:
+            cuts.append(k)
+    bounds = [0] + cuts + [len(kf_t) - 1]
+    out = []
+    for w in range(len(bounds) - 1):
+        keep, b = bounds[w], bounds[w + 1]
+        a = keep
+        if w > 0:
+            lo = bounds[w - 1]
+            cand = pos[(pos >= lo) & (pos <= keep)]
+            j = int(np.argmin(np.abs(kf_t[cand] - (kf_t[keep] - overlap_s))))
+            a = int(cand[j])
+            if a == lo and w > 1:  # never start on the previous window's own border
+                a = int(cand[min(j + 1, len(cand) - 1)])
+        out.append(Window(a, keep, b))
+    return out
+
+
+def sub_keyframes(kfs: Keyframes, w: Window) -> tuple[Keyframes, int]:
+    """The window's keyframes (sample indices from its first sample) and that sample."""
+    s0 = int(kfs.index[w.a])
+    index = kfs.index[w.a : w.b + 1] - s0
+    sid = kfs.stance_id[w.a : w.b + 1]
+    used = np.unique(sid[sid >= 0])
+    if len(used):
+        first = int(used[0])
+        stances = kfs.stances[first : int(used[-1]) + 1].copy()
+        stances = np.clip(stances - s0, 0, int(index[-1]) + 1)
+        sid = np.where(sid >= 0, sid - first, -1)
+    else:
+        stances = np.zeros((0, 2), dtype=np.int64)
+    return Keyframes(index=index.astype(np.int64), stance_id=sid.astype(np.int64), stances=stances.astype(np.int64)), s0
+
+
+def window_constraints(snapped: Snapped | None, w: Window, solved_positions: dict[int, np.ndarray]) -> Snapped | None:
+    """The window's share of the constraints, keyframes made local: anchors and
+    revisits inside ``a..b``; a revisit from an earlier keyframe (solved, in
+    ``solved_positions``) to one inside becomes a 3-D anchor on that solution."""
+    if snapped is None:
+        return None
+    out = Snapped()
+    for k, p, sig, lab, sh in snapped.anchors:
+        if w.a <= k <= w.b:
+            out.anchors.append((k - w.a, p, sig, lab, sh))
+    for k1, k2, sig, lab, sh in snapped.revisits:
+        k1, k2 = min(k1, k2), max(k1, k2)
+        if w.a <= k1 and k2 <= w.b:
+            out.revisits.append((k1 - w.a, k2 - w.a, sig, lab, sh))
+        elif k1 < w.a <= k2 <= w.b and k1 in solved_positions:
+            out.anchors.append((k2 - w.a, np.asarray(solved_positions[k1], float), sig, f"{lab} (to the earlier solution)", sh))
+    return out if out.n else None
+
+
+@dataclass
+class WindowReport:
+    """What the windowed solve did: per window its keyframes, LM iterations, whether
+    it converged, and seconds."""
+
+    windows: list[Window] = field(default_factory=list)
+    iterations: list[int] = field(default_factory=list)
+    converged: list[bool] = field(default_factory=list)
+    seconds: list[float] = field(default_factory=list)
+    rejected: list = field(default_factory=list)
+    reason: str = ""
+
+
+def stitch(pieces: list[tuple[int, int, Trajectory]], t, stance, estimator: str, settings: dict,
+           map_frame: bool) -> Trajectory:
+    """One :class:`Trajectory` from per-window pieces ``(first sample of the window,
+    first sample kept, its trajectory)``, each kept up to the next's first kept sample."""
+    n = len(t)
+    pos, vel, att = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 4))
+    covs = None if any(p[2].position_cov is None for p in pieces) else np.empty((n, 3, 3))
+    extras: dict[str, list] = {}
+    t = np.asarray(t, float)
+    for i, (s0, keep, tr) in enumerate(pieces):
+        stop = pieces[i + 1][1] if i + 1 < len(pieces) else n
+        a, b = keep - s0, stop - s0
+        pos[keep:stop], vel[keep:stop], att[keep:stop] = tr.position[a:b], tr.velocity[a:b], tr.attitude[a:b]
+        if covs is not None:
+            covs[keep:stop] = tr.position_cov[a:b]
+        t_hi = t[stop] if stop < n else np.inf
+        for key, val in tr.extras.items():
+            val = np.asarray(val)
+            if key == "stance_cov_index":
+                val = val + s0
+                val = val[(val >= keep) & (val < stop)]
+            elif "/" in key:  # per-stream bias reports, rows at bias_t/<stream>
+                bt = np.asarray(tr.extras.get("bias_t/" + key.split("/", 1)[1], []))
+                if len(bt) == len(val):
+                    val = val[(bt >= t[keep]) & (bt < t_hi)]
+            extras.setdefault(key, []).append(val)
+    if not map_frame:
+        pos -= pos[0].copy()
+    return Trajectory(t=t, position=pos, velocity=vel, attitude=att, stance=stance, position_cov=covs,
+                      estimator=estimator, settings=settings,
+                      extras={k: np.concatenate(v) for k, v in extras.items()})
+
+
+__all__ = ["Border", "Window", "WindowReport", "border_from", "plan_windows", "stitch", "sub_keyframes",
+           "window_constraints"]
