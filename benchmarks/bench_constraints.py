@@ -1,0 +1,152 @@
+"""What constraints known after the walk do to the graph smoother.
+
+    python benchmarks/bench_constraints.py [--out docs/results/constraints.md] [--skip-laps]
+
+1. llio-own exp 15 (a closed loop on the tile grid) with ``closed_loop``: footprint
+   RMSE (yaw + translation aligned, all 7 footprints) against the free walk.
+2. llio-own walks 31-44, every 10th measured footprint (``GCP_meters``, y negated)
+   as a horizontal anchor (σ 0.05 m): RMSE of the *other* footprints in the map
+   frame with no alignment; beside it the free graph and the EKF-RTS (which takes
+   no constraints) on the same footprints after alignment.
+3. The same with the middle anchor moved 5 m in x: change of the others' RMSE and
+   whether the outlier test rejected it.
+4. A simulated 9-lap ``track`` walk (200 Hz, 3DM-GX5-25, seed 0) with its true lap
+   times: end and ATE errors without laps, with laps in one batch (window="off") and
+   with laps lap by lap (the default).
+
+Selection note: ``constrained_bias_prior_scale`` = 1.0 was chosen on item 2's walks
+(31-44, in-sample there) from {0.3, 1, 3} and the unchanged 0.1; exp 15 (item 1)
+was not used to choose it (held out).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+from footnav.data import load_recording
+from footnav.data.constraints import Anchor, Constraints, Laps, anchors_from_footprints
+from footnav.data.datasets import dataset_dir
+from footnav.estimators import make_estimator
+from footnav.eval.constrained import others_rmse
+from footnav.eval.metrics import evaluate, footprint_rmse
+
+WALKS = (31, 32, 33, 34, 35, 36, 38, 42, 43, 44)
+
+
+def graph(**kw):
+    est = make_estimator("graph")
+    est.set_params(compute_covariance=False, progress=False, **kw)
+    return est
+
+
+def llio(n):
+    d = dataset_dir("llio-own")
+    if d is None:
+        raise SystemExit("llio-own not found (set FOOTNAV_DATASETS)")
+    return load_recording(d / f"SensorConnectData_{n}.csv")
+
+
+def closed_loop_section() -> list[str]:
+    rec = llio(15)
+    free = footprint_rmse(graph().estimate(rec), rec.truth)
+    est = graph()
+    closed = footprint_rmse(est.estimate(rec, constraints=Constraints(closed_loop=True)), rec.truth)
+    ekf = footprint_rmse(make_estimator("ekf-rts").estimate(rec), rec.truth)
+    return ["## llio-own exp 15, closed loop", "",
+            "| estimator | constraints | footprint RMSE m (aligned, 7 footprints) |", "|---|---|---|",
+            f"| graph | none | {free:.3f} |", f"| graph | closed_loop | {closed:.3f} |",
+            f"| ekf-rts | none (takes no constraints) | {ekf:.3f} |", ""]
+
+
+def anchors_section() -> list[str]:
+    lines = ["## llio-own walks, every 10th footprint as an anchor", "",
+             "RMSE (m) of the footprints that were not anchors. *map*: as output, no alignment; "
+             "*aligned*: after yaw + translation alignment on those footprints.", "",
+             "| walk | footprints | anchors | graph anchored (map) | graph free (aligned) | ekf-rts free (aligned) | "
+             "graph, one anchor 5 m off (map) | change | wrong one rejected |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    res = []
+    for w in WALKS:
+        rec = llio(w)
+        anchors, used = anchors_from_footprints(rec, 10)
+        anch = others_rmse(graph().estimate(rec, constraints=Constraints(anchors=anchors)), rec, used, True)
+        free = others_rmse(graph().estimate(rec), rec, used, False)
+        ekf = others_rmse(make_estimator("ekf-rts").estimate(rec), rec, used, False)
+        bad = list(anchors)
+        m = len(bad) // 2
+        bad[m] = Anchor(bad[m].t, bad[m].x + 5.0, bad[m].y, source="wrong")
+        est = graph()
+        wrong = others_rmse(est.estimate(rec, constraints=Constraints(anchors=tuple(bad))), rec, used, True)
+        rejected = any(r[0] == "wrong" for r in est.rejected_constraints_)
+        res.append((anch, free, ekf, wrong))
+        lines.append(f"| {w} | {len(used)} | {int(used.sum())} | {anch:.3f} | {free:.3f} | {ekf:.3f} | {wrong:.3f} | "
+                     f"{wrong - anch:+.3f} | {'yes' if rejected else 'no'} |")
+        print(lines[-1], flush=True)
+    r = np.array(res)
+    med = np.median(r, axis=0)
+    lines.append(f"| **median** | | | **{med[0]:.3f}** | {med[1]:.3f} | {med[2]:.3f} | {med[3]:.3f} | "
+                 f"{np.median(r[:, 3] - r[:, 0]):+.3f} | |")
+    lines += ["", f"Anchored median / free aligned median: {med[0] / med[1]:.2f}. Walks where the 5 m anchor changed "
+                  f"the others' RMSE by 0.1 m or more: {int(np.sum(np.abs(r[:, 3] - r[:, 0]) >= 0.1))} of {len(r)}.", ""]
+    return lines
+
+
+def laps_section() -> list[str]:
+    from footnav.data.simulate import simulate
+
+    rec = simulate("track", laps=9, rate_hz=200.0, timing=None, synchronous=True, sensor="3dm-gx5-25", seed=0)
+    laps = Constraints(laps=Laps(tuple(rec.truth.lap_times)))
+    rows = []
+    for label, kw, cons in (("free, windowed (auto)", {}, None), ("laps, one batch", {"window": "off"}, laps),
+                            ("laps, lap by lap (default)", {}, laps)):
+        est = graph(**kw)
+        t0 = time.perf_counter()
+        tr = est.estimate(rec, constraints=cons)
+        dt = time.perf_counter() - t0
+        m = evaluate(tr, rec)
+        p = tr.position
+        rows.append((label, float(np.linalg.norm(p[-1, :2] - p[0, :2])), m["ate_m"], dt, est.iterations_))
+        print(rows[-1], flush=True)
+    lines = [f"## Simulated 9-lap track ({rec.primary.duration_s / 60:.0f} min) with its true lap times", "",
+             "| run | end error m | ATE m (aligned, truth positions) | s | LM iterations |", "|---|---|---|---|---|"]
+    lines += [f"| {a} | {b:.2f} | {c:.2f} | {d:.1f} | {e} |" for a, b, c, d, e in rows]
+    whole, windowed = rows[1][2], rows[2][2]
+    lines += ["", f"Windowed ATE / one-batch ATE: {windowed / whole:.3f}.", ""]
+    return lines
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", default=None)
+    ap.add_argument("--skip-laps", action="store_true")
+    args = ap.parse_args()
+    rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                         cwd=Path(__file__).parent).stdout.strip()
+    lines = ["# Constraints known after the walk: measured", "",
+             f"Commit {rev}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, `python benchmarks/bench_constraints.py`. "
+             "Datasets: llio-own (exps 15, 31-44; truth `GCP_meters`, y negated), simulated track. "
+             "Graph defaults (constraint_alpha 1e-3, constrained_bias_prior_scale 1.0), compute_covariance off.", "",
+             "Selection: constrained_bias_prior_scale was chosen on the anchored walks 31-44 (in-sample for that "
+             "table); exp 15 was held out of that choice.", ""]
+    lines += closed_loop_section()
+    lines += anchors_section()
+    if not args.skip_laps:
+        lines += laps_section()
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.out:
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_suffix(".tmp")
+        tmp.write_text(text)
+        os.replace(tmp, out)
+
+
+if __name__ == "__main__":
+    main()
