@@ -6,10 +6,11 @@ smoother (windowed automatically above ``window_above_s``) against the EKF.
 
 Inputs: the simulator's ``track`` scenario (the thesis's 404.6 m lap, about 4.9 min
 per lap) walked ``N`` laps at 200 Hz, 3DM-GX5-25 error model, seed 0; a walk of M
-minutes is ``round(M / 4.9)`` laps. Each length runs in its own process (peak
-resident memory by ``resource.getrusage``, which sees GTSAM's C++ allocations;
-tracemalloc would see only Python's), the estimators called on the loaded
-recording (simulation not timed). Loop-closure error: horizontal distance between
+minutes is ``round(M / 4.9)`` laps. Each length is simulated once into a cached
+.h5 and each run is its own process reading it (peak resident memory by
+``resource.getrusage``, which sees GTSAM's C++ allocations, unlike tracemalloc;
+it includes the recording itself and the Python/numba/gtsam imports), the
+estimators called on the loaded recording. Loop-closure error: horizontal distance between
 the first and last sample of the estimate (the track ends where it starts). No
 constraints are given: this is the free walk. Writes a markdown table stamped with
 the commit and the machine's load.
@@ -31,11 +32,29 @@ import numpy as np
 LAP_MIN = 4.9
 
 
-def walk(minutes: float):
+CACHE = Path(os.environ.get("TMPDIR", "/tmp")) / "footnav-long-walks"
+
+
+def walk_file(minutes: float) -> Path:
+    """The walk of about ``minutes`` as a native .h5 (simulated once, cached), so a
+    child process reads it instead of simulating and its peak memory is the
+    estimator's and the recording's alone."""
+    from footnav.data.native import write_recording
     from footnav.data.simulate import simulate
 
     laps = max(1, int(round(minutes / LAP_MIN)))
-    return simulate("track", laps=laps, rate_hz=200.0, timing=None, synchronous=True, sensor="3dm-gx5-25", seed=0)
+    path = CACHE / f"track-{laps}laps-200hz-seed0.h5"
+    if not path.exists():
+        CACHE.mkdir(parents=True, exist_ok=True)
+        rec = simulate("track", laps=laps, rate_hz=200.0, timing=None, synchronous=True, sensor="3dm-gx5-25", seed=0)
+        write_recording(rec, path, force=True)
+    return path
+
+
+def walk(minutes: float):
+    from footnav.data.native import read_recording
+
+    return read_recording(walk_file(minutes))
 
 
 def one(minutes: float, estimator: str, settings: dict) -> dict:
@@ -65,6 +84,7 @@ def one(minutes: float, estimator: str, settings: dict) -> dict:
 
 
 def run_child(minutes: float, estimator: str, settings: dict) -> dict:
+    walk_file(minutes)
     cmd = [sys.executable, __file__, "--child", str(minutes), estimator, json.dumps(settings)]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:

@@ -28,4 +28,5 @@ def test_lap_times_are_stances_on_the_start_point(tmp_path):
 def test_laps_need_a_closed_level_path():
     with pytest.raises(ConfigError, match="not a closed level loop"):
         simulate("stairs", laps=2, rate_hz=50.0, timing=None)
-    assert simulate("corridor", rate_hz=50.0, timing=None, ideal=True).truth.lap_times is None
+    assert simulate("stairs", rate_hz=50.0, timing=None, ideal=True).truth.lap_times is None
+    assert len(simulate("corridor", rate_hz=50.0, timing=None, ideal=True).truth.lap_times) == 2

@@ -20,6 +20,7 @@ Scenarios (all lengths in metres):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -108,9 +109,10 @@ class Path:
         """This closed path walked ``laps`` times (same footfalls every lap)."""
         if not (isinstance(laps, (int, np.integer)) and laps >= 1):
             raise ConfigError(f"laps must be a whole number >= 1, got {laps!r}")
+        loop = self.closed and not self.stairs and self.length > 0
         if laps == 1:
-            return self
-        if not self.closed or self.stairs or self.length == 0:
+            return dataclasses.replace(self, lap_length=self.length) if loop and not self.lap_length else self
+        if not loop:
             raise ConfigError(f"path {self.name!r} is not a closed level loop; it cannot be walked in laps")
         return Path(self.name, tuple(self.segments) * int(laps), self.heading0, True, (), self.indoor, self.length)
 

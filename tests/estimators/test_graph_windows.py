@@ -1,0 +1,90 @@
+"""Windowed smoothing (footnav.estimators.graph.windows)."""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+import pytest
+
+from footnav.data.constraints import Constraints, Laps
+from footnav.estimators.graph import windows as wn
+from footnav.estimators.graph.constraints import Snapped
+from footnav.estimators.graph.keyframes import select_keyframes
+
+
+def _layout(seconds=600.0, rate=20.0):
+    t = np.arange(0, seconds, 1 / rate)
+    stance = (t % 1.0) < 0.4  # a 0.4 s stance every second
+    kfs = select_keyframes(t, stance, 0.1, 0.2)
+    return t, stance, kfs
+
+
+def test_plan_windows_cuts_at_stances_with_overlap_and_drops_tiny_windows():
+    t, stance, kfs = _layout()
+    kt = t[kfs.index]
+    plan = wn.plan_windows(kt, kfs.in_stance, [5.0, 200.2, 400.0, 590.0], overlap_s=20.0)
+    # 5 s and 590 s are within 30 s of the ends: dropped
+    assert len(plan) == 3
+    assert plan[0].a == 0 and plan[0].keep == 0 and plan[-1].b == kfs.n - 1
+    for prev, w in zip(plan, plan[1:]):
+        assert kfs.in_stance[w.keep] and kfs.in_stance[w.a]
+        assert prev.b == w.keep  # contiguous kept stretches
+        assert prev.keep < w.a < w.keep <= prev.b  # starts inside the previous window
+        assert kt[w.keep] - kt[w.a] == pytest.approx(20.0, abs=1.0)
+    assert abs(kt[plan[1].keep] - 200.2) < 0.6
+
+
+def test_sub_keyframes_are_local_and_consistent():
+    t, stance, kfs = _layout()
+    w = wn.plan_windows(t[kfs.index], kfs.in_stance, [300.0], 20.0)[1]
+    sub, s0 = wn.sub_keyframes(kfs, w)
+    assert s0 == kfs.index[w.a] and sub.index[0] == 0
+    inside = sub.in_stance
+    st = sub.stances[sub.stance_id[inside]]
+    assert np.all((st[:, 0] <= sub.index[inside]) & (sub.index[inside] < st[:, 1]))
+
+
+def test_revisit_into_an_earlier_window_becomes_an_anchor_on_its_solution():
+    sn = Snapped(revisits=[(3, 120, 0.05, "lap 1", 0.0), (110, 130, 0.05, "inside", 0.0)])
+    w = wn.Window(100, 105, 200)
+    out = wn.window_constraints(sn, w, {3: np.array([1.0, 2.0, 0.0])})
+    assert [a[0] for a in out.anchors] == [20] and out.anchors[0][1] == pytest.approx([1, 2, 0])
+    assert [(r[0], r[1]) for r in out.revisits] == [(10, 30)]
+
+
+def test_border_moves_the_initial_path_onto_its_pose():
+    pose = gtsam.Pose3(gtsam.Rot3.Yaw(1.0), np.array([5.0, -2.0, 0.1]))
+    b = wn.Border(pose, np.zeros(3), [], np.eye(6), np.eye(3), [])
+    R = np.tile(gtsam.Rot3.Yaw(0.2).matrix(), (3, 1, 1))
+    p = np.array([[1.0, 1.0, 0.0], [2.0, 1.0, 0.0], [2.0, 3.0, 0.0]])
+    R2, p2, _ = b.move_onto(R, p, np.zeros((3, 3)))
+    assert p2[0] == pytest.approx([5.0, -2.0, 0.1])
+    assert np.arctan2(R2[0][1, 0], R2[0][0, 0]) == pytest.approx(1.0)
+    assert np.linalg.norm(p2[2] - p2[0]) == pytest.approx(np.linalg.norm(p[2] - p[0]))
+
+
+@pytest.fixture(scope="module")
+def one_lap():
+    from footnav.data.simulate import simulate
+
+    return simulate("track", laps=1, rate_hz=100.0, timing=None, synchronous=True, sensor="3dm-gx5-25", seed=2)
+
+
+def test_windowed_solve_matches_one_batch_and_covers_every_sample(one_lap):
+    from footnav.estimators.graph import GraphSmoother
+    from footnav.eval.metrics import evaluate
+
+    whole = GraphSmoother(compute_covariance=False, window="off").estimate(one_lap)
+    est = GraphSmoother(compute_covariance=False, window="fixed", window_s=100.0, progress=False)
+    win = est.estimate(one_lap)
+    assert len(est.windows_.windows) == 3 and all(est.windows_.converged)
+    assert np.all(np.isfinite(win.position)) and win.position[0] == pytest.approx(np.zeros(3))
+    a, b = evaluate(whole, one_lap)["ate_m"], evaluate(win, one_lap)["ate_m"]
+    assert b < 1.3 * a + 0.2
+    assert any("windows:" in n for n in est.notes())
+    # a lap boundary at the start and one at the end: the loop closes lap by lap
+    lt = one_lap.truth.lap_times
+    est = GraphSmoother(compute_covariance=False, window="laps", progress=False)
+    closed = est.estimate(one_lap, constraints=Constraints(laps=Laps(tuple(lt))))
+    end = lambda tr: np.linalg.norm(tr.position[-1, :2] - tr.position[0, :2])  # noqa: E731
+    assert end(closed) < 0.3 < end(whole)
