@@ -8,11 +8,16 @@
    as a horizontal anchor (σ 0.05 m): RMSE of the *other* footprints in the map
    frame with no alignment; beside it the free graph and the EKF-RTS (which takes
    no constraints) on the same footprints after alignment.
-3. The same with the middle anchor moved 5 m in x: change of the others' RMSE and
-   whether the outlier test rejected it.
+3. The same plus one wrong anchor: the footprint halfway between two middle
+   anchors given 5 m off in x (that footprint is left out of every score in the
+   table): change of the others' RMSE and whether the outlier test rejected it.
 4. A simulated 9-lap ``track`` walk (200 Hz, 3DM-GX5-25, seed 0) with its true lap
    times: end and ATE errors without laps, with laps in one batch (window="off") and
    with laps lap by lap (the default).
+
+Run with ``ulimit -s unlimited``: item 4's one-batch solve of 45 minutes with lap
+constraints overflows GTSAM's recursion at the default 8 MB stack (the windowed
+default does not).
 
 Selection note: ``constrained_bias_prior_scale`` = 1.0 was chosen on item 2's walks
 (31-44, in-sample there) from {0.3, 1, 3} and the unchanged 0.1; exp 15 (item 1)
@@ -75,17 +80,20 @@ def anchors_section() -> list[str]:
     for w in WALKS:
         rec = llio(w)
         anchors, used = anchors_from_footprints(rec, 10)
+        k_bad = 10 * (len(anchors) // 2) - 5  # halfway between two anchors
+        used = used.copy()
+        used[k_bad] = True  # scored nowhere
         anch = others_rmse(graph().estimate(rec, constraints=Constraints(anchors=anchors)), rec, used, True)
         free = others_rmse(graph().estimate(rec), rec, used, False)
         ekf = others_rmse(make_estimator("ekf-rts").estimate(rec), rec, used, False)
-        bad = list(anchors)
-        m = len(bad) // 2
-        bad[m] = Anchor(bad[m].t, bad[m].x + 5.0, bad[m].y, source="wrong")
+        fp, t = rec.truth.footprints, rec.primary.t[rec.truth.footprint_indices]
+        bad = tuple(sorted(anchors + (Anchor(float(t[k_bad]), fp[k_bad, 0] + 5.0, fp[k_bad, 1], source="wrong"),),
+                           key=lambda a: a.t))
         est = graph()
-        wrong = others_rmse(est.estimate(rec, constraints=Constraints(anchors=tuple(bad))), rec, used, True)
+        wrong = others_rmse(est.estimate(rec, constraints=Constraints(anchors=bad)), rec, used, True)
         rejected = any(r[0] == "wrong" for r in est.rejected_constraints_)
         res.append((anch, free, ekf, wrong))
-        lines.append(f"| {w} | {len(used)} | {int(used.sum())} | {anch:.3f} | {free:.3f} | {ekf:.3f} | {wrong:.3f} | "
+        lines.append(f"| {w} | {len(used)} | {len(anchors)} | {anch:.3f} | {free:.3f} | {ekf:.3f} | {wrong:.3f} | "
                      f"{wrong - anch:+.3f} | {'yes' if rejected else 'no'} |")
         print(lines[-1], flush=True)
     r = np.array(res)

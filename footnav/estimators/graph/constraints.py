@@ -192,21 +192,33 @@ def _robust(base, huber_k: float):
     return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(float(huber_k)), base)
 
 
-def add_factors(graph, snapped: Snapped, R_nb: np.ndarray, huber_k: float = 1.345) -> list[int]:
-    """Add the anchor and revisit factors (see the module docstring); ``R_nb``
-    (K,3,3) the initial attitudes. Returns the graph index of each factor, anchors
-    first, in :class:`Snapped` order."""
-    idx = []
+def make_factors(snapped: Snapped, R_nb: np.ndarray, huber_k: float = 0.0, cauchy_k: float = 0.0) -> list:
+    """The anchor and revisit factors (see the module docstring), anchors first, in
+    :class:`Snapped` order; ``R_nb`` (K,3,3) the initial attitudes; a Huber or a
+    Cauchy loss (k in σ) when given."""
+    def loss(base):
+        if cauchy_k:
+            return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Cauchy.Create(float(cauchy_k)), base)
+        return _robust(base, huber_k)
+
+    out = []
     for k, p, sig, _, _ in snapped.anchors:
         zs = FREE_SIGMA if np.isnan(p[2]) else sig
-        nm = _robust(gtsam.noiseModel.Diagonal.Sigmas(np.array([sig, sig, zs])), huber_k)
-        idx.append(graph.size())
-        graph.add(gtsam.GPSFactor(X(int(k)), np.array([p[0], p[1], 0.0 if np.isnan(p[2]) else p[2]]), nm))
+        nm = loss(gtsam.noiseModel.Diagonal.Sigmas(np.array([sig, sig, zs])))
+        out.append(gtsam.GPSFactor(X(int(k)), np.array([p[0], p[1], 0.0 if np.isnan(p[2]) else p[2]]), nm))
     for k1, k2, sig, _, _ in snapped.revisits:
         rel = gtsam.Rot3(np.asarray(R_nb[k1]).T @ np.asarray(R_nb[k2]))
-        nm = _robust(gtsam.noiseModel.Diagonal.Sigmas(np.r_[np.full(3, FREE_SIGMA), np.full(3, sig)]), huber_k)
+        nm = loss(gtsam.noiseModel.Diagonal.Sigmas(np.r_[np.full(3, FREE_SIGMA), np.full(3, sig)]))
+        out.append(gtsam.BetweenFactorPose3(X(int(k1)), X(int(k2)), gtsam.Pose3(rel, np.zeros(3)), nm))
+    return out
+
+
+def add_factors(graph, snapped: Snapped, R_nb: np.ndarray, huber_k: float = 0.0) -> list[int]:
+    """Add :func:`make_factors` to ``graph``; returns the graph index of each."""
+    idx = []
+    for f in make_factors(snapped, R_nb, huber_k):
         idx.append(graph.size())
-        graph.add(gtsam.BetweenFactorPose3(X(int(k1)), X(int(k2)), gtsam.Pose3(rel, np.zeros(3)), nm))
+        graph.add(f)
     return idx
 
 
@@ -231,7 +243,7 @@ def _position_jacobian(result, k: int) -> np.ndarray:
     return J
 
 
-def snooping_statistics(result, marginals, snapped: Snapped, active) -> np.ndarray:
+def snooping_statistics(result, marginals, snapped: Snapped, active, details: bool = False):
     """Baarda's data-snooping statistic of each active constraint at a Gaussian
     solution: ``T = eᵀ (Σ_z − C)⁻¹ e`` with ``e`` the fitted residual, ``Σ_z`` the
     constraint's own covariance and ``C`` the solution's covariance of the
@@ -239,8 +251,14 @@ def snooping_statistics(result, marginals, snapped: Snapped, active) -> np.ndarr
     fitted residual, so ``T`` equals the Mahalanobis norm of the constraint's
     innovation against the solution *without* it (leave-one-out) and is χ² with
     2 (horizontal anchor) or 3 degrees of freedom when the constraint is right.
-    Inactive constraints get NaN."""
+    Inactive constraints get NaN. With ``details`` also the leave-one-out
+    innovation's norm ``|ν|``, ``ν = Σ_z (Σ_z − C)⁻¹ e`` (m: where the walk solved
+    without the constraint puts the quantity, against the constraint), and the
+    redundancy ``tr((Σ_z − C) Σ_z⁻¹) / dof`` (0: the constraint alone fixes its
+    quantity, as the only anchor fixes the translation; it cannot be tested)."""
     out = np.full(snapped.n, np.nan)
+    nu_norm = np.full(snapped.n, np.nan)
+    redundancy = np.full(snapped.n, np.nan)
     na = len(snapped.anchors)
     for i in active:
         if i < na:
@@ -263,9 +281,11 @@ def snooping_statistics(result, marginals, snapped: Snapped, active) -> np.ndarr
         # the residual's covariance is positive in exact arithmetic; floor it at 1 %
         # of the constraint's own (a constraint that fixes its quantity alone)
         w, U = np.linalg.eigh(W)
+        redundancy[i] = float(np.sum(np.clip(w, 0.0, None)) / sig**2 / len(e))
         W = (U * np.maximum(w, 0.01 * sig**2)) @ U.T
         out[i] = float(e @ np.linalg.solve(W, e))
-    return out
+        nu_norm[i] = float(np.linalg.norm(Rz @ np.linalg.solve(W, e)))
+    return (out, nu_norm, redundancy) if details else out
 
 
 def labels(snapped: Snapped) -> list[str]:
@@ -299,35 +319,65 @@ def degrees_of_freedom(snapped: Snapped) -> np.ndarray:
 MIN_TESTABLE = 5
 
 
-def reject_outliers(problem, result, name: str, max_iterations: int, alpha: float):
-    """Data snooping with an estimated variance factor: solve, compute every
-    active constraint's statistic ``T`` (:func:`snooping_statistics`), scale it by
-    ``s0² = max(1, median(T / median χ²_dof))`` (the graph's position covariance
-    over long stretches is optimistic against real walks, so the test is relative
-    to how well the constraints agree with each other), drop the one most beyond
-    χ²_dof(1 − ``alpha``), solve again; repeat while one is beyond and at least
-    :data:`MIN_TESTABLE` remain. Returns ``(result, iterations, rejected)`` with
-    ``rejected`` a list of ``(label, T / s0², limit)``."""
-    from scipy.stats import chi2
+#: outlier test: a constraint is rejected when, in a Cauchy-robust solve, the
+#: walk misses it by more than REJECT_FLOOR_M + REJECT_DRIFT × the path distance to
+#: the nearest other constraint (for a revisit: between its ends, at most). 10 % of
+#: distance is far beyond a foot-mounted INS's drift over tens of metres, so a right
+#: constraint on a poorly modelled walk passes; a metres-wrong anchor does not.
+REJECT_FLOOR_M = 0.5
+REJECT_DRIFT = 0.10
+#: Cauchy scale of the detection solve, in σ: a constraint missed by 10 σ keeps half
+#: its weight, by 100 σ (5 m at σ 0.05 m) 1 %
+CAUCHY_K = 10.0
 
-    from footnav.estimators.graph.solve import batch_marginals, solve_batch
+
+def _path_distance(result, snapped: Snapped, active) -> np.ndarray:
+    """Per active constraint, the path length (m, along the solved keyframes) to
+    the nearest other active constraint's keyframe, or between a revisit's ends,
+    whichever is shorter."""
+    pos = gtsam.utilities.extractPose3(result)[:, 9:]  # rows ordered by key: x0 … x(K-1)
+    cum = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))]
+    na = len(snapped.anchors)
+    ends = {i: ([snapped.anchors[i][0]] if i < na else [snapped.revisits[i - na][0], snapped.revisits[i - na][1]])
+            for i in active}
+    out = np.full(snapped.n, np.inf)
+    for i in active:
+        mine = ends[i]
+        others = [k for j in active if j != i for k in ends[j]]
+        for k in mine:
+            for o in others:
+                out[i] = min(out[i], abs(cum[k] - cum[o]))
+        if len(mine) == 2:
+            out[i] = min(out[i], abs(cum[mine[1]] - cum[mine[0]]))
+    return out
+
+
+def reject_outliers(problem, result, name: str, max_iterations: int, R_nb: np.ndarray):
+    """Find wrong constraints: solve once more from ``result`` with every constraint
+    factor under a Cauchy loss (:data:`CAUCHY_K`; a wrong one then barely pulls, so
+    it does not bend the walk onto itself and mask itself), and reject each
+    constraint the robust walk misses by more than :data:`REJECT_FLOOR_M` +
+    :data:`REJECT_DRIFT` × its path distance to the nearest other constraint (for a
+    revisit, at most its loop's length). The Gaussian factors are put back; the
+    caller solves again without the rejected ones. ``R_nb``: the initial attitudes
+    the factors were made with. Returns ``(iterations, rejected)`` with ``rejected``
+    a list of ``(label, miss m, limit m)``."""
+    from footnav.estimators.graph.solve import solve_batch
 
     cf = problem.constraints
     sn = cf.snapped
-    dof = degrees_of_freedom(sn)
-    active = list(range(sn.n))
+    graph = problem.graph
+    original = [graph.at(i) for i in cf.factor_index]
+    for i, f in zip(cf.factor_index, make_factors(sn, R_nb, cauchy_k=CAUCHY_K)):
+        graph.replace(i, f)
+    try:
+        robust, its, _ = solve_batch(graph, result, name, max_iterations)
+    finally:
+        for i, f in zip(cf.factor_index, original):
+            graph.replace(i, f)
+    sig = np.array([a[2] for a in sn.anchors] + [r[2] for r in sn.revisits])
+    miss = residuals(robust, sn) * sig
+    limit = REJECT_FLOOR_M + REJECT_DRIFT * _path_distance(robust, sn, list(range(sn.n)))
     labs = labels(sn)
-    rejected, iterations = [], 0
-    while alpha > 0 and len(active) >= MIN_TESTABLE:
-        T = snooping_statistics(result, batch_marginals(problem.graph, result, name), sn, active)
-        s0 = max(1.0, float(np.nanmedian(T / chi2.median(dof))))
-        ratio = T / s0 / chi2.isf(alpha, dof)
-        j = int(np.nanargmax(ratio))
-        if not ratio[j] > 1:
-            break
-        problem.graph.remove(cf.factor_index[j])
-        active.remove(j)
-        rejected.append((labs[j], float(T[j] / s0), float(chi2.isf(alpha, dof[j]))))
-        result, its, _ = solve_batch(problem.graph, result, name, max_iterations)
-        iterations += its
-    return result, iterations, rejected
+    rejected = [(labs[i], float(miss[i]), float(limit[i])) for i in np.flatnonzero(miss > limit)]
+    return its, rejected

@@ -137,11 +137,12 @@ def _loosened_interval(axis_scale, i, *, noise, gravity, body_P_sensor, combined
 class ConstraintFactors:
     """The constraints of a problem: ``snapped`` (:class:`~footnav.estimators.graph.constraints.Snapped`),
     ``fit`` (how the initial path was put into the map frame) and ``factor_index``
-    (graph index of each constraint's factor, in ``snapped`` order)."""
+    (graph index of each constraint's factor, in ``snapped`` order), ``R_init``."""
 
     snapped: Snapped
     fit: MapFit
     factor_index: list[int]
+    R_init: np.ndarray | None = None  # (K,3,3) initial attitudes the revisit factors were made with
 
 
 def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuNoise, timing: dict,
@@ -214,7 +215,8 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
         heading_factors = add_heading_factors(graph, values, kfs, headings[0])
     cons = None
     if snapped is not None and snapped.n:
-        cons = ConstraintFactors(snapped, fit, add_constraint_factors(graph, snapped, R_nb, getattr(cfg, "constraint_huber", 0.0)))
+        cons = ConstraintFactors(snapped, fit, add_constraint_factors(graph, snapped, R_nb, getattr(cfg, "constraint_huber", 0.0)),
+                                 R_init=R_nb if snapped.revisits else None)
     timing["build"] = time.perf_counter() - t0
     return GraphProblem(graph=graph, values=values, keyframes=kfs, streams=list(streams), t=t, stance=stance,
                         gravity=g, bias_of=bias_of, stance_model=sm, zupt_factor=zupt_factor, R_bs=R_bs,

@@ -48,7 +48,7 @@ from footnav.estimators.graph.keyframes import select_keyframes
 from footnav.estimators.graph.output import trajectory_from
 from footnav.estimators.graph.problem import GraphProblem, build_problem, imu_noise, resolve_sensor_model
 from footnav.data.constraints import Constraints
-from footnav.estimators.graph.constraints import reject_outliers, snap, snap_note
+from footnav.estimators.graph.constraints import Snapped, reject_outliers, snap, snap_note
 from footnav.estimators.graph.builder import X
 from footnav.estimators.graph.solve import batch_marginals, solve_with_rejection
 from footnav.estimators.graph.stance_selection import HeldOutStanceSelection, as_stance_selection
@@ -149,10 +149,11 @@ class GraphSmoother(Estimator):
     compute_covariance: marginal position covariance at each stance, bias sigmas.
     max_iterations: Levenberg-Marquardt iteration limit.
     constraint_huber: Huber k (in σ) on the constraint factors; 0 (default): Gaussian
-        factors and the outlier test below, which needs Gaussian statistics.
-    constraint_alpha: false-alarm rate of the outlier test on the constraints
-        (:func:`~footnav.estimators.graph.constraints.reject_outliers`; each rejection
-        is named in :meth:`notes`); 0 off.
+        factors after the outlier test below.
+    constraint_reject: test the constraints for outliers with a Cauchy-robust solve and
+        solve again without those the walk misses by far more than dead reckoning
+        drifts (:func:`~footnav.estimators.graph.constraints.reject_outliers`; each
+        rejection is named in :meth:`notes`).
     constrained_bias_prior_scale: ``bias_prior_scale`` used when constraints are given
         (None: unchanged). Anchors and revisits observe the gyro bias that a free
         walk cannot, so its turn-on prior is loosened to the sensor's own σ (chosen on
@@ -177,7 +178,7 @@ class GraphSmoother(Estimator):
     (keyframe positions whose ZUPT was dropped), ``heading_factors_``, ``gyro_limit_``
     (rad/s or None) and ``loosened_intervals_``; with constraints ``constraints_``
     (what was used, :meth:`~footnav.data.constraints.Constraints.describe`) and
-    ``rejected_constraints_`` (label, data-snooping statistic, its limit).
+    ``rejected_constraints_`` (label, miss m, limit m).
     """
 
     name: ClassVar[str] = "graph"
@@ -222,7 +223,7 @@ class GraphSmoother(Estimator):
     compute_covariance: bool = True
     max_iterations: int = 50
     constraint_huber: float = 0.0
-    constraint_alpha: float = 1e-3
+    constraint_reject: bool = True
     constrained_bias_prior_scale: float | None = 1.0
     window: str = "auto"
     window_s: float = 300.0
@@ -359,16 +360,25 @@ class GraphSmoother(Estimator):
         self.problem_ = problem
         self.map_fit_ = problem.constraints.fit if problem.constraints is not None else None
         t1 = time.perf_counter()
-        result, marginals = self._solve(problem, recording.name)
+
+        def rebuild(snapped):
+            return build_problem(self, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, {}, self.gyro_limit_,
+                                 self.gyro_limit_scale, snapped=snapped)
+
+        result, marginals, problem = self._solve(problem, recording.name, rebuild=rebuild)
+        self.problem_ = problem
         self.timing_["solve"] = time.perf_counter() - t1
         t2 = time.perf_counter()
         traj = trajectory_from(problem, result, marginals, recording.name, self.name, self.get_params())
         self.timing_["output"] = time.perf_counter() - t2
         return traj
 
-    def _solve(self, problem: GraphProblem, name: str, compute_covariance: bool | None = None):
-        """(result, marginals) of one problem; sets ``iterations_``, ``final_error_``,
-        ``rejected_zupts_``, ``rejected_constraints_``, ``converged_``."""
+    def _solve(self, problem: GraphProblem, name: str, compute_covariance: bool | None = None, rebuild=None):
+        """(result, marginals, problem) of one problem; sets ``iterations_``,
+        ``final_error_``, ``rejected_zupts_``, ``rejected_constraints_``, ``converged_``.
+        When constraints are rejected, ``rebuild(snapped)`` makes the problem again
+        without them (initial path and map fit included) and that is solved: a warm
+        start from a solution bent by a wrong constraint can stay bent."""
         cov = self.compute_covariance if compute_covariance is None else compute_covariance
         self.converged_ = True
         self.rejected_constraints_ = []
@@ -378,19 +388,27 @@ class GraphSmoother(Estimator):
             result = solve_incremental(problem.graph, problem.values, problem.keyframes.n, len(problem.streams))
             self.iterations_, self.final_error_ = 0, float(problem.graph.error(result))
             self.rejected_zupts_ = np.zeros(0, dtype=np.int64)
-            return result, None
+            return result, None, problem
         sol = solve_with_rejection(problem, name, self.max_iterations, self._rejection(), cov)
         result, marginals = sol.result, sol.marginals
         self.iterations_, self.final_error_, self.rejected_zupts_ = sol.iterations, sol.final_error, sol.rejected
         self.converged_ = sol.converged
-        if problem.constraints is not None and self.constraint_alpha > 0 and not self.constraint_huber:
-            result, its, self.rejected_constraints_ = reject_outliers(problem, result, name, self.max_iterations,
-                                                                      self.constraint_alpha)
+        if problem.constraints is not None and self.constraint_reject and not self.constraint_huber:
+            its, self.rejected_constraints_ = reject_outliers(problem, result, name, self.max_iterations,
+                                                              problem.constraints.R_init)
             self.iterations_ += its
             if self.rejected_constraints_:
-                self.final_error_ = float(problem.graph.error(result))
-                marginals = batch_marginals(problem.graph, result, name) if cov else None
-        return result, marginals
+                gone = {r[0] for r in self.rejected_constraints_}
+                sn = problem.constraints.snapped
+                kept = Snapped(anchors=[a for a in sn.anchors if a[3] not in gone],
+                               revisits=[r for r in sn.revisits if r[3] not in gone])
+                problem = rebuild(kept if kept.n else None)
+                sol = solve_with_rejection(problem, name, self.max_iterations, self._rejection(), cov)
+                result, marginals = sol.result, sol.marginals
+                self.iterations_ += sol.iterations
+                self.final_error_, self.rejected_zupts_ = sol.final_error, sol.rejected
+                self.converged_ = self.converged_ and sol.converged
+        return result, marginals, problem
 
     # ---------------------------------------------------------------- windows
     def _window_cuts(self, p: "_Prepared", constraints: Constraints | None):
@@ -431,16 +449,20 @@ class GraphSmoother(Estimator):
             streams = [s.slice(s0, e) for s in p.streams]
             t_sub = p.t[s0:e] - p.t[s0]
             wc = wn.window_constraints(p.snapped, w, solved)
-            problem = build_problem(self, streams, t_sub, p.stance[s0:e], sub, p.g, p.noise, {}, self.gyro_limit_,
-                                    self.gyro_limit_scale, snapped=wc, border=border)
+            def rebuild(snapped, streams=streams, t_sub=t_sub, s0=s0, e=e, sub=sub, border=border):
+                return build_problem(self, streams, t_sub, p.stance[s0:e], sub, p.g, p.noise, {}, self.gyro_limit_,
+                                     self.gyro_limit_scale, snapped=snapped, border=border)
+
+            problem = rebuild(wc)
             map_frame = map_frame or problem.map_frame
             if wi == 0:
                 self.map_fit_ = problem.constraints.fit if problem.constraints is not None else None
             loosened += problem.loosened_intervals
             headings += problem.heading_factors
             last = wi == len(plan) - 1
-            result, marginals = self._solve(problem, f"{recording.name} window {wi + 1}",
-                                            compute_covariance=self.compute_covariance or not last)
+            result, marginals, problem = self._solve(problem, f"{recording.name} window {wi + 1}",
+                                                     compute_covariance=self.compute_covariance or not last,
+                                                     rebuild=rebuild)
             its_total += self.iterations_
             rej_z += [int(k) + w.a for k in self.rejected_zupts_]
             report.iterations.append(self.iterations_)
@@ -498,7 +520,7 @@ class GraphSmoother(Estimator):
                            "before converging")
         elif getattr(self, "converged_", True) is False:
             out.append(f"solver: Levenberg-Marquardt stopped at max_iterations={self.max_iterations} before converging")
-        for label, stat, limit in getattr(self, "rejected_constraints_", []):
-            out.append(f"constraints: rejected {label} as an outlier (data-snooping statistic {stat:.1f} > {limit:.1f}, "
-                       f"alpha={self.constraint_alpha:g}); the walk was solved without it")
+        for label, miss, limit in getattr(self, "rejected_constraints_", []):
+            out.append(f"constraints: rejected {label} as an outlier (the robust walk misses it by {miss:.2f} m, "
+                       f"more than the {limit:.2f} m dead reckoning could drift); solved without it")
         return out
