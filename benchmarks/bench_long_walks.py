@@ -57,6 +57,37 @@ def walk(minutes: float):
     return read_recording(walk_file(minutes))
 
 
+class RssSampler:
+    """Largest resident set (MB, /proc/self/statm every 20 ms) while the block runs,
+    and the resident set just before it: the process's ``ru_maxrss`` is dominated by
+    reading the recording, which both estimators share."""
+
+    def __enter__(self):
+        import threading
+
+        self.before_mb = self._rss()
+        self.peak_mb = self.before_mb
+        self._stop = threading.Event()
+
+        def loop():
+            while not self._stop.wait(0.02):
+                self.peak_mb = max(self.peak_mb, self._rss())
+
+        self._thread = threading.Thread(target=loop, daemon=True)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+        self.peak_mb = max(self.peak_mb, self._rss())
+
+    @staticmethod
+    def _rss() -> float:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
 def one(minutes: float, estimator: str, settings: dict) -> dict:
     from footnav.estimators import make_estimator
 
@@ -67,12 +98,15 @@ def one(minutes: float, estimator: str, settings: dict) -> dict:
     if estimator == "graph":
         est.set_params(compute_covariance=False, progress=False)
     est.clone().estimate(rec.with_streams([rec.primary.slice(0, 4000)]))  # warm-up: numba compile / cache load
+    sampler = RssSampler()
     t0 = time.perf_counter()
-    traj = est.estimate(rec)
+    with sampler:
+        traj = est.estimate(rec)
     dt = time.perf_counter() - t0
     p = traj.position
     out = {"minutes": rec.primary.duration_s / 60, "samples": rec.primary.n_samples, "estimator": estimator,
            "seconds": dt, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+           "estimate_peak_mb": sampler.peak_mb, "before_mb": sampler.before_mb,
            "loop_error_m": float(np.linalg.norm(p[-1, :2] - p[0, :2]))}
     if estimator == "graph":
         rep = est.windows_
@@ -129,6 +163,8 @@ def main() -> None:
              f"{os.getloadavg()[0]:.1f} (2 cores shared), `python benchmarks/bench_long_walks.py`.",
              "Dataset: simulated `track` laps (404.6 m each), 200 Hz, 3DM-GX5-25 error model, seed 0; "
              "no constraints; compute_covariance off.", "",
+             "Peak MB: largest resident set while the estimator runs (recording already in memory; "
+             "process peak including the read in brackets).", "",
              "| walk | samples | graph s | graph peak MB | windows | LM iterations (max per window) | converged | "
              "graph loop error m | EKF s | EKF peak MB | EKF loop error m |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -136,10 +172,12 @@ def main() -> None:
         if "error" in g:
             lines.append(f"| {g['minutes']:.0f} min | | failed: {g['error']} | | | | | | | | |")
             continue
-        lines.append(f"| {g['minutes']:.1f} min | {g['samples']} | {g['seconds']:.1f} | {g['peak_mb']:.0f} | {g['windows']} | "
+        lines.append(f"| {g['minutes']:.1f} min | {g['samples']} | {g['seconds']:.1f} | "
+                     f"{g.get('estimate_peak_mb', float('nan')):.0f} ({g['peak_mb']:.0f}) | {g['windows']} | "
                      f"{g['iterations']} ({g['max_window_iterations'] if g['max_window_iterations'] is not None else g['iterations']}) | "
                      f"{g['converged']} | {g['loop_error_m']:.2f} | {e.get('seconds', float('nan')):.2f} | "
-                     f"{e.get('peak_mb', float('nan')):.0f} | {e.get('loop_error_m', float('nan')):.2f} |")
+                     f"{e.get('estimate_peak_mb', float('nan')):.0f} ({e.get('peak_mb', float('nan')):.0f}) | "
+                     f"{e.get('loop_error_m', float('nan')):.2f} |")
     ok = [g for g, _ in rows if "error" not in g]
     if len(ok) >= 2:
         n = np.log([g["samples"] for g in ok])
