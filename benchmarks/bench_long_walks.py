@@ -117,6 +117,51 @@ def one(minutes: float, estimator: str, settings: dict) -> dict:
     return out
 
 
+def lm_variants(minutes: float) -> list[str]:
+    """One batch of the walk under Levenberg-Marquardt variants (GTSAM parameters
+    patched into footnav's solve_batch): why the iteration count grows."""
+    import gtsam
+
+    import footnav.estimators.graph.solve as sv
+    from footnav.errors import EstimationError
+    from footnav.estimators.graph import GraphSmoother
+
+    rec = walk(minutes)
+    original = sv.solve_batch
+    rows = ["", f"Levenberg-Marquardt variants, one batch of {rec.primary.duration_s / 60:.0f} min (window='off', "
+                "zupt_reject=0):", "", "| variant | s | iterations | final error | loop error m |", "|---|---|---|---|---|"]
+    for label, setup in (("footnav default (lambda0 1e-3, factor 10)", lambda p: None),
+                         ("diagonal damping", lambda p: p.setDiagonalDamping(True)),
+                         ("lambda0 1e-5", lambda p: p.setlambdaInitial(1e-5)),
+                         ("lambda factor 3", lambda p: p.setlambdaFactor(3.0))):
+        def patched(graph, values, name, max_iterations, setup=setup):
+            params = gtsam.LevenbergMarquardtParams()
+            params.setMaxIterations(int(max_iterations))
+            params.setRelativeErrorTol(sv.RELATIVE_ERROR_TOL)
+            params.setAbsoluteErrorTol(1e-6)
+            params.setlambdaInitial(sv.LAMBDA_INITIAL)
+            setup(params)
+            opt = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
+            try:
+                result = opt.optimize()
+            except RuntimeError as exc:
+                raise EstimationError(str(exc).strip().splitlines()[0]) from None
+            return result, int(opt.iterations()), float(graph.error(result))
+
+        sv.solve_batch = patched
+        est = GraphSmoother(compute_covariance=False, window="off", zupt_reject=0, progress=False)
+        t0 = time.perf_counter()
+        try:
+            p = est.estimate(rec).position
+            rows.append(f"| {label} | {time.perf_counter() - t0:.1f} | {est.iterations_} | {est.final_error_:.0f} | "
+                        f"{np.linalg.norm(p[-1, :2] - p[0, :2]):.2f} |")
+        except EstimationError as exc:
+            rows.append(f"| {label} | failed: {exc} | | | |")
+        print(rows[-1], flush=True)
+    sv.solve_batch = original
+    return rows
+
+
 def run_child(minutes: float, estimator: str, settings: dict) -> dict:
     walk_file(minutes)
     cmd = [sys.executable, __file__, "--child", str(minutes), estimator, json.dumps(settings)]
@@ -141,6 +186,7 @@ def main() -> None:
     ap.add_argument("--batch-minutes", type=float, nargs="*", default=[],
                     help="also one batch (window=off) at these lengths")
     ap.add_argument("--out", default=None, help="markdown file to write (default: print only)")
+    ap.add_argument("--lm-minutes", type=float, default=None, help="also Levenberg-Marquardt variants at this length")
     ap.add_argument("--child", nargs=3, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
@@ -193,6 +239,8 @@ def main() -> None:
             else:
                 lines.append(f"| {b['minutes']:.1f} min | {b['seconds']:.1f} | {b['peak_mb']:.0f} | {b['iterations']} | "
                              f"{b['converged']} | {b['loop_error_m']:.2f} |")
+    if args.lm_minutes:
+        lines += lm_variants(args.lm_minutes)
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:
