@@ -1,10 +1,12 @@
 """``footnav compare [PATH ...] [--estimators pns,ekf,ekf-rts,graph] [--out DIR]``.
 
 Runs each estimator on each recording and writes ``DIR/metrics.json`` (per
-recording and estimator: ``ate_m``, ``pyshoe_m``, ``end_error_m``,
-``end_error_pct``, ``distance_m``, ``steps``, ``runtime_s``, ... with null where
-the truth does not allow a metric) and one self-contained ``DIR/report.html``
-(figures embedded, opens offline). With no PATH it runs on the recording shipped
+recording and estimator: ``ate_m`` against truth positions, ``footprint_rmse_m``
+against measured footprints, ``pyshoe_m``, ``end_error_m``, ``end_error_pct``,
+``distance_m``, ``steps``, ``runtime_s`` after a warm-up, ... with null where the
+truth does not allow a metric; the warm-up's compile time under ``warmup``) and one
+self-contained ``DIR/report.html`` (figures embedded, opens offline; the gait-phase
+figure covers the whole recording unless ``--gait-window START:END``). With no PATH it runs on the recording shipped
 with footnav. ``DIR`` defaults to ``./footnav-out``; existing outputs are kept
 unless ``--force``. Settings use the run-spec syntax of every command
 (:mod:`footnav.pipeline`): ``--set EST:KEY=VALUE`` for one estimator, ``--set
@@ -38,6 +40,9 @@ def register(sub) -> None:
                         "score the others (map frame, no alignment) as anchored_rmse_m")
     p.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default: ./{DEFAULT_OUT})")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.add_argument("--gait-window", default=None, metavar="START:END",
+                   help="seconds from each recording's start shown in the gait-phase figure "
+                        "(default: the whole recording)")
     p.set_defaults(func=run)
 
 
@@ -53,6 +58,19 @@ def parse_estimators(text: str) -> list[str]:
     return names
 
 
+def parse_window(text: str | None) -> tuple[float, float] | None:
+    """``"START:END"`` (seconds) → (start, end); None passes through."""
+    if text is None:
+        return None
+    try:
+        a, b = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise ConfigError(f"--gait-window must be START:END in seconds, e.g. 30:60, got {text!r}") from None
+    if not (0 <= a < b):
+        raise ConfigError(f"--gait-window needs 0 <= START < END, got {text!r}")
+    return a, b
+
+
 def load_default_recording():
     """The small real recording shipped with footnav."""
     try:
@@ -66,15 +84,14 @@ def run(args) -> int:
     from footnav.data.readers import load_recording
     from footnav.eval.compare import compare
     from footnav.eval.report import OUTPUT_FILES, write_outputs
-    from footnav.outputs import check_writable
+    from footnav.outputs import check_folder
     from footnav.pipeline import specs_from_args
 
     names = parse_estimators(args.estimators)
     specs = specs_from_args(args, names)
+    window = parse_window(args.gait_window)
     out = Path(args.out)
-    if out.exists():
-        for f in OUTPUT_FILES:
-            check_writable(out / f, args.force)
+    check_folder(out, OUTPUT_FILES, args.force)  # before the work
     if args.paths:
         recordings = [load_recording(Path(p), format=args.format) for p in args.paths]
     else:
@@ -89,7 +106,7 @@ def run(args) -> int:
     for r in comp.runs:
         if r.metrics.get("frame_warning"):
             print(f"footnav: warning: {r.recording}, {r.estimator}: {r.metrics['frame_warning']}", file=sys.stderr)
-    written = write_outputs(comp, out, force=args.force)
+    written = write_outputs(comp, out, force=args.force, gait_window=window)
     from footnav.eval.compare import verdict
 
     print(verdict(comp))

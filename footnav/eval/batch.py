@@ -38,7 +38,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from footnav.errors import ConfigError, DataError, FootnavError
-from footnav.eval.statistics import paired_gain
+from footnav.eval.statistics import gain_text, lower_first
 from footnav.outputs import atomic_output
 
 TASKS_DIR = "tasks"
@@ -182,9 +182,18 @@ def task_file(tasks_dir: str | Path, task: BenchTask) -> Path:
     return Path(tasks_dir) / f"{task.key}.json"
 
 
+#: warm-ups done in this process (:func:`footnav.eval.timing.warm_up`), by estimator setting
+_WARMED: dict[str, dict[str, Any]] = {}
+
+
 def run_task(task: BenchTask, tasks_dir: str | Path) -> dict[str, Any]:
     """Run one task (on a worker): load, :func:`footnav.pipeline.run_one`,
-    evaluate, store. Returns the record."""
+    evaluate, store. Returns the record.
+
+    ``runtime_s`` is measured after a warm-up: the first task of an estimator
+    setting on a worker first runs it on the recording's first seconds
+    (:func:`footnav.eval.timing.warm_up`) and keeps those timings, compile time
+    included, in the record's ``warmup``."""
     from footnav import __version__
     from footnav.data.readers import load_recording
     from footnav.eval.metrics import evaluate
@@ -201,6 +210,12 @@ def run_task(task: BenchTask, tasks_dir: str | Path) -> dict[str, Any]:
     try:
         rec = load_recording(task.path, format=task.format)
         spec = task.spec if task.spec is not None else RunSpec(task.estimator, settings=dict(task.settings))
+        warm_key = canonical_json({"estimator": task.estimator, "params": task.params})
+        if warm_key not in _WARMED:  # once per worker process and estimator setting
+            from footnav.eval.timing import warm_up
+
+            _WARMED[warm_key] = warm_up(lambda r: run_one(spec, r), rec)
+            record["warmup"] = _WARMED[warm_key]
         used, cnote = None, ""
         if task.anchor_every:
             from footnav.eval.constrained import anchored_spec
@@ -266,6 +281,8 @@ def flatten(record: Mapping[str, Any]) -> dict[str, Any]:
     """One CSV row: identification columns, then the metrics."""
     row = {k: record.get(k) for k in CSV_FIRST}
     row["n_samples"] = record.get("metrics", {}).get("n_samples")
+    if isinstance(record.get("warmup"), dict):
+        row["warmup_compile_s"] = record["warmup"].get("compile_s")
     for k, v in record.get("metrics", {}).items():
         if k not in row:
             row[k] = v
@@ -316,9 +333,9 @@ PAIRWISE_METRICS = ("pyshoe_m", "ate_m", "footprint_rmse_m", "end_error_m")
 
 def _pairwise_lines(records: list[Mapping[str, Any]]) -> list[str]:
     """Markdown lines: each estimator against each other on each of the dataset's
-    :data:`PAIRWISE_METRICS`, recording by recording
-    (:func:`footnav.eval.statistics.paired_gain`), the one with the lower median
-    first; none for a single estimator."""
+    :data:`PAIRWISE_METRICS`, recording by recording, the lower one first and every
+    gain worded "A is X % lower than B" (X = median over recordings of (B - A)/B;
+    :func:`footnav.eval.statistics.lower_first`); none for a single estimator."""
     ests = sorted({r["estimator"] for r in records})
     ok = [r for r in records if r["status"] == "ok"]
     metrics = [m for m in PAIRWISE_METRICS
@@ -326,24 +343,23 @@ def _pairwise_lines(records: list[Mapping[str, Any]]) -> list[str]:
     if len(ests) < 2 or not metrics:
         return []
     recs = sorted({r["recording"] for r in ok})
-    lines = ["", "Pairwise, recording by recording: a's gain is the median of 100 (1 - a/b), with its 95 % "
-             "bootstrap interval and the sign test of a's wins against its losses.", "",
-             "| metric | a vs b | a better | median gain of a [%] | 95 % interval [%] | sign test p |",
-             "|---|---|---|---|---|---|"]
+    lines = ["", "Pairwise, recording by recording: \"A is X % lower than B\" with X the median over recordings "
+             "of (B - A)/B, its 95 % bootstrap interval, on how many recordings A is lower, and the sign test.", "",
+             "| metric | A is X % lower than B | A lower on | 95 % interval of X [%] | sign test p |",
+             "|---|---|---|---|---|"]
     seen = []
     for metric in metrics:
         by = {(r["recording"], r["estimator"]): _metric_value(r, metric) for r in ok}
-        if by in seen:  # the same numbers under another name (ATE on footprints = footprint RMSE)
+        if by in seen:  # the same numbers under another name
             continue
         seen.append(by)
-        # a is the one with the lower median, so a gain reads as how much better it is
         ranked = sorted(ests, key=lambda e: spread(by.get((n, e)) for n in recs)[0])
         for i, a in enumerate(ranked):
             for b in ranked[i + 1:]:
-                p = paired_gain([by.get((n, a)) for n in recs], [by.get((n, b)) for n in recs])
+                p = lower_first(a, [by.get((n, a)) for n in recs], b, [by.get((n, b)) for n in recs])
                 if p is not None:
                     lo, hi = p["gain_interval_pct"]
-                    lines.append(f"| {metric} | {a} vs {b} | {p['wins']}/{p['n']} | {p['median_gain_pct']:+.1f} | "
+                    lines.append(f"| {metric} | {gain_text(p)} | {p['wins']}/{p['n']} | "
                                  f"{lo:+.1f} to {hi:+.1f} | {p['sign_test_p']:.2g} |")
     return lines
 
@@ -368,6 +384,14 @@ def summary_markdown(records: list[Mapping[str, Any]], notes: Iterable[str] = ()
                 s = spread(_metric_value(r, m) for r in ok)
                 cells.append("–" if s is None else f"{s[0]:.3g} [{s[1]:.3g}, {s[2]:.3g}] ({s[3]})")
             lines.append(f"| {est} | {len(ok)}/{len(er)} | " + " | ".join(cells) + " |")
+        warm = {}
+        for r in rs:
+            if isinstance(r.get("warmup"), dict) and r["warmup"].get("compile_s") is not None:
+                warm.setdefault(r["estimator"], []).append(r["warmup"]["compile_s"])
+        if warm:
+            lines += ["", "runtime_s is measured after a warm-up on each worker; the warm-up's compilation "
+                      "and import time, per worker: " + "; ".join(
+                          f"{e} {', '.join(f'{v:.2f}' for v in vs)} s" for e, vs in sorted(warm.items()))]
         lines += _pairwise_lines(rs)
         failures = [r for r in rs if r["status"] != "ok"]
         if failures:
