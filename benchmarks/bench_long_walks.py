@@ -129,7 +129,7 @@ def lm_variants(minutes: float) -> list[str]:
     rec = walk(minutes)
     original = sv.solve_batch
     rows = ["", f"Levenberg-Marquardt variants, one batch of {rec.primary.duration_s / 60:.0f} min (window='off', "
-                "zupt_reject=0):", "", "| variant | s | iterations | final error | loop error m |", "|---|---|---|---|---|"]
+                "no ZUPT rejection):", "", "| variant | s | iterations | final error | loop error m |", "|---|---|---|---|---|"]
     for label, setup in (("footnav default (lambda0 1e-3, factor 10)", lambda p: None),
                          ("diagonal damping", lambda p: p.setDiagonalDamping(True)),
                          ("lambda0 1e-5", lambda p: p.setlambdaInitial(1e-5)),
@@ -149,7 +149,8 @@ def lm_variants(minutes: float) -> list[str]:
             return result, int(opt.iterations()), float(graph.error(result))
 
         sv.solve_batch = patched
-        est = GraphSmoother(compute_covariance=False, window="off", zupt_reject=0, progress=False)
+        est = GraphSmoother(compute_covariance=False, window="off", progress=False)
+        est.set_params(stance__rejection=None)
         t0 = time.perf_counter()
         try:
             p = est.estimate(rec).position
