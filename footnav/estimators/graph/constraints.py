@@ -2,8 +2,7 @@
 
 Every constraint time is snapped to the nearest *stance* keyframe (the foot stands
 there; :func:`snap`), and the snap is reported. Factors, all built-in GTSAM
-factors, each Huber-robust (``noiseModel.Robust``) so one wrong constraint pulls
-with a bounded force:
+factors (Gaussian; Huber on request):
 
 * anchor ``a`` at keyframe ``k``: ``GPSFactor(X(k), p_a)``, the keyframe's position
   in the map frame, σ ``a.sigma_m`` per axis (vertical σ :data:`FREE_SIGMA` for a
@@ -23,9 +22,13 @@ pose's prior keeps only the tilt (and, for horizontal anchors, the height), so t
 smoother solves yaw and translation between its start frame and the map. With
 anchors at one place, only the translation is freed.
 
-After a solve, :func:`residuals` gives each constraint's misfit in σ; the smoother
-drops those beyond its ``constraint_reject`` and solves again (an outlier test),
-naming each in its notes.
+Wrong constraints (a user's mistake): :func:`reject_outliers` solves once with
+Cauchy losses and names those the robust walk misses by more than dead reckoning
+could drift; the smoother then solves again without them (a Huber loss alone
+pulls a true but large loop closure only part of the way shut, its force being
+bounded). :func:`snooping_statistics` (Baarda's test against the graph's own
+covariance) is kept as a diagnostic: the graph's covariance is too optimistic
+over long stretches for it to decide alone.
 """
 
 from __future__ import annotations
@@ -306,17 +309,6 @@ def snap_note(snapped: Snapped) -> list[str]:
     if len(far) > 10:
         out.append(f"constraints: {len(far) - 10} more moved over {SNAP_WARN_S:g} s")
     return out
-
-
-def degrees_of_freedom(snapped: Snapped) -> np.ndarray:
-    """(n,) 2 for a horizontal anchor, 3 for a 3-D anchor or a revisit."""
-    return np.array([2 if np.isnan(a[1][2]) else 3 for a in snapped.anchors] + [3] * len(snapped.revisits))
-
-
-#: fewest active constraints for the outlier test: the variance factor it scales
-#: by is the median over the constraints themselves, which needs several (with
-#: three, true lap constraints on a simulated 3-lap walk were rejected)
-MIN_TESTABLE = 5
 
 
 #: outlier test: a constraint is rejected when, in a Cauchy-robust solve, the
