@@ -17,6 +17,9 @@ Class attributes:
 * ``supports_arrays``: True if the estimator uses every stream of a multi-IMU
   recording itself (the graph smoother's per-sensor bias chains); others need the
   array fused into one virtual IMU first (:mod:`footnav.arrays.fusion`).
+* ``supports_constraints``: True if :meth:`Estimator.estimate` takes
+  ``constraints=`` (:class:`footnav.data.constraints.Constraints`: anchors,
+  revisits, closed loop, laps known after the walk).
 * ``kind``: ``"filter"`` (the estimate at each sample uses only the samples up to
   it: pns, ekf) or ``"smoother"`` (it uses the whole recording: ekf-rts, graph).
   The comparison report sets the best of each kind against the other
@@ -37,6 +40,7 @@ class Estimator(Algorithm):
     name: ClassVar[str] = ""
     presets: ClassVar[Mapping[str, Mapping[str, Any]]] = {}
     supports_arrays: ClassVar[bool] = False
+    supports_constraints: ClassVar[bool] = False
     kind: ClassVar[str] = "filter"
     detector_setting: ClassVar[str] = "detector"
 
