@@ -37,6 +37,9 @@ def register(sub) -> None:
     p.add_argument("--ablation", action="store_true",
                    help="also run each estimator with each robustness step switched off (one at a time); "
                         "summary.md gets the ablation table")
+    p.add_argument("--anchor-every", type=int, default=None, metavar="K",
+                   help="give every K-th measured footprint as an anchor to estimators that take constraints; "
+                        "score the others as anchored_rmse_m")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--force", action="store_true", help="rerun finished tasks; use a non-bench folder")
     p.set_defaults(func=run)
@@ -61,7 +64,7 @@ def run(args) -> int:
 
         ablation = plan_ablation(specs)
         specs = specs + [v.spec for v in ablation.ablated]
-    tasks, more = plan_tasks(paths, specs, fmt=args.format)
+    tasks, more = plan_tasks(paths, specs, fmt=args.format, anchor_every=args.anchor_every)
     notes += more
     if not tasks:
         raise ConfigError("no estimator of --estimators is available: " + "; ".join(more))

@@ -226,18 +226,20 @@ def _scored(metrics: Mapping[str, Any]) -> dict[str, Any]:
     return {m: metrics.get(m) for m in TRUTH_METRICS.get(metrics.get("truth_kind"), ())}
 
 
-def ablate_comparison(comp, plan: AblationPlan, progress=None) -> dict[str, Any]:
+def ablate_comparison(comp, plan: AblationPlan, progress=None, **options) -> dict[str, Any]:
     """Run ``plan``'s ablated variants on the recordings of ``comp`` (a
     :class:`~footnav.eval.compare.Comparison` that holds the defaults' runs, so
     those are not run twice; no warm-up, runtimes are not part of an ablation) and
     return the JSON-friendly ablation: ``plan``, ``rows`` (:func:`ablation_table`,
-    grouped by kind of truth), ``markdown`` and ``notes`` (failed variant runs)."""
+    grouped by kind of truth), ``markdown`` and ``notes`` (failed variant runs).
+    ``options`` go to :func:`~footnav.eval.compare.compare` as for the defaults
+    (e.g. ``anchor_every``)."""
     from footnav.eval.compare import compare
 
     runs = list(comp.runs)
     if plan.ablated:
         runs += compare(list(comp.recordings.values()), [v.spec for v in plan.ablated], progress=progress,
-                        warmup=False).runs
+                        warmup=False, **options).runs
     names = {v.name for v in plan.variants}
     entries = [(r.metrics.get("truth_kind"), r.recording, r.estimator, _scored(r.metrics))
                for r in runs if r.status == "ok" and r.estimator in names and r.metrics.get("truth_kind")]

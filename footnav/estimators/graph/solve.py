@@ -11,13 +11,13 @@ from footnav.errors import EstimationError
 from footnav.estimators.graph.builder import V
 
 #: relative error decrease at which Levenberg-Marquardt stops (the solution then
-#: moves by far less than its uncertainty; measured on pyshoe-vicon)
+#: moves by far less than its uncertainty)
 RELATIVE_ERROR_TOL = 1e-3
 
 #: initial Levenberg-Marquardt damping. GTSAM's 1e-5 is too small for a walk
 #: started from dead reckoning: the first iteration's trials at 1e-5 and 1e-4
-#: meet an indeterminate system and are thrown away (~0.2 s on a 5-minute 4-IMU
-#: walk); from 1e-3 the solution is the same (benchmarks/bench_graph.py).
+#: meet an indeterminate system and are thrown away; from 1e-3 the solution is
+#: the same and the waste is gone (benchmarks/bench_graph.py, docs/results/graph-smoother.md).
 LAMBDA_INITIAL = 1e-3
 
 #: 1-σ of the weak regulariser added to every variable before the marginals
@@ -87,6 +87,7 @@ class Solution:
     iterations: int
     final_error: float
     rejected: np.ndarray
+    converged: bool = True  # no round stopped at the iteration limit
 
 
 def solve_with_rejection(problem, name: str, max_iterations: int, rejection=None,
@@ -100,6 +101,7 @@ def solve_with_rejection(problem, name: str, max_iterations: int, rejection=None
     graph = problem.graph
     kfs = problem.keyframes
     result, iterations, final_error = solve_batch(graph, problem.values, name, max_iterations)
+    converged = iterations < max_iterations
     sig = problem.stance_model.zupt_sigma
     active = dict(problem.zupt_factor)
     rejected: list[int] = []
@@ -115,5 +117,6 @@ def solve_with_rejection(problem, name: str, max_iterations: int, rejection=None
         rejected += drop
         result, its, final_error = solve_batch(graph, result, name, max_iterations)
         iterations += its
+        converged = converged and its < max_iterations
     marginals = batch_marginals(graph, result, name) if compute_covariance else None
-    return Solution(result, marginals, iterations, final_error, np.array(sorted(rejected), dtype=np.int64))
+    return Solution(result, marginals, iterations, final_error, np.array(sorted(rejected), dtype=np.int64), converged)
