@@ -9,7 +9,7 @@ makes the variants (each default, and the default with one step switched off),
 a time, no warm-up: runtimes are not reported), :func:`ablation_table` scores them.
 Metrics: pyshoe-vicon ATE (``ate_m``, horizontal, against VICON) and the
 pyshoe-style error (``pyshoe_m``); llio-own footprint RMSE (``footprint_rmse_m``)
-on the walks with measured footprints. Every estimator runs at its defaults
+on every walk with measured footprints (``*_strideIndex_*.csv``). Every estimator runs at its defaults
 (chosen by the other benchmarks; the figures are in-sample wherever those
 defaults were chosen on the same data). The output is rewritten after every
 recording, so an interrupted run leaves a table that says how many recordings it
@@ -33,7 +33,6 @@ from footnav.eval.compare import compare
 from footnav.pipeline import RunSpec
 
 ESTIMATORS = ("graph", "ekf-rts")
-LLIO_WALKS = (31, 32, 33, 34, 35, 36, 38)  # the walks with measured footprints
 METRICS = {"pyshoe-vicon": ("ate_m", "pyshoe_m"), "llio-own": ("footprint_rmse_m",)}
 
 
@@ -69,15 +68,20 @@ def write(path: Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".ablation-")
     with os.fdopen(fd, "w") as fh:
         fh.write(text)
+    os.chmod(tmp, 0o644)
     os.replace(tmp, path)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pyshoe-every", type=int, default=1, help="every K-th pyshoe-vicon trial (default all)")
-    ap.add_argument("--llio", default=",".join(map(str, LLIO_WALKS)), help="llio-own walk numbers")
+    ap.add_argument("--llio", default=None, help="llio-own walk numbers (default: every walk with measured footprints)")
     ap.add_argument("--out", default="docs/results/ablation.md")
     args = ap.parse_args()
+    if args.llio is None:
+        root = dataset_dir("llio-own")
+        walks = sorted(int(p.name.split("_")[1]) for p in root.glob("SensorConnectData_*_strideIndex*.csv")) if root else []
+        args.llio = ",".join(map(str, walks))
     todo, total_py = planned(args.pyshoe_every, tuple(int(x) for x in args.llio.split(",") if x))
     if not todo:
         raise SystemExit("neither pyshoe-vicon nor llio-own found (set FOOTNAV_DATASETS)")
@@ -100,7 +104,7 @@ def main() -> None:
         print(f"{time.time() - t0:7.0f} s  {dataset} {path.name}", file=sys.stderr, flush=True)
         rows = ablation_table(entries, plan)
         cover = "; ".join(f"{d}: {done[d]} of {planned_n[d]} planned recordings" for d in done if planned_n[d])
-        sub = (f" (every {args.pyshoe_every}-th of the {total_py} pyshoe-vicon trials, sorted by name, to save time)"
+        sub = (f" (a subset to save time: every K-th of the {total_py} trials sorted by name, K = {args.pyshoe_every})"
                if args.pyshoe_every > 1 else "")
         text = "\n".join([
             "# Ablation of the stance pipeline", "",

@@ -176,7 +176,9 @@ def ablation_table(entries: Iterable[tuple[str, str, str, Mapping[str, Any]]], p
     name, metrics dict) of every ok run. Per group, metric (that the group's
     defaults have) and estimator: the default's row, then one per ablated variant
     with ``median``, ``n`` and ``change`` against the default ("A is X % lower
-    than B", over the recordings where both have the metric; None without a pair)."""
+    than B (A lower on w, B on l of n recordings)", over the recordings where both
+    have the metric, X the median of the per-recording gains, so it is 0 when
+    the step changes fewer than half of them; None without a pair)."""
     values: dict[tuple[str, str], dict[str, dict[str, float]]] = {}
     for group, rec, name, mets in entries:
         for m in metrics:
@@ -201,7 +203,8 @@ def ablation_table(entries: Iterable[tuple[str, str, str, Mapping[str, Any]]], p
                     if p is not None:
                         row["gain"] = {k: p[k] for k in ("a", "b", "wins", "losses", "n", "median_gain_pct",
                                                          "sign_test_p")}
-                        row["change"] = gain_text(p)
+                        row["change"] = (f"{gain_text(p)} ({p['a']} lower on {p['wins']}, "
+                                         f"{p['b']} on {p['losses']} of {p['n']} recordings)")
                 rows.append(row)
     return rows
 

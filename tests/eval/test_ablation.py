@@ -87,8 +87,9 @@ def test_the_table_writes_the_change_lower_first_against_the_default():
                                                  ("graph[-trust-limit]", 0.5 * (1.0 + i)))]
     rows = {r["variant"]: r for r in ablation_table(entries, plan)}
     assert rows["graph"]["median"] == 2.0 and rows["graph"]["change"] is None
-    assert rows["graph[-rejection]"]["change"] == "graph is 50.0 % lower than graph[-rejection]"
-    assert rows["graph[-trust-limit]"]["change"] == "graph[-trust-limit] is 50.0 % lower than graph"
+    assert rows["graph[-rejection]"]["change"] == ("graph is 50.0 % lower than graph[-rejection] "
+                                                   "(graph lower on 3, graph[-rejection] on 0 of 3 recordings)")
+    assert rows["graph[-trust-limit]"]["change"].startswith("graph[-trust-limit] is 50.0 % lower than graph (")
     assert rows["graph[-rejection]"]["n"] == 3
 
 
@@ -111,7 +112,7 @@ def test_cli_compare_ablation_writes_the_table_to_metrics_and_report(tmp_path, g
     # known answers: more drift without each step, the default is lower
     assert rows["graph[-rejection]"]["median"] > rows["graph[-trust-limit]"]["median"] > rows["graph"]["median"]
     assert rows["graph[-rejection]"]["change"].startswith("graph is ")
-    assert rows["graph[-rejection]"]["change"].endswith(" % lower than graph[-rejection]")
+    assert " % lower than graph[-rejection] (" in rows["graph[-rejection]"]["change"]
     # the main comparison is unchanged: the variants are not estimators of the verdict
     assert doc["estimators"] == ["ekf", "graph"] and "[-" not in doc["verdict"]
     page = (out / "report.html").read_text()
@@ -150,5 +151,6 @@ def test_cli_bench_ablation_adds_the_table_to_the_summary(tmp_path, gated_regist
     main_part, _, table = summary.partition("## Ablation")
     assert "graph[-rejection]" not in main_part  # the main table keeps the defaults
     assert "| data | ate_m | graph | 0.2000 | 1 | default |" in table  # grouped by dataset (the folder)
-    assert "| data | ate_m | graph[-rejection] | 0.4000 | 1 | graph is 50.0 % lower than graph[-rejection] |" in table
+    assert ("| data | ate_m | graph[-rejection] | 0.4000 | 1 | graph is 50.0 % lower than graph[-rejection] "
+            "(graph lower on 1, graph[-rejection] on 0 of 1 recordings) |") in table
     assert "| graph | " in table and "n/a" in table
