@@ -178,7 +178,9 @@ def ablation_table(entries: Iterable[tuple[str, str, str, Mapping[str, Any]]], p
     with ``median``, ``n`` and ``change`` against the default ("A is X % lower
     than B (A lower on w, B on l of n recordings)", over the recordings where both
     have the metric, X the median of the per-recording gains, so it is 0 when
-    the step changes fewer than half of them; None without a pair)."""
+    the step changes fewer than half of them, and then the one lower on more
+    recordings is named first; None without a pair) and ``ratio``, the median
+    over the default's median."""
     values: dict[tuple[str, str], dict[str, dict[str, float]]] = {}
     for group, rec, name, mets in entries:
         for m in metrics:
@@ -199,12 +201,17 @@ def ablation_table(entries: Iterable[tuple[str, str, str, Mapping[str, Any]]], p
                        "median": float(np.median(list(got.values()))) if got else None, "change": None, "gain": None}
                 if v.step is not None and got:
                     recs = [r for r in default if r in got]
-                    p = lower_first(v.name, [got[r] for r in recs], base, [default[r] for r in recs])
+                    va, vb = [got[r] for r in recs], [default[r] for r in recs]
+                    p = lower_first(v.name, va, base, vb)
+                    if p is not None and p["median_gain_pct"] == 0 and p["losses"] > p["wins"]:
+                        p = lower_first(base, vb, v.name, va)  # a tie on the median: the one lower more often first
                     if p is not None:
                         row["gain"] = {k: p[k] for k in ("a", "b", "wins", "losses", "n", "median_gain_pct",
                                                          "sign_test_p")}
                         row["change"] = (f"{gain_text(p)} ({p['a']} lower on {p['wins']}, "
                                          f"{p['b']} on {p['losses']} of {p['n']} recordings)")
+                dmed = float(np.median(list(default.values())))
+                row["ratio"] = row["median"] / dmed if row["median"] is not None and dmed > 0 else None
                 rows.append(row)
     return rows
 
@@ -212,10 +219,12 @@ def ablation_table(entries: Iterable[tuple[str, str, str, Mapping[str, Any]]], p
 def ablation_markdown(rows: Sequence[Mapping[str, Any]], plan: AblationPlan) -> str:
     """The ablation table (one line per group, metric and variant), then each
     estimator's steps (on / off by default / n/a)."""
-    lines = ["| data | metric | variant | median (m) | n | against the default |", "|---|---|---|---|---|---|"]
+    lines = ["| data | metric | variant | median (m) | × default's median | n | against the default |",
+             "|---|---|---|---|---|---|---|"]
     for r in rows:
         med = "–" if r["median"] is None else f"{r['median']:.4f}"
-        lines.append(f"| {r['group']} | {r['metric']} | {r['variant']} | {med} | {r['n']} | "
+        ratio = "–" if r.get("ratio") is None else f"{r['ratio']:.2f}"
+        lines.append(f"| {r['group']} | {r['metric']} | {r['variant']} | {med} | {ratio} | {r['n']} | "
                      f"{'default' if r['step'] is None else (r['change'] or '–')} |")
     lines += ["", "Steps per estimator (variants switch one step off; \"n/a\": the estimator has no counterpart):",
               "", "| estimator | " + " | ".join(s.name for s in STEPS) + " |", "|---" * (len(STEPS) + 1) + "|"]

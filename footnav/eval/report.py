@@ -215,14 +215,14 @@ def _ablation_section(ab: dict[str, Any]) -> str:
     and variant the median and the change against the default; then the steps."""
     rows = "".join(
         f"<tr><td>{html.escape(str(r['group']))}</td><td>{html.escape(r['metric'])}</td>"
-        f"<td>{html.escape(r['variant'])}</td><td>{_fmt(r['median'], '{:.4f}')}</td><td>{r['n']}</td>"
+        f"<td>{html.escape(r['variant'])}</td><td>{_fmt(r['median'], '{:.4f}')}</td><td>{_fmt(r.get('ratio'), '{:.2f}')}</td><td>{r['n']}</td>"
         f"<td>{html.escape('default' if r['step'] is None else (r['change'] or '–'))}</td></tr>" for r in ab["rows"])
     steps = "".join(f"<tr><td>{html.escape(e)}</td>" + "".join(f"<td>{html.escape(v)}</td>" for v in st.values())
                     + "</tr>" for e, st in ab["steps"].items())
     head = "".join(f"<th>{html.escape(k)}</th>" for k in next(iter(ab["steps"].values()), {}))
     return ("<h2 id='ablation'>Ablation</h2><p class='note'>Each variant is the estimator's default with one "
             "robustness step switched off.</p><table class='ablation'><tr><th>truth</th><th>metric</th>"
-            "<th>variant</th><th>median (m)</th><th>n</th><th>against the default</th></tr>" + rows + "</table>"
+            "<th>variant</th><th>median (m)</th><th>× default's median</th><th>n</th><th>against the default</th></tr>" + rows + "</table>"
             "<table class='ablation-steps'><tr><th>estimator</th>" + head + "</tr>" + steps + "</table>"
             + "".join(f"<p class='fail'>{html.escape(n)}</p>" for n in ab.get("notes", [])))
 

@@ -90,7 +90,13 @@ def test_the_table_writes_the_change_lower_first_against_the_default():
     assert rows["graph[-rejection]"]["change"] == ("graph is 50.0 % lower than graph[-rejection] "
                                                    "(graph lower on 3, graph[-rejection] on 0 of 3 recordings)")
     assert rows["graph[-trust-limit]"]["change"].startswith("graph[-trust-limit] is 50.0 % lower than graph (")
-    assert rows["graph[-rejection]"]["n"] == 3
+    assert rows["graph[-rejection]"]["n"] == 3 and rows["graph[-rejection]"]["ratio"] == 2.0
+    # a step that changes only one recording of three: median gain 0, the winner named first
+    entries = [("t", f"r{i}", "graph", {"ate_m": 1.0}) for i in range(3)]
+    entries += [("t", f"r{i}", "graph[-rejection]", {"ate_m": 2.0 if i == 0 else 1.0}) for i in range(3)]
+    row = next(r for r in ablation_table(entries, plan) if r["variant"] == "graph[-rejection]")
+    assert row["change"] == ("graph is 0.0 % lower than graph[-rejection] "
+                             "(graph lower on 1, graph[-rejection] on 0 of 3 recordings)")
 
 
 @pytest.fixture
@@ -150,7 +156,7 @@ def test_cli_bench_ablation_adds_the_table_to_the_summary(tmp_path, gated_regist
     summary = (out / "summary.md").read_text()
     main_part, _, table = summary.partition("## Ablation")
     assert "graph[-rejection]" not in main_part  # the main table keeps the defaults
-    assert "| data | ate_m | graph | 0.2000 | 1 | default |" in table  # grouped by dataset (the folder)
-    assert ("| data | ate_m | graph[-rejection] | 0.4000 | 1 | graph is 50.0 % lower than graph[-rejection] "
+    assert "| data | ate_m | graph | 0.2000 | 1.00 | 1 | default |" in table  # grouped by dataset (the folder)
+    assert ("| data | ate_m | graph[-rejection] | 0.4000 | 2.00 | 1 | graph is 50.0 % lower than graph[-rejection] "
             "(graph lower on 1, graph[-rejection] on 0 of 1 recordings) |") in table
     assert "| graph | " in table and "n/a" in table
