@@ -63,7 +63,13 @@ def candidates() -> list[dict]:
             for (det, th, fixed), gate, lim in itertools.product(DETECTORS, GATES, LIMITS)]
 
 
-def estimator(name: str, cand: dict):
+#: the EKF defaults before issue 15 (for the before/after table)
+BEFORE = {"timing": "median", "integration": "hold", "zupt_gate": 0.0, "gyro_trust_limit": None}
+
+
+def estimator(name: str, cand: dict | None):
+    if name == "ekf-before":
+        return make_estimator("ekf", detector=make_detector("shoe-adaptive", threshold=1e8), **BEFORE)
     det = make_detector(cand["detector"], threshold=cand["threshold"])
     if cand["fixed"]:
         det.set_params(fixed_sensors=cand["fixed"])
@@ -80,13 +86,13 @@ def _errors(task) -> list[float]:
         except Exception:  # a failed run (no stance found...) scores as infinitely bad
             out.append(float("inf"))
             continue
-        if rec.truth.footprints is not None:
-            out.append(float(footprint_rmse(traj, rec.truth)))
-        elif rec.truth.position is None:  # closed loop: horizontal end-to-start distance
-            out.append(float(np.linalg.norm(traj.position[-1, :2] - traj.position[0, :2])))
-        else:
+        if rec.truth.position is not None:  # pyshoe-vicon: VICON at every sample
             _, est, true = estimate_at_truth(traj, rec.truth)
             out.append(float(pyshoe_error(est, true)))
+        elif rec.truth.footprints is not None:  # llio-own: measured footprints
+            out.append(float(footprint_rmse(traj, rec.truth)))
+        else:  # closed loop: horizontal end-to-start distance
+            out.append(float(np.linalg.norm(traj.position[-1, :2] - traj.position[0, :2])))
     return out
 
 
@@ -110,6 +116,9 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="docs/results/ekf-defaults.md")
     args = ap.parse_args()
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    dirty = subprocess.run(["git", "status", "--porcelain", "footnav", "benchmarks"], capture_output=True,
+                           text=True).stdout.strip()
     sets = recordings()
     if len(sets) < 2:
         raise SystemExit("needs pyshoe-vicon and llio-own under FOOTNAV_DATASETS")
@@ -118,8 +127,6 @@ def main() -> None:
         errs = evaluate(pool, sets, "ekf", cands)
         names = list(sets)
         lines = []
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "footnav"], capture_output=True, text=True).stdout.strip()
         lines += [
             "# EKF defaults: leave-one-dataset-out choice",
             "",
@@ -148,12 +155,20 @@ def main() -> None:
         for i, c in enumerate(cands):
             lines.append(f"| {label(c)} | " + " | ".join(f"{np.median(errs[ds][i]):.4f}" for ds in names) + " |")
         rts = evaluate(pool, sets, "ekf-rts", [cands[best]])
+        before = evaluate(pool, sets, "ekf-before", [None])
+        lines += ["", "## Before and after (EKF medians; the old default: AdaptiveSHOE 1e8, median period, sample held, "
+                  "no gate, no trust-limit inflation)", "",
+                  "| dataset | old default EKF | new default EKF | new default EKF-RTS |", "|---|---|---|---|"]
+        for ds in names:
+            lines.append(f"| {ds} | {np.median(before[ds][0]):.4f} | {np.median(errs[ds][best]):.4f} | "
+                         f"{np.median(rts[ds][0]):.4f} |")
         lines += ["", "## The default, per recording (in-sample)", ""]
         for ds in names:
-            lines += [f"### {ds}", "", "| recording | EKF | EKF-RTS |", "|---|---|---|"]
-            for p, a, b in zip(sets[ds], errs[ds][best], rts[ds][0]):
-                lines.append(f"| {p.stem} | {a:.4f} | {b:.4f} |")
-            lines.append(f"| **median** | {np.median(errs[ds][best]):.4f} | {np.median(rts[ds][0]):.4f} |")
+            lines += [f"### {ds}", "", "| recording | old EKF | EKF | EKF-RTS |", "|---|---|---|---|"]
+            for p, o, a, b in zip(sets[ds], before[ds][0], errs[ds][best], rts[ds][0]):
+                lines.append(f"| {p.stem} | {o:.4f} | {a:.4f} | {b:.4f} |")
+            lines.append(f"| **median** | {np.median(before[ds][0]):.4f} | {np.median(errs[ds][best]):.4f} | "
+                         f"{np.median(rts[ds][0]):.4f} |")
             lines.append("")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -41,6 +41,7 @@ import numpy as np
 from footnav.data.model import ImuStream, Recording, Trajectory, intervals
 from footnav.detectors.base import ZeroVelocityDetector
 from footnav.detectors.inertial import PYSHOE_ACCEL_SIGMA, PYSHOE_GRAVITY, PYSHOE_GYRO_SIGMA, SHOE
+from footnav.detectors.stance_pipeline import as_stance_pipeline
 from footnav.errors import ConfigError, DataError, EstimationError
 from footnav.estimators.base import Estimator
 from footnav.preprocessing.saturation import GyroDesaturation, as_desaturation, desaturate_recording
@@ -118,6 +119,14 @@ class ZuptEKF(Estimator):
         3DM-GX5-25, whose rest statistic sits about two decades above the
         3DM-GX3-25's so the swing-level rule would lower it into the swing: there
         3e8 is kept; the ``pyshoe`` preset uses the plain SHOE).
+    stance: a :class:`~footnav.detectors.stance_pipeline.StancePipeline` (or
+        ``true`` / a dict of its settings) shared with the graph smoother: its
+        desaturation, detection, gap fill and merging give the stance flags and
+        its trust limit and ``trust_scale`` the process-noise inflation, in place
+        of ``detector`` and ``gyro_trust_limit``; the filter's own ZUPT gate
+        stays (``zupt_gate="pipeline"`` uses the pipeline's rejection rule as the
+        gate, ``sigma²``). None (default): ``detector`` and the settings below,
+        the configuration chosen by cross-validation.
     desaturation: restore gyro peaks clipped at the sensor's range before
         estimating (:class:`~footnav.preprocessing.GyroDesaturation`; ``true`` or
         a dict of its settings from the command line); None (default) off.
@@ -185,6 +194,7 @@ class ZuptEKF(Estimator):
     presets: ClassVar[dict] = {"pyshoe": PYSHOE_PRESET}
 
     detector: ZeroVelocityDetector = field(default_factory=_default_detector)
+    stance: object = None
     desaturation: GyroDesaturation | None = None
     sensor_model: str | None = None
     accel_noise_density: float | None = None
@@ -236,7 +246,9 @@ class ZuptEKF(Estimator):
             raise ConfigError(f"{self.name}: integration must be one of {INTEGRATIONS}, got {self.integration!r}")
         if self.gap_limit is not None and not (_number(self.gap_limit) and self.gap_limit > 0):
             raise ConfigError(f"{self.name}: gap_limit must be a positive number of seconds or null, got {self.gap_limit!r}")
-        if not (_number(self.zupt_gate) and self.zupt_gate >= 0):
+        if self.stance is not None:
+            self.stance = as_stance_pipeline(self.stance, self.name)
+        if self.zupt_gate != "pipeline" and not (_number(self.zupt_gate) and self.zupt_gate >= 0):
             raise ConfigError(f"{self.name}: zupt_gate must be a chi-square threshold >= 0 (0 disables), got {self.zupt_gate!r}")
         for key in ("gate_max_rejected", "gate_protect", "gate_keep_ratio", "gap_accel_sigma", "gap_rate_sigma"):
             if not (_number(getattr(self, key)) and getattr(self, key) >= 0):
@@ -298,9 +310,30 @@ class ZuptEKF(Estimator):
         if self.timing == "median":  # nominal period, except across real gaps (> 1.5 periods)
             diffs = np.where(diffs > 1.5 * period, diffs, period)
         dt = np.concatenate([[period], diffs])
+        pipe = None
+        if self.stance is not None:  # the shared stance pipeline supplies flags and the trust mask
+            pipe = self.stance.prepare(recording, sensor=self.sensor_model or "auto").run(stream)
+            det = pipe.detector
+            zv = np.asarray(pipe.stance_, bool)
+            try:
+                metric = np.asarray(det.statistic(stream), float)
+            except NotImplementedError:
+                metric = np.zeros(n)
+        else:
+            det = self.detector.prepare(recording)
+            metric = np.asarray(det.statistic(stream), float)
+            zv = np.asarray(det.detect(stream), bool)
+        if zv.shape != (n,):
+            raise EstimationError(f"detector {det.name!r} returned {zv.shape} flags for {n} samples")
+        if not zv[1:].any():
+            raise EstimationError(
+                f"detector {det.name!r} found no stance in {where}; raise its threshold (now {getattr(det, 'threshold', '?')})"
+            )
+
         gscale = np.ones((n, 3))
-        limit = self._gyro_limit(recording)
+        limit = self._gyro_limit(recording) if pipe is None else pipe.trust_limit_
         beyond = np.zeros((n, 3), bool)
+        scale = float(self.gyro_limit_scale if pipe is None else pipe.trust_scale)
         if limit is not None:
             # sample k's interval uses samples k-1 and k (trapezoid) or k (hold)
             over = np.abs(stream.gyro) > limit
@@ -309,18 +342,7 @@ class ZuptEKF(Estimator):
                 beyond[1:] |= over[:-1]
             if self.integration == "quadratic":
                 beyond[2:] |= over[:-2]
-            gscale[beyond] = float(self.gyro_limit_scale) ** 2
-
-        det = self.detector.prepare(recording)
-        metric = np.asarray(det.statistic(stream), float)
-        zv = np.asarray(det.detect(stream), bool)
-        if zv.shape != (n,):
-            raise EstimationError(f"detector {det.name!r} returned {zv.shape} flags for {n} samples")
-        if not zv[1:].any():
-            raise EstimationError(
-                f"detector {det.name!r} found no stance in {where}; raise its threshold (now {getattr(det, 'threshold', '?')})"
-            )
-
+            gscale[beyond] = scale ** 2
         qv_add = np.zeros(n)
         qa_add = np.zeros(n)
         gaps = np.zeros(n, bool)
@@ -372,8 +394,15 @@ class ZuptEKF(Estimator):
             "q0": q0, "P0": P0, "noise": noise, "heading_ref": heading_ref, "dip_ref": dip_ref,
             "n_active": 15 if biases else 9, "period": period,
             "gscale": gscale, "qv_add": qv_add, "qa_add": qa_add, "gaps": gaps, "moving_gaps": moving_gaps, "beyond": beyond,
-            "gyro_limit": limit,
+            "gyro_limit": limit, "pipe": pipe, "gate": self._gate(pipe),
         }
+
+    def _gate(self, pipe) -> float:
+        """The chi-square gate applied: ``zupt_gate``, or with ``"pipeline"`` the
+        stance pipeline's rejection rule as a gate (0 when it has none)."""
+        if self.zupt_gate != "pipeline":
+            return float(self.zupt_gate)
+        return float(pipe.rejection.chi2_gate()) if pipe is not None and pipe.rejection is not None else 0.0
 
     def _gyro_limit(self, recording: Recording) -> float | None:
         if self.gyro_trust_limit != "auto":
@@ -426,6 +455,8 @@ class ZuptEKF(Estimator):
         self.zupts_rejected_ = int((status == 2).sum())
         self.zupts_applied_ = int((status == 1).sum())
         self.gyro_limit_ = inp["gyro_limit"]
+        self.gate_ = inp["gate"]
+        self.stance_notes_ = list(inp["pipe"].notes_) if inp["pipe"] is not None else []
         self.beyond_limit_ = int(inp["beyond"].any(axis=1).sum())
 
     def notes(self) -> list[str]:
@@ -434,17 +465,20 @@ class ZuptEKF(Estimator):
         if n_gaps:
             out.append(f"{self.name}: {n_gaps} timestamp gap(s) longer than {self.gap_limit:g} s (longest {longest:.3f} s) "
                        f"bridged; {self.moving_gaps_} outside a stance with inflated velocity/attitude covariance")
+        out += list(getattr(self, "stance_notes_", []))
         if getattr(self, "zupts_rejected_", 0):
-            out.append(f"{self.name}: the chi-square gate ({self.zupt_gate:g}) rejected {self.zupts_rejected_} of "
+            out.append(f"{self.name}: the chi-square gate ({self.gate_:g}) rejected {self.zupts_rejected_} of "
                        f"{self.zupts_rejected_ + self.zupts_applied_} ZUPT samples (zupt_gate=0 turns it off)")
         if getattr(self, "beyond_limit_", 0):
             out.append(f"{self.name}: {self.beyond_limit_} sample(s) beyond the gyro trust limit {self.gyro_limit_:g} rad/s; "
-                       f"process noise inflated x{self.gyro_limit_scale:g} on those axes (gyro_trust_limit=null turns this off)")
+                       f"process noise inflated x{self.gyro_limit_scale if self.stance is None else self.stance.trust_scale:g} on those axes (gyro_trust_limit=null turns this off)")
         return out
 
     # -------------------------------------------------------------- estimate
     def estimate(self, recording: Recording) -> Trajectory:
         recording = desaturate_recording(recording, self.desaturation)
+        if self.stance is not None:
+            recording = self.stance.desaturate(recording)
         inp = self._inputs(recording)
         cut, max_seg = self._segment_params(inp["period"])
         args = (
@@ -452,7 +486,7 @@ class ZuptEKF(Estimator):
             inp["noise"], float(self.gravity), float(self.zupt_sigma) ** 2, bool(self.zaru), float(self.zaru_sigma) ** 2,
             inp["heading_ref"], inp["dip_ref"], float(self.mag_dip_tolerance), float(self.mag_heading_sigma) ** 2,
             inp["n_active"], self._smooth, cut, max_seg, self.position_update == "pyshoe",
-            {"hold": 0, "trapezoid": 1, "quadratic": 2}[self.integration], inp["gscale"], inp["qv_add"], inp["qa_add"], float(self.zupt_gate),
+            {"hold": 0, "trapezoid": 1, "quadratic": 2}[self.integration], inp["gscale"], inp["qv_add"], inp["qa_add"], inp["gate"],
             self._gate_allow(inp["zv"], inp["period"]), self._keep_after(inp["zv"], inp["dt"]),
         )
         if self.backend == "numba":

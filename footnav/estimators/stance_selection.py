@@ -150,7 +150,7 @@ class HeldOutStanceSelection(Estimator):
         stance pipeline's desaturation, detection and gap fill, or the plain
         detector of an estimator without a pipeline."""
         params = estimator.get_params(deep=False)
-        if "stance" in params:
+        if params.get("stance") is not None:  # the EKF takes an optional pipeline
             pipe = params["stance"]
             recording = pipe.desaturate(recording)
             bound = pipe.prepare(recording, params.get("sensor", "auto")).run(recording.primary)
@@ -167,7 +167,7 @@ class HeldOutStanceSelection(Estimator):
         trust limit kept), and with ``scoring`` the cheaper :data:`SCORING_SETTINGS`."""
         est = estimator.clone()
         params = est.get_params(deep=False)
-        if "stance" in params:
+        if params.get("stance") is not None:  # the EKF takes an optional pipeline
             pipe = dataclasses.replace(params["stance"], detector=GivenStance.of(flags), desaturation=None, gap_fill=0.0)
             est.set_params(stance=pipe)
         else:

@@ -158,3 +158,24 @@ def test_defaults_backends_agree_with_gate_limit_and_gap():
         np.testing.assert_allclose(a.position_cov, b.position_cov, atol=1e-12)
         np.testing.assert_array_equal(a.extras["zupt_status"], b.extras["zupt_status"])
 
+
+
+def test_stance_pipeline_as_nested_algorithm():
+    from footnav.detectors.stance_pipeline import StancePipeline, StanceRejection
+
+    rec = _walk(None, 100.0, Gait())
+    s = rec.primary
+    rec = dataclasses.replace(rec, streams=(dataclasses.replace(s, t=s.t[:4000], gyro=s.gyro[:4000],
+                                                                 accel=s.accel[:4000], mag=None),), truth=None)
+    shoe = make_detector("shoe", threshold=3e8)
+    own = ZuptEKF(detector=shoe, gyro_trust_limit=3.0, gyro_limit_scale=20.0).estimate(rec)
+    pipe = StancePipeline(detector=shoe, gap_fill=0.0, rejection=None, trust_limit=3.0, trust_scale=20.0)
+    est = ZuptEKF(stance=pipe)
+    shared = est.estimate(rec)
+    np.testing.assert_array_equal(own.position, shared.position)  # same flags, same inflation, same gate
+    assert est.beyond_limit_ > 0
+    # the pipeline's rejection rule as the gate: sigma² on νᵀ S⁻¹ ν
+    est = ZuptEKF(stance=dataclasses.replace(pipe, rejection=StanceRejection(sigma=4.0)), zupt_gate="pipeline")
+    est.estimate(rec)
+    assert est.gate_ == 16.0
+    assert ZuptEKF(stance=True).stance.gap_fill > 0  # true: the pipeline's defaults
