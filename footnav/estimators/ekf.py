@@ -1,5 +1,5 @@
 """The standard answer: an error-state ZUPT EKF (OpenShoe / pyshoe family) and its
-segment-wise RTS smoother.
+full-walk RTS smoother.
 
 Math (NED, flat Earth; details of the mechanisation in
 :mod:`footnav.estimators.strapdown`):
@@ -7,11 +7,20 @@ Math (NED, flat Earth; details of the mechanisation in
 * nominal state ``p, v, q, b_a, b_g``; error state (15) ``x = (δp, δv, δθ, δb_a,
   δb_g)`` with ``R_true = (I + [δθ×]) R̂`` (navigation-frame attitude error) and
   ``b_true = b̂ + δb``;
+* timing: every step uses its own interval ``Δt_k = t_k - t_{k-1}`` (no nominal
+  rate); the mechanisation treats samples as instantaneous readings at their
+  stamps (quadratic through three samples by default, third order; see
+  :mod:`footnav.estimators.strapdown`); an interval longer than ``gap_limit`` is a
+  gap, bridged outside stance with velocity / attitude variance added;
 * prediction ``x_k = Φ_k x_{k-1} + w``, ``Φ = I + Δt A`` with ``A_{p,v} = I``,
   ``A_{v,θ} = -[f_n×]``, ``A_{v,b_a} = -R̂``, ``A_{θ,b_g} = -R̂``;
   ``Q = Δt·diag(n_a² I, n_ω² I, r_a² I, r_ω² I)`` (white-noise densities ``n`` in
   m/s²/√Hz and rad/s/√Hz, bias random walks ``r`` in m/s²/√s and rad/s/√s);
-* zero-velocity update in stance: ``y = 0 - v̂ = δv + ν``, ``R = σ_zupt² I``;
+  over samples beyond the gyro trust limit the gyro term on that body axis is
+  multiplied by ``gyro_limit_scale²`` (``Q_θ = n_ω² Δt R̂ diag(s) R̂ᵀ``);
+* zero-velocity update in stance: ``y = 0 - v̂ = δv + ν``, ``R = σ_zupt² I``,
+  gated: not applied when ``vᵀ (P_vv + σ_zupt² I)⁻¹ v > zupt_gate`` (chi-square,
+  3 dof), within a per-stance budget;
 * optional zero-angular-rate update in stance (``zaru``): ``y = ω_meas - b̂_g =
   δb_g + ν``;
 * optional magnetometer heading update in stance (``mag_heading``): the horizontal
@@ -167,12 +176,15 @@ class ZuptEKF(Estimator):
         integration and reported in :meth:`notes`; unless both its ends are in
         stance (the foot stood), the velocity variance is raised by
         ``(gap_accel_sigma Δt)²`` and the attitude variance by ``(gap_rate_sigma
-        Δt)²`` (m/s², rad/s: what a foot can do unseen). None turns this off. Default 0.05 s, twice the longest interval of the 25 Hz
-        drops seen in irregular loggers, so those are integrated as they are.
+        Δt)²`` (m/s², rad/s: what a foot can do unseen). None turns this off.
+        Default 0.05 s, above the 40 ms intervals of the 25 Hz drops of
+        irregular loggers, so those are integrated as they are.
     zupt_gate: chi-square (3 dof) threshold on each ZUPT's normalised innovation
         ``vᵀ (P_vv + σ² I)⁻¹ v``; a ZUPT above it is not applied (the filter's
         counterpart of the graph's rejection of contradicted stances: a stance
-        flag on a foot that still moves). 0 disables. ``gate_max_rejected``: s of
+        flag on a foot that still moves). 0 disables; ``"pipeline"`` takes the
+        stance pipeline's rule. Default 100, with SHOE 3e8: chosen by
+        leave-one-dataset-out cross-validation (benchmarks/ekf_defaults_cv.py). ``gate_max_rejected``: s of
         gated ZUPTs within one stance after which the rest of that stance is
         applied anyway, and never more than ``gate_stance_fraction`` of
         a stance at least ``gate_protect`` s long (a long stance is real; keeps a

@@ -13,12 +13,18 @@ error ``e_k`` of the filtered nominal state obeys, backwards from ``e_end = 0``:
 
 and the smoothed state is the filtered nominal state corrected by ``e_k``.
 
-Segments (Colomar, Nilsson, Händel 2012): the recursion runs over one segment at a
-time, from the end of one long stance to the end of the next, so only a segment's
-``Φ, P, P⁻`` are ever held (never an N×15×15 history). Information that would
-cross a segment boundary — through the unobservable position and heading, which a
-long stance decouples from the rest — is dropped; the boundary sample keeps its
-filtered estimate.
+Whole walk, bounded memory: the recursion runs over the whole walk, so heading,
+attitude and bias information flows back across every stance. It is organised in
+segments (from the end of one long stance to the end of the next): the forward
+filter stores one 15 × 15 checkpoint (the filtered covariance before each
+segment) and the per-sample ZUPT decisions; the backward pass then re-filters one
+segment at a time from its checkpoint, last segment first (the filter is
+deterministic, so the re-run repeats the forward pass exactly), runs the
+recursion over it starting from the smoothed error handed back by the later
+segment (:func:`link_step`), and hands its first sample's smoothed error and
+covariance to the earlier one. Memory: one segment's ``Φ, P, P⁻`` plus a
+checkpoint per segment, never an N × 15 × 15 history; work: two forward passes
+and one backward pass.
 
 Only the first ``n_active`` error states enter the solve (9 when the bias states
 are switched off and their covariance is exactly zero).

@@ -18,8 +18,8 @@ rate is taken as varying linearly (rotation vector ``½(ω_{k-1} + ω_k) Δt +
 (ω_{k-1} × ω_k) Δt²/12``, the mean rate plus the coning term) and the navigation-frame acceleration as
 ``½(a_{k-1} + a_k)`` (``a_{k-1}`` with the attitude at ``t_{k-1}``), position by
 the mean of the two velocities: second order in ``Δt``, where holding one sample
-over the interval is first order (on error-free walks at 100 Hz the held form
-drifts metres per lap, the trapezoidal one millimetres; tests).
+over the interval is first order (tests/estimators/test_ekf_timing.py measures
+both orders on error-free walks).
 
 Quadratic variant (:func:`strapdown_step_quadratic`): the same with rate,
 acceleration and velocity quadratic through samples ``k-2, k-1, k`` on their own

@@ -80,3 +80,33 @@ def test_pyshoe_slow_trials_get_low_thresholds_and_llio_walks_keep_theirs():
     llio = require_dataset("llio-own")
     for w in (31, 35, 38):
         assert det.applied_threshold(load_recording(llio / f"SensorConnectData_{w}.csv").primary) == 1e8
+
+
+def test_fixed_sensors_keep_the_walking_threshold():
+    import numpy as np
+
+    from footnav.data.model import ImuStream, Recording
+    from footnav.detectors.adaptive import AdaptiveSHOE
+    from footnav.errors import ConfigError
+
+    rng = np.random.default_rng(0)
+    n = 2000
+    t = np.arange(n) / 200.0
+    moving = (np.arange(n) // 100) % 2 == 1  # 0.5 s still, 0.5 s gentle motion
+    gyro = rng.normal(0, 1e-3, (n, 3)) + moving[:, None] * 0.3 * np.sin(2 * np.pi * 2 * t)[:, None]
+    accel = np.tile([0.0, 0.0, -9.8029], (n, 1)) + rng.normal(0, 1e-3, (n, 3))
+    stream = ImuStream("imu0", t, gyro, accel)
+    det = AdaptiveSHOE(threshold=3e8, fixed_sensors=["3dm-gx5-25"])
+    assert det.fixed_sensors == ("3dm-gx5-25",)
+    plain = det.prepare(Recording((stream,), metadata={"sensor_model": "3dm-gx3-25"}))
+    fixed = det.prepare(Recording((stream,), metadata={"sensor_model": "3dm-gx5-25"}))
+    assert plain.applied_threshold(stream) < 3e8 / 10  # gentle motion: lowered
+    assert fixed.applied_threshold(stream) == 3e8
+    assert fixed.detect(stream).sum() > plain.detect(stream).sum()
+    assert not det._fixed  # prepare returns copies
+    for bad in ("3dm-gx5-25", [1]):
+        try:
+            AdaptiveSHOE(fixed_sensors=bad)
+        except ConfigError:
+            continue
+        raise AssertionError(f"fixed_sensors={bad!r} accepted")
