@@ -475,14 +475,14 @@ class ZuptEKF(Estimator):
         out = []
         n_gaps, longest = getattr(self, "gaps_", (0, 0.0))
         if n_gaps:
-            out.append(f"{self.name}: {n_gaps} timestamp gap(s) longer than {self.gap_limit:g} s (longest {longest:.3f} s) "
+            out.append(f"{n_gaps} timestamp gap(s) longer than {self.gap_limit:g} s (longest {longest:.3f} s) "
                        f"bridged; {self.moving_gaps_} outside a stance with inflated velocity/attitude covariance")
         out += list(getattr(self, "stance_notes_", []))
         if getattr(self, "zupts_rejected_", 0):
-            out.append(f"{self.name}: the chi-square gate ({self.gate_:g}) rejected {self.zupts_rejected_} of "
+            out.append(f"the chi-square gate ({self.gate_:g}) rejected {self.zupts_rejected_} of "
                        f"{self.zupts_rejected_ + self.zupts_applied_} ZUPT samples (zupt_gate=0 turns it off)")
         if getattr(self, "beyond_limit_", 0):
-            out.append(f"{self.name}: {self.beyond_limit_} sample(s) beyond the gyro trust limit {self.gyro_limit_:g} rad/s; "
+            out.append(f"{self.beyond_limit_} sample(s) beyond the gyro trust limit {self.gyro_limit_:g} rad/s; "
                        f"process noise inflated x{self.gyro_limit_scale if self.stance is None else self.stance.trust_scale:g} on those axes (gyro_trust_limit=null turns this off)")
         return out
 
