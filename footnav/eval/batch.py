@@ -506,6 +506,9 @@ def run_bench(tasks: list[BenchTask], out: str | Path, workers: int = 2, schedul
                 bar.update(1)
             bar.close()
     records = [done[t.key] for t in tasks]
+    for r in records:  # what the runner did to the input (an IMU array fused, ...)
+        extra = r.get("notes")
+        notes += [n for n in (extra if isinstance(extra, list) else []) if isinstance(n, str) and n not in notes]
     if unstored:
         notes.append(f"{len(unstored)} task(s) failed unexpectedly and will be retried by the next run")
     outputs = [out / "results.csv", out / "summary.md"]

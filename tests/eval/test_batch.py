@@ -351,13 +351,17 @@ def test_bench_exits_1_and_says_how_many_tasks_failed(tmp_path, capsys):
         status, error = ("error", "EstimationError: no stance") if t.estimator == "ekf" else ("ok", None)
         task_file(out / TASKS_DIR, t).write_text(json.dumps({
             "key": t.key, "path": t.path, "dataset": t.dataset, "recording": t.recording, "estimator": t.estimator,
-            "status": status, "error": error, "metrics": {"ate_m": 0.5}, "runtime_s": 0.1}))
+            "status": status, "error": error, "metrics": {"ate_m": 0.5}, "runtime_s": 0.1,
+            "notes": ["walk has 2 IMU streams: pns ran on their 'average' fusion"] if status == "ok" else []}))
     code = main(["bench", str(folder), "--out", str(out), "--estimators", "pns,ekf", "--no-progress"])
     cap = capsys.readouterr()
     assert code == 1
     assert "2 tasks (1 recordings × 2 estimators): 0 run, 2 reused, 1 failed" in cap.out
     assert cap.err.strip() == f"footnav: error: 1 of 2 tasks failed (see {out / 'summary.md'})"
-    assert "walk × ekf: EstimationError: no stance" in (out / "summary.md").read_text()
+    summary = (out / "summary.md").read_text()
+    assert "walk × ekf: EstimationError: no stance" in summary
+    assert "note: walk has 2 IMU streams: pns ran on their 'average' fusion" in cap.out  # runner notes surface
+    assert "- walk has 2 IMU streams: pns ran on their 'average' fusion" in summary
 
 
 def test_bench_set_reaches_every_estimator_that_has_the_setting(tmp_path, capsys):
