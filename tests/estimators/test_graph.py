@@ -174,13 +174,15 @@ def _compare(names):
     return np.array(rows)
 
 
-def test_real_subset_beats_the_ekf():
-    """Three walking trials, both at their defaults (the same adaptive SHOE): the
-    graph's ATE median is below the EKF's (0.057 against 0.060 m). The issue's
-    0.9× criterion is over all 40 trials (slow test below: 0.79×)."""
+def test_real_subset_against_the_ekf():
+    """Three walking trials, both at their defaults. The graph's ATE median was
+    below the EKF's (0.057 against 0.060 m) until the EKF got exact timing, its
+    ZUPT gate and trust-limit noise inflation; now it is 0.057 against 0.054 m on
+    these three (the 0.9x criterion over all 40 trials is the slow test below). A
+    regression guard on the graph, and a cross-check that neither is far off."""
     r = _compare(SUBSET)
-    assert np.median(r[:, 0]) < np.median(r[:, 1]), r
-    assert np.all(r[:, 0] < 0.15), r
+    assert np.median(r[:, 0]) < 1.1 * np.median(r[:, 1]), r
+    assert np.median(r[:, 0]) < 0.06 and np.all(r[:, 0] < 0.15), r
 
 
 def test_no_motion_factor_spares_a_stance_that_still_turns():

@@ -57,10 +57,11 @@ def test_it_is_an_estimator_and_checks_what_it_wraps(walk):
 
 
 def test_the_ekf_wrapped_gets_its_false_stances_replaced(walk):
-    """The EKF has no rejection: stances flagged on a moving foot pull its
-    velocity to zero mid-swing. Wrapped, a SHOE candidate is chosen, handed to the
-    EKF through a GivenStance detector, and the path is closer to the truth."""
-    ekf = ZuptEKF(detector=_FalseStanceWithStatistic())
+    """Without its ZUPT gate the EKF applies stances flagged on a moving foot and
+    pulls its velocity to zero mid-swing. Wrapped, a SHOE candidate is chosen,
+    handed to the EKF through a GivenStance detector, and the path is closer to
+    the truth."""
+    ekf = ZuptEKF(detector=_FalseStanceWithStatistic(), zupt_gate=0.0)
     plain = ekf.clone().estimate(walk)
     sel = HeldOutStanceSelection(estimator=ekf)
     chosen = sel.estimate(walk)
