@@ -35,6 +35,7 @@ import time
 from dataclasses import dataclass, field
 from typing import ClassVar
 
+import gtsam
 import numpy as np
 
 from footnav.arrays.resample import on_primary_time_base
@@ -374,7 +375,7 @@ class GraphSmoother(Estimator):
         kf_t = p.t_abs[kfs.index]
         plan = wn.plan_windows(kf_t, kfs.in_stance, cuts, self.window_overlap_s)
         report = wn.WindowReport(windows=plan, reason=reason)
-        solved: dict[int, np.ndarray] = {}
+        solved = np.full((kfs.n, 3), np.nan)  # solved stance positions (an array: a dict of arrays slows the GC)
         pieces, border, map_frame = [], None, False
         timing = self.timing_
         loosened, headings, its_total, rej_z = 0, 0, 0, []
@@ -408,8 +409,8 @@ class GraphSmoother(Estimator):
             report.converged.append(self.converged_)
             report.rejected += self.rejected_constraints_
             # solved stance positions, for revisits reaching back to this window
-            for k in np.flatnonzero(sub.in_stance):
-                solved[int(k) + w.a] = np.asarray(result.atPose3(X(int(k))).translation())
+            st = np.flatnonzero(sub.in_stance)
+            solved[st + w.a] = gtsam.utilities.extractPose3(result)[st, 9:]
             if not last:
                 nxt = plan[wi + 1]
                 kb = nxt.a - w.a

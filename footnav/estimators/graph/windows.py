@@ -152,10 +152,11 @@ def sub_keyframes(kfs: Keyframes, w: Window) -> tuple[Keyframes, int]:
     return Keyframes(index=index.astype(np.int64), stance_id=sid.astype(np.int64), stances=stances.astype(np.int64)), s0
 
 
-def window_constraints(snapped: Snapped | None, w: Window, solved_positions: dict[int, np.ndarray]) -> Snapped | None:
+def window_constraints(snapped: Snapped | None, w: Window, solved_positions) -> Snapped | None:
     """The window's share of the constraints, keyframes made local: anchors and
-    revisits inside ``a..b``; a revisit from an earlier keyframe (solved, in
-    ``solved_positions``) to one inside becomes a 3-D anchor on that solution."""
+    revisits inside ``a..b``; a revisit from an earlier keyframe (solved: a finite
+    row of ``solved_positions``, (K, 3) or a mapping) to one inside becomes a 3-D
+    anchor on that solution."""
     if snapped is None:
         return None
     out = Snapped()
@@ -166,9 +167,15 @@ def window_constraints(snapped: Snapped | None, w: Window, solved_positions: dic
         k1, k2 = min(k1, k2), max(k1, k2)
         if w.a <= k1 and k2 <= w.b:
             out.revisits.append((k1 - w.a, k2 - w.a, sig, lab, sh))
-        elif k1 < w.a <= k2 <= w.b and k1 in solved_positions:
+        elif k1 < w.a <= k2 <= w.b and _solved(solved_positions, k1):
             out.anchors.append((k2 - w.a, np.asarray(solved_positions[k1], float), sig, f"{lab} (to the earlier solution)", sh))
     return out if out.n else None
+
+
+def _solved(solved_positions, k: int) -> bool:
+    if isinstance(solved_positions, np.ndarray):
+        return bool(np.all(np.isfinite(solved_positions[k])))
+    return k in solved_positions
 
 
 @dataclass
