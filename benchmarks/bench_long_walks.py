@@ -232,13 +232,13 @@ def main() -> None:
         lines += ["", f"Graph time grows as n^{np.polyfit(n, s, 1)[0]:.2f} from {ok[0]['minutes']:.0f} to "
                       f"{ok[-1]['minutes']:.0f} min (least-squares slope of log time on log samples)."]
     if batch:
-        lines += ["", "One batch (window='off'):", "", "| walk | s | peak MB | LM iterations | converged | loop error m |",
+        lines += ["", "One batch (window='off'):", "", "| walk | s | peak MB (while estimating) | LM iterations | converged | loop error m |",
                   "|---|---|---|---|---|---|"]
         for b in batch:
             if "error" in b:
                 lines.append(f"| {b['minutes']:.0f} min | failed: {b['error']} (exit {b['returncode']}) | | | | |")
             else:
-                lines.append(f"| {b['minutes']:.1f} min | {b['seconds']:.1f} | {b['peak_mb']:.0f} | {b['iterations']} | "
+                lines.append(f"| {b['minutes']:.1f} min | {b['seconds']:.1f} | {b.get('estimate_peak_mb', float('nan')):.0f} | {b['iterations']} | "
                              f"{b['converged']} | {b['loop_error_m']:.2f} |")
     if args.lm_minutes:
         lines += lm_variants(args.lm_minutes)
