@@ -113,8 +113,10 @@ class RunSpec:
     keys; values may still be command-line text, parsed strictly against the
     estimator's parameters), ``detector`` / ``threshold`` (a registered detector
     name and its threshold in the detector's unit), ``fusion`` (strategy for a
-    multi-IMU recording) and ``constraints`` (a :class:`footnav.data.constraints.Constraints`;
-    None: no after-the-fact knowledge; an estimator without ``supports_constraints`` refuses them)."""
+    multi-IMU recording), ``constraints`` (a :class:`footnav.data.constraints.Constraints`;
+    None: no after-the-fact knowledge; an estimator without ``supports_constraints`` refuses them)
+    and ``label`` (the run's name when not the estimator's, e.g. the ablation variant
+    ``graph[-rejection]``)."""
 
     estimator: str | Estimator
     preset: str | None = None
@@ -123,9 +125,12 @@ class RunSpec:
     threshold: float | None = None
     fusion: str | None = None
     constraints: Any = None
+    label: str | None = None
 
     @property
     def name(self) -> str:
+        if self.label:
+            return self.label
         if isinstance(self.estimator, Estimator):
             return self.estimator.name or type(self.estimator).__name__
         return self.estimator
@@ -161,6 +166,8 @@ class RunSpec:
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly form (an estimator object becomes its name and parameters)."""
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        if self.label is None:  # only ablation variants and the like carry a label
+            del d["label"]
         if isinstance(self.estimator, Estimator):
             d["estimator"] = {"name": self.name, **self.estimator.get_params()}
         return d
