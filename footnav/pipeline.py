@@ -113,7 +113,10 @@ class RunSpec:
     keys; values may still be command-line text, parsed strictly against the
     estimator's parameters), ``detector`` / ``threshold`` (a registered detector
     name and its threshold in the detector's unit), ``fusion`` (strategy for a
-    multi-IMU recording) and ``constraints`` (None: no after-the-fact knowledge)."""
+    multi-IMU recording), ``constraints`` (a :class:`footnav.data.constraints.Constraints`;
+    None: no after-the-fact knowledge; an estimator without ``supports_constraints`` refuses them)
+    and ``label`` (the run's name when not the estimator's, e.g. the ablation variant
+    ``graph[-rejection]``)."""
 
     estimator: str | Estimator
     preset: str | None = None
@@ -122,9 +125,12 @@ class RunSpec:
     threshold: float | None = None
     fusion: str | None = None
     constraints: Any = None
+    label: str | None = None
 
     @property
     def name(self) -> str:
+        if self.label:
+            return self.label
         if isinstance(self.estimator, Estimator):
             return self.estimator.name or type(self.estimator).__name__
         return self.estimator
@@ -160,6 +166,8 @@ class RunSpec:
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly form (an estimator object becomes its name and parameters)."""
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        if self.label is None:  # only ablation variants and the like carry a label
+            del d["label"]
         if isinstance(self.estimator, Estimator):
             d["estimator"] = {"name": self.name, **self.estimator.get_params()}
         return d
@@ -314,8 +322,12 @@ def run_one(spec: RunSpec, recording: Recording, default_fusion: str | None = DE
     silent NaN path); other errors propagate."""
     est = spec.build()
     rec, notes = prepare(recording, spec, est, default_fusion, label)
+    cons = spec.constraints
+    if cons is not None and not cons.empty and not est.supports_constraints:
+        raise ConfigError(f"estimator {est.name!r} takes no constraints (anchors, revisits, closed loop, laps); "
+                          "run it without them")
     t0 = time.perf_counter()
-    traj = est.estimate(rec)
+    traj = est.estimate(rec, constraints=cons) if cons is not None and not cons.empty else est.estimate(rec)
     elapsed = time.perf_counter() - t0
     if not traj.estimator:
         traj = dataclasses.replace(traj, estimator=spec.name)

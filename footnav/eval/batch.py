@@ -76,6 +76,7 @@ class BenchTask:
     format: str | None = None
     spec: Any = None
     source: Mapping[str, Any] = field(default_factory=dict)
+    anchor_every: int | None = None
 
     @property
     def recording(self) -> str:
@@ -142,11 +143,12 @@ def find_recordings(folder: str | Path, pattern: str = "*", fmt: str | None = No
 
 def plan_tasks(paths: Iterable[str | Path], estimators: Iterable[Any],
                settings: Mapping[str, Mapping[str, Any]] | None = None,
-               fmt: str | None = None) -> tuple[list[BenchTask], list[str]]:
+               fmt: str | None = None, anchor_every: int | None = None) -> tuple[list[BenchTask], list[str]]:
     """Tasks for every path × estimator; estimators not available in this build are
     left out with a note. ``estimators``: registry names (with ``settings``:
     estimator name → overrides) or :class:`~footnav.pipeline.RunSpec`. Bad settings
-    fail here, before any work."""
+    fail here, before any work. ``anchor_every``: every K-th footprint as an anchor
+    (:mod:`footnav.eval.constrained`; part of the key)."""
     from footnav.errors import EstimatorUnavailable
     from footnav.pipeline import RunSpec
 
@@ -161,6 +163,8 @@ def plan_tasks(paths: Iterable[str | Path], estimators: Iterable[Any],
             continue
         specs.append(spec)
         params_of[spec.name] = json.loads(canonical_json(est.get_params()))
+        if anchor_every:
+            params_of[spec.name]["anchor_every"] = int(anchor_every)
     tasks = []
     for path in paths:
         path = Path(path).resolve()
@@ -170,7 +174,7 @@ def plan_tasks(paths: Iterable[str | Path], estimators: Iterable[Any],
             tasks.append(BenchTask(path=str(path), estimator=spec.name, dataset=path.parent.name,
                                    key=task_key(path, spec.name, params, source=source, fmt=fmt, fusion=spec.fusion),
                                    settings=dict(spec.settings), params=params, format=fmt, spec=spec,
-                                   source=source))
+                                   source=source, anchor_every=anchor_every))
     return tasks, notes
 
 
@@ -212,10 +216,18 @@ def run_task(task: BenchTask, tasks_dir: str | Path) -> dict[str, Any]:
 
             _WARMED[warm_key] = warm_up(lambda r: run_one(spec, r), rec)
             record["warmup"] = _WARMED[warm_key]
+        used, cnote = None, ""
+        if task.anchor_every:
+            from footnav.eval.constrained import anchored_spec
+
+            spec, used, cnote = anchored_spec(spec, rec, task.anchor_every)
         run = run_one(spec, rec)
         record["runtime_s"] = run.runtime_s
-        record["notes"] = run.notes
+        record["notes"] = run.notes + ([cnote] if cnote else [])
         record["metrics"] = evaluate(run.trajectory, run.input)
+        from footnav.eval.constrained import anchored_metrics
+
+        record["metrics"].update(anchored_metrics(run.trajectory, run.input, used, spec))
     except FootnavError as exc:
         record.update(status="error", error=f"{type(exc).__name__}: {exc}")
     except Exception as exc:  # a bug: report, do not store, so a rerun retries it
@@ -466,12 +478,15 @@ def prepare_out_dir(out: str | Path, force: bool = False) -> Path:
 
 
 def run_bench(tasks: list[BenchTask], out: str | Path, workers: int = 2, scheduler: str | None = None,
-              notes: Iterable[str] = (), progress: bool = True, force: bool = False) -> BenchReport:
+              notes: Iterable[str] = (), progress: bool = True, force: bool = False,
+              ablation: Any = None) -> BenchReport:
     """Run the unfinished ``tasks`` on Dask and write results.csv and summary.md.
 
     ``force`` reruns finished tasks too. Outputs go to ``out`` (see
     :func:`prepare_out_dir`); results.csv/summary.md are an index of the task files
-    and are rewritten by every run into the same bench folder.
+    and are rewritten by every run into the same bench folder. ``ablation``: an
+    :class:`~footnav.eval.ablation.AblationPlan` whose variants are among the tasks;
+    summary.md's tables then keep the defaults and end with the ablation table.
     """
     from tqdm import tqdm
 
@@ -506,13 +521,23 @@ def run_bench(tasks: list[BenchTask], out: str | Path, workers: int = 2, schedul
                 bar.update(1)
             bar.close()
     records = [done[t.key] for t in tasks]
+    for r in records:  # what the runner did to the input (an IMU array fused, ...)
+        extra = r.get("notes")
+        notes += [n for n in (extra if isinstance(extra, list) else []) if isinstance(n, str) and n not in notes]
     if unstored:
         notes.append(f"{len(unstored)} task(s) failed unexpectedly and will be retried by the next run")
     outputs = [out / "results.csv", out / "summary.md"]
     with atomic_output(outputs[0], force=True) as fh:
         fh.write(results_csv_text(records))
     with atomic_output(outputs[1], force=True) as fh:
-        fh.write(summary_markdown(records, notes))
+        if ablation is None:
+            fh.write(summary_markdown(records, notes))
+        else:
+            from footnav.eval.ablation import bench_ablation_markdown
+
+            ablated = {v.name for v in ablation.ablated}
+            fh.write(summary_markdown([r for r in records if r["estimator"] not in ablated], notes)
+                     + "\n## Ablation\n\n" + bench_ablation_markdown(records, ablation))
     return BenchReport(records=records, ran=len(todo), reused=reused, notes=notes, outputs=outputs)
 
 

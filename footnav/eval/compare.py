@@ -35,6 +35,7 @@ import numpy as np
 from footnav.data.model import Recording, Trajectory
 from footnav.errors import ConfigError, EstimationError, EstimatorUnavailable
 from footnav.estimators.base import Estimator
+from footnav.eval.constrained import anchored_metrics, anchored_spec
 from footnav.eval.metrics import evaluate
 from footnav.eval.statistics import gain_text, lower_first
 from footnav.eval.timing import warm_up
@@ -93,6 +94,9 @@ class Comparison:
     #: estimator name → its warm-up (:func:`footnav.eval.timing.warm_up`, plus the
     #: ``recording`` it ran on); every ``runtime_s`` is measured after it
     warmup: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: the ablation of the robustness steps (``footnav compare --ablation``,
+    #: :func:`footnav.eval.ablation.ablate_comparison`), None when not asked for
+    ablation: dict[str, Any] | None = None
 
     def run(self, recording: str, estimator: str) -> Run | None:
         for r in self.runs:
@@ -154,6 +158,7 @@ def compare(
     fusion: str | None = None,
     make: Callable[[str], Estimator] | None = None,
     progress: Callable[[str], None] | None = None,
+    anchor_every: int | None = None,
     warmup: bool = True,
 ) -> Comparison:
     """Run every estimator on every recording (see the module docstring) through
@@ -163,7 +168,10 @@ def compare(
     fresh clone) or :class:`~footnav.pipeline.RunSpec`. ``fusion``: fusion strategy
     for multi-IMU recordings given to single-IMU estimators (for specs without
     one). ``make``: how names become estimators (default: the registry).
-    ``progress``: called with one line per finished run. ``warmup``: before an
+    ``progress``: called with one line per finished run. ``anchor_every``: give
+    every K-th measured footprint as an anchor to the estimators that take
+    constraints and score the others (:mod:`footnav.eval.constrained`).
+    ``warmup``: before an
     estimator's first timed run, run it on the first seconds of that recording
     (:func:`footnav.eval.timing.warm_up`), so ``runtime_s`` excludes numba
     compilation and imports; the warm-up's timings are kept in
@@ -198,6 +206,11 @@ def compare(
                     progress(f"{name}: warm-up on the first {w['warmup_samples']} samples of {rname}: "
                              + (f"{w['warmup_s']:.2f} s, of which compilation ≈ {w['compile_s']:.2f} s"
                                 if w["warmup_error"] is None else f"failed ({w['warmup_error']})"))
+            used = None
+            if anchor_every:
+                spec, used, cnote = anchored_spec(spec, rec, anchor_every)
+                if cnote and cnote not in notes:
+                    notes.append(cnote)
             try:
                 result = run_one(spec, rec, default_fusion=DEFAULT_FUSION, label=rname)
             except EstimationError as exc:
@@ -209,6 +222,7 @@ def compare(
             notes += [n for n in result.notes if n not in notes]
             metrics = evaluate(result.trajectory, result.input)
             metrics["runtime_s"] = result.runtime_s
+            metrics.update(anchored_metrics(result.trajectory, result.input, used, spec))
             runs.append(Run(rname, name, "ok", trajectory=result.trajectory, metrics=metrics, input=result.input))
             if progress:
                 key = metrics.get("primary_metric")
