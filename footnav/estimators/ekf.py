@@ -1,5 +1,5 @@
 """The standard answer: an error-state ZUPT EKF (OpenShoe / pyshoe family) and its
-segment-wise RTS smoother.
+full-walk RTS smoother.
 
 Math (NED, flat Earth; details of the mechanisation in
 :mod:`footnav.estimators.strapdown`):
@@ -7,11 +7,20 @@ Math (NED, flat Earth; details of the mechanisation in
 * nominal state ``p, v, q, b_a, b_g``; error state (15) ``x = (δp, δv, δθ, δb_a,
   δb_g)`` with ``R_true = (I + [δθ×]) R̂`` (navigation-frame attitude error) and
   ``b_true = b̂ + δb``;
+* timing: every step uses its own interval ``Δt_k = t_k - t_{k-1}`` (no nominal
+  rate); the mechanisation treats samples as instantaneous readings at their
+  stamps (quadratic through three samples by default, third order; see
+  :mod:`footnav.estimators.strapdown`); an interval longer than ``gap_limit`` is a
+  gap, bridged outside stance with velocity / attitude variance added;
 * prediction ``x_k = Φ_k x_{k-1} + w``, ``Φ = I + Δt A`` with ``A_{p,v} = I``,
   ``A_{v,θ} = -[f_n×]``, ``A_{v,b_a} = -R̂``, ``A_{θ,b_g} = -R̂``;
   ``Q = Δt·diag(n_a² I, n_ω² I, r_a² I, r_ω² I)`` (white-noise densities ``n`` in
   m/s²/√Hz and rad/s/√Hz, bias random walks ``r`` in m/s²/√s and rad/s/√s);
-* zero-velocity update in stance: ``y = 0 - v̂ = δv + ν``, ``R = σ_zupt² I``;
+  over samples beyond the gyro trust limit the gyro term on that body axis is
+  multiplied by ``gyro_limit_scale²`` (``Q_θ = n_ω² Δt R̂ diag(s) R̂ᵀ``);
+* zero-velocity update in stance: ``y = 0 - v̂ = δv + ν``, ``R = σ_zupt² I``,
+  gated: not applied when ``vᵀ (P_vv + σ_zupt² I)⁻¹ v > zupt_gate`` (chi-square,
+  3 dof), within a per-stance budget;
 * optional zero-angular-rate update in stance (``zaru``): ``y = ω_meas - b̂_g =
   δb_g + ν``;
 * optional magnetometer heading update in stance (``mag_heading``): the horizontal
@@ -41,6 +50,7 @@ import numpy as np
 from footnav.data.model import ImuStream, Recording, Trajectory, intervals
 from footnav.detectors.base import ZeroVelocityDetector
 from footnav.detectors.inertial import PYSHOE_ACCEL_SIGMA, PYSHOE_GRAVITY, PYSHOE_GYRO_SIGMA, SHOE
+from footnav.detectors.stance_pipeline import as_stance_pipeline
 from footnav.errors import ConfigError, DataError, EstimationError
 from footnav.estimators.base import Estimator
 from footnav.preprocessing.saturation import GyroDesaturation, as_desaturation, desaturate_recording
@@ -118,6 +128,14 @@ class ZuptEKF(Estimator):
         3DM-GX5-25, whose rest statistic sits about two decades above the
         3DM-GX3-25's so the swing-level rule would lower it into the swing: there
         3e8 is kept; the ``pyshoe`` preset uses the plain SHOE).
+    stance: a :class:`~footnav.detectors.stance_pipeline.StancePipeline` (or
+        ``true`` / a dict of its settings) shared with the graph smoother: its
+        desaturation, detection, gap fill and merging give the stance flags and
+        its trust limit and ``trust_scale`` the process-noise inflation, in place
+        of ``detector`` and ``gyro_trust_limit``; the filter's own ZUPT gate
+        stays (``zupt_gate="pipeline"`` uses the pipeline's rejection rule as the
+        gate, ``sigma²``). None (default): ``detector`` and the settings below,
+        the configuration chosen by cross-validation.
     desaturation: restore gyro peaks clipped at the sensor's range before
         estimating (:class:`~footnav.preprocessing.GyroDesaturation`; ``true`` or
         a dict of its settings from the command line); None (default) off.
@@ -158,12 +176,15 @@ class ZuptEKF(Estimator):
         integration and reported in :meth:`notes`; unless both its ends are in
         stance (the foot stood), the velocity variance is raised by
         ``(gap_accel_sigma Δt)²`` and the attitude variance by ``(gap_rate_sigma
-        Δt)²`` (m/s², rad/s: what a foot can do unseen). None turns this off. Default 0.05 s, twice the longest interval of the 25 Hz
-        drops seen in irregular loggers, so those are integrated as they are.
+        Δt)²`` (m/s², rad/s: what a foot can do unseen). None turns this off.
+        Default 0.05 s, above the 40 ms intervals of the 25 Hz drops of
+        irregular loggers, so those are integrated as they are.
     zupt_gate: chi-square (3 dof) threshold on each ZUPT's normalised innovation
         ``vᵀ (P_vv + σ² I)⁻¹ v``; a ZUPT above it is not applied (the filter's
         counterpart of the graph's rejection of contradicted stances: a stance
-        flag on a foot that still moves). 0 disables. ``gate_max_rejected``: s of
+        flag on a foot that still moves). 0 disables; ``"pipeline"`` takes the
+        stance pipeline's rule. Default 100, with SHOE 3e8: chosen by
+        leave-one-dataset-out cross-validation (benchmarks/ekf_defaults_cv.py). ``gate_max_rejected``: s of
         gated ZUPTs within one stance after which the rest of that stance is
         applied anyway, and never more than ``gate_stance_fraction`` of
         a stance at least ``gate_protect`` s long (a long stance is real; keeps a
@@ -185,6 +206,7 @@ class ZuptEKF(Estimator):
     presets: ClassVar[dict] = {"pyshoe": PYSHOE_PRESET}
 
     detector: ZeroVelocityDetector = field(default_factory=_default_detector)
+    stance: object = None
     desaturation: GyroDesaturation | None = None
     sensor_model: str | None = None
     accel_noise_density: float | None = None
@@ -236,7 +258,9 @@ class ZuptEKF(Estimator):
             raise ConfigError(f"{self.name}: integration must be one of {INTEGRATIONS}, got {self.integration!r}")
         if self.gap_limit is not None and not (_number(self.gap_limit) and self.gap_limit > 0):
             raise ConfigError(f"{self.name}: gap_limit must be a positive number of seconds or null, got {self.gap_limit!r}")
-        if not (_number(self.zupt_gate) and self.zupt_gate >= 0):
+        if self.stance is not None:
+            self.stance = as_stance_pipeline(self.stance, self.name)
+        if self.zupt_gate != "pipeline" and not (_number(self.zupt_gate) and self.zupt_gate >= 0):
             raise ConfigError(f"{self.name}: zupt_gate must be a chi-square threshold >= 0 (0 disables), got {self.zupt_gate!r}")
         for key in ("gate_max_rejected", "gate_protect", "gate_keep_ratio", "gap_accel_sigma", "gap_rate_sigma"):
             if not (_number(getattr(self, key)) and getattr(self, key) >= 0):
@@ -298,9 +322,30 @@ class ZuptEKF(Estimator):
         if self.timing == "median":  # nominal period, except across real gaps (> 1.5 periods)
             diffs = np.where(diffs > 1.5 * period, diffs, period)
         dt = np.concatenate([[period], diffs])
+        pipe = None
+        if self.stance is not None:  # the shared stance pipeline supplies flags and the trust mask
+            pipe = self.stance.prepare(recording, sensor=self.sensor_model or "auto").run(stream)
+            det = pipe.detector
+            zv = np.asarray(pipe.stance_, bool)
+            try:
+                metric = np.asarray(det.statistic(stream), float)
+            except NotImplementedError:
+                metric = np.zeros(n)
+        else:
+            det = self.detector.prepare(recording)
+            metric = np.asarray(det.statistic(stream), float)
+            zv = np.asarray(det.detect(stream), bool)
+        if zv.shape != (n,):
+            raise EstimationError(f"detector {det.name!r} returned {zv.shape} flags for {n} samples")
+        if not zv[1:].any():
+            raise EstimationError(
+                f"detector {det.name!r} found no stance in {where}; raise its threshold (now {getattr(det, 'threshold', '?')})"
+            )
+
         gscale = np.ones((n, 3))
-        limit = self._gyro_limit(recording)
+        limit = self._gyro_limit(recording) if pipe is None else pipe.trust_limit_
         beyond = np.zeros((n, 3), bool)
+        scale = float(self.gyro_limit_scale if pipe is None else pipe.trust_scale)
         if limit is not None:
             # sample k's interval uses samples k-1 and k (trapezoid) or k (hold)
             over = np.abs(stream.gyro) > limit
@@ -309,18 +354,7 @@ class ZuptEKF(Estimator):
                 beyond[1:] |= over[:-1]
             if self.integration == "quadratic":
                 beyond[2:] |= over[:-2]
-            gscale[beyond] = float(self.gyro_limit_scale) ** 2
-
-        det = self.detector.prepare(recording)
-        metric = np.asarray(det.statistic(stream), float)
-        zv = np.asarray(det.detect(stream), bool)
-        if zv.shape != (n,):
-            raise EstimationError(f"detector {det.name!r} returned {zv.shape} flags for {n} samples")
-        if not zv[1:].any():
-            raise EstimationError(
-                f"detector {det.name!r} found no stance in {where}; raise its threshold (now {getattr(det, 'threshold', '?')})"
-            )
-
+            gscale[beyond] = scale ** 2
         qv_add = np.zeros(n)
         qa_add = np.zeros(n)
         gaps = np.zeros(n, bool)
@@ -372,8 +406,15 @@ class ZuptEKF(Estimator):
             "q0": q0, "P0": P0, "noise": noise, "heading_ref": heading_ref, "dip_ref": dip_ref,
             "n_active": 15 if biases else 9, "period": period,
             "gscale": gscale, "qv_add": qv_add, "qa_add": qa_add, "gaps": gaps, "moving_gaps": moving_gaps, "beyond": beyond,
-            "gyro_limit": limit,
+            "gyro_limit": limit, "pipe": pipe, "gate": self._gate(pipe),
         }
+
+    def _gate(self, pipe) -> float:
+        """The chi-square gate applied: ``zupt_gate``, or with ``"pipeline"`` the
+        stance pipeline's rejection rule as a gate (0 when it has none)."""
+        if self.zupt_gate != "pipeline":
+            return float(self.zupt_gate)
+        return float(pipe.rejection.chi2_gate()) if pipe is not None and pipe.rejection is not None else 0.0
 
     def _gyro_limit(self, recording: Recording) -> float | None:
         if self.gyro_trust_limit != "auto":
@@ -426,25 +467,30 @@ class ZuptEKF(Estimator):
         self.zupts_rejected_ = int((status == 2).sum())
         self.zupts_applied_ = int((status == 1).sum())
         self.gyro_limit_ = inp["gyro_limit"]
+        self.gate_ = inp["gate"]
+        self.stance_notes_ = list(inp["pipe"].notes_) if inp["pipe"] is not None else []
         self.beyond_limit_ = int(inp["beyond"].any(axis=1).sum())
 
     def notes(self) -> list[str]:
         out = []
         n_gaps, longest = getattr(self, "gaps_", (0, 0.0))
         if n_gaps:
-            out.append(f"{self.name}: {n_gaps} timestamp gap(s) longer than {self.gap_limit:g} s (longest {longest:.3f} s) "
+            out.append(f"{n_gaps} timestamp gap(s) longer than {self.gap_limit:g} s (longest {longest:.3f} s) "
                        f"bridged; {self.moving_gaps_} outside a stance with inflated velocity/attitude covariance")
+        out += list(getattr(self, "stance_notes_", []))
         if getattr(self, "zupts_rejected_", 0):
-            out.append(f"{self.name}: the chi-square gate ({self.zupt_gate:g}) rejected {self.zupts_rejected_} of "
+            out.append(f"the chi-square gate ({self.gate_:g}) rejected {self.zupts_rejected_} of "
                        f"{self.zupts_rejected_ + self.zupts_applied_} ZUPT samples (zupt_gate=0 turns it off)")
         if getattr(self, "beyond_limit_", 0):
-            out.append(f"{self.name}: {self.beyond_limit_} sample(s) beyond the gyro trust limit {self.gyro_limit_:g} rad/s; "
-                       f"process noise inflated x{self.gyro_limit_scale:g} on those axes (gyro_trust_limit=null turns this off)")
+            out.append(f"{self.beyond_limit_} sample(s) beyond the gyro trust limit {self.gyro_limit_:g} rad/s; "
+                       f"process noise inflated x{self.gyro_limit_scale if self.stance is None else self.stance.trust_scale:g} on those axes (gyro_trust_limit=null turns this off)")
         return out
 
     # -------------------------------------------------------------- estimate
     def estimate(self, recording: Recording) -> Trajectory:
         recording = desaturate_recording(recording, self.desaturation)
+        if self.stance is not None:
+            recording = self.stance.desaturate(recording)
         inp = self._inputs(recording)
         cut, max_seg = self._segment_params(inp["period"])
         args = (
@@ -452,7 +498,7 @@ class ZuptEKF(Estimator):
             inp["noise"], float(self.gravity), float(self.zupt_sigma) ** 2, bool(self.zaru), float(self.zaru_sigma) ** 2,
             inp["heading_ref"], inp["dip_ref"], float(self.mag_dip_tolerance), float(self.mag_heading_sigma) ** 2,
             inp["n_active"], self._smooth, cut, max_seg, self.position_update == "pyshoe",
-            {"hold": 0, "trapezoid": 1, "quadratic": 2}[self.integration], inp["gscale"], inp["qv_add"], inp["qa_add"], float(self.zupt_gate),
+            {"hold": 0, "trapezoid": 1, "quadratic": 2}[self.integration], inp["gscale"], inp["qv_add"], inp["qa_add"], inp["gate"],
             self._gate_allow(inp["zv"], inp["period"]), self._keep_after(inp["zv"], inp["dt"]),
         )
         if self.backend == "numba":
