@@ -208,7 +208,9 @@ def ablation_table(entries: Iterable[tuple[str, str, str, Mapping[str, Any]]], p
                     if p is not None:
                         row["gain"] = {k: p[k] for k in ("a", "b", "wins", "losses", "n", "median_gain_pct",
                                                          "sign_test_p")}
-                        row["change"] = (f"{gain_text(p)} ({p['a']} lower on {p['wins']}, "
+                        row["change"] = (f"no change on any of {p['n']} recordings"
+                                         if p["wins"] == p["losses"] == 0 else
+                                         f"{gain_text(p)} ({p['a']} lower on {p['wins']}, "
                                          f"{p['b']} on {p['losses']} of {p['n']} recordings)")
                 dmed = float(np.median(list(default.values())))
                 row["ratio"] = row["median"] / dmed if row["median"] is not None and dmed > 0 else None

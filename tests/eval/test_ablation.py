@@ -97,6 +97,9 @@ def test_the_table_writes_the_change_lower_first_against_the_default():
     row = next(r for r in ablation_table(entries, plan) if r["variant"] == "graph[-rejection]")
     assert row["change"] == ("graph is 0.0 % lower than graph[-rejection] "
                              "(graph lower on 1, graph[-rejection] on 0 of 3 recordings)")
+    same = [(g, r, "graph[-trust-limit]" if n == "graph" else n, m) for g, r, n, m in entries]
+    row = next(r for r in ablation_table(entries + same, plan) if r["variant"] == "graph[-trust-limit]")
+    assert row["change"] == "no change on any of 3 recordings" and row["ratio"] == 1.0
 
 
 @pytest.fixture
