@@ -62,6 +62,11 @@ TIMINGS = ("timestamps", "median")
 INTEGRATIONS = ("quadratic", "trapezoid", "hold")
 POSITION_UPDATES = ("exact", "pyshoe")
 
+#: s; a timestamp gap longer than this is joined, not integrated across: no
+#: foot-mounted IMU dead-reckons a second of unseen motion usefully, and a longer
+#: step would turn the residual acceleration into an invented displacement
+JOIN_GAP_S = 1.0
+
 #: pyshoe's process noise, 0.5 m/s² and 0.5 °/s per sample at 200 Hz, as densities.
 PYSHOE_ACCEL_DENSITY = 0.5 * math.sqrt(1.0 / 200.0)  # m/s²/√Hz
 PYSHOE_GYRO_DENSITY = 0.5 * DEG * math.sqrt(1.0 / 200.0)  # rad/s/√Hz
@@ -178,7 +183,9 @@ class ZuptEKF(Estimator):
         ``(gap_accel_sigma Δt)²`` and the attitude variance by ``(gap_rate_sigma
         Δt)²`` (m/s², rad/s: what a foot can do unseen). None turns this off.
         Default 0.05 s, above the 40 ms intervals of the 25 Hz drops of
-        irregular loggers, so those are integrated as they are.
+        irregular loggers, so those are integrated as they are. A gap longer
+        than ``JOIN_GAP_S`` is not integrated across (the motion in it is
+        unknown): its two ends are joined by one ``JOIN_GAP_S`` step.
     zupt_gate: chi-square (3 dof) threshold on each ZUPT's normalised innovation
         ``vᵀ (P_vv + σ² I)⁻¹ v``; a ZUPT above it is not applied (the filter's
         counterpart of the graph's rejection of contradicted stances: a stance
@@ -359,9 +366,14 @@ class ZuptEKF(Estimator):
         qa_add = np.zeros(n)
         gaps = np.zeros(n, bool)
         moving_gaps = np.zeros(n, bool)
+        gap_dt = dt.copy()  # the true intervals, for the notes
         if self.gap_limit is not None:
             gaps[1:] = dt[1:] > self.gap_limit
             moving_gaps[1:] = gaps[1:] & ~(zv[1:] & zv[:-1])  # a gap between two stance samples: the foot stood
+            # beyond JOIN_GAP_S the motion in a gap is unknown: integrating the IMU
+            # across it would invent a displacement, so the filter joins its two ends
+            # (one JOIN_GAP_S step) with the covariance of that step
+            dt = np.where(gaps & (dt > JOIN_GAP_S), JOIN_GAP_S, dt)
             qv_add[moving_gaps] = (self.gap_accel_sigma * dt[moving_gaps]) ** 2
             qa_add[moving_gaps] = (self.gap_rate_sigma * dt[moving_gaps]) ** 2
 
@@ -405,7 +417,7 @@ class ZuptEKF(Estimator):
             "dt": dt, "zv": zv, "metric": metric, "mag": np.ascontiguousarray(mag), "mag_sched": mag_sched,
             "q0": q0, "P0": P0, "noise": noise, "heading_ref": heading_ref, "dip_ref": dip_ref,
             "n_active": 15 if biases else 9, "period": period,
-            "gscale": gscale, "qv_add": qv_add, "qa_add": qa_add, "gaps": gaps, "moving_gaps": moving_gaps, "beyond": beyond,
+            "gscale": gscale, "qv_add": qv_add, "qa_add": qa_add, "gaps": gaps, "gap_dt": gap_dt, "moving_gaps": moving_gaps, "beyond": beyond,
             "gyro_limit": limit, "pipe": pipe, "gate": self._gate(pipe),
         }
 
@@ -462,7 +474,8 @@ class ZuptEKF(Estimator):
         ``zupts_rejected_`` (gated ZUPT samples), ``gyro_limit_`` and
         ``beyond_limit_`` (samples with an axis past the trust limit)."""
         gaps = inp["gaps"]
-        self.gaps_ = (int(gaps.sum()), float(inp["dt"][gaps].max()) if gaps.any() else 0.0)
+        self.gaps_ = (int(gaps.sum()), float(inp["gap_dt"][gaps].max()) if gaps.any() else 0.0)
+        self.joined_gaps_ = int((gaps & (inp["gap_dt"] > JOIN_GAP_S)).sum())
         self.moving_gaps_ = int(inp["moving_gaps"].sum())
         self.zupts_rejected_ = int((status == 2).sum())
         self.zupts_applied_ = int((status == 1).sum())
@@ -477,6 +490,9 @@ class ZuptEKF(Estimator):
         if n_gaps:
             out.append(f"{n_gaps} timestamp gap(s) longer than {self.gap_limit:g} s (longest {longest:.3f} s) "
                        f"bridged; {self.moving_gaps_} outside a stance with inflated velocity/attitude covariance")
+        if getattr(self, "joined_gaps_", 0):
+            out.append(f"{self.joined_gaps_} gap(s) longer than {JOIN_GAP_S:g} s: the motion in them is unknown, "
+                       "the trajectory joins each gap's two ends instead of integrating across it")
         out += list(getattr(self, "stance_notes_", []))
         if getattr(self, "zupts_rejected_", 0):
             out.append(f"the chi-square gate ({self.gate_:g}) rejected {self.zupts_rejected_} of "

@@ -179,3 +179,22 @@ def test_stance_pipeline_as_nested_algorithm():
     est.estimate(rec)
     assert est.gate_ == 16.0
     assert ZuptEKF(stance=True).stance.gap_fill > 0  # true: the pipeline's defaults
+
+
+@pytest.mark.parametrize("cls", [ZuptEKF, ZuptEKFRTS])
+def test_a_very_long_gap_is_joined_not_integrated(cls):
+    """A 1e6 s hole in the stamps: the filter must not integrate across it (that
+    would put the foot 1e11 m away) nor break down; it joins the two ends and says so."""
+    rec = _walk(None)
+    s = rec.primary
+    t = s.t.copy()
+    half = len(t) // 2
+    t[half:] += 1e6
+    rec = dataclasses.replace(rec, streams=(dataclasses.replace(s, t=t),), truth=None)
+    est = cls()
+    traj = est.estimate(rec)
+    assert np.isfinite(traj.position).all()
+    # the walk is 405 m around the track: the solution stays on the walk's scale
+    assert np.abs(traj.position).max() < 500.0
+    notes = " ".join(est.notes())
+    assert "joins each gap's two ends" in notes and "1000000" in notes
