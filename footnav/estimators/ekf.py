@@ -72,13 +72,13 @@ PYSHOE_ACCEL_DENSITY = 0.5 * math.sqrt(1.0 / 200.0)  # m/s²/√Hz
 PYSHOE_GYRO_DENSITY = 0.5 * DEG * math.sqrt(1.0 / 200.0)  # rad/s/√Hz
 #: ``gyro_trust_limit="auto"`` without a sensor-model limit: this fraction of the
 #: recording's largest gyro reading (rad/s), if that exceeds AUTO_LIMIT_MIN (a
-#: walk that never turns fast has no range to reach). The llio-own MicroStrain
-#: 3DM-GX5-25 walks pile up at 8.5-8.9 rad/s and its model states no limit.
+#: walk that never turns fast has no range to reach): a gyro that piles up just
+#: below its range, with no limit in its sensor model, is still treated.
 AUTO_LIMIT_FRACTION = 0.9
 AUTO_LIMIT_MIN = 5.0
 #: fixed SHOE threshold of the ``pyshoe`` preset: of 5e7, 1e8, 2e8, 3e8, 5e8 the one
-#: with the lowest median pyshoe-style error over the 40 pyshoe-vicon trials
-#: (pyshoe preset, block mode)
+#: with the lowest median pyshoe-style error on the pyshoe authors' own trials
+#: (in-sample by design: the preset reproduces their filter on their data)
 DEFAULT_SHOE_THRESHOLD = 1e8
 #: the default detector's walking threshold and the sensors that keep it fixed:
 #: chosen with benchmarks/ekf_defaults_cv.py (docs/results/ekf-defaults.md says
@@ -155,11 +155,10 @@ class ZuptEKF(Estimator):
     accel_bias_sigma, gyro_bias_sigma: turn-on bias prior 1-σ, m/s² and rad/s.
     estimate_biases: True estimates accelerometer and gyro biases (the full
         15-state filter); False (default) freezes them at zero, a 9-state filter.
-        On the 10-60 s pyshoe-vicon walks the bias states do not pay: with the
-        generic-mems priors the median error rises from 0.050 to 0.083 m, all of
-        it from the gyro biases (accelerometer biases alone: 0.050 m), because the
-        filter attributes swing attitude errors to a persistent bias. Turn them on,
-        with a ``sensor_model``, for long recordings and with ``zaru``.
+        Off by default because on short walks the bias states do not pay: the
+        filter attributes swing attitude errors to a persistent gyro bias
+        (docs/results/ekf-bias-states.md). Turn them on, with a ``sensor_model``, for
+        long recordings and with ``zaru``.
     zupt_sigma: ZUPT measurement noise, m/s.
     zaru: also apply a zero-angular-rate update in stance (acts on the gyro bias
         states, so only with ``estimate_biases``). zaru_sigma: rad/s.

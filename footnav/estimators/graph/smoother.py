@@ -135,8 +135,8 @@ class GraphSmoother(Estimator):
         rejection is named in :meth:`notes`).
     constrained_bias_prior_scale: ``bias_prior_scale`` used when constraints are given
         (None: unchanged). Anchors and revisits observe the gyro bias that a free
-        walk cannot, so its turn-on prior is loosened to the sensor's own σ (chosen on
-        the anchored llio-own walks 31-44, ``benchmarks/bench_constraints.py``).
+        walk cannot, so its turn-on prior is loosened to the sensor's own σ (chosen with
+        ``benchmarks/bench_constraints.py``; docs/results/constraints.md says on which walks).
 
     window: ``"auto"`` (default): smooth lap by lap when lap times are given, else in
         windows of ``window_s`` when the walk is longer than ``window_above_s``
