@@ -22,6 +22,12 @@ Method:
    ``t_ref = t_u − δ(t_ref)``) and are interpolated with a cubic spline at the
    reference stream's timestamps, over the interval all units cover.
 
+Short recordings: the window shrinks to what the recording has, ``min(window_s,
+0.4 × the shortest stream)`` (at least :data:`MIN_WINDOW_S`), and then the step to at
+most a quarter of the window, so a 5-s recording still gives a few windows (a window needs
+a couple of strides of motion to correlate on; 0.4 of the recording leaves room for
+the offsets and several windows for the drift).
+
 Report per stream: ``offset_s`` = δ at the reference's first sample (the unit's
 clock minus the reference clock, s), ``drift_ppm`` = mean slope of δ × 10⁶,
 ``residual_samples`` = RMS and max of window lag minus model, in reference
@@ -38,6 +44,9 @@ import numpy as np
 from footnav.base import Algorithm
 from footnav.data.model import GroundTruth, ImuStream, Recording, intervals
 from footnav.errors import DataError
+
+#: shortest correlation window, s (about two strides of walking)
+MIN_WINDOW_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -109,26 +118,45 @@ class TimeAligner(Algorithm):
     min_correlation: float = 0.6
     min_motion: float = 0.2
 
-    def fit(self, streams: list[ImuStream] | tuple[ImuStream, ...]) -> "TimeAligner":
+    def fit(self, streams: list[ImuStream] | tuple[ImuStream, ...], paths=None) -> "TimeAligner":
         """Estimate one :class:`ClockModel` per stream (the first is the reference).
-        Sets ``clocks_``, ``report_`` and ``window_lags_`` (list of (t_ref, lag) arrays)."""
+        ``paths``: the file of each stream, named in errors. Sets ``clocks_``,
+        ``report_``, ``window_lags_`` (list of (t_ref, lag) arrays) and
+        ``window_s_`` / ``step_s_`` (the window and step used)."""
         streams = list(streams)
+        paths = list(paths) if paths is not None else [None] * len(streams)
         if len(streams) < 2:
-            raise DataError("alignment needs at least two streams")
+            raise DataError("alignment needs at least two streams", path=paths[0] if paths else None)
+        for s, path in zip(streams, paths):
+            if s.n_samples < 2 or s.duration_s < 2 * MIN_WINDOW_S:
+                raise DataError(f"stream {s.name!r} lasts {s.duration_s:.2f} s; alignment needs at least "
+                                f"{2 * MIN_WINDOW_S:g} s of motion", path=path)
+        shortest = min(s.duration_s for s in streams)
+        window = min(self.window_s, max(MIN_WINDOW_S, 0.4 * shortest))
+        step = self.step_s if window >= self.window_s else min(self.step_s, 0.25 * window)
+        self.window_s_, self.step_s_ = window, step
         fs = self.grid_hz or max(s.measured_rate_hz for s in streams)
-        ref, ref0 = _rate_signal(streams[0], fs)
+        try:
+            ref, ref0 = _rate_signal(streams[0], fs)
+        except DataError as exc:
+            raise DataError(exc.message, path=paths[0]) from None
         clocks, reports, lags = [ClockModel(np.array([streams[0].t[0]]), np.zeros(1))], [], []
         reports.append({"name": streams[0].name, "offset_s": 0.0, "drift_ppm": 0.0, "residual_samples_rms": 0.0,
                         "residual_samples_max": 0.0, "windows": [0, 0]})
         ref_rate = streams[0].measured_rate_hz
-        for s in streams[1:]:
-            sig, s0 = _rate_signal(s, fs)
-            coarse = self._coarse(ref, ref0, sig, s0, fs, s.name)
-            tw, lw = self._window_lags(ref, ref0, sig, s0, fs, coarse)
+        for s, path in zip(streams[1:], paths[1:]):
+            try:
+                sig, s0 = _rate_signal(s, fs)
+                coarse = self._coarse(ref, ref0, sig, s0, fs, s.name)
+            except DataError as exc:
+                raise DataError(exc.message, path=path) from None
+            tw, lw = self._window_lags(ref, ref0, sig, s0, fs, coarse, window, step)
             if len(tw) == 0:
                 raise DataError(
-                    f"stream {s.name!r}: no {self.window_s:g}-s window with enough common motion to align on "
-                    f"(need |ω| std ≥ {self.min_motion} rad/s and correlation ≥ {self.min_correlation})")
+                    f"stream {s.name!r}: no {window:g}-s window with enough common motion with the reference "
+                    f"{streams[0].name!r}{' (' + str(paths[0]) + ')' if paths[0] and paths[0] != path else ''} "
+                    f"to align on (need |ω| std ≥ {self.min_motion} rad/s and correlation ≥ {self.min_correlation})",
+                    path=path)
             clock, used = self._fit_clock(tw, lw, streams[0].t[0], coarse)
             resid = (lw - clock.delta_at(tw))[used] * ref_rate
             clocks.append(clock)
@@ -159,9 +187,9 @@ class TimeAligner(Algorithm):
         i = np.flatnonzero(ok)[np.argmax(c[ok])]
         return float(delta[i] + _parabola(c, i) / fs)
 
-    def _window_lags(self, ref, ref0, sig, s0, fs, coarse):
-        w = int(round(self.window_s * fs))
-        step = int(round(self.step_s * fs))
+    def _window_lags(self, ref, ref0, sig, s0, fs, coarse, window_s, step_s):
+        w = int(round(window_s * fs))
+        step = max(1, int(round(step_s * fs)))
         S = int(round(self.search_s * fs))
         starts = np.arange(0, max(1, len(ref) - w + 1), step)
         shift = np.arange(-S, S + 1)
@@ -233,12 +261,14 @@ class TimeAligner(Algorithm):
             out.append(dataclasses.replace(s, t=t_common, gyro=res(s.gyro), accel=res(s.accel), mag=res(s.mag)))
         meta = dict(recording.metadata)
         meta["alignment"] = {"reference": ref.name, "streams": self.report_, "grid_hz": self.grid_hz_,
+                             "window_s": self.window_s_,
                              "trimmed_samples": [i0, int(len(ref.t) - i1)]}
         truth = slice_truth(recording.truth, i0, i1, len(ref.t))
         return dataclasses.replace(recording, streams=tuple(out), truth=truth, metadata=meta)
 
     def fit_transform(self, recording: Recording) -> Recording:
-        return self.fit(recording.streams).transform(recording)
+        paths = [recording.source.path or None] * len(recording.streams)
+        return self.fit(recording.streams, paths).transform(recording)
 
 
 def slice_truth(truth: GroundTruth | None, i0: int, i1: int, n: int) -> GroundTruth | None:
@@ -249,6 +279,7 @@ def slice_truth(truth: GroundTruth | None, i0: int, i1: int, n: int) -> GroundTr
     if truth.position is not None and len(truth.position_t) == n:
         kw.update(position_t=truth.position_t[i0:i1], position=truth.position[i0:i1])
     zv = {k: v[i0:i1] for k, v in truth.zero_velocity.items() if len(v) == n}
+    kw["extras"] = {k: (v[i0:i1] if v.ndim and len(v) == n else v) for k, v in truth.extras.items()}
     if truth.footprint_indices is not None:
         m = (truth.footprint_indices >= i0) & (truth.footprint_indices < i1)
         kw.update(footprint_indices=truth.footprint_indices[m] - i0, footprints=truth.footprints[m])
@@ -268,13 +299,15 @@ def align_recordings(recordings: list[Recording], aligner: TimeAligner | None = 
     if not recordings:
         raise DataError("no recordings to align")
     streams: list[ImuStream] = []
+    paths: list[str | None] = []
     for k, rec in enumerate(recordings):
         for j, s in enumerate(rec.streams):
             name = s.name if all(s.name != o.name for o in streams) else f"imu{k}_{j}"
             streams.append(dataclasses.replace(s, name=name))
+            paths.append(rec.source.path or None)
     merged = dataclasses.replace(recordings[0], streams=tuple(streams))
     aligner = aligner or TimeAligner()
-    return aligner.fit_transform(merged)
+    return aligner.fit(merged.streams, paths).transform(merged)
 
 
 __all__ = ["ClockModel", "TimeAligner", "align_recordings", "slice_truth"]

@@ -185,6 +185,9 @@ class GroundTruth:
         (e.g. ``"vicon"``, ``"shoe_opt"``).
     step_events: (K, 2) int sample-index pairs (start, end) of steps / stances.
     frame: free-text name of the truth frame (``"vicon"``, ``"tile-grid"``).
+    extras: further truth arrays by documented key, e.g. a simulated array's
+        per-unit biases ``"true_accel_bias/<stream>"``, ``"true_gyro_bias/<stream>"``
+        ((N, 3) on the primary's timestamps, m/s² and rad/s, sensor frame).
     """
 
     position_t: np.ndarray | None = None
@@ -196,9 +199,11 @@ class GroundTruth:
     zero_velocity: Mapping[str, np.ndarray] = field(default_factory=dict)
     step_events: np.ndarray | None = None
     frame: str = ""
+    extras: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        set_(self, "extras", {k: _frozen_array(v) for k, v in dict(self.extras).items()})
         set_(self, "position_t", _optional_array(self.position_t))
         set_(self, "position", _optional_array(self.position))
         set_(self, "footprint_indices", _optional_array(self.footprint_indices, np.int64))

@@ -115,3 +115,42 @@ def test_clock_model_inverse_and_errors():
         TimeAligner().fit(rec.streams)
     with pytest.raises(DataError, match="two streams"):
         TimeAligner().fit(rec.streams[:1])
+
+
+def _short_array(duration_s, seed=1):
+    from footnav.data import load_recording
+    from footnav.data.simulate.semireal import semireal_array
+
+    d = require_dataset("pyshoe-vicon")
+    rec = load_recording(d / "2017-11-22-11-30-14.mat")
+    n = int(round(duration_s * rec.primary.measured_rate_hz))
+    return semireal_array(rec.with_streams([rec.primary.slice(1000, 1000 + n)]), 4, seed=seed)
+
+
+@pytest.mark.parametrize("duration_s", [5.0, 19.7])
+def test_short_recordings_align_with_a_window_shrunk_to_them(duration_s):
+    # issue 16: a 19.7-s trial failed with "no 20-s window"; 5 s must work too
+    arr = _short_array(duration_s)
+    al = TimeAligner().fit(arr.streams)
+    assert al.window_s_ <= 0.4 * duration_s + 1e-9
+    for rep, unit in zip(al.report_[1:], arr.metadata["units"][1:]):
+        # whole-sample offsets 37, -52, 91 recovered to a fraction of a sample
+        assert rep["offset_s"] * 200.0 == pytest.approx(unit["offset_samples"], abs=0.25)
+        assert rep["windows"][0] >= 3
+    out = al.transform(arr)
+    assert out.metadata["alignment"]["window_s"] == al.window_s_
+    assert out.primary.n_samples >= arr.primary.n_samples - (91 + 52) - 2
+
+
+def test_alignment_errors_name_the_file(tmp_path):
+    from footnav.data.model import SourceInfo
+
+    rec = simulate("static", 2, seed=0, duration_s=30.0)
+    a = dataclasses.replace(rec.with_streams(rec.streams[:1]), source=SourceInfo(path="/data/left.csv"))
+    b = dataclasses.replace(rec.with_streams([dataclasses.replace(rec.streams[1], name="b")]),
+                            source=SourceInfo(path="/data/right.csv"))
+    with pytest.raises(DataError, match=r"^/data/right.csv: .*no .*window"):
+        align_recordings([a, b])
+    tiny = dataclasses.replace(b, streams=(b.primary.slice(0, 20),))
+    with pytest.raises(DataError, match=r"^/data/right.csv: stream 'b' lasts .* at least 4 s"):
+        align_recordings([a, tiny])

@@ -1,0 +1,222 @@
+"""Semi-real co-located arrays: real foot motion through four units' own errors.
+
+Each case takes one real recording (pyshoe-vicon trial or llio-own walk) and a
+seed, and makes a 4-unit array of it (:func:`footnav.data.simulate.semireal.semireal_array`:
+1 % scale factor, 0.01 rad misalignment, 0.1 m/s² / 0.01 rad/s constant bias, bias
+instability, 0.05 m/s² / 0.01 rad/s white noise per 200-Hz sample, clock offsets
+0/+37/−52/+91 samples and 0/+30/−20/+45 ppm drift, unit 4 five times worse). The
+array is time-aligned (``footnav.arrays.align.TimeAligner``, window shrunk to the
+recording), then on the aligned common window:
+
+* ``graph`` on each unit alone, on the 3 good units and on all 4;
+* ``ekf`` on each unit alone and on the ``weighted`` fusion of the 3 good / all 4
+  (and the plain ``average`` of all 4 for reference).
+
+Every estimator at its defaults, its own detector (the stance detector runs on the
+primary stream). Error: horizontal ATE against the motion-capture path
+(pyshoe-vicon) or footprint RMSE against ``GCP_meters`` (llio-own).
+
+Ratios per case: graph 4 units / median of its 3 single good units; EKF weighted 4
+/ median of the EKF's single good units; 4 units / 3 good units (both).
+
+Usage::
+
+    python benchmarks/semireal_arrays.py [--dataset pyshoe-vicon] [--trials 0,5,9 | all]
+        [--seeds 2] [--cache /tmp/semireal.jsonl] [--out docs/results/semireal-arrays.md] [--force]
+
+Rows are appended to the cache (JSON lines) as they come (an interrupted run
+resumes); the report covers the cached cases of the recordings and seeds asked for.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def commit_stamp() -> str:
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+                               capture_output=True, text=True).stdout.strip()
+        return head + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def recordings(dataset: str):
+    from footnav.data.datasets import dataset_dir
+
+    root = dataset_dir(dataset)
+    if root is None:
+        raise SystemExit(f"{dataset} dataset not found (set FOOTNAV_DATASETS)")
+    if dataset == "pyshoe-vicon":
+        return sorted(root.glob("*.mat"))
+    if dataset == "llio-own":
+        return sorted(p for p in root.glob("SensorConnectData_*.csv") if "strideIndex" not in p.name)
+    raise SystemExit(f"unsupported dataset {dataset!r}")
+
+
+def error_of(traj, rec) -> float:
+    from footnav.eval.metrics import ate_horizontal, estimate_at_truth, footprint_rmse
+
+    if rec.truth.position is not None:
+        _, est, true = estimate_at_truth(traj, rec.truth)
+        return ate_horizontal(est, true)
+    e = footprint_rmse(traj, rec.truth)
+    return float("nan") if e is None else float(e)
+
+
+def run_case(path: Path, seed: int, n_units: int = 4) -> dict:
+    """One case: every estimate's error (m), the alignment result and timings."""
+    from footnav.arrays.align import TimeAligner
+    from footnav.arrays.fusion import make_fusion
+    from footnav.data import load_recording
+    from footnav.data.simulate.semireal import semireal_array
+    from footnav.estimators import make_estimator
+
+    row: dict = {"trial": path.stem, "seed": seed}
+    t0 = time.perf_counter()
+    rec = load_recording(path)
+    arr = semireal_array(rec, n_units, seed=seed)
+    try:
+        al = TimeAligner().fit_transform(arr)
+    except Exception as exc:  # the failure is the result
+        row["align_error"] = f"{type(exc).__name__}: {exc}"[:300]
+        return row
+    rep = al.metadata["alignment"]
+    true_off = [u["offset_samples"] for u in arr.metadata["units"]]
+    row["align_offset_err_samples"] = [float(s["offset_s"] * al.primary.measured_rate_hz - o)
+                                       for s, o in zip(rep["streams"], true_off)]
+    row["trimmed"] = rep["trimmed_samples"]
+    good = list(al.streams[: n_units - 1])
+
+    def est(name, r, **kw):
+        try:
+            return error_of(make_estimator(name, **kw).estimate(r), r)
+        except Exception as exc:  # noqa: BLE001 - a failed estimate is a result
+            row.setdefault("failures", []).append(f"{name}: {type(exc).__name__}: {exc}"[:200])
+            return float("nan")
+
+    row["graph_single"] = [est("graph", al.with_streams([s]), compute_covariance=False) for s in al.streams]
+    row["graph_3"] = est("graph", al.with_streams(good), compute_covariance=False)
+    row["graph_4"] = est("graph", al, compute_covariance=False)
+    row["ekf_single"] = [est("ekf", al.with_streams([s])) for s in al.streams]
+    row["ekf_weighted_3"] = est("ekf", make_fusion("weighted").fuse(al.with_streams(good)))
+    row["ekf_weighted_4"] = est("ekf", make_fusion("weighted").fuse(al))
+    row["ekf_average_4"] = est("ekf", make_fusion("average").fuse(al))
+    row["seconds"] = time.perf_counter() - t0
+    return row
+
+
+def ratios(rows: list[dict]) -> dict[str, np.ndarray]:
+    ok = [r for r in rows if "graph_4" in r]
+    med = lambda xs: float(np.median(xs[:-1]))  # noqa: E731 - the good units (the poor one is last)
+    return {
+        "graph_4_vs_single": np.array([r["graph_4"] / med(r["graph_single"]) for r in ok]),
+        "graph_4_vs_3": np.array([r["graph_4"] / r["graph_3"] for r in ok]),
+        "ekf_weighted_4_vs_single": np.array([r["ekf_weighted_4"] / med(r["ekf_single"]) for r in ok]),
+        "ekf_weighted_4_vs_3": np.array([r["ekf_weighted_4"] / r["ekf_weighted_3"] for r in ok]),
+        "ekf_average_4_vs_single": np.array([r["ekf_average_4"] / med(r["ekf_single"]) for r in ok]),
+    }
+
+
+def report(rows: list[dict], dataset: str, seeds: int) -> str:
+    ok = [r for r in rows if "graph_4" in r]
+    failed = [r for r in rows if "align_error" in r]
+    q = ratios(rows)
+    lines = [
+        "# Semi-real co-located arrays",
+        "",
+        f"Written by `benchmarks/semireal_arrays.py` at commit `{commit_stamp()}`; dataset `{dataset}` "
+        f"({len({r['trial'] for r in rows})} recordings × {seeds} seeds = {len(rows)} cases). Every estimator at "
+        "its defaults (no tuning on these cases). Each case: 4 units from one real recording, unit 4 five "
+        "times worse; error = horizontal ATE against the motion capture (footprint RMSE for llio-own), m.",
+        "",
+        f"Alignment: {len(rows) - len(failed)} of {len(rows)} cases aligned."
+        + "".join(f"\n- {r['trial']} seed {r['seed']}: {r['align_error']}" for r in failed),
+        "",
+        "| ratio (per case) | median | mean | max | cases > 1 | cases |",
+        "|---|---|---|---|---|---|",
+    ]
+    for k, v in q.items():
+        v = v[np.isfinite(v)]
+        if len(v):
+            lines.append(f"| {k} | {np.median(v):.3f} | {np.mean(v):.3f} | {np.max(v):.3f} | {int(np.sum(v > 1))} | {len(v)} |")
+    if ok:
+        gs = np.array([np.median(r["graph_single"][:-1]) for r in ok])
+        es = np.array([np.median(r["ekf_single"][:-1]) for r in ok])
+        lines += ["", "| median over cases, m | graph | EKF |", "|---|---|---|",
+                  f"| single good unit (per-case median of 3) | {np.nanmedian(gs):.4f} | {np.nanmedian(es):.4f} |",
+                  f"| poor unit alone | {np.nanmedian([r['graph_single'][-1] for r in ok]):.4f} | "
+                  f"{np.nanmedian([r['ekf_single'][-1] for r in ok]):.4f} |",
+                  f"| 3 good units (graph / EKF weighted) | {np.nanmedian([r['graph_3'] for r in ok]):.4f} | "
+                  f"{np.nanmedian([r['ekf_weighted_3'] for r in ok]):.4f} |",
+                  f"| 4 units (graph / EKF weighted) | {np.nanmedian([r['graph_4'] for r in ok]):.4f} | "
+                  f"{np.nanmedian([r['ekf_weighted_4'] for r in ok]):.4f} |",
+                  f"| 4 units, EKF plain average | | {np.nanmedian([r['ekf_average_4'] for r in ok]):.4f} |"]
+        lines += ["", "Per case (m): graph single good units median, graph 3, graph 4, EKF single good median, "
+                  "EKF weighted 3, EKF weighted 4.", "",
+                  "| trial | seed | graph 1 | graph 3 | graph 4 | EKF 1 | EKF w3 | EKF w4 |", "|---|---|---|---|---|---|---|---|"]
+        for r, g1, e1 in zip(ok, gs, es):
+            lines.append(f"| {r['trial']} | {r['seed']} | {g1:.3f} | {r['graph_3']:.3f} | {r['graph_4']:.3f} | "
+                         f"{e1:.3f} | {r['ekf_weighted_3']:.3f} | {r['ekf_weighted_4']:.3f} |")
+    fails = [f"{r['trial']} seed {r['seed']}: {f}" for r in ok for f in r.get("failures", [])]
+    if fails:
+        lines += ["", "Failed estimates:"] + [f"- {f}" for f in fails]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dataset", default="pyshoe-vicon", choices=("pyshoe-vicon", "llio-own"))
+    ap.add_argument("--trials", default="all", help="comma-separated indices into the sorted recordings, or all")
+    ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--cache", default="/tmp/footnav-semireal-arrays.jsonl")
+    ap.add_argument("--out", default=None, help="write the Markdown report here (docs/results/semireal-arrays.md)")
+    ap.add_argument("--force", action="store_true", help="replace an existing --out file")
+    ap.add_argument("--report-only", action="store_true")
+    args = ap.parse_args(argv)
+    paths = recordings(args.dataset)
+    if args.trials != "all":
+        paths = [paths[int(i)] for i in args.trials.split(",")]
+    cache = Path(args.cache)
+    rows = [json.loads(x) for x in cache.read_text().splitlines() if x.strip()] if cache.exists() else []
+    done = {(r["trial"], r["seed"]) for r in rows}
+    if not args.report_only:
+        for p in paths:
+            for seed in range(args.seeds):
+                if (p.stem, seed) in done:
+                    continue
+                row = run_case(p, seed)
+                rows.append(row)
+                with cache.open("a") as fh:
+                    fh.write(json.dumps(row) + "\n")
+                if "graph_4" in row:
+                    print(f"{p.stem} s{seed}: graph 1 {np.median(row['graph_single'][:-1]):.3f} 3 {row['graph_3']:.3f} "
+                          f"4 {row['graph_4']:.3f} | ekf 1 {np.median(row['ekf_single'][:-1]):.3f} "
+                          f"w3 {row['ekf_weighted_3']:.3f} w4 {row['ekf_weighted_4']:.3f} ({row['seconds']:.0f} s)", flush=True)
+                else:
+                    print(f"{p.stem} s{seed}: {row['align_error']}", flush=True)
+    stems = {p.stem for p in paths}
+    rows = [r for r in rows if r["trial"] in stems and r["seed"] < args.seeds]
+    text = report(rows, args.dataset, args.seeds)
+    print(text)
+    if args.out:
+        from footnav.outputs import atomic_output
+
+        with atomic_output(args.out, force=args.force) as fh:
+            fh.write(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
