@@ -96,3 +96,69 @@ class RelativeCalibration(Algorithm):
 
 
 __all__ = ["RelativeCalibration", "kabsch"]
+
+
+def relative_scale_misalignment(x: np.ndarray, iterations: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each member's scale-factor and misalignment relative to the array consensus.
+
+    ``x``: (M, N, 3) samples of one sensor type, every member in the body frame on
+    one time base (accelerometers with their lever arms compensated). Model: member
+    ``i`` reads ``x_i = K_i x + b_i + noise`` with ``K_i = I + small``; the
+    consensus ``c = Σ w_i (A_i x_i + d_i)`` is fitted by least squares per member
+    (``A_i`` (3, 3), offset ``d_i``: a relative bias, fitted so that it does not
+    bias ``A_i``), starting from the per-axis median of the members (one poor unit
+    cannot drag it), then from the weighted mean of the corrected members, with
+    ``w_i ∝ 1/σ_i²`` from the three-cornered hat of the corrected members (two
+    members: equal weights). The gauge is pinned so that ``Σ w_i A_i⁻¹ = I``: the
+    corrected members read ``K̄ x``, ``K̄ = Σ w_i K_i`` the weighted mean scale and
+    misalignment, so each good unit's own errors shrink to the array mean's (about
+    ``1/√M`` of one unit's), and a poor unit's are removed.
+
+    Returns ``(A, d, sigma)``: (M, 3, 3) corrections (``x_i ← A_i x_i``), (M, 3)
+    relative offsets (not applied: biases stay each unit's own) and (M,) each
+    corrected member's own error σ per sample over the walk (the three-cornered
+    hat; with two members the difference's σ / √2 for both).
+    """
+    x = np.asarray(x, float)
+    M, N, _ = x.shape
+    if M < 2 or N < 20:
+        raise DataError(f"relative calibration needs two or more members and 20 samples, got {M} × {N}")
+    cons = np.median(x, axis=0) if M > 2 else x.mean(axis=0)
+    X = np.concatenate([x, np.ones((M, N, 1))], axis=2)
+    w = np.full(M, 1.0 / M)
+    A = np.repeat(np.eye(3)[None], M, axis=0)
+    d = np.zeros((M, 3))
+    sigma = np.ones(M)
+    for _ in range(max(1, iterations) + 1):
+        for i in range(M):
+            coef, *_ = np.linalg.lstsq(X[i], cons, rcond=None)
+            A[i], d[i] = coef[:3].T, coef[3]
+        G = np.einsum("m,mij->ij", w, np.linalg.inv(A))
+        A = np.einsum("ij,mjk->mik", G, A)
+        d = d @ G.T
+        y = np.einsum("mij,mnj->mni", A, x) + d[:, None, :]
+        sigma = _member_sigma(y)
+        w = 1.0 / sigma**2
+        w /= w.sum()
+        cons = np.einsum("m,mni->ni", w, y)
+    return A, d, sigma
+
+
+def _member_sigma(y: np.ndarray) -> np.ndarray:
+    """(M,) each member's own error σ per sample (averaged over axes) from the
+    variances of pairwise differences (three-cornered hat; two members: split equally)."""
+    M = y.shape[0]
+    y = y - y.mean(axis=1, keepdims=True)
+    pairs = [(i, j) for i in range(M) for j in range(i + 1, M)]
+    v = np.array([np.mean((y[i] - y[j]) ** 2) for i, j in pairs])
+    if M == 2:
+        return np.full(2, np.sqrt(v[0] / 2))
+    rows = np.zeros((len(pairs), M))
+    for p, (i, j) in enumerate(pairs):
+        rows[p, [i, j]] = 1.0
+    var, *_ = np.linalg.lstsq(rows, v, rcond=None)
+    floor = 1e-4 * max(float(np.max(var)), 1e-30)
+    return np.sqrt(np.maximum(var, floor))
+
+
+__all__ += ["relative_scale_misalignment"]

@@ -34,7 +34,7 @@ from footnav.estimators.graph.heading import add_heading_factors, magnetic_headi
 from footnav.estimators.graph.initialise import initial_states
 from footnav.estimators.graph.keyframes import Keyframes
 from footnav.estimators.graph.stance import StanceModel, stance_model
-from footnav.estimators.graph.unit_noise import UnitModel, unit_models
+from footnav.estimators.graph.unit_noise import ArrayCalibration, UnitModel, calibrate_units, unit_models
 from footnav.factors.yaw import yaw_free_pose_prior_noise
 from footnav.rotations import quat_to_matrix
 from footnav.sensors import SENSOR_MODELS, ImuNoiseModel, sensor_model
@@ -61,6 +61,8 @@ class GraphProblem:
     zupt_factor: keyframe position → index of its ZUPT factor in ``graph``.
     R_bs, levers: per stream, mounting rotation (body ← sensor) and lever arm (m).
     units: per stream, the bias and noise model used.
+    calibration: the array's relative scale / misalignment corrections (None: single
+        stream or off); ``streams`` are the corrected members.
     loosened_intervals: IMU factors loosened beyond the gyro trust limit.
     heading_factors: magnetic heading factors added.
     """
@@ -78,6 +80,7 @@ class GraphProblem:
     R_bs: list[np.ndarray]
     levers: list[np.ndarray]
     units: list[UnitModel] = field(default_factory=list)
+    calibration: ArrayCalibration | None = None
     loosened_intervals: int = 0
     heading_factors: int = 0
 
@@ -139,7 +142,12 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
     R_bs = [quat_to_matrix(s.mounting) for s in streams]
     levers = [np.asarray(s.lever_arm, float) for s in streams]
     idx = kfs.index
-    units = unit_models(streams, stance, g, noise, cfg.per_unit_noise, cfg.bias_init)
+    calibration = None
+    if len(streams) > 1 and getattr(cfg, "array_calibration", False):
+        streams, calibration = calibrate_units(streams)
+        prim = streams[0]
+    units = unit_models(streams, stance, g, noise, cfg.per_unit_noise, cfg.bias_init,
+                        array_noise=getattr(cfg, "array_noise", "stance"), calibration=calibration)
     prim_c = dataclasses.replace(prim, gyro=prim.gyro - units[0].bias[3:], accel=prim.accel - units[0].bias[:3])
     R_nb, p_b, v_b = initial_states(prim_c, t, stance, g, R_bs[0], levers[0], cfg.initial_yaw, idx)
     headings = None
@@ -178,7 +186,7 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
     timing["build"] = time.perf_counter() - t0
     return GraphProblem(graph=graph, values=values, keyframes=kfs, streams=list(streams), t=t, stance=stance,
                         gravity=g, bias_of=bias_of, stance_model=sm, zupt_factor=zupt_factor, R_bs=R_bs,
-                        levers=levers, units=units, loosened_intervals=loosened, heading_factors=heading_factors)
+                        levers=levers, units=units, calibration=calibration, loosened_intervals=loosened, heading_factors=heading_factors)
 
 
 def _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, backend, gyro_limit, scale):

@@ -49,7 +49,7 @@ from footnav.estimators.graph.output import trajectory_from
 from footnav.estimators.graph.problem import GraphProblem, build_problem, imu_noise, resolve_sensor_model
 from footnav.estimators.graph.solve import solve_with_rejection
 from footnav.estimators.graph.stance_selection import HeldOutStanceSelection, as_stance_selection
-from footnav.estimators.graph.unit_noise import BIAS_INITS
+from footnav.estimators.graph.unit_noise import BIAS_INITS, ARRAY_NOISE_MODELS
 from footnav.preprocessing.saturation import GyroDesaturation, as_desaturation, desaturate_recording
 from footnav.sensors import SENSOR_MODELS
 
@@ -61,7 +61,7 @@ DEFAULT_SHOE_THRESHOLD = 1e8
 
 #: settings that take one of a few names
 _CHOICES = {"backend": builder.BACKENDS, "accel_rotation": ("start", "midpoint"), "bias_chain": ("keyframe", "stance"),
-            "bias_init": BIAS_INITS, "mode": ("batch", "incremental")}
+            "bias_init": BIAS_INITS, "mode": ("batch", "incremental"), "array_noise": ARRAY_NOISE_MODELS}
 
 
 def _default_detector() -> ZeroVelocityDetector:
@@ -119,8 +119,17 @@ class GraphSmoother(Estimator):
     gravity: m/s², None → median specific-force norm over stance samples.
     bias_chain: ``"stance"`` (one bias per gait cycle, a chain between cycles; several times
         faster to solve) or ``"keyframe"`` (CombinedImuFactor between keyframes).
-    per_unit_noise: scale each array member's densities by its stance noise
+    per_unit_noise: scale each array member's densities by its own error
         (:mod:`~footnav.estimators.graph.unit_noise`).
+    array_calibration: correct each array member's scale factor and misalignment
+        onto the array's weighted mean, estimated from the array's own redundancy
+        over the walk (:func:`~footnav.estimators.graph.unit_noise.calibrate_units`).
+    array_noise: ``"stance"`` (default: stance-noise ratios, accelerometer densities
+        × the effective number of units) or ``"correlated"`` (members share the model
+        error and add their own, measured over the walk: identical members reproduce
+        one unit, :func:`~footnav.estimators.graph.unit_noise.correlated_scales`; on
+        the semi-real benchmark its walk-error weights made 4 units worse than 3 on
+        several cases, docs/results/semireal-arrays.md).
     bias_init: ``"stance"`` (each unit's turn-on bias from its still stance samples) or ``"none"``.
     mode: ``"batch"`` or ``"incremental"`` (ISAM2, keyframe by keyframe).
     compute_covariance: marginal position covariance at each stance, bias sigmas.
@@ -169,6 +178,8 @@ class GraphSmoother(Estimator):
     gravity: float | None = None
     bias_chain: str = "stance"
     per_unit_noise: bool = True
+    array_calibration: bool = True
+    array_noise: str = "stance"
     bias_init: str = "stance"
     mode: str = "batch"
     compute_covariance: bool = True

@@ -60,6 +60,10 @@ from footnav.estimators.graph.builder import ImuNoise
 from footnav.rotations import quat_to_matrix
 
 BIAS_INITS = ("none", "stance")
+ARRAY_NOISE_MODELS = ("correlated", "stance")
+#: correlated model: bias random walks × the density multiplier ("correlated") or ×
+#: each member's own error over the lower median's ("ratio")
+ARRAY_RW_MODE = "ratio"
 
 #: noise ratios up to this count as "as good as its peers" (estimation scatter,
 #: deterministic differences between good units): scale 1
@@ -120,19 +124,40 @@ def noise_scales(streams, stance: np.ndarray, still_gyro: float = 0.3, min_still
 
 
 def unit_models(streams, stance: np.ndarray, gravity: float, noise: ImuNoise, per_unit_noise: bool = True,
-                bias_init: str = "stance", still_gyro: float = 0.3) -> list[UnitModel]:
-    """One :class:`UnitModel` per stream (on the primary's time base)."""
-    scales = noise_scales(streams, stance, still_gyro) if per_unit_noise else np.ones((len(streams), 2))
-    # effective number of units: a down-weighted unit adds little information
-    array_accel = float(np.sum(1.0 / scales[:, 1] ** 2)) ** ARRAY_ACCEL_EXPONENT if per_unit_noise else 1.0
+                bias_init: str = "stance", still_gyro: float = 0.3, array_noise: str = "stance",
+                calibration: "ArrayCalibration | None" = None) -> list[UnitModel]:
+    """One :class:`UnitModel` per stream (on the primary's time base).
+
+    ``array_noise="stance"``: densities × the stance-noise scales, accelerometer
+    densities also × the effective number of units (module docstring);
+    ``"correlated"``: densities × :func:`correlated_scales` of the members' own
+    errors over the walk (``calibration.sigma``; measured here when None), bias
+    random walks × each member's own error over the lower median's (at least 1)."""
+    M = len(streams)
+    if array_noise not in ARRAY_NOISE_MODELS:
+        raise ValueError(f"array_noise must be one of {ARRAY_NOISE_MODELS}")
+    if M > 1 and per_unit_noise and array_noise == "correlated":
+        sigma = calibration.sigma if calibration is not None else walk_sigma(streams)
+        dens = correlated_scales(sigma, streams[0].measured_rate_hz, noise)
+        if ARRAY_RW_MODE == "correlated":
+            rw = dens
+        else:
+            ref = np.sort(dens, axis=0)[(M - 1) // 2]
+            rw = np.maximum(dens / ref, 1.0)
+        factors = [(g, a, g, a * 1.0, rg, ra) for (g, a), (rg, ra) in zip(dens, rw)]
+    else:
+        scales = noise_scales(streams, stance, still_gyro) if per_unit_noise else np.ones((M, 2))
+        # effective number of units: a down-weighted unit adds little information
+        array_accel = float(np.sum(1.0 / scales[:, 1] ** 2)) ** ARRAY_ACCEL_EXPONENT if per_unit_noise else 1.0
+        factors = [(kg, ka * array_accel, kg, ka, kg, ka) for kg, ka in scales]
     out = []
-    for s, (kg, ka) in zip(streams, scales):
+    for s, (dg, da, kg, ka, rg, ra) in zip(streams, factors):
         nz = dataclasses.replace(
             noise,
-            gyro_density=noise.gyro_density * kg,
-            accel_density=noise.accel_density * ka * array_accel,
-            gyro_bias_rw=noise.gyro_bias_rw * kg,
-            accel_bias_rw=noise.accel_bias_rw * ka,
+            gyro_density=noise.gyro_density * dg,
+            accel_density=noise.accel_density * da,
+            gyro_bias_rw=noise.gyro_bias_rw * rg,
+            accel_bias_rw=noise.accel_bias_rw * ra,
         )
         if bias_init == "stance":
             est = stance_bias(s.gyro, s.accel, stance, gravity, noise.gyro_bias_sigma, noise.accel_bias_sigma, still_gyro)
@@ -142,3 +167,84 @@ def unit_models(streams, stance: np.ndarray, gravity: float, noise: ImuNoise, pe
             cov = np.diag(np.r_[np.full(3, noise.accel_bias_sigma**2), np.full(3, noise.gyro_bias_sigma**2)])
         out.append(UnitModel(nz, bias, cov, (float(kg), float(ka))))
     return out
+
+
+# ------------------------------------------------------------ array calibration
+#: below this many samples a walk does not calibrate its array
+MIN_CALIBRATION_SAMPLES = 400
+
+
+@dataclass(frozen=True)
+class ArrayCalibration:
+    """Relative scale-factor / misalignment corrections of an array's members
+    (body frame, ``x_i ← A_i x_i``) and each corrected member's own error σ per
+    sample over the walk, (M, 2) columns (gyro rad/s, accel m/s²)."""
+
+    gyro: np.ndarray
+    accel: np.ndarray
+    sigma: np.ndarray
+
+
+def calibrate_units(streams) -> tuple[list, ArrayCalibration | None]:
+    """The members corrected onto the array's weighted-mean scale factor and
+    misalignment (:func:`footnav.arrays.calibration.relative_scale_misalignment`,
+    gyro and specific force, the latter with the lever arms compensated to the
+    primary's point: ``f + L (r₀ − r_i)``, ``L = [α×] + [ω×]²`` of the median gyro),
+    and the calibration. Single streams and short walks come back unchanged (None)."""
+    from footnav.arrays.calibration import relative_scale_misalignment
+    from footnav.rotations import skew
+
+    M = len(streams)
+    if M < 2 or streams[0].n_samples < MIN_CALIBRATION_SAMPLES:
+        return list(streams), None
+    R = [quat_to_matrix(s.mounting) for s in streams]
+    gyro = np.stack([s.gyro @ r.T for s, r in zip(streams, R)])
+    accel = np.stack([s.accel @ r.T for s, r in zip(streams, R)])
+    levers = np.stack([np.asarray(s.lever_arm, float) for s in streams])
+    if np.any(levers != levers[0]):
+        w = np.median(gyro, axis=0)
+        W = skew(w)
+        L = skew(np.gradient(w, streams[0].t, axis=0)) + W @ W
+        accel_c = accel + np.einsum("nij,mj->mni", L, levers[0][None, :] - levers)
+    else:
+        accel_c = accel
+    Ag, _, sg = relative_scale_misalignment(gyro)
+    Aa, _, sa = relative_scale_misalignment(accel_c)
+    out = []
+    for i, (s, r) in enumerate(zip(streams, R)):
+        # sensor frame: R_iᵀ A_i R_i
+        out.append(dataclasses.replace(s, gyro=s.gyro @ (r.T @ Ag[i] @ r).T, accel=s.accel @ (r.T @ Aa[i] @ r).T))
+    return out, ArrayCalibration(Ag, Aa, np.stack([sg, sa], axis=1))
+
+
+def correlated_scales(sigma: np.ndarray, rate_hz: float, noise: ImuNoise) -> np.ndarray:
+    """(M, 2) (gyro, accel) density multipliers of an array's members when every
+    member's error is the model error common to all (density ``d``, the shared
+    density) plus its own (``σ_i`` per sample over the walk, density
+    ``s_i = σ_i / √rate``).
+
+    The best estimate from correlated measurements ``y_i = x + c + e_i`` is the
+    ``1/s_i²``-weighted mean, with variance ``d² + 1/S``, ``S = Σ 1/s_j²``. M
+    independent factors give the same estimate and the same information when
+    member ``i``'s density is ``s_i √(S d² + 1)``: identical members add nothing
+    (the array reproduces one unit exactly), members' own errors average down, a
+    member with larger errors counts less by ``(s_ref/s_i)²``. The multiplier is
+    that density over ``d``."""
+    dens = np.asarray(sigma, float) / np.sqrt(rate_hz)
+    out = np.empty_like(dens)
+    for col, d in enumerate((noise.gyro_density, noise.accel_density)):
+        s = np.maximum(dens[:, col], 1e-6 * d)
+        S = np.sum(1.0 / s**2)
+        out[:, col] = s * np.sqrt(S * d**2 + 1.0) / d
+    return out
+
+
+def walk_sigma(streams) -> np.ndarray:
+    """(M, 2) each member's own error σ per sample over the walk (gyro, accel; body
+    frame, three-cornered hat of the pairwise differences, no calibration)."""
+    from footnav.arrays.calibration import _member_sigma
+
+    R = [quat_to_matrix(s.mounting) for s in streams]
+    gyro = np.stack([s.gyro @ r.T for s, r in zip(streams, R)])
+    accel = np.stack([s.accel @ r.T for s, r in zip(streams, R)])
+    return np.stack([_member_sigma(gyro), _member_sigma(accel)], axis=1)
