@@ -278,6 +278,11 @@ def prepare(recording: Recording, spec: RunSpec, est: Estimator | None = None,
         if est.supports_arrays and "fusion" in est.get_params(deep=False):
             est.set_params(fusion=fusion)
             return recording, notes
+        if est.supports_arrays and len(recording.streams) > 1:
+            # an array-aware estimator asked for a fusion runs on it, and says so
+            notes.append(f"{spec.name} ran on the '{fusion}' fusion of {label or recording.name}'s "
+                         f"{len(recording.streams)} IMU streams (one virtual IMU, not one bias chain per unit; "
+                         "leave out --fusion to use every stream)")
         return make_fusion(fusion).fuse(recording), notes
     return recording, notes
 
@@ -319,6 +324,11 @@ def run_one(spec: RunSpec, recording: Recording, default_fusion: str | None = DE
     elapsed = time.perf_counter() - t0
     if not traj.estimator:
         traj = dataclasses.replace(traj, estimator=spec.name)
+    from footnav.arrays.fusion import fusion_extras
+
+    fx = fusion_extras(rec)  # the fusion's per-member weights and noise scales, for the report
+    if fx:
+        traj = dataclasses.replace(traj, extras={**fx, **traj.extras})
     bad = ~np.all(np.isfinite(traj.position), axis=1)
     if np.any(bad):
         raise EstimationError(f"non-finite position from sample {int(np.flatnonzero(bad)[0])}")

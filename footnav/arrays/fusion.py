@@ -197,6 +197,9 @@ class Fusion(Algorithm):
         meta["fusion"] = {"strategy": self.name, "members": list(arr.names), "lever_arm": p0.tolist(),
                           **{f"weights_{k}": (v if v.ndim == 1 else v.mean(axis=1)).tolist()
                              for k, v in weights.items() if k in ("gyro", "accel")}}
+        noise = getattr(self, "noise_", None)
+        if noise is not None:
+            meta["fusion"].update({f"noise_{k}": np.asarray(v, float).tolist() for k, v in noise.items()})
         self.weights_ = {k: (v if v.ndim == 1 else v.mean(axis=1)) for k, v in weights.items()}
         return dataclasses.replace(recording, streams=(fused,), metadata=meta)
 
@@ -289,6 +292,39 @@ class RobustFusion(WeightedFusion):
         return np.repeat(factor, w, axis=1)[:, :N]
 
 
+def fusion_extras(recording: Recording) -> dict[str, np.ndarray]:
+    """Trajectory extras describing the fusion that made ``recording`` (empty when
+    it was not fused): per member ``unit_weight/<member>`` (1,), the mean of its
+    accelerometer and gyro weights, and, when the strategy estimated the members'
+    noise, ``noise_scale/<member>`` (2,): its (accel, gyro) noise σ over the lower
+    median of the members' (1 = as good as its peers)."""
+    info = recording.metadata.get("fusion")
+    if not isinstance(info, dict) or "members" not in info:
+        return {}
+    out: dict[str, np.ndarray] = {}
+    members = list(info["members"])
+    wa = np.asarray(info.get("weights_accel", []), float)
+    wg = np.asarray(info.get("weights_gyro", []), float)
+    if len(wa) == len(members) and len(wg) == len(members):
+        for m, a, g in zip(members, wa / wa.sum(), wg / wg.sum()):
+            out[f"unit_weight/{m}"] = np.array([0.5 * (a + g)])
+    if "noise_accel" in info and "noise_gyro" in info:
+        na, ng = np.asarray(info["noise_accel"], float), np.asarray(info["noise_gyro"], float)
+        ra, rg = np.sort(na)[(len(na) - 1) // 2], np.sort(ng)[(len(ng) - 1) // 2]
+        for m, a, g in zip(members, na, ng):
+            out[f"noise_scale/{m}"] = np.array([a / ra if ra > 0 else 1.0, g / rg if rg > 0 else 1.0])
+    return out
+
+
+def describe_input(recording: Recording) -> dict:
+    """What an estimator ran on, for ``metrics.json``: ``{"streams": [...],
+    "fusion": strategy or None, "members": [...]}``."""
+    info = recording.metadata.get("fusion")
+    fused = isinstance(info, dict) and "strategy" in info
+    return {"streams": [s.name for s in recording.streams], "fusion": info["strategy"] if fused else None,
+            "members": list(info.get("members", [])) if fused else [s.name for s in recording.streams]}
+
+
 def make_fusion(name: str, **params) -> Fusion:
     """A fusion strategy by name (``average``, ``weighted``, ``robust``,
     ``distributed``), optionally with settings."""
@@ -296,4 +332,5 @@ def make_fusion(name: str, **params) -> Fusion:
 
 
 __all__ = ["AverageFusion", "BodyArray", "FUSIONS", "Fusion", "RobustFusion", "WeightedFusion", "body_array",
+           "describe_input", "fusion_extras",
            "make_fusion", "require_common_time_base", "saturated", "stance_noise", "still_mask"]

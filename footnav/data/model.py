@@ -307,7 +307,10 @@ class Trajectory:
         ``"accel_bias/<stream>"``, ``"gyro_bias/<stream>"`` (N, 3) or (K, 3) with
         ``"bias_t/<stream>"``; ``"..._sigma/<stream>"`` their 1-σ; ``"metric"`` (N,)
         a detector statistic; ``"stance_cov_index"`` (K,) indices of samples whose
-        ``position_cov`` is a marginal (smoother).
+        ``position_cov`` is a marginal (smoother); per array member
+        ``"unit_weight/<stream>"`` (1,) or (N,) its weight (share of the array's
+        information) and ``"noise_scale/<stream>"`` (2,) its (accel, gyro) noise
+        multipliers, from the smoother or the fusion that made the input.
     """
 
     t: np.ndarray

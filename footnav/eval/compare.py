@@ -74,6 +74,10 @@ class Run:
             out["note"] = self.note
         if self.trajectory is not None:
             out["settings"] = _jsonable(self.trajectory.settings)
+        if self.input is not None:
+            from footnav.arrays.fusion import describe_input
+
+            out["input"] = describe_input(self.input)  # the streams / fusion the estimator got
         return out
 
 

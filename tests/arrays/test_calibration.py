@@ -103,3 +103,29 @@ def test_transform_records_the_estimate(array4):
     assert len(meta["mountings"]) == 4 and len(meta["residual_rad_s"]) == 4
     R = quat_to_matrix(np.array(meta["mountings"][1]))
     assert np.allclose(R @ R.T, np.eye(3), atol=1e-9)
+
+
+def test_relative_scale_misalignment_maps_every_unit_onto_the_weighted_mean_unit():
+    from footnav.arrays.calibration import relative_scale_misalignment
+
+    rng = np.random.default_rng(5)
+    N = 4000
+    x = np.cumsum(rng.normal(0, 0.3, (N, 3)), axis=0) % 6 - 3 + np.array([0.0, 0.0, 9.8])
+    K = [np.eye(3) + rng.normal(0, 0.01, (3, 3)) for _ in range(3)]
+    K.append(np.eye(3) + rng.normal(0, 0.05, (3, 3)))  # the poor unit: 5x
+    noise = [0.01, 0.01, 0.01, 0.05]
+    b = rng.normal(0, 0.1, (4, 3))
+    meas = np.stack([x @ k.T + bi + rng.normal(0, s, x.shape) for k, bi, s in zip(K, b, noise)])
+    A, d, sigma = relative_scale_misalignment(meas)
+    # σ per unit from the three-cornered hat: the poor one stands out
+    assert sigma[3] / np.median(sigma[:3]) == pytest.approx(5.0, rel=0.2)
+    w = 1 / sigma**2
+    w /= w.sum()
+    Kbar = np.einsum("m,mij->ij", w, np.array(K))
+    for i in range(4):
+        # each corrected unit reads the weighted-mean unit's scale and misalignment
+        np.testing.assert_allclose(A[i] @ K[i], Kbar, atol=2e-3)
+    # the mean unit is within the good units' own spread of the truth, the poor one barely counts
+    assert np.max(np.abs(Kbar - np.eye(3))) < np.max(np.abs(np.array(K[:3]) - np.eye(3)))
+    with pytest.raises(DataError, match="two or more members"):
+        relative_scale_misalignment(meas[:1])

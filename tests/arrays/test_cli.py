@@ -73,3 +73,30 @@ def test_align_text_report_and_calibration(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "imu1: offset" in text and "drift" in text
     assert "relative_calibration" in read_recording(out).metadata
+
+
+def test_graph_with_fusion_runs_on_the_fused_stream_and_says_so(tmp_path, capsys):
+    from footnav.data.simulate import simulate
+    from footnav.eval.compare import compare
+    from footnav.eval.report import metrics_document
+
+    rec = simulate("corridor", 3, seed=8, synchronous=True)
+    path = write_recording(rec, tmp_path / "array.h5")
+    traj = tmp_path / "traj.h5"
+    assert main(["run", str(path), "--estimator", "graph", "--fusion", "weighted", "--set", "compute_covariance=false",
+                 "--out", str(traj)]) == 0
+    out = capsys.readouterr().out
+    assert "ran on the 'weighted' fusion" in out and "3 IMU streams" in out
+    # metrics.json records what each estimator got
+    comp = compare([rec], ["graph"], fusion="weighted")
+    doc = metrics_document(comp)
+    run = next(iter(doc["recordings"].values()))["estimators"]["graph"]
+    assert run["input"] == {"streams": ["fused"], "fusion": "weighted", "members": ["imu0", "imu1", "imu2"]}
+    assert any("ran on the 'weighted' fusion" in n for n in comp.notes)
+    fused_traj = comp.runs[0].trajectory
+    w = [float(fused_traj.extras[f"unit_weight/imu{i}"][0]) for i in range(3)]
+    assert sum(w) == pytest.approx(1.0) and all(x > 0 for x in w)
+    assert fused_traj.extras["noise_scale/imu0"].shape == (2,)
+    comp2 = compare([rec], ["graph"])
+    run2 = next(iter(metrics_document(comp2)["recordings"].values()))["estimators"]["graph"]
+    assert run2["input"] == {"streams": ["imu0", "imu1", "imu2"], "fusion": None, "members": ["imu0", "imu1", "imu2"]}

@@ -81,3 +81,14 @@ def test_bad_settings_are_refused(trial):
         semireal_array(trial, 4, offsets_samples=(0, 1))
     with pytest.raises(ConfigError, match="gyro_noise"):
         SemiRealErrors(gyro_noise=-1.0)
+
+
+def test_simulated_arrays_carry_each_units_true_bias_in_the_truth():
+    from footnav.data.simulate import simulate
+
+    rec = simulate("corridor", 2, seed=4, synchronous=True)
+    for k, unit in enumerate(rec.metadata["units"]):
+        b = rec.truth.extras[f"true_gyro_bias/imu{k}"]
+        assert b.shape == (rec.primary.n_samples, 3)
+        np.testing.assert_allclose(b.mean(axis=0), unit["gyro"]["bias_mean"], atol=1e-9)
+        assert rec.truth.extras[f"true_accel_bias/imu{k}"].shape == (rec.primary.n_samples, 3)

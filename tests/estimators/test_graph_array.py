@@ -100,3 +100,16 @@ def test_streams_on_another_time_grid_are_resampled_or_refused():
     short = b.slice(0, b.n_samples // 2)
     with pytest.raises(DataError, match="align the array first"):
         _smoother().estimate(rec.with_streams([a, short]))
+
+
+def test_array_run_reports_each_units_weight_noise_scale_and_calibration(array_run):
+    rec, _, traj = array_run
+    names = [s.name for s in rec.streams]
+    w = np.array([traj.extras[f"unit_weight/{n}"] for n in names])
+    assert w.shape == (4, 1) and np.sum(w) == pytest.approx(1.0)
+    # four units of the same quality: equal shares, unit noise scales
+    np.testing.assert_allclose(w[:, 0], 0.25, atol=0.02)
+    for n in names:
+        assert traj.extras[f"noise_scale/{n}"].shape == (2,)
+        A = traj.extras[f"gyro_calibration/{n}"]
+        assert A.shape == (3, 3) and np.max(np.abs(A - np.eye(3))) < 0.02  # the simulation has no scale error

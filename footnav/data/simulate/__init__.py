@@ -17,7 +17,10 @@ at every primary sample, zero-velocity labels ``"truth"`` (foot flat and still),
 ``closed_loop`` and ``path_length_m`` of the scenario, step events (stance
 intervals). ``recording.metadata["units"]`` holds the per-unit truth: clock offset
 (s) and drift (ppm), true mounting and lever arm, turn-on biases, bias means,
-scale-factor/misalignment matrices, hard/soft iron, whether the unit is degraded.
+scale-factor/misalignment matrices, hard/soft iron, whether the unit is degraded;
+``truth.extras["true_accel_bias/imuK"]`` / ``["true_gyro_bias/imuK"]`` each unit's
+bias ``b(t)`` (turn-on + instability + random walk, sensor frame) at the primary's
+samples.
 """
 
 from __future__ import annotations
@@ -116,6 +119,7 @@ def simulate(
 
     streams, units = [], []
     t_primary = None
+    true_bias: dict[str, np.ndarray] = {}
     for i, geo in enumerate(geometry):
         is_bad = i >= n_imus - degraded
         if i == 0 or synchronous:
@@ -144,12 +148,15 @@ def simulate(
         if not ideal:
             m = model.scaled(degraded_factor) if is_bad else model
             e = errors.scaled(degraded_factor) if is_bad else errors
-            gyro, facts["gyro"] = corrupt_triad(
+            gyro, facts["gyro"], bg = corrupt_triad(
                 gyro, t_true, m.gyro_arw, m.gyro_bias_instability, m.gyro_bias_rw, m.gyro_bias_sigma,
-                e.gyro_scale_sigma, e.misalignment_sigma, e.gyro_nonlinearity, e.gyro_range, e.gyro_lsb, e, rng)
-            accel, facts["accel"] = corrupt_triad(
+                e.gyro_scale_sigma, e.misalignment_sigma, e.gyro_nonlinearity, e.gyro_range, e.gyro_lsb, e, rng, True)
+            accel, facts["accel"], ba = corrupt_triad(
                 accel, t_true, m.accel_vrw, m.accel_bias_instability, m.accel_bias_rw, m.accel_bias_sigma,
-                e.accel_scale_sigma, e.misalignment_sigma, e.accel_nonlinearity, e.accel_range, e.accel_lsb, e, rng)
+                e.accel_scale_sigma, e.misalignment_sigma, e.accel_nonlinearity, e.accel_range, e.accel_lsb, e, rng, True)
+            # per-unit true biases on the primary's (= true) time base, sensor frame
+            true_bias[f"true_gyro_bias/imu{i}"] = np.stack([np.interp(t_primary, t_true, bg[:, k]) for k in range(3)], 1)
+            true_bias[f"true_accel_bias/imu{i}"] = np.stack([np.interp(t_primary, t_true, ba[:, k]) for k in range(3)], 1)
             mag, facts["mag"] = corrupt_mag(mag, e, rng)
         name = f"imu{i}"
         streams.append(ImuStream(
@@ -171,7 +178,7 @@ def simulate(
     truth = GroundTruth(
         position_t=t_primary, position=truth_pos, closed_loop=path.closed,
         path_length_m=float(path.length), zero_velocity={"truth": still},
-        step_events=intervals(still), frame="simulation-ned",
+        step_events=intervals(still), frame="simulation-ned", extras=true_bias,
     )
     meta = {
         "simulated": True, "scenario": path.name, "seed": int(seed), "n_imus": int(n_imus),

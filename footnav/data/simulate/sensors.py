@@ -166,9 +166,11 @@ def _imperfections(scale_sigma: float, misalign_sigma: float, rng: np.random.Gen
 
 def corrupt_triad(x: np.ndarray, t_true: np.ndarray, density: float, bias_instability: float, bias_rw: float,
                   bias_sigma: float, scale_sigma: float, misalign_sigma: float, nonlin: float,
-                  full_range: float, lsb: float, errors: UnitErrors, rng: np.random.Generator):
+                  full_range: float, lsb: float, errors: UnitErrors, rng: np.random.Generator,
+                  return_bias: bool = False):
     """Apply the triad model of the module docstring. Returns ``(y, facts)`` with the
-    true error parameters (``turn_on_bias``, ``matrix``, ``bias_mean``)."""
+    true error parameters (``turn_on_bias``, ``matrix``, ``bias_mean``), and the
+    (N, 3) bias ``b(t)`` third with ``return_bias``."""
     K = _imperfections(scale_sigma, misalign_sigma, rng)
     b0 = rng.normal(0.0, bias_sigma, 3) if errors.turn_on_bias else np.zeros(3)
     bias = b0 + bias_process(t_true, bias_instability, bias_rw, errors, rng)
@@ -180,7 +182,7 @@ def corrupt_triad(x: np.ndarray, t_true: np.ndarray, density: float, bias_instab
     if errors.quantize and lsb > 0:
         y = np.round(y / lsb) * lsb
     facts = {"turn_on_bias": b0.tolist(), "matrix": K.tolist(), "bias_mean": bias.mean(axis=0).tolist()}
-    return y, facts
+    return (y, facts, bias) if return_bias else (y, facts)
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,29 @@ def report_keyframes(kfs) -> tuple[np.ndarray, np.ndarray]:
     return rep, rep_b
 
 
+def unit_extras(problem: GraphProblem) -> dict[str, np.ndarray]:
+    """Per array member: ``noise_scale/<stream>`` (2,) its (accel, gyro) density
+    multipliers; ``unit_weight/<stream>`` (1,) its share of the array's IMU
+    information, the mean over accel and gyro of ``(1/d_i²) / Σ_j 1/d_j²`` (``d``
+    the member's white-noise density: the weight of a weighted mean); with the
+    array calibration, ``accel_calibration/<stream>`` and ``gyro_calibration/<stream>``
+    (3, 3) the body-frame corrections applied (``x ← A x``)."""
+    units, streams = problem.units, problem.streams
+    if not units:
+        return {}
+    da = np.array([u.noise.accel_density for u in units])
+    dg = np.array([u.noise.gyro_density for u in units])
+    share = 0.5 * ((1 / da**2) / np.sum(1 / da**2) + (1 / dg**2) / np.sum(1 / dg**2))
+    out = {}
+    for si, (s, u) in enumerate(zip(streams, units)):
+        out[f"noise_scale/{s.name}"] = np.array([u.scale[1], u.scale[0]], float)
+        out[f"unit_weight/{s.name}"] = np.array([share[si]])
+        if problem.calibration is not None:
+            out[f"accel_calibration/{s.name}"] = problem.calibration.accel[si]
+            out[f"gyro_calibration/{s.name}"] = problem.calibration.gyro[si]
+    return out
+
+
 def trajectory_from(problem: GraphProblem, result, marginals, name: str, estimator: str, settings: dict) -> Trajectory:
     """The :class:`~footnav.data.model.Trajectory` of a solved problem, on the
     primary stream's own stamps."""
@@ -71,6 +94,7 @@ def trajectory_from(problem: GraphProblem, result, marginals, name: str, estimat
         extras[f"accel_bias/{s.name}"] = biases[si][rep_b, :3]
         extras[f"gyro_bias/{s.name}"] = biases[si][rep_b, 3:]
         extras[f"bias_t/{s.name}"] = prim.t[kfs.index[rep_b]]
+    extras.update(unit_extras(problem))
     position_cov = None
     if marginals is not None:
         try:
