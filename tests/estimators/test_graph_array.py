@@ -30,21 +30,27 @@ GYRO_NOISE = 5e-3
 ACCEL_NOISE = 0.05
 
 
-def _smoother():
+def _smoother(**kw):
     # generic-mems priors: gyro 0.5 °/s, accel 0.1 m/s² (1 σ), the simulated biases are
     # within them. Gravity is given (estimating it from the stance norm absorbs the
     # z accel bias); the standard backend matches the simulator's first-order
     # mechanisation (the Galilean one integrates differently and is biased here).
     return GraphSmoother(detector=LabelDetector(label="truth"), sensor="generic-mems", bias_prior_scale=1.0, accel_noise=0.01,
-                         gyro_noise=GYRO_NOISE / np.sqrt(200.0), gravity=9.80665, backend="standard")
+                         gyro_noise=GYRO_NOISE / np.sqrt(200.0), gravity=9.80665, backend="standard", **kw)
 
 
 @pytest.fixture(scope="module")
 def array_run():
     rec, truth = array_recording(MOUNTINGS, GYRO_BIAS, ACCEL_BIAS, seed=1, n_steps=24, gyro_noise=GYRO_NOISE, accel_noise=ACCEL_NOISE)
-    est = _smoother()
+    est = _smoother(array_mode="units")  # one bias chain per unit: each unit's bias is a state
     traj = est.estimate(rec)
     return rec, truth, traj
+
+
+@pytest.fixture(scope="module")
+def fused_run():
+    rec, truth = array_recording(MOUNTINGS, GYRO_BIAS, ACCEL_BIAS, seed=1, n_steps=24, gyro_noise=GYRO_NOISE, accel_noise=ACCEL_NOISE)
+    return rec, _smoother(array_mode="fused").estimate(rec)
 
 
 def _pos_rmse(traj, rec):
@@ -113,3 +119,15 @@ def test_array_run_reports_each_units_weight_noise_scale_and_calibration(array_r
         assert traj.extras[f"noise_scale/{n}"].shape == (2,)
         A = traj.extras[f"gyro_calibration/{n}"]
         assert A.shape == (3, 3) and np.max(np.abs(A - np.eye(3))) < 0.02  # the simulation has no scale error
+
+
+def test_fused_array_beats_every_single_imu_and_recovers_each_units_bias(fused_run):
+    rec, traj = fused_run
+    singles = [_pos_rmse(_smoother().estimate(rec.with_streams([s])), rec) for s in rec.streams]
+    assert _pos_rmse(traj, rec) < min(singles)
+    for i, s in enumerate(rec.streams):
+        # per-unit bias = the virtual IMU's minus the unit's relative offset (in its own frame)
+        np.testing.assert_allclose(traj.extras[f"gyro_bias/{s.name}"][-1], GYRO_BIAS[i], atol=1.5e-3)
+        np.testing.assert_allclose(traj.extras[f"accel_bias/{s.name}"][-1], ACCEL_BIAS[i], atol=0.03)
+    w = [float(traj.extras[f"unit_weight/{s.name}"][0]) for s in rec.streams]
+    assert sum(w) == pytest.approx(1.0) and min(w) > 0.15

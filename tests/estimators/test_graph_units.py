@@ -183,7 +183,7 @@ def test_a_far_noisier_unit_does_not_move_the_array_solution():
 
     def run(r, **kw):
         return GraphSmoother(detector=LabelDetector(label="truth"), sensor="yei-3space", gravity=G, compute_covariance=False,
-                             **kw).estimate(r)
+                             array_mode="units", **kw).estimate(r)
 
     two = run(rec.with_streams(rec.streams[:2]))
     three = run(rec)
@@ -191,3 +191,12 @@ def test_a_far_noisier_unit_does_not_move_the_array_solution():
     # with one shared noise model it does move the solution
     flat = run(rec, per_unit_noise=False)
     assert np.max(np.abs(flat.position - run(rec.with_streams(rec.streams[:2]), per_unit_noise=False).position)) > 1e-3
+
+
+def test_fused_array_gives_a_far_noisier_unit_almost_no_weight():
+    rec, _, _ = _array([1, 1, 5], n_steps=8)
+    traj = GraphSmoother(detector=LabelDetector(label="truth"), sensor="yei-3space", gravity=G,
+                         compute_covariance=False).estimate(rec)
+    w = np.array([float(traj.extras[f"unit_weight/{s.name}"][0]) for s in rec.streams])
+    assert w[2] < 0.05 and w[0] == pytest.approx(w[1], rel=0.3)
+    assert traj.extras[f"noise_scale/{rec.streams[2].name}"][0] > 3.0

@@ -54,17 +54,40 @@ def axes_beyond(gyro: np.ndarray, kf: np.ndarray, limit: float) -> np.ndarray:
     return (count[kf[1:]] - count[kf[:-1]]) > 0
 
 
-def loosen_beyond_limit(pims: list, gyro: np.ndarray, kf: np.ndarray, limit: float, scale: float, preintegrate_with) -> int:
+def array_axes_beyond(gyros, rotations, kf: np.ndarray, limit: float) -> list[np.ndarray]:
+    """Per array member, (K-1, 3) bool: the interval holds a sample beyond ``limit``
+    on that sensor axis *in any member* (each member's axes carried into the others'
+    frames by the mountings ``rotations``, sensor → body, to the nearest axis).
+
+    Co-located units clip together: a member whose scale factor keeps it just under
+    the limit still saw the same foot swing, and left tight it would overrule the
+    loosened members with the rotation the clipping lost."""
+    own = [axes_beyond(g, kf, limit) for g in gyros]
+    out = []
+    for Ru in rotations:
+        acc = np.zeros_like(own[0])
+        for Rv, ax in zip(rotations, own):
+            M = np.abs(np.asarray(Ru).T @ np.asarray(Rv))  # v's sensor axes in u's sensor frame
+            to = np.argmax(M, axis=0)  # v axis j → u axis to[j]
+            for j in range(3):
+                acc[:, to[j]] |= ax[:, j]
+        out.append(acc)
+    return out
+
+
+def loosen_beyond_limit(pims: list, gyro: np.ndarray, kf: np.ndarray, limit: float, scale: float, preintegrate_with,
+                        axes: np.ndarray | None = None) -> int:
     """Replace, in place, the preintegrated measurement of every interval that holds
-    a sample beyond ``limit`` by one whose gyro density on the affected axes is
-    multiplied by ``scale``; ``preintegrate_with(axis_scale, i)`` preintegrates
-    interval ``i`` with that (3,) density multiplier. Returns how many intervals
-    were loosened."""
-    axes = axes_beyond(gyro, kf, limit)
+    a sample beyond ``limit`` (or flagged in ``axes``, (K-1, 3), when given: an
+    array's joint flags, :func:`array_axes_beyond`) by one whose gyro density on the
+    affected axes is multiplied by ``scale``; ``preintegrate_with(axis_scale, i)``
+    preintegrates interval ``i`` with that (3,) density multiplier. Returns how many
+    intervals were loosened."""
+    axes = axes_beyond(gyro, kf, limit) if axes is None else axes
     hit = np.flatnonzero(axes.any(axis=1))
     for i in hit:
         pims[i] = preintegrate_with(np.where(axes[i], scale, 1.0), int(i))
     return len(hit)
 
 
-__all__ = ["axes_beyond", "loosen_beyond_limit"]
+__all__ = ["array_axes_beyond", "axes_beyond", "loosen_beyond_limit"]

@@ -29,7 +29,7 @@ import numpy as np
 
 from footnav.estimators.graph import builder
 from footnav.estimators.graph.builder import B, V, X, ImuNoise
-from footnav.estimators.graph.gyro_limit import loosen_beyond_limit
+from footnav.estimators.graph.gyro_limit import array_axes_beyond, loosen_beyond_limit
 from footnav.estimators.graph.heading import add_heading_factors, magnetic_headings, rotate_about_vertical
 from footnav.estimators.graph.initialise import initial_states
 from footnav.estimators.graph.keyframes import Keyframes
@@ -189,10 +189,18 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
                         levers=levers, units=units, calibration=calibration, loosened_intervals=loosened, heading_factors=heading_factors)
 
 
+#: an array's members are loosened together beyond the gyro trust limit
+#: (:func:`~footnav.estimators.graph.gyro_limit.array_axes_beyond`)
+ARRAY_JOINT_LIMIT = True
+
+
 def _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, backend, gyro_limit, scale):
     """Per stream, one preintegrated measurement per keyframe interval, and how
     many intervals were loosened beyond ``gyro_limit`` (rad/s, None: none)."""
     pims, loosened = [], 0
+    joint = None
+    if gyro_limit is not None and len(streams) > 1 and ARRAY_JOINT_LIMIT:
+        joint = array_axes_beyond([s.gyro for s in streams], R_bs, idx, gyro_limit)
     for si, s in enumerate(streams):
         bps = None
         if not (np.allclose(s.mounting, [1, 0, 0, 0]) and not np.any(s.lever_arm)):
@@ -202,7 +210,8 @@ def _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, backend
         if gyro_limit is not None:
             loose = functools.partial(_loosened_interval, noise=units[si].noise, gravity=g, body_P_sensor=bps,
                                       combined=combined, backend=backend, t=t, stream=s, idx=idx)
-            loosened += loosen_beyond_limit(pims[-1], s.gyro, idx, gyro_limit, scale, loose)
+            loosened += loosen_beyond_limit(pims[-1], s.gyro, idx, gyro_limit, scale, loose,
+                                            None if joint is None else joint[si])
     return pims, loosened
 
 

@@ -49,7 +49,8 @@ from footnav.estimators.graph.output import trajectory_from
 from footnav.estimators.graph.problem import GraphProblem, build_problem, imu_noise, resolve_sensor_model
 from footnav.estimators.graph.solve import solve_with_rejection
 from footnav.estimators.graph.stance_selection import HeldOutStanceSelection, as_stance_selection
-from footnav.estimators.graph.unit_noise import BIAS_INITS, ARRAY_NOISE_MODELS
+from footnav.rotations import quat_to_matrix
+from footnav.estimators.graph.unit_noise import BIAS_INITS, ARRAY_NOISE_MODELS, calibrate_units, fuse_units
 from footnav.preprocessing.saturation import GyroDesaturation, as_desaturation, desaturate_recording
 from footnav.sensors import SENSOR_MODELS
 
@@ -61,7 +62,8 @@ DEFAULT_SHOE_THRESHOLD = 1e8
 
 #: settings that take one of a few names
 _CHOICES = {"backend": builder.BACKENDS, "accel_rotation": ("start", "midpoint"), "bias_chain": ("keyframe", "stance"),
-            "bias_init": BIAS_INITS, "mode": ("batch", "incremental"), "array_noise": ARRAY_NOISE_MODELS}
+            "bias_init": BIAS_INITS, "mode": ("batch", "incremental"), "array_noise": ARRAY_NOISE_MODELS,
+            "array_mode": ("fused", "units")}
 
 
 def _default_detector() -> ZeroVelocityDetector:
@@ -121,7 +123,13 @@ class GraphSmoother(Estimator):
         faster to solve) or ``"keyframe"`` (CombinedImuFactor between keyframes).
     per_unit_noise: scale each array member's densities by its own error
         (:mod:`~footnav.estimators.graph.unit_noise`).
-    array_calibration: correct each array member's scale factor and misalignment
+    array_mode: ``"fused"`` (default): the members, calibrated onto the array mean,
+        are fused into one virtual IMU (weights ``1/σ_i²`` of their own errors over the
+        walk) and smoothed with one bias chain, the single-unit model; ``"units"``: one
+        IMU factor chain and bias chain per member. On real motion the members share
+        the model error (impacts, clipping, the recorded sensor's own errors), which
+        independent per-member factors over-count (docs/results/semireal-arrays.md).
+    array_calibration: (``array_mode="units"``) correct each array member's scale factor and misalignment
         onto the array's weighted mean, estimated from the array's own redundancy
         over the walk (:func:`~footnav.estimators.graph.unit_noise.calibrate_units`).
     array_noise: ``"stance"`` (default: stance-noise ratios, accelerometer densities
@@ -178,6 +186,7 @@ class GraphSmoother(Estimator):
     gravity: float | None = None
     bias_chain: str = "stance"
     per_unit_noise: bool = True
+    array_mode: str = "fused"
     array_calibration: bool = True
     array_noise: str = "stance"
     bias_init: str = "stance"
@@ -250,6 +259,9 @@ class GraphSmoother(Estimator):
         t0 = time.perf_counter()
         recording = desaturate_recording(recording, self.desaturation)
         streams = on_primary_time_base(recording)
+        self.array_fusion_ = None
+        if self.array_mode == "fused" and len(streams) > 1:
+            streams, recording = self._fuse_array(streams, recording)
         prim = streams[0]
         if prim.n_samples < 10:
             raise DataError(f"stream {prim.name!r} has only {prim.n_samples} samples", path=recording.source.path or None)
@@ -272,6 +284,42 @@ class GraphSmoother(Estimator):
         self.problem_ = problem
         return problem
 
+    def _fuse_array(self, streams, recording):
+        """``array_mode="fused"``: the members calibrated onto the array mean and
+        fused into one virtual IMU (:func:`~footnav.estimators.graph.unit_noise.fuse_units`)."""
+        members, cal = calibrate_units(streams)
+        if cal is None:
+            return streams[:1], recording.with_streams(streams[:1])
+        virtual, weights, sigma = fuse_units(members, cal)
+        self.array_fusion_ = {"members": members, "calibration": cal, "weights": weights, "sigma": sigma}
+        return [virtual], dataclasses.replace(recording.with_streams([virtual]), truth=recording.truth)
+
+    def _unit_extras(self, traj: Trajectory) -> Trajectory:
+        """Per-member extras of a fused array: weight, noise scale, calibration and
+        bias (the virtual IMU's bias minus the member's relative offset, with the
+        virtual IMU's bias sigma, axes carried into the member's frame)."""
+        info = self.array_fusion_
+        members, cal, w = info["members"], info["calibration"], info["weights"]
+        ex = dict(traj.extras)
+        R0 = quat_to_matrix(members[0].mounting)
+        sigma = info["sigma"]
+        ref = np.sort(sigma, axis=0)[(len(members) - 1) // 2]
+        for i, s in enumerate(members):
+            Ri = quat_to_matrix(s.mounting)
+            ex[f"unit_weight/{s.name}"] = np.array([0.5 * (w[i, 0] + w[i, 1])])
+            ex[f"noise_scale/{s.name}"] = np.array([sigma[i, 1] / ref[1], sigma[i, 0] / ref[0]])
+            ex[f"accel_calibration/{s.name}"] = cal.accel[i]
+            ex[f"gyro_calibration/{s.name}"] = cal.gyro[i]
+            for kind, off in (("accel", cal.accel_offset), ("gyro", cal.gyro_offset)):
+                fb = traj.extras.get(f"{kind}_bias/fused")
+                if fb is not None:
+                    ex[f"{kind}_bias/{s.name}"] = (fb @ R0.T - off[i]) @ Ri  # body, then the member's frame
+                    ex[f"bias_t/{s.name}"] = traj.extras["bias_t/fused"]
+                sig = traj.extras.get(f"{kind}_bias_sigma/fused")
+                if sig is not None:  # the array bias's; the relative offset is far better known
+                    ex[f"{kind}_bias_sigma/{s.name}"] = np.abs(sig @ R0.T @ Ri)
+        return dataclasses.replace(traj, extras=ex)
+
     def estimate(self, recording: Recording) -> Trajectory:
         problem = self.build(recording)
         t1 = time.perf_counter()
@@ -290,6 +338,8 @@ class GraphSmoother(Estimator):
         self.timing_["solve"] = time.perf_counter() - t1
         t2 = time.perf_counter()
         traj = trajectory_from(problem, result, marginals, recording.name, self.name, self.get_params())
+        if self.array_fusion_ is not None:
+            traj = self._unit_extras(traj)
         self.timing_["output"] = time.perf_counter() - t2
         return traj
 

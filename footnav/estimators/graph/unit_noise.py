@@ -77,6 +77,8 @@ DROPPED_SCALE = 1e4
 
 #: an M-unit array's accelerometer densities are multiplied by M ** this
 ARRAY_ACCEL_EXPONENT = 1.0
+#: and its gyro densities by M ** this
+ARRAY_GYRO_EXPONENT = 0.0
 
 
 @dataclass(frozen=True)
@@ -149,7 +151,8 @@ def unit_models(streams, stance: np.ndarray, gravity: float, noise: ImuNoise, pe
         scales = noise_scales(streams, stance, still_gyro) if per_unit_noise else np.ones((M, 2))
         # effective number of units: a down-weighted unit adds little information
         array_accel = float(np.sum(1.0 / scales[:, 1] ** 2)) ** ARRAY_ACCEL_EXPONENT if per_unit_noise else 1.0
-        factors = [(kg, ka * array_accel, kg, ka, kg, ka) for kg, ka in scales]
+        array_gyro = float(np.sum(1.0 / scales[:, 0] ** 2)) ** ARRAY_GYRO_EXPONENT if per_unit_noise else 1.0
+        factors = [(kg * array_gyro, ka * array_accel, kg, ka, kg, ka) for kg, ka in scales]
     out = []
     for s, (dg, da, kg, ka, rg, ra) in zip(streams, factors):
         nz = dataclasses.replace(
@@ -177,12 +180,16 @@ MIN_CALIBRATION_SAMPLES = 400
 @dataclass(frozen=True)
 class ArrayCalibration:
     """Relative scale-factor / misalignment corrections of an array's members
-    (body frame, ``x_i ← A_i x_i``) and each corrected member's own error σ per
-    sample over the walk, (M, 2) columns (gyro rad/s, accel m/s²)."""
+    (body frame, ``x_i ← A_i x_i``), each corrected member's own error σ per
+    sample over the walk, (M, 2) columns (gyro rad/s, accel m/s²), and the (M, 3)
+    relative offsets ``d_i`` (consensus = ``A_i x_i + d_i``: the array's mean bias
+    minus the member's, body frame)."""
 
     gyro: np.ndarray
     accel: np.ndarray
     sigma: np.ndarray
+    gyro_offset: np.ndarray | None = None
+    accel_offset: np.ndarray | None = None
 
 
 def calibrate_units(streams) -> tuple[list, ArrayCalibration | None]:
@@ -208,13 +215,49 @@ def calibrate_units(streams) -> tuple[list, ArrayCalibration | None]:
         accel_c = accel + np.einsum("nij,mj->mni", L, levers[0][None, :] - levers)
     else:
         accel_c = accel
-    Ag, _, sg = relative_scale_misalignment(gyro)
-    Aa, _, sa = relative_scale_misalignment(accel_c)
+    Ag, dg, sg = relative_scale_misalignment(gyro)
+    Aa, da, sa = relative_scale_misalignment(accel_c)
     out = []
     for i, (s, r) in enumerate(zip(streams, R)):
         # sensor frame: R_iᵀ A_i R_i
         out.append(dataclasses.replace(s, gyro=s.gyro @ (r.T @ Ag[i] @ r).T, accel=s.accel @ (r.T @ Aa[i] @ r).T))
-    return out, ArrayCalibration(Ag, Aa, np.stack([sg, sa], axis=1))
+    return out, ArrayCalibration(Ag, Aa, np.stack([sg, sa], axis=1), dg, da)
+
+
+def fuse_units(streams, calibration: ArrayCalibration, name: str = "fused"):
+    """One virtual IMU from calibrated members (:func:`calibrate_units`): the
+    ``1/σ_i²``-weighted mean (σ the members' white noise where the whole array is
+    still, :func:`footnav.arrays.fusion.stance_noise`, per sensor type; the walk's
+    σ when nothing is still: over the walk σ also holds each resampled member's
+    interpolation error, which made the weights swing between good units) of the body-frame gyro and of the specific force moved to the primary's
+    point (``f_i + L (r₀ − r_i)``), expressed in the primary's sensor frame with its
+    mounting, lever arm and magnetometer. Returns the stream, the (M, 2) (gyro, accel)
+    weights and the σ they came from."""
+    from footnav.rotations import skew
+
+    from footnav.arrays.fusion import BodyArray, stance_noise, still_mask
+    from footnav.errors import DataError
+
+    R = [quat_to_matrix(s.mounting) for s in streams]
+    gyro = np.stack([s.gyro @ r.T for s, r in zip(streams, R)])
+    accel = np.stack([s.accel @ r.T for s, r in zip(streams, R)])
+    sigma = calibration.sigma
+    try:  # white noise where the array is still: the walk's σ also holds resampling error
+        still = still_mask(BodyArray(streams[0].t, gyro, accel, None, np.zeros((len(streams), 3)), ()))
+        sigma = np.stack([stance_noise(gyro, still), stance_noise(accel, still)], axis=1)
+    except DataError:
+        pass
+    w = 1.0 / sigma**2
+    w = w / w.sum(axis=0, keepdims=True)
+    levers = np.stack([np.asarray(s.lever_arm, float) for s in streams])
+    if np.any(levers != levers[0]):
+        wm = np.median(gyro, axis=0)
+        W = skew(wm)
+        L = skew(np.gradient(wm, streams[0].t, axis=0)) + W @ W
+        accel = accel + np.einsum("nij,mj->mni", L, levers[0][None, :] - levers)
+    g = np.einsum("m,mni->ni", w[:, 0], gyro) @ R[0]  # body → primary sensor frame (row-wise R₀ᵀ)
+    a = np.einsum("m,mni->ni", w[:, 1], accel) @ R[0]
+    return dataclasses.replace(streams[0], name=name, gyro=g, accel=a), w, sigma  # the primary's magnetometer
 
 
 def correlated_scales(sigma: np.ndarray, rate_hz: float, noise: ImuNoise) -> np.ndarray:
