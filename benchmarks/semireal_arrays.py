@@ -175,6 +175,106 @@ def report(rows: list[dict], dataset: str, seeds: int) -> str:
     return "\n".join(lines) + "\n"
 
 
+ZERO = dict(gyro_scale_sigma=0.0, accel_scale_sigma=0.0, misalignment_sigma=0.0, gyro_bias_sigma=0.0,
+            accel_bias_sigma=0.0, gyro_bias_instability=0.0, accel_bias_instability=0.0, gyro_noise=0.0, accel_noise=0.0)
+
+
+def run_checks(path: Path, seed: int = 0) -> dict:
+    """The issue-16 checks on one trial: resampling error of error-free aligned units
+    (cubic spline as ``align`` does, linear as the graph's fallback does), error-free
+    3-unit arrays in each array mode against one unit, the trimmed common window, and
+    the stance noise estimates against the units' true white noise."""
+    from footnav.arrays.align import TimeAligner
+    from footnav.arrays.fusion import BodyArray, stance_noise, still_mask
+    from footnav.data import load_recording
+    from footnav.data.simulate.semireal import SemiRealErrors, semireal_array
+    from footnav.estimators import make_estimator
+
+    rec = load_recording(path)
+    out: dict = {"trial": path.stem}
+    zero = semireal_array(rec, 4, seed=seed, errors=SemiRealErrors(**ZERO), degraded=None)
+    aligner = TimeAligner().fit(zero.streams)
+    al = aligner.transform(zero)
+    ref = al.primary
+    swing = np.linalg.norm(ref.gyro, axis=1) > 1.0
+    cub_g, cub_a, lin_g, lin_a = [], [], [], []
+    for s_raw, s, clock in zip(zero.streams[1:], al.streams[1:], aligner.clocks_[1:]):
+        cub_g.append(np.sqrt(np.mean((s.gyro - ref.gyro)[swing] ** 2)))
+        cub_a.append(np.sqrt(np.mean((s.accel - ref.accel)[swing] ** 2)))
+        tr = clock.ref_time(s_raw.t)
+        lg = np.stack([np.interp(ref.t, tr, s_raw.gyro[:, i]) for i in range(3)], 1)
+        la = np.stack([np.interp(ref.t, tr, s_raw.accel[:, i]) for i in range(3)], 1)
+        lin_g.append(np.sqrt(np.mean((lg - ref.gyro)[swing] ** 2)))
+        lin_a.append(np.sqrt(np.mean((la - ref.accel)[swing] ** 2)))
+    out["resample_rms_swing"] = {"cubic_gyro": float(np.mean(cub_g)), "cubic_accel": float(np.mean(cub_a)),
+                                 "linear_gyro": float(np.mean(lin_g)), "linear_accel": float(np.mean(lin_a)),
+                                 "swing_gyro_rms": float(np.sqrt(np.mean(ref.gyro[swing] ** 2)))}
+
+    def graph(r, **kw):
+        try:
+            return error_of(make_estimator("graph", compute_covariance=False, **kw).estimate(r), r)
+        except Exception:  # noqa: BLE001
+            return float("nan")
+
+    three = al.with_streams(al.streams[:3])
+    out["identical_units"] = {"full_recording": graph(rec), "one_unit_trimmed": graph(al.with_streams(al.streams[:1])),
+                              "units_mode": graph(three, array_mode="units"),
+                              "units_mode_correlated": graph(three, array_mode="units", array_noise="correlated"),
+                              "fused_mode": graph(three)}
+    noisy = TimeAligner().fit_transform(semireal_array(rec, 4, seed=seed))
+    g = np.stack([s.gyro for s in noisy.streams])
+    a = np.stack([s.accel for s in noisy.streams])
+    still = still_mask(BodyArray(noisy.primary.t, g, a, None, np.zeros((4, 3)), ()))
+    out["stance_noise"] = {"gyro": stance_noise(g, still).tolist(), "accel": stance_noise(a, still).tolist(),
+                           "true_gyro": [0.01, 0.01, 0.01, 0.05], "true_accel": [0.05, 0.05, 0.05, 0.25]}
+    return out
+
+
+def checks_report(rows: list[dict]) -> str:
+    rs = [r["resample_rms_swing"] for r in rows]
+    iu = [r["identical_units"] for r in rows]
+    sn = [r["stance_noise"] for r in rows]
+    med = lambda k, xs: float(np.nanmedian([x[k] for x in xs]))  # noqa: E731
+    one = np.array([x["one_unit_trimmed"] for x in iu])
+    lines = [
+        "# Semi-real arrays: why the graph gained little from 3 good units (issue 16 checks)",
+        "",
+        f"Written by `benchmarks/semireal_arrays.py --checks` at commit `{commit_stamp()}`; dataset `pyshoe-vicon`, "
+        f"{len(rows)} trials, seed 0. Medians over trials.",
+        "",
+        "1. **Resampling onto the primary's time base** (error-free units, clock offsets 37/−52/91 samples and "
+        "30/−20/45 ppm, RMS difference from the primary during swing, |ω| > 1 rad/s): cubic spline (what `align` "
+        f"does) gyro {med('cubic_gyro', rs):.4f} rad/s, accel {med('cubic_accel', rs):.3f} m/s²; linear "
+        f"(the graph's fallback for unaligned members) gyro {med('linear_gyro', rs):.4f} rad/s, accel "
+        f"{med('linear_accel', rs):.3f} m/s² (swing gyro RMS {med('swing_gyro_rms', rs):.2f} rad/s). The cubic "
+        "error is of the order of the units' white noise (0.01 rad/s, 0.05 m/s²) and not zero-mean across units "
+        "in time: it is why the walk's three-cornered hat favours the never-resampled primary, so the fusion "
+        "weights come from stance noise instead.",
+        "2. **Identical error-free units** (3 units, ATE m): one unit on the trimmed window "
+        f"{np.nanmedian(one):.4f}; one chain per unit (`array_mode=units`, the earlier model) "
+        f"{med('units_mode', iu):.4f} (ratio to one unit: median "
+        f"{np.nanmedian(np.array([x['units_mode'] for x in iu]) / one):.3f}, max "
+        f"{np.nanmax(np.array([x['units_mode'] for x in iu]) / one):.3f}); per-unit chains with the correlated-error "
+        f"densities {med('units_mode_correlated', iu):.4f} (max ratio "
+        f"{np.nanmax(np.array([x['units_mode_correlated'] for x in iu]) / one):.3f}); fused "
+        f"{med('fused_mode', iu):.4f} (max ratio {np.nanmax(np.array([x['fused_mode'] for x in iu]) / one):.3f}). "
+        "Independent per-unit factors count the model error common to co-located units (impacts, clipping, the "
+        "recorded sensor's own errors) M times for the gyro and, with the accelerometer densities × M, a third "
+        "for the accelerometers: an array of identical units is not the single unit.",
+        "3. **Trimmed common window**: one unit on the full recording "
+        f"{med('full_recording', iu):.4f} m against {np.nanmedian(one):.4f} m on the window all units cover "
+        "(the offsets trim 143 samples): negligible, and every comparison here is on the same window.",
+        "4. **Noise-scale estimation** (stance three-cornered hat, per-sample σ, true 0.01/0.01/0.01/0.05 rad/s and "
+        "0.05/0.05/0.05/0.25 m/s²): gyro "
+        + "/".join(f"{np.median([x['gyro'][i] for x in sn]):.4f}" for i in range(4))
+        + " rad/s, accel " + "/".join(f"{np.median([x['accel'][i] for x in sn]):.3f}" for i in range(4))
+        + " m/s²: right, so the poor unit is found; but stance noise says nothing about scale factor and "
+        "misalignment, which dominate in swing (1 % of a 3 rad/s swing is 0.03 rad/s): the relative calibration "
+        "(`footnav.arrays.calibration.relative_scale_misalignment`) removes each unit's own part of them.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dataset", default="pyshoe-vicon", choices=("pyshoe-vicon", "llio-own"))
@@ -184,10 +284,25 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="write the Markdown report here (docs/results/semireal-arrays.md)")
     ap.add_argument("--force", action="store_true", help="replace an existing --out file")
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--checks", action="store_true",
+                    help="run the issue-16 checks instead (docs/results/semireal-arrays-checks.md)")
     args = ap.parse_args(argv)
     paths = recordings(args.dataset)
     if args.trials != "all":
         paths = [paths[int(i)] for i in args.trials.split(",")]
+    if args.checks:
+        rows = []
+        for p in paths:
+            rows.append(run_checks(p))
+            print(json.dumps(rows[-1]), flush=True)
+        text = checks_report(rows)
+        print(text)
+        if args.out:
+            from footnav.outputs import atomic_output
+
+            with atomic_output(args.out, force=args.force) as fh:
+                fh.write(text)
+        return 0
     cache = Path(args.cache)
     rows = [json.loads(x) for x in cache.read_text().splitlines() if x.strip()] if cache.exists() else []
     done = {(r["trial"], r["seed"]) for r in rows}
