@@ -98,7 +98,8 @@ class RelativeCalibration(Algorithm):
 __all__ = ["RelativeCalibration", "kabsch"]
 
 
-def relative_scale_misalignment(x: np.ndarray, iterations: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def relative_scale_misalignment(x: np.ndarray, iterations: int = 2,
+                                use: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each member's scale-factor and misalignment relative to the array consensus.
 
     ``x``: (M, N, 3) samples of one sensor type, every member in the body frame on
@@ -114,6 +115,9 @@ def relative_scale_misalignment(x: np.ndarray, iterations: int = 2) -> tuple[np.
     misalignment, so each good unit's own errors shrink to the array mean's (about
     ``1/√M`` of one unit's), and a poor unit's are removed.
 
+    ``use``: (N,) samples to fit on (default all; leave out samples near a
+    sensor's range: a clipped sample does not follow the linear model).
+
     Returns ``(A, d, sigma)``: (M, 3, 3) corrections (``x_i ← A_i x_i``), (M, 3)
     relative offsets (not applied: biases stay each unit's own) and (M,) each
     corrected member's own error σ per sample over the walk (the three-cornered
@@ -123,6 +127,12 @@ def relative_scale_misalignment(x: np.ndarray, iterations: int = 2) -> tuple[np.
     M, N, _ = x.shape
     if M < 2 or N < 20:
         raise DataError(f"relative calibration needs two or more members and 20 samples, got {M} × {N}")
+    if use is not None:
+        use = np.asarray(use, bool)
+        if use.sum() < 20:
+            raise DataError(f"relative calibration needs 20 usable samples, got {int(use.sum())}")
+        x = x[:, use]
+        N = x.shape[1]
     cons = np.median(x, axis=0) if M > 2 else x.mean(axis=0)
     X = np.concatenate([x, np.ones((M, N, 1))], axis=2)
     w = np.full(M, 1.0 / M)

@@ -183,7 +183,7 @@ def test_a_far_noisier_unit_does_not_move_the_array_solution():
 
     def run(r, **kw):
         return GraphSmoother(detector=LabelDetector(label="truth"), sensor="yei-3space", gravity=G, compute_covariance=False,
-                             array_mode="units", **kw).estimate(r)
+                             array_mode="units", array_calibration=False, **kw).estimate(r)  # the noise model alone
 
     two = run(rec.with_streams(rec.streams[:2]))
     three = run(rec)

@@ -133,9 +133,14 @@ def _loosened_interval(axis_scale, i, *, noise, gravity, body_P_sensor, combined
 
 
 def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuNoise, timing: dict,
-                  gyro_limit: float | None = None, gyro_limit_scale: float = 50.0) -> GraphProblem:
+                  gyro_limit: float | None = None, gyro_limit_scale: float = 50.0,
+                  limit_members=None) -> GraphProblem:
     """The factor graph of one walk. ``cfg`` carries the model settings (a
-    :class:`~footnav.estimators.graph.GraphSmoother`); ``timing`` receives the
+    :class:`~footnav.estimators.graph.GraphSmoother`); ``limit_members``: for a
+    virtual IMU fused from an array, ``(gyros, rotations)`` of the members as
+    recorded: an interval is loosened beyond the gyro trust limit when any member
+    went beyond it there (the fused rate of partly clipped members can stay below
+    it). ``timing`` receives the
     seconds spent in ``initialise``, ``preintegration`` and ``build``."""
     t0 = time.perf_counter()
     prim = streams[0]
@@ -159,7 +164,7 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
 
     t0 = time.perf_counter()
     combined = cfg.bias_chain == "keyframe"
-    pims, loosened = _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, cfg.backend,
+    pims, loosened = _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, cfg.backend, limit_members,
                                        gyro_limit, gyro_limit_scale)
     timing["preintegration"] = time.perf_counter() - t0
 
@@ -194,13 +199,16 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
 ARRAY_JOINT_LIMIT = True
 
 
-def _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, backend, gyro_limit, scale):
+def _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, backend, limit_members, gyro_limit, scale):
     """Per stream, one preintegrated measurement per keyframe interval, and how
     many intervals were loosened beyond ``gyro_limit`` (rad/s, None: none)."""
     pims, loosened = [], 0
     joint = None
     if gyro_limit is not None and len(streams) > 1 and ARRAY_JOINT_LIMIT:
         joint = array_axes_beyond([s.gyro for s in streams], R_bs, idx, gyro_limit)
+    elif gyro_limit is not None and limit_members is not None and ARRAY_JOINT_LIMIT:
+        gyros, rots = limit_members  # the virtual IMU is in the first member's frame
+        joint = array_axes_beyond(list(gyros), list(rots), idx, gyro_limit)[:1]
     for si, s in enumerate(streams):
         bps = None
         if not (np.allclose(s.mounting, [1, 0, 0, 0]) and not np.any(s.lever_arm)):

@@ -258,6 +258,7 @@ class GraphSmoother(Estimator):
         self.timing_ = timing = {}
         t0 = time.perf_counter()
         recording = desaturate_recording(recording, self.desaturation)
+        recording = self._colocated(recording)
         streams = on_primary_time_base(recording)
         self.array_fusion_ = None
         if self.array_mode == "fused" and len(streams) > 1:
@@ -276,13 +277,25 @@ class GraphSmoother(Estimator):
         if not kfs.in_stance.any():
             raise EstimationError(f"graph: every detected stance in {recording.name!r} is shorter than 3 samples")
         self.gyro_limit_ = self._gyro_limit(recording)
+        members = None
+        if self.array_fusion_ is not None:
+            raw = self.array_fusion_["raw"]
+            members = ([s.gyro for s in raw], [quat_to_matrix(s.mounting) for s in raw])
         problem = build_problem(self, streams, t, stance, kfs, g, imu_noise(self, resolve_sensor_model(self.sensor, recording)), timing, self.gyro_limit_,
-                                self.gyro_limit_scale)
+                                self.gyro_limit_scale, limit_members=members)
         self.loosened_intervals_ = problem.loosened_intervals
         self.heading_factors_ = problem.heading_factors
         self.keyframes_ = kfs
         self.problem_ = problem
         return problem
+
+    def _colocated(self, recording: Recording) -> Recording:
+        """Only the streams on the primary's body part form the array (two feet are
+        not co-located units); the others are left out, with a note."""
+        prim = recording.primary
+        keep = [s for s in recording.streams if s.placement == prim.placement]
+        self.ignored_streams_ = [s.name for s in recording.streams if s.placement != prim.placement]
+        return recording if len(keep) == len(recording.streams) else recording.with_streams(keep)
 
     def _fuse_array(self, streams, recording):
         """``array_mode="fused"``: the members calibrated onto the array mean and
@@ -291,7 +304,8 @@ class GraphSmoother(Estimator):
         if cal is None:
             return streams[:1], recording.with_streams(streams[:1])
         virtual, weights, sigma = fuse_units(members, cal)
-        self.array_fusion_ = {"members": members, "calibration": cal, "weights": weights, "sigma": sigma}
+        self.array_fusion_ = {"members": members, "calibration": cal, "weights": weights, "sigma": sigma,
+                              "raw": list(streams)}
         return [virtual], dataclasses.replace(recording.with_streams([virtual]), truth=recording.truth)
 
     def _unit_extras(self, traj: Trajectory) -> Trajectory:
@@ -345,6 +359,9 @@ class GraphSmoother(Estimator):
 
     def notes(self) -> list[str]:
         out = []
+        if getattr(self, "ignored_streams_", None):
+            out.append(f"streams {', '.join(self.ignored_streams_)} are on another body part than the primary "
+                       "(not co-located units of one array): left out")
         if getattr(self, "loosened_intervals_", 0):
             out.append(f"gyro trust limit: {self.loosened_intervals_} IMU factor(s) hold samples beyond "
                        f"{self.gyro_limit_:g} rad/s; their rotation about those axes was loosened "

@@ -192,6 +192,18 @@ class ArrayCalibration:
     accel_offset: np.ndarray | None = None
 
 
+#: fit the relative calibration only on samples below 95 % of each member's peak
+CALIBRATION_SKIPS_CLIPPING = True
+
+
+def _below_range(x: np.ndarray, frac: float = 0.95) -> np.ndarray:
+    """(N,) samples where every member stays below ``frac`` of its own largest
+    magnitude on every axis (near a range, a clipped sample breaks the linear model)."""
+    peak = np.max(np.abs(x), axis=(1, 2), keepdims=True)
+    ok = np.all(np.abs(x) < frac * peak, axis=(0, 2))
+    return ok if ok.sum() >= 20 else np.ones(x.shape[1], bool)
+
+
 def calibrate_units(streams) -> tuple[list, ArrayCalibration | None]:
     """The members corrected onto the array's weighted-mean scale factor and
     misalignment (:func:`footnav.arrays.calibration.relative_scale_misalignment`,
@@ -215,8 +227,8 @@ def calibrate_units(streams) -> tuple[list, ArrayCalibration | None]:
         accel_c = accel + np.einsum("nij,mj->mni", L, levers[0][None, :] - levers)
     else:
         accel_c = accel
-    Ag, dg, sg = relative_scale_misalignment(gyro)
-    Aa, da, sa = relative_scale_misalignment(accel_c)
+    Ag, dg, sg = relative_scale_misalignment(gyro, use=_below_range(gyro) if CALIBRATION_SKIPS_CLIPPING else None)
+    Aa, da, sa = relative_scale_misalignment(accel_c, use=_below_range(accel) if CALIBRATION_SKIPS_CLIPPING else None)
     out = []
     for i, (s, r) in enumerate(zip(streams, R)):
         # sensor frame: R_iᵀ A_i R_i
