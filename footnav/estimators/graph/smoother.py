@@ -50,7 +50,7 @@ from footnav.estimators.graph.problem import GraphProblem, build_problem, imu_no
 from footnav.estimators.graph.solve import solve_with_rejection
 from footnav.estimators.graph.stance_selection import HeldOutStanceSelection, as_stance_selection
 from footnav.rotations import quat_to_matrix
-from footnav.estimators.graph.unit_noise import BIAS_INITS, ARRAY_NOISE_MODELS, calibrate_units, fuse_units
+from footnav.estimators.graph.unit_noise import BIAS_INITS, ARRAY_NOISE_MODELS, DROP_RATIO, calibrate_units, fuse_units
 from footnav.preprocessing.saturation import GyroDesaturation, as_desaturation, desaturate_recording
 from footnav.sensors import SENSOR_MODELS
 
@@ -59,6 +59,10 @@ from footnav.sensors import SENSOR_MODELS
 #: than it tolerates missed stances at a run.
 DEFAULT_SHOE_THRESHOLD = 1e8
 
+
+#: a fused array's member takes part in the gyro-trust-limit decision when its gyro
+#: weight is at least this fraction of the largest (a unit 5x noisier has 1/25)
+LIMIT_MEMBER_WEIGHT = 0.2
 
 #: settings that take one of a few names
 _CHOICES = {"backend": builder.BACKENDS, "accel_rotation": ("start", "midpoint"), "bias_chain": ("keyframe", "stance"),
@@ -279,7 +283,12 @@ class GraphSmoother(Estimator):
         self.gyro_limit_ = self._gyro_limit(recording)
         members = None
         if self.array_fusion_ is not None:
+            # members that count in the fusion decide where it clipped (a unit weighted
+            # down for its noise, with its own large scale error, would loosen others' swings)
             raw = self.array_fusion_["raw"]
+            if self.array_fusion_["weights"] is not None:
+                wg = self.array_fusion_["weights"][:, 0]
+                raw = [s for s, w in zip(raw, wg) if w >= LIMIT_MEMBER_WEIGHT * wg.max()]
             members = ([s.gyro for s in raw], [quat_to_matrix(s.mounting) for s in raw])
         problem = build_problem(self, streams, t, stance, kfs, g, imu_noise(self, resolve_sensor_model(self.sensor, recording)), timing, self.gyro_limit_,
                                 self.gyro_limit_scale, limit_members=members)
@@ -304,8 +313,22 @@ class GraphSmoother(Estimator):
         if cal is None:
             return streams[:1], recording.with_streams(streams[:1])
         virtual, weights, sigma = fuse_units(members, cal)
+        # a member far noisier than its peers (either sensor) is left out, as in the
+        # per-unit model (DROP_RATIO): at 1/k² weight it would still bring its own
+        # large scale factor and clipping into the calibration and the fused peaks
+        ratio = np.max(sigma / np.sort(sigma, axis=0)[(len(streams) - 1) // 2], axis=1)
+        keep = ratio <= DROP_RATIO
+        all_sigma = sigma
+        if not keep.all() and keep.sum() >= 2:
+            kept = [s for s, k in zip(streams, keep) if k]
+            members, cal = calibrate_units(kept)
+            virtual, weights, sigma = fuse_units(members, cal)
+        elif not keep.all():
+            members, cal, weights, sigma = None, None, None, None
+            virtual = dataclasses.replace(streams[int(np.argmax(keep))], name="fused")
         self.array_fusion_ = {"members": members, "calibration": cal, "weights": weights, "sigma": sigma,
-                              "raw": list(streams)}
+                              "raw": [s for s, k in zip(streams, keep) if k], "all": list(streams), "kept": keep,
+                              "all_sigma": all_sigma}
         return [virtual], dataclasses.replace(recording.with_streams([virtual]), truth=recording.truth)
 
     def _unit_extras(self, traj: Trajectory) -> Trajectory:
@@ -315,6 +338,14 @@ class GraphSmoother(Estimator):
         info = self.array_fusion_
         members, cal, w = info["members"], info["calibration"], info["weights"]
         ex = dict(traj.extras)
+        asig = info["all_sigma"]
+        aref = np.sort(asig, axis=0)[(len(asig) - 1) // 2]
+        for s, k, sg in zip(info["all"], info["kept"], asig):
+            if not k:  # left out: no weight, its noise scale against all members
+                ex[f"unit_weight/{s.name}"] = np.zeros(1)
+                ex[f"noise_scale/{s.name}"] = np.array([sg[1] / aref[1], sg[0] / aref[0]])
+        if members is None:
+            return dataclasses.replace(traj, extras=ex)
         R0 = quat_to_matrix(members[0].mounting)
         sigma = info["sigma"]
         ref = np.sort(sigma, axis=0)[(len(members) - 1) // 2]
