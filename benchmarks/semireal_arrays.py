@@ -222,6 +222,16 @@ def run_checks(path: Path, seed: int = 0) -> dict:
                               "units_mode_correlated": graph(three, array_mode="units", array_noise="correlated"),
                               "fused_mode": graph(three)}
     noisy = TimeAligner().fit_transform(semireal_array(rec, 4, seed=seed))
+    from footnav.estimators.graph import problem
+
+    good = noisy.with_streams(noisy.streams[:3])
+    lim = {"single_median": float(np.nanmedian([graph(noisy.with_streams([s])) for s in good.streams]))}
+    for joint in (False, True):
+        problem.ARRAY_JOINT_LIMIT = joint
+        lim[f"fused_joint_{joint}"] = graph(good)
+        lim[f"units_joint_{joint}"] = graph(good, array_mode="units")
+    problem.ARRAY_JOINT_LIMIT = True
+    out["trust_limit"] = lim
     g = np.stack([s.gyro for s in noisy.streams])
     a = np.stack([s.accel for s in noisy.streams])
     still = still_mask(BodyArray(noisy.primary.t, g, a, None, np.zeros((4, 3)), ()))
@@ -234,6 +244,11 @@ def checks_report(rows: list[dict]) -> str:
     rs = [r["resample_rms_swing"] for r in rows]
     iu = [r["identical_units"] for r in rows]
     sn = [r["stance_noise"] for r in rows]
+    tl = [r["trust_limit"] for r in rows]
+
+    def tl_ratio(key):
+        v = np.array([x[key] / x["single_median"] for x in tl])
+        return f"median {np.nanmedian(v):.3f}, max {np.nanmax(v):.3f}"
     med = lambda k, xs: float(np.nanmedian([x[k] for x in xs]))  # noqa: E731
     one = np.array([x["one_unit_trimmed"] for x in iu])
     lines = [
@@ -271,6 +286,12 @@ def checks_report(rows: list[dict]) -> str:
         + " m/s²: right, so the poor unit is found; but stance noise says nothing about scale factor and "
         "misalignment, which dominate in swing (1 % of a 3 rad/s swing is 0.03 rad/s): the relative calibration "
         "(`footnav.arrays.calibration.relative_scale_misalignment`) removes each unit's own part of them.",
+        "5. **Clipping and the gyro trust limit** (3 good noisy units, ATE over the median single unit): one chain "
+        f"per unit, each loosened beyond 9 rad/s on its own: {tl_ratio('units_joint_False')}; loosened together "
+        f"wherever any unit went beyond: {tl_ratio('units_joint_True')}. Fused, loosened where the fused rate went "
+        f"beyond: {tl_ratio('fused_joint_False')}; where any member did: {tl_ratio('fused_joint_True')}. A unit "
+        "whose scale factor keeps a clipped swing just under the limit, left tight, overrules the loosened ones "
+        "with the rotation the clipping lost; the same holds for a fused rate averaged over partly clipped units.",
     ]
     return "\n".join(lines) + "\n"
 

@@ -20,6 +20,14 @@ RELATIVE_ERROR_TOL = 1e-3
 #: walk); from 1e-3 the solution is the same (benchmarks/bench_graph.py).
 LAMBDA_INITIAL = 1e-3
 
+#: when Levenberg-Marquardt accepts no step at all (every trial damping up to its
+#: bound meets an indeterminate or worse system: the "solution" is the dead-reckoning
+#: start), it is run again from the same start with the initial damping × this, up
+#: to RETRIES times (a semi-real crawl array: 10.5 m ATE with 0 iterations at 1e-3,
+#: 0.045 m from 1e-1; docs/results/semireal-arrays.md)
+RETRY_LAMBDA_FACTOR = 100.0
+RETRIES = 2
+
 #: 1-σ of the weak regulariser added to every variable before the marginals
 #: (rotation rad / position m, velocity m/s, bias): well-posed walks have
 #: covariances far below these (position σ ≲ 1 m → < 1 % change), but a long walk's
@@ -46,14 +54,17 @@ def regularised_linearisation(graph, result) -> gtsam.GaussianFactorGraph:
 def solve_batch(graph, values, name: str, max_iterations: int):
     """Levenberg-Marquardt from ``values``; returns (result, iterations, final
     error). gtsam failures become :class:`EstimationError`."""
-    params = gtsam.LevenbergMarquardtParams()
-    params.setMaxIterations(int(max_iterations))
-    params.setRelativeErrorTol(RELATIVE_ERROR_TOL)
-    params.setAbsoluteErrorTol(1e-6)
-    params.setlambdaInitial(LAMBDA_INITIAL)
     try:
-        opt = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
-        result = opt.optimize()
+        for k in range(RETRIES + 1):
+            params = gtsam.LevenbergMarquardtParams()
+            params.setMaxIterations(int(max_iterations))
+            params.setRelativeErrorTol(RELATIVE_ERROR_TOL)
+            params.setAbsoluteErrorTol(1e-6)
+            params.setlambdaInitial(LAMBDA_INITIAL * RETRY_LAMBDA_FACTOR**k)
+            opt = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
+            result = opt.optimize()
+            if opt.iterations() > 0 or graph.error(result) < graph.error(values):
+                break
     except RuntimeError as exc:
         raise EstimationError(
             f"graph: the solve for {name!r} failed ({type(exc).__name__}: {str(exc)[:160]}); "
