@@ -222,15 +222,15 @@ def run_checks(path: Path, seed: int = 0) -> dict:
                               "units_mode_correlated": graph(three, array_mode="units", array_noise="correlated"),
                               "fused_mode": graph(three)}
     noisy = TimeAligner().fit_transform(semireal_array(rec, 4, seed=seed))
-    from footnav.estimators.graph import problem
+    from footnav.estimators.graph import array
 
     good = noisy.with_streams(noisy.streams[:3])
     lim = {"single_median": float(np.nanmedian([graph(noisy.with_streams([s])) for s in good.streams]))}
     for joint in (False, True):
-        problem.ARRAY_JOINT_LIMIT = joint
+        array.ARRAY_JOINT_LIMIT = joint
         lim[f"fused_joint_{joint}"] = graph(good)
         lim[f"units_joint_{joint}"] = graph(good, array_mode="units")
-    problem.ARRAY_JOINT_LIMIT = True
+    array.ARRAY_JOINT_LIMIT = True
     out["trust_limit"] = lim
     g = np.stack([s.gyro for s in noisy.streams])
     a = np.stack([s.accel for s in noisy.streams])

@@ -113,7 +113,8 @@ class RunSpec:
     keys; values may still be command-line text, parsed strictly against the
     estimator's parameters), ``detector`` / ``threshold`` (a registered detector
     name and its threshold in the detector's unit), ``fusion`` (strategy for a
-    multi-IMU recording) and ``constraints`` (None: no after-the-fact knowledge)."""
+    multi-IMU recording) and ``constraints`` (a :class:`footnav.data.constraints.Constraints`;
+    None: no after-the-fact knowledge; an estimator without ``supports_constraints`` refuses them)."""
 
     estimator: str | Estimator
     preset: str | None = None
@@ -141,18 +142,18 @@ class RunSpec:
         else:
             est = make_estimator(self.estimator, preset=self.preset)
         if self.detector is not None or self.threshold is not None:
-            params = est.get_params(deep=False)
-            if "detector" not in params:
+            current = est.current_detector()  # the graph's sits in its stance pipeline
+            if current is None:
                 raise ConfigError(f"estimator {self.name!r} takes no --detector/--threshold")
             if self.detector:
                 from footnav.detectors import make_detector
 
                 det = make_detector(self.detector)
             else:
-                det = params["detector"].clone()
+                det = current.clone()
             if self.threshold is not None:
                 det.set_params(threshold=float(self.threshold))
-            est.set_params(detector=det)
+            est.set_params(**{est.detector_setting: det})
         if self.settings:
             est.set_params(**coerce_settings(est, self.settings))
         return est
@@ -217,7 +218,7 @@ def parse_specs(estimators: Sequence[str | Estimator], sets: Sequence[str] | Non
         for s in chosen:
             s.settings[key] = raw
     if detector is not None or threshold is not None:
-        takers = [s for s in specs if protos[s.name] is None or "detector" in protos[s.name].get_params(deep=False)]
+        takers = [s for s in specs if protos[s.name] is None or protos[s.name].current_detector() is not None]
         if not takers:
             raise ConfigError(f"none of {', '.join(by_name)} takes --detector/--threshold")
         for s in takers:
@@ -319,8 +320,12 @@ def run_one(spec: RunSpec, recording: Recording, default_fusion: str | None = DE
     silent NaN path); other errors propagate."""
     est = spec.build()
     rec, notes = prepare(recording, spec, est, default_fusion, label)
+    cons = spec.constraints
+    if cons is not None and not cons.empty and not est.supports_constraints:
+        raise ConfigError(f"estimator {est.name!r} takes no constraints (anchors, revisits, closed loop, laps); "
+                          "run it without them")
     t0 = time.perf_counter()
-    traj = est.estimate(rec)
+    traj = est.estimate(rec, constraints=cons) if cons is not None and not cons.empty else est.estimate(rec)
     elapsed = time.perf_counter() - t0
     if not traj.estimator:
         traj = dataclasses.replace(traj, estimator=spec.name)

@@ -23,6 +23,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from footnav.base import Registry
 from footnav.errors import ConfigError
 
 DEG = math.pi / 180.0
@@ -67,7 +68,8 @@ def _deg_per_h(x: float) -> float:
     return x / 3600.0 * DEG
 
 
-SENSOR_MODELS: dict[str, ImuNoiseModel] = {
+#: sensor model name → :class:`ImuNoiseModel` (a :class:`footnav.base.Registry`)
+SENSOR_MODELS: Registry = Registry("sensor model", {
     # MicroStrain 3DM-GX5-25 datasheet: gyro noise 0.005 °/s/√Hz, bias instability 8 °/h;
     # accel noise 100 µg/√Hz, bias instability 0.04 mg.
     "3dm-gx5-25": ImuNoiseModel(
@@ -92,9 +94,8 @@ SENSOR_MODELS: dict[str, ImuNoiseModel] = {
         accel_bias_rw=0.04e-3 * G0 / 30.0,
         gyro_bias_sigma=0.25 * DEG,
         accel_bias_sigma=3e-3 * G0,
-        # pyshoe-vicon's units pile up near -8.9 rad/s on y and top out at 9.2-9.8
-        # rad/s on every axis; beyond 9 rad/s a swing's heading goes wrong (see
-        # footnav.estimators.graph.gyro_limit for the measurement)
+        # the output piles up / tops out just above 9 rad/s, beyond which a swing's
+        # heading goes wrong (docs/results/graph-smoother.md, "Gyro trust limit")
         gyro_trust_limit=9.0,
     ),
     # YEI 3-Space (thesis Table 1): bias stability 4 °/h, ARW 0.45 °/√h; MMA8451Q
@@ -146,7 +147,7 @@ SENSOR_MODELS: dict[str, ImuNoiseModel] = {
         gyro_bias_sigma=0.5 * DEG,
         accel_bias_sigma=10e-3 * G0,
     ),
-}
+})
 
 
 def sensor_model(name: str) -> ImuNoiseModel:

@@ -48,8 +48,19 @@ def intervals(flags: np.ndarray) -> np.ndarray:
     return np.stack([np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)], axis=1)
 
 
+def step_events_from_flags(flags: np.ndarray) -> np.ndarray:
+    """(K, 2) step events (start, end) of the True runs of ``flags``, ``end`` the
+    run's last sample (inclusive, so every index is a valid sample index)."""
+    iv = intervals(flags)
+    iv[:, 1] -= 1
+    return iv
+
+
 def _frozen_array(value: Any, dtype: Any = float) -> np.ndarray:
-    arr = np.array(value, dtype=dtype, copy=True)
+    """A read-only C-contiguous copy: the one array layout at the data-model
+    boundary whatever a reader produced (Fortran-order CSV/.mat columns, float32,
+    ints), so numba kernels see one array type and compile once."""
+    arr = np.array(value, dtype=dtype, copy=True, order="C")
     arr.setflags(write=False)
     return arr
 
@@ -183,11 +194,18 @@ class GroundTruth:
     path_length_m: known walked distance.
     zero_velocity: label name → (N,) bool stance labels on the primary stream
         (e.g. ``"vicon"``, ``"shoe_opt"``).
-    step_events: (K, 2) int sample-index pairs (start, end) of steps / stances.
+    step_events: (K, 2) int sample-index pairs (start, end) of steps / stances,
+        ``end`` inclusive (the last sample of the event; see
+        :func:`step_events_from_flags`).
     frame: free-text name of the truth frame (``"vicon"``, ``"tile-grid"``).
     extras: further truth arrays by documented key, e.g. a simulated array's
         per-unit biases ``"true_accel_bias/<stream>"``, ``"true_gyro_bias/<stream>"``
         ((N, 3) on the primary's timestamps, m/s² and rad/s, sensor frame).
+    position_valid: optional (M,) bool over ``position``: False where the truth is
+        a glitch (held or jumping; see :mod:`footnav.data.validation.truth`), which
+        the metrics then skip. ``None``: all valid.
+    lap_times: (L,) s, the times the walker passed the lap start point (the first
+        is the start of lap 1), for lap constraints (:mod:`footnav.data.constraints`).
     """
 
     position_t: np.ndarray | None = None
@@ -200,10 +218,13 @@ class GroundTruth:
     step_events: np.ndarray | None = None
     frame: str = ""
     extras: Mapping[str, np.ndarray] = field(default_factory=dict)
+    position_valid: np.ndarray | None = None
+    lap_times: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(self, "extras", {k: _frozen_array(v) for k, v in dict(self.extras).items()})
+        set_(self, "lap_times", _optional_array(self.lap_times))
         set_(self, "position_t", _optional_array(self.position_t))
         set_(self, "position", _optional_array(self.position))
         set_(self, "footprint_indices", _optional_array(self.footprint_indices, np.int64))
@@ -214,6 +235,10 @@ class GroundTruth:
             raise DataError("truth position and position_t must be given together")
         if self.position is not None:
             _check_shape("truth position", self.position, (self.position_t.shape[0], 3), "")
+        if self.position_valid is not None:
+            set_(self, "position_valid", _frozen_array(self.position_valid, bool))
+            if self.position is None or self.position_valid.shape != (self.position.shape[0],):
+                raise DataError("truth position_valid must have one flag per truth position")
         if (self.footprints is None) != (self.footprint_indices is None):
             raise DataError("footprints and footprint_indices must be given together")
         if self.footprints is not None:
@@ -239,6 +264,8 @@ class GroundTruth:
             out.append("zero_velocity")
         if self.step_events is not None:
             out.append("step_events")
+        if self.lap_times is not None:
+            out.append("lap_times")
         return out
 
 

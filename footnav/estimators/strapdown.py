@@ -1,5 +1,5 @@
-"""Strapdown mechanisation in NED (numba), shared by the ZUPT EKF and the graph
-smoother's initialiser.
+"""Strapdown mechanisation in NED (numba) of the ZUPT EKF and its RTS smoother (the
+graph smoother has its own, GTSAM's convention: :mod:`footnav.estimators.graph.strapdown`).
 
 Model (flat, non-rotating Earth — adequate for walking over minutes to hours with
 MEMS gyros whose noise dwarfs Earth rate), sample ``k`` covering ``(t_{k-1}, t_k]``:
@@ -11,6 +11,20 @@ MEMS gyros whose noise dwarfs Earth rate), sample ``k`` covering ``(t_{k-1}, t_k
   (exact for constant acceleration over the step). ``pyshoe_position=True``
   reproduces pyshoe's order instead, ``p_k = p_{k-1} + v_k Δt + ½ a_k Δt²`` (the
   new velocity), which its published errors depend on.
+
+Trapezoidal variant (:func:`strapdown_step_trapezoid`, the EKF's default): the
+samples are instantaneous readings at their stamps, so over ``(t_{k-1}, t_k]`` the
+rate is taken as varying linearly (rotation vector ``½(ω_{k-1} + ω_k) Δt +
+(ω_{k-1} × ω_k) Δt²/12``, the mean rate plus the coning term) and the navigation-frame acceleration as
+``½(a_{k-1} + a_k)`` (``a_{k-1}`` with the attitude at ``t_{k-1}``), position by
+the mean of the two velocities: second order in ``Δt``, where holding one sample
+over the interval is first order (on error-free walks at 100 Hz the held form
+drifts metres per lap, the trapezoidal one millimetres; tests).
+
+Quadratic variant (:func:`strapdown_step_quadratic`): the same with rate,
+acceleration and velocity quadratic through samples ``k-2, k-1, k`` on their own
+(irregular) stamps, third order; an interval whose length differs from the one
+before by more than 2× (a drop, a gap) falls back to the trapezoid.
 
 Quaternions are ``(w, x, y, z)`` body → NED (see :mod:`footnav.rotations`).
 """
@@ -106,6 +120,93 @@ def strapdown_step(p, v, q, gyro_k, accel_k, bg, ba, dt, g, pyshoe_position=Fals
 
 
 @njit(cache=True)
+def strapdown_step_trapezoid(p, v, q, gyro_prev, gyro_k, accel_prev, accel_k, bg, ba, dt, g):
+    """One trapezoidal mechanisation step (module docstring). Returns
+    ``(p, v, q, R, f_n)`` with ``R`` the attitude at ``t_k`` and ``f_n`` the mean
+    navigation-frame specific force over the step."""
+    ax, ay, az = gyro_prev[0] - bg[0], gyro_prev[1] - bg[1], gyro_prev[2] - bg[2]
+    bx, by, bz = gyro_k[0] - bg[0], gyro_k[1] - bg[1], gyro_k[2] - bg[2]
+    c12 = dt * dt / 12.0  # rotation vector of a linearly varying rate: mean + coning term
+    wx = 0.5 * (ax + bx) * dt + c12 * (ay * bz - az * by)
+    wy = 0.5 * (ay + by) * dt + c12 * (az * bx - ax * bz)
+    wz = 0.5 * (az + bz) * dt + c12 * (ax * by - ay * bx)
+    angle = np.sqrt(wx * wx + wy * wy + wz * wz)
+    c = np.cos(0.5 * angle)
+    k = np.sin(0.5 * angle) / angle if angle > 1e-12 else 0.5 - angle * angle / 48.0
+    dw, dx, dy, dz = c, wx * k, wy * k, wz * k
+    q_new = np.empty(4)
+    q_new[0] = q[0] * dw - q[1] * dx - q[2] * dy - q[3] * dz
+    q_new[1] = q[0] * dx + q[1] * dw + q[2] * dz - q[3] * dy
+    q_new[2] = q[0] * dy - q[1] * dz + q[2] * dw + q[3] * dx
+    q_new[3] = q[0] * dz + q[1] * dy - q[2] * dx + q[3] * dw
+    nrm = np.sqrt(q_new[0] ** 2 + q_new[1] ** 2 + q_new[2] ** 2 + q_new[3] ** 2)
+    for i in range(4):
+        q_new[i] /= nrm
+    R0 = quat_to_rot(q)
+    R = quat_to_rot(q_new)
+    f_n = np.empty(3)
+    p_new = np.empty(3)
+    v_new = np.empty(3)
+    for i in range(3):
+        f0 = R0[i, 0] * (accel_prev[0] - ba[0]) + R0[i, 1] * (accel_prev[1] - ba[1]) + R0[i, 2] * (accel_prev[2] - ba[2])
+        f1 = R[i, 0] * (accel_k[0] - ba[0]) + R[i, 1] * (accel_k[1] - ba[1]) + R[i, 2] * (accel_k[2] - ba[2])
+        f_n[i] = 0.5 * (f0 + f1)
+        a = f_n[i] + (g if i == 2 else 0.0)
+        v_new[i] = v[i] + a * dt
+        p_new[i] = p[i] + 0.5 * (v[i] + v_new[i]) * dt
+    return p_new, v_new, q_new, R, f_n
+
+
+@njit(cache=True)
+def quadratic_weights(h1, h):
+    """Weights of samples ``k-2, k-1, k`` in ``∫_{t_{k-1}}^{t_k} f dt`` for ``f``
+    quadratic through the three (``h1 = t_{k-1} - t_{k-2}``, ``h = t_k - t_{k-1}``;
+    at equal spacing ``h/12 (-1, 8, 5)``, the Adams-Moulton weights)."""
+    w2 = -h * h * h / (6.0 * h1 * (h + h1))
+    w1 = h * (h + 3.0 * h1) / (6.0 * h1)
+    w0 = h * (2.0 * h + 3.0 * h1) / (6.0 * (h + h1))
+    return w2, w1, w0
+
+
+@njit(cache=True)
+def strapdown_step_quadratic(p, v, q, v_prev, q_prev, gyro_2, gyro_1, gyro_0, accel_2, accel_1, accel_0,
+                             bg, ba, h1, h, g):
+    """Third-order step (module docstring): rate, navigation-frame acceleration and
+    velocity each taken as quadratic through samples ``k-2, k-1, k``
+    (:func:`quadratic_weights`), plus the two-sample coning term. ``p, v, q`` are
+    the state at ``k-1``, ``v_prev, q_prev`` at ``k-2``. Returns ``(p, v, q, R,
+    f_n)`` as :func:`strapdown_step_trapezoid`."""
+    w2, w1, w0 = quadratic_weights(h1, h)
+    c12 = h * h / 12.0
+    rv = np.empty(3)
+    a1 = np.empty(3)
+    b1 = np.empty(3)
+    for i in range(3):
+        a1[i] = gyro_1[i] - bg[i]
+        b1[i] = gyro_0[i] - bg[i]
+        rv[i] = w2 * (gyro_2[i] - bg[i]) + w1 * a1[i] + w0 * b1[i]
+    rv[0] += c12 * (a1[1] * b1[2] - a1[2] * b1[1])
+    rv[1] += c12 * (a1[2] * b1[0] - a1[0] * b1[2])
+    rv[2] += c12 * (a1[0] * b1[1] - a1[1] * b1[0])
+    q_new = quat_normalize(quat_mul(q, quat_exp(rv)))
+    R2 = quat_to_rot(q_prev)
+    R1 = quat_to_rot(q)
+    R = quat_to_rot(q_new)
+    f_n = np.empty(3)
+    p_new = np.empty(3)
+    v_new = np.empty(3)
+    for i in range(3):
+        f2 = R2[i, 0] * (accel_2[0] - ba[0]) + R2[i, 1] * (accel_2[1] - ba[1]) + R2[i, 2] * (accel_2[2] - ba[2])
+        f1 = R1[i, 0] * (accel_1[0] - ba[0]) + R1[i, 1] * (accel_1[1] - ba[1]) + R1[i, 2] * (accel_1[2] - ba[2])
+        f0 = R[i, 0] * (accel_0[0] - ba[0]) + R[i, 1] * (accel_0[1] - ba[1]) + R[i, 2] * (accel_0[2] - ba[2])
+        dv = w2 * f2 + w1 * f1 + w0 * f0
+        f_n[i] = dv / h
+        v_new[i] = v[i] + dv + (g * h if i == 2 else 0.0)
+        p_new[i] = p[i] + w2 * v_prev[i] + w1 * v[i] + w0 * v_new[i]
+    return p_new, v_new, q_new, R, f_n
+
+
+@njit(cache=True)
 def _strapdown(q0, v0, p0, gyro, accel, dt, g, bg, ba):
     n = gyro.shape[0]
     P = np.empty((n, 3))
@@ -157,4 +258,4 @@ def strapdown(
     )
 
 
-__all__ = ["strapdown", "strapdown_step", "quat_mul", "quat_exp", "quat_to_rot", "quat_normalize"]
+__all__ = ["strapdown", "strapdown_step", "strapdown_step_trapezoid", "strapdown_step_quadratic", "quadratic_weights", "quat_mul", "quat_exp", "quat_to_rot", "quat_normalize"]

@@ -3,6 +3,7 @@ errors are known by construction)."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -68,7 +69,20 @@ class FakeEstimator(Estimator):
 @dataclass
 class FakeGraph(FakeEstimator):
     name: ClassVar[str] = "graph"
+    kind: ClassVar[str] = "smoother"
     drift: float = 0.002
+
+
+@dataclass
+class FakePNS(FakeEstimator):
+    """A filter without bias states: only a detector statistic in its extras."""
+
+    name: ClassVar[str] = "pns"
+    drift: float = 0.02
+
+    def estimate(self, rec):
+        traj = super().estimate(rec)
+        return dataclasses.replace(traj, position_cov=None, extras={"metric": traj.extras["metric"]})
 
 
 @dataclass
@@ -88,13 +102,13 @@ class FailingEstimator(FakeEstimator):
 def walking_recording(seconds: float = 40.0, rate: float = 100.0, name: str = "walk",
                       footprints: bool = False) -> Recording:
     """A synthetic walk around a 6 m × 3 m rectangle: stance 0.3 s, swing 0.7 s (gyro
-    zero in stance, 3 rad/s in swing), truth positions (or footprints) included."""
+    zero in stance, 3 rad/s about the vertical in swing), truth positions (or footprints) included."""
     n = int(seconds * rate)
     t = np.arange(n) / rate
     phase = (t % 1.0)
     stance = phase < 0.3
     gyro = np.zeros((n, 3))
-    gyro[~stance, 1] = 3.0
+    gyro[~stance, 2] = 3.0  # about the vertical: the constant accelerometer stays physical
     accel = np.tile([0.0, 0.0, -9.81], (n, 1))
     # distance along the rectangle: advances 1.2 m per swing
     prog = np.floor(t) * 1.2 + np.clip((phase - 0.3) / 0.7, 0, 1) * 1.2
@@ -111,3 +125,45 @@ def walking_recording(seconds: float = 40.0, rate: float = 100.0, name: str = "w
         truth = GroundTruth(position_t=t, position=pos, zero_velocity={"vicon": stance})
     return Recording((s,), truth=truth, source=SourceInfo(path=f"/synthetic/{name}.h5", format="test",
                                                          licence="CC0", attribution="footnav tests"))
+
+
+@dataclass
+class CompilingGraph(FakeGraph):
+    """Like a numba kernel: the first call in a process costs ``compile_s`` extra."""
+
+    compile_s: ClassVar[float] = 0.4
+    compiled: ClassVar[bool] = False
+
+    def estimate(self, rec):
+        import time
+
+        if not CompilingGraph.compiled:
+            time.sleep(self.compile_s)
+            CompilingGraph.compiled = True
+        return super().estimate(rec)
+
+
+@dataclass
+class FakeArrayGraph(FakeGraph):
+    """A smoother of an IMU array: per unit a weight, accel/gyro noise scales, and
+    bias estimates that are the simulator's true mean bias plus a known offset
+    (``bias_offset``, m/s² and rad/s), the truth given as ``true_*`` extras."""
+
+    supports_arrays: ClassVar[bool] = True
+    bias_offset: float = 0.002
+
+    def estimate(self, rec):
+        traj = super().estimate(rec.with_streams(rec.streams[:1]))
+        extras = {"metric": traj.extras["metric"], "stance_cov_index": traj.extras["stance_cov_index"]}
+        kt = traj.extras[f"bias_t/{rec.primary.name}"]
+        units = {u["name"]: u for u in rec.metadata.get("units", [])}
+        for i, s in enumerate(rec.streams):
+            extras[f"unit_weight/{s.name}"] = np.array([0.3 if i < 3 else 0.1])
+            extras[f"noise_scale/{s.name}"] = np.array([1.0, 1.0]) * (5.0 if units[s.name]["degraded"] else 1.0)
+            extras[f"bias_t/{s.name}"] = kt
+            for kind in ("accel", "gyro"):
+                true = np.asarray(units[s.name][kind]["bias_mean"], float)
+                extras[f"{kind}_bias/{s.name}"] = np.tile(true + self.bias_offset, (len(kt), 1))
+                extras[f"{kind}_bias_sigma/{s.name}"] = np.full((len(kt), 3), 1e-3)
+                extras[f"true_{kind}_bias/{s.name}"] = true
+        return dataclasses.replace(traj, extras=extras)

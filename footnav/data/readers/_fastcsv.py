@@ -6,7 +6,7 @@ line and column of the first field it cannot read (a truncated last line, a
 missing or extra column, a stray character).
 
 Numbers are read with the exact "fast path" of decimal → binary conversion: a
-mantissa of the first 19 digits (leading zeros included) times a power of ten.
+mantissa of the first 19 significant digits times a power of ten.
 When the mantissa is below 2**53 and the exponent within ±22 (every sensor file
 we know) the result is correctly rounded, i.e. identical to :func:`float`; longer
 mantissas or larger exponents cost one extra rounding (at most ~2 ulp).
@@ -22,12 +22,81 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from footnav.data.readers._files import input_problem
 from footnav.errors import DataError
 
 _POW10 = np.array([float(f"1e{k}") for k in range(309)])  # correctly rounded powers of ten
 
 # status codes returned by the kernel
 _OK, _BAD_CHAR, _FEW_COLS, _MANY_COLS, _EMPTY_FIELD = 0, 1, 2, 3, 4
+
+
+@numba.njit(cache=True, nogil=True)
+def scan_number(buf, pos, n, pow10):
+    """(value, new_pos, ok) of the decimal number at ``pos`` of ``buf`` (uint8,
+    ``n`` bytes): ``[+-]digits[.digits][(e|E)[+-]digits]`` as a mantissa of its
+    first 18 significant digits times a power of ten (``pow10`` = :data:`_POW10`). The scanner for readers whose lines are not plain delimited
+    rows (YEI logs); :func:`parse_numeric` inlines the same steps in its kernels."""
+    neg = False
+    if pos < n and (buf[pos] == 45 or buf[pos] == 43):
+        neg = buf[pos] == 45
+        pos += 1
+    mant = np.int64(0)
+    ndig = 0
+    digits = 0
+    exp10 = 0
+    while pos < n and 48 <= buf[pos] <= 57:
+        digits += 1
+        if ndig < 18:
+            mant = mant * 10 + (buf[pos] - 48)
+            if mant != 0:
+                ndig += 1
+        else:
+            exp10 += 1
+        pos += 1
+    if pos < n and buf[pos] == 46:
+        pos += 1
+        while pos < n and 48 <= buf[pos] <= 57:
+            digits += 1
+            if ndig < 18:
+                mant = mant * 10 + (buf[pos] - 48)
+                if mant != 0:
+                    ndig += 1
+                exp10 -= 1
+            pos += 1
+    if digits == 0:
+        return 0.0, pos, False
+    if pos < n and (buf[pos] == 101 or buf[pos] == 69):
+        pos += 1
+        eneg = False
+        if pos < n and (buf[pos] == 45 or buf[pos] == 43):
+            eneg = buf[pos] == 45
+            pos += 1
+        e = 0
+        ed = 0
+        while pos < n and 48 <= buf[pos] <= 57:
+            if e < 10000:
+                e = e * 10 + (buf[pos] - 48)
+            ed += 1
+            pos += 1
+        if ed == 0:
+            return 0.0, pos, False
+        exp10 += -e if eneg else e
+    while mant != 0 and mant % 10 == 0 and exp10 < 0:
+        mant //= 10
+        exp10 += 1
+    v = float(mant)
+    k = exp10
+    while k < -308:
+        v /= 1e308
+        k += 308
+    if k > 308:
+        v = np.inf if mant != 0 else 0.0
+    elif k < 0:
+        v /= pow10[-k]
+    elif k > 0:
+        v *= pow10[k]
+    return (-v if neg else v), pos, True
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
@@ -62,14 +131,16 @@ def _parse_kernel(buf, pos, ncols, delim, alt_delim, out, pow10):
                 pos += 1
             mant = np.uint64(0)
             digits = 0
+            sig = 0  # significant digits in mant (leading zeros do not count)
             exp10 = 0
             last = np.uint8(1)
             while pos < n:
                 d = np.uint8(buf[pos] - np.uint8(48))
                 if d > 9:
                     break
-                if digits < 19:
+                if sig < 19:
                     mant = mant * np.uint64(10) + np.uint64(d)
+                    sig += mant != 0
                 else:
                     exp10 += 1
                 digits += 1
@@ -80,8 +151,9 @@ def _parse_kernel(buf, pos, ncols, delim, alt_delim, out, pow10):
                     d = np.uint8(buf[pos] - np.uint8(48))
                     if d > 9:
                         break
-                    if digits < 19:
+                    if sig < 19:
                         mant = mant * np.uint64(10) + np.uint64(d)
+                        sig += mant != 0
                         exp10 -= 1
                         last = d
                     digits += 1
@@ -150,6 +222,8 @@ def _parse_kernel(buf, pos, ncols, delim, alt_delim, out, pow10):
             while (c == 32 or c == 9) and c != delim and c != alt_delim:
                 pos += 1
                 c = buf[pos] if pos < n else np.uint8(10)
+            if c != delim and c != alt_delim and c != 10 and c != 13:
+                return row, _BAD_CHAR, row, col, pos  # a stray character inside this field
             if col < ncols:
                 out[base + col] = value
             col += 1
@@ -166,7 +240,6 @@ def _parse_kernel(buf, pos, ncols, delim, alt_delim, out, pow10):
                 if pos < n and buf[pos] == 10:
                     pos += 1
                 break
-            return row, _BAD_CHAR, row, col, pos
         row += 1
     return row, _OK, -1, -1, pos
 
@@ -191,13 +264,15 @@ def _fast_rows(buf, end, ncols, delim, out, pow10):
                 pos += 1
             mant = np.uint64(0)
             digits = 0
+            sig = 0  # significant digits in mant (leading zeros do not count)
             exp10 = 0
             while True:
                 d = np.uint8(buf[pos] - np.uint8(48))
                 if d > 9:
                     break
-                if digits < 19:
+                if sig < 19:
                     mant = mant * np.uint64(10) + np.uint64(d)
+                    sig += mant != 0
                 else:
                     exp10 += 1
                 digits += 1
@@ -209,8 +284,9 @@ def _fast_rows(buf, end, ncols, delim, out, pow10):
                     d = np.uint8(buf[pos] - np.uint8(48))
                     if d > 9:
                         break
-                    if digits < 19:
+                    if sig < 19:
                         mant = mant * np.uint64(10) + np.uint64(d)
+                        sig += mant != 0
                         exp10 -= 1
                         last = d
                     digits += 1
@@ -472,12 +548,25 @@ def split_header(data: bytes, n_header_lines: int, path: str | Path | None = Non
 
 
 MMAP_MIN_BYTES = 1 << 20
+_BOM = b"\xef\xbb\xbf"
+
+
+def _normalise(data):
+    """A leading UTF-8 byte-order mark dropped, and lone-CR line endings (classic
+    Mac) turned into ``\n``: every reader then sees plain lines. Clean data is
+    returned as is (no copy)."""
+    if data[:3] == _BOM:
+        data = bytes(data[3:])
+    if data.find(b"\n", 0, 1 << 16) < 0 and data.find(b"\r", 0, 1 << 16) >= 0:
+        data = bytes(data).replace(b"\r", b"\n")
+    return data
 
 
 def read_bytes(path: str | Path):
     """The file's bytes: ``bytes`` for small files, a read-only ``mmap`` (no copy;
     supports ``find``, slicing and the buffer protocol) from 1 MiB up. The map is
-    closed when the last reference goes."""
+    closed when the last reference goes. A BOM or lone-CR line endings are
+    normalised (:func:`_normalise`; a copy then)."""
     try:
         size = Path(path).stat().st_size
         if size >= MMAP_MIN_BYTES:
@@ -486,18 +575,19 @@ def read_bytes(path: str | Path):
             with open(path, "rb") as fh:
                 flags = mmap.MAP_SHARED | getattr(mmap, "MAP_POPULATE", 0)
                 try:
-                    return mmap.mmap(fh.fileno(), 0, flags=flags, prot=mmap.PROT_READ)
+                    return _normalise(mmap.mmap(fh.fileno(), 0, flags=flags, prot=mmap.PROT_READ))
                 except (AttributeError, TypeError, ValueError, OSError):
-                    return mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
-        return Path(path).read_bytes()
-    except OSError as exc:
-        raise DataError(f"cannot read file ({exc.strerror})", path=path) from None
+                    return _normalise(mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ))
+        return _normalise(Path(path).read_bytes())
+    except OSError:
+        raise DataError(input_problem(path) or "cannot read file", path=path) from None
 
 
 def head(path: str | Path, n: int = 4096) -> bytes:
-    """First ``n`` bytes of a file (for sniffing); ``b""`` if unreadable."""
+    """First ``n`` bytes of a file (for sniffing; normalised as :func:`read_bytes`
+    does); ``b""`` if unreadable."""
     try:
         with open(path, "rb") as fh:
-            return fh.read(n)
+            return _normalise(fh.read(n))
     except OSError:
         return b""

@@ -65,9 +65,11 @@ def unit_extras(problem: GraphProblem) -> dict[str, np.ndarray]:
     return out
 
 
-def trajectory_from(problem: GraphProblem, result, marginals, name: str, estimator: str, settings: dict) -> Trajectory:
+def trajectory_from(problem: GraphProblem, result, marginals, name: str, estimator: str, settings: dict,
+                    relative: bool | None = None) -> Trajectory:
     """The :class:`~footnav.data.model.Trajectory` of a solved problem, on the
-    primary stream's own stamps."""
+    primary stream's own stamps. Positions start at the origin (``relative``;
+    default unless the problem is in a map frame given by anchors)."""
     kfs, streams = problem.keyframes, problem.streams
     K = kfs.n
     poses = gtsam.utilities.extractPose3(result)  # rows ordered by key: x0 … x(K-1)
@@ -87,7 +89,8 @@ def trajectory_from(problem: GraphProblem, result, marginals, name: str, estimat
     prim = streams[0]
     Rb, vb, pb = per_sample_states(problem.t, prim.gyro, prim.accel, kfs.index, R_nb, v_b, p_b, biases[0][:, 3:],
                                    biases[0][:, :3], problem.R_bs[0], problem.levers[0], problem.gravity)
-    pb = pb - pb[0].copy()
+    if (not problem.map_frame) if relative is None else relative:
+        pb = pb - pb[0].copy()
     extras: dict[str, np.ndarray] = {}
     rep, rep_b = report_keyframes(kfs)
     for si, s in enumerate(streams):
@@ -132,4 +135,4 @@ def _marginals(problem: GraphProblem, R_nb, rep, rep_b, marginals, extras) -> np
     return position_cov
 
 
-__all__ = ["MAX_BIAS_REPORTS", "report_keyframes", "trajectory_from"]
+__all__ = ["MAX_BIAS_REPORTS", "report_keyframes", "trajectory_from", "unit_extras"]

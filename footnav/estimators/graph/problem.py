@@ -29,7 +29,9 @@ import numpy as np
 
 from footnav.estimators.graph import builder
 from footnav.estimators.graph.builder import B, V, X, ImuNoise
-from footnav.estimators.graph.gyro_limit import array_axes_beyond, loosen_beyond_limit
+from footnav.estimators.graph.constraints import MapFit, Snapped, apply_fit, gauge_noise, map_fit
+from footnav.estimators.graph.constraints import add_factors as add_constraint_factors
+from footnav.estimators.graph.gyro_limit import loosen_flagged
 from footnav.estimators.graph.heading import add_heading_factors, magnetic_headings, rotate_about_vertical
 from footnav.estimators.graph.initialise import initial_states
 from footnav.estimators.graph.keyframes import Keyframes
@@ -83,6 +85,8 @@ class GraphProblem:
     calibration: ArrayCalibration | None = None
     loosened_intervals: int = 0
     heading_factors: int = 0
+    constraints: "ConstraintFactors | None" = None
+    map_frame: bool = False
 
     @property
     def n_bias(self) -> int:
@@ -132,23 +136,43 @@ def _loosened_interval(axis_scale, i, *, noise, gravity, body_P_sensor, combined
                                 combined=combined)[0]
 
 
+@dataclass
+class ConstraintFactors:
+    """The constraints of a problem: ``snapped`` (:class:`~footnav.estimators.graph.constraints.Snapped`),
+    ``fit`` (how the initial path was put into the map frame), ``factor_index``
+    (graph index of each constraint's factor, in ``snapped`` order), ``R_init``."""
+
+    snapped: Snapped
+    fit: MapFit
+    factor_index: list[int]
+    R_init: np.ndarray | None = None  # (K,3,3) initial attitudes the revisit factors were made with
+
+
 def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuNoise, timing: dict,
-                  gyro_limit: float | None = None, gyro_limit_scale: float = 50.0,
-                  limit_members=None) -> GraphProblem:
+                  trust_masks=None, trust_scale: float = 50.0, snapped: Snapped | None = None,
+                  border=None, calibration: ArrayCalibration | None = None) -> GraphProblem:
     """The factor graph of one walk. ``cfg`` carries the model settings (a
-    :class:`~footnav.estimators.graph.GraphSmoother`); ``limit_members``: for a
-    virtual IMU fused from an array, ``(gyros, rotations)`` of the members as
-    recorded: an interval is loosened beyond the gyro trust limit when any member
-    went beyond it there (the fused rate of partly clipped members can stay below
-    it). ``timing`` receives the
-    seconds spent in ``initialise``, ``preintegration`` and ``build``."""
+    :class:`~footnav.estimators.graph.GraphSmoother`); ``trust_masks``: per stream
+    an (N, 3) bool mask of gyro samples beyond the trust limit (or None), whose
+    intervals get the gyro density × ``trust_scale`` on the flagged axes (an
+    array's joint flags: :func:`~footnav.estimators.graph.array.joint_masks`);
+    ``timing`` receives the seconds spent in ``initialise``, ``preintegration``
+    and ``build``. ``calibration``: the array's relative calibration, already
+    applied to ``streams`` (None: with ``cfg.array_calibration`` an array is
+    calibrated here, :func:`~footnav.estimators.graph.unit_noise.calibrate_units`).
+
+    ``snapped``: constraints tied to keyframes
+    (:mod:`~footnav.estimators.graph.constraints`): the initial path is fitted to
+    the anchors and the gauge frees what they fix. ``border``: a window's start
+    (:class:`~footnav.estimators.graph.windows.Border`): the initial path is moved
+    onto the previous window's solved state there, and priors from that state
+    replace the gauge and the first bias prior."""
     t0 = time.perf_counter()
     prim = streams[0]
     R_bs = [quat_to_matrix(s.mounting) for s in streams]
     levers = [np.asarray(s.lever_arm, float) for s in streams]
     idx = kfs.index
-    calibration = None
-    if len(streams) > 1 and getattr(cfg, "array_calibration", False):
+    if calibration is None and len(streams) > 1 and getattr(cfg, "array_calibration", False):
         streams, calibration = calibrate_units(streams)
         prim = streams[0]
     units = unit_models(streams, stance, g, noise, cfg.per_unit_noise, cfg.bias_init,
@@ -160,12 +184,19 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
         headings = magnetic_headings(prim, kfs, R_nb, cfg.declination, cfg.mag_sigma)
     if headings is not None:
         R_nb, p_b, v_b = rotate_about_vertical(headings[1], R_nb, p_b, v_b)
+    fit = MapFit()
+    if snapped is not None and snapped.anchors and border is None:
+        fit = map_fit(snapped, p_b)
+        R_nb, p_b, v_b = apply_fit(fit, R_nb, p_b, v_b)
+    if border is not None:
+        R_nb, p_b, v_b = border.move_onto(R_nb, p_b, v_b)
     timing["initialise"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     combined = cfg.bias_chain == "keyframe"
-    pims, loosened = _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, cfg.backend, limit_members,
-                                       gyro_limit, gyro_limit_scale)
+    masks = list(trust_masks) if trust_masks is not None else [None] * len(streams)
+    pims, loosened = _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, cfg.backend,
+                                       masks, trust_scale)
     timing["preintegration"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -180,50 +211,51 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
         for b in range(n_bias):
             values.insert(B(si, b), gtsam.imuBias.ConstantBias(units[si].bias[:3], units[si].bias[3:]))
     for si in range(len(streams)):
-        _add_imu_and_bias_factors(graph, cfg.backend, combined, si, pims[si], units[si], kfs, bias_of, t)
-    _add_gauge(graph, R_nb[0], p_b[0], v_b[0], yaw_free=headings is not None)
+        _add_imu_and_bias_factors(graph, cfg.backend, combined, si, pims[si], units[si], kfs, bias_of, t,
+                                  bias_prior=border is None)
+    if border is not None:
+        border.add_priors(graph)
+    elif fit.in_map_frame:
+        graph.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(gtsam.Rot3(R_nb[0]), p_b[0]),
+                                         gauge_noise(R_nb[0], fit, 0.05, 1e-3, 1e-3, free_yaw=headings is not None)))
+        graph.add(gtsam.PriorFactorVector(V(0), v_b[0].copy(), gtsam.noiseModel.Isotropic.Sigma(3, 1.0)))
+    else:
+        _add_gauge(graph, R_nb[0], p_b[0], v_b[0], yaw_free=headings is not None)
     sm = stance_model(kfs, prim.gyro, prim.accel, g, cfg.zupt_sigma, cfg.zupt_lever, cfg.still_gyro, cfg.still_accel,
                       max(1, int(round(0.5 * cfg.stance_dt / max(np.median(np.diff(t)), 1e-6)))))
     zupt_factor = _add_stance_factors(graph, kfs, sm, cfg.zupt_huber, cfg.still_sigma_rot, cfg.still_sigma_pos)
     heading_factors = 0
     if headings is not None:
         heading_factors = add_heading_factors(graph, values, kfs, headings[0])
+    cons = None
+    if snapped is not None and snapped.n:
+        cons = ConstraintFactors(snapped, fit, add_constraint_factors(graph, snapped, R_nb, getattr(cfg, "constraint_huber", 0.0)),
+                                 R_init=R_nb if snapped.revisits else None)
     timing["build"] = time.perf_counter() - t0
     return GraphProblem(graph=graph, values=values, keyframes=kfs, streams=list(streams), t=t, stance=stance,
                         gravity=g, bias_of=bias_of, stance_model=sm, zupt_factor=zupt_factor, R_bs=R_bs,
-                        levers=levers, units=units, calibration=calibration, loosened_intervals=loosened, heading_factors=heading_factors)
+                        levers=levers, units=units, calibration=calibration, loosened_intervals=loosened, heading_factors=heading_factors,
+                        constraints=cons, map_frame=fit.in_map_frame or (border is not None and border.map_frame))
 
 
-#: an array's members are loosened together beyond the gyro trust limit
-#: (:func:`~footnav.estimators.graph.gyro_limit.array_axes_beyond`)
-ARRAY_JOINT_LIMIT = True
-
-
-def _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, backend, limit_members, gyro_limit, scale):
+def _preintegrate_all(streams, t, idx, g, units, R_bs, levers, combined, backend, masks, scale):
     """Per stream, one preintegrated measurement per keyframe interval, and how
-    many intervals were loosened beyond ``gyro_limit`` (rad/s, None: none)."""
+    many intervals were loosened over the samples flagged in ``masks``."""
     pims, loosened = [], 0
-    joint = None
-    if gyro_limit is not None and len(streams) > 1 and ARRAY_JOINT_LIMIT:
-        joint = array_axes_beyond([s.gyro for s in streams], R_bs, idx, gyro_limit)
-    elif gyro_limit is not None and limit_members is not None and ARRAY_JOINT_LIMIT:
-        gyros, rots = limit_members  # the virtual IMU is in the first member's frame
-        joint = array_axes_beyond(list(gyros), list(rots), idx, gyro_limit)[:1]
     for si, s in enumerate(streams):
         bps = None
         if not (np.allclose(s.mounting, [1, 0, 0, 0]) and not np.any(s.lever_arm)):
             bps = gtsam.Pose3(gtsam.Rot3(R_bs[si]), levers[si])
         params = builder.preintegration_params(units[si].noise, g, bps, combined)
         pims.append(builder.preintegrate(params, backend, t, s.gyro, s.accel, idx, combined=combined))
-        if gyro_limit is not None:
+        if masks[si] is not None:
             loose = functools.partial(_loosened_interval, noise=units[si].noise, gravity=g, body_P_sensor=bps,
                                       combined=combined, backend=backend, t=t, stream=s, idx=idx)
-            loosened += loosen_beyond_limit(pims[-1], s.gyro, idx, gyro_limit, scale, loose,
-                                            None if joint is None else joint[si])
+            loosened += loosen_flagged(pims[-1], masks[si], idx, scale, loose)
     return pims, loosened
 
 
-def _add_imu_and_bias_factors(graph, backend, combined, si, pims, unit, kfs, bias_of, t) -> None:
+def _add_imu_and_bias_factors(graph, backend, combined, si, pims, unit, kfs, bias_of, t, bias_prior: bool = True) -> None:
     """Stream ``si``'s IMU factors, its bias chain between gait cycles (unless the
     bias is per keyframe, inside the combined factors) and its turn-on bias prior."""
     noise = unit.noise
@@ -245,6 +277,8 @@ def _add_imu_and_bias_factors(graph, backend, combined, si, pims, unit, kfs, bia
             sig = np.maximum(rw * np.sqrt(dtb), floor)
             graph.add(gtsam.BetweenFactorConstantBias(B(si, b), B(si, b + 1), gtsam.imuBias.ConstantBias(),
                                                       gtsam.noiseModel.Diagonal.Sigmas(sig)))
+    if not bias_prior:
+        return
     b0 = gtsam.imuBias.ConstantBias(unit.bias[:3], unit.bias[3:])
     graph.add(gtsam.PriorFactorConstantBias(B(si, 0), b0, gtsam.noiseModel.Gaussian.Covariance(unit.bias_cov)))
 
