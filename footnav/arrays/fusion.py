@@ -294,12 +294,17 @@ class RobustFusion(WeightedFusion):
 
 def fusion_extras(recording: Recording) -> dict[str, np.ndarray]:
     """Trajectory extras describing the fusion that made ``recording`` (empty when
-    it was not fused): per member ``unit_weight/<member>`` (1,), the mean of its
-    accelerometer and gyro weights, and, when the strategy estimated the members'
-    noise, ``noise_scale/<member>`` (2,): its (accel, gyro) noise σ over the lower
-    median of the members' (1 = as good as its peers)."""
+    it was not fused, or by a plain average: equal weights and no noise estimate say
+    nothing about the units, so the report shows no array rows for it): per member
+    ``unit_weight/<member>`` (1,), the mean of its accelerometer and gyro weights,
+    and, when the strategy estimated the members' noise, ``noise_scale/<member>``
+    (2,): its (accel, gyro) noise σ over the lower median of the members' (1 = as
+    good as its peers)."""
     info = recording.metadata.get("fusion")
     if not isinstance(info, dict) or "members" not in info:
+        return {}
+    if "noise_accel" not in info and all(np.ptp(np.asarray(info.get(f"weights_{k}", [0.0]), float)) == 0
+                                         for k in ("accel", "gyro")):
         return {}
     out: dict[str, np.ndarray] = {}
     members = list(info["members"])
