@@ -207,10 +207,19 @@ def test_no_motion_factor_spares_a_stance_that_still_turns():
 
 @pytest.mark.slow
 def test_all_40_trials_ate_vs_ekf():
+    """The graph's ATE median over the 40 trials stays at its 0.0601 m and below the
+    EKF's. This asserted graph <= 0.9x EKF while the EKF's ATE median was 0.083 m.
+    The EKF's rebuild (exact timing, chi-square ZUPT gate, trust-limit Q inflation,
+    a new default detector: docs/results/ekf-defaults.md) brought it to 0.0650 m
+    (graph 0.925x) without the graph getting worse, so the 0.9x relation no longer
+    holds and is not asserted; docs/results/headline.md sets the graph against the
+    EKF-RTS too."""
     root = require_dataset("pyshoe-vicon")
     names = sorted(p.stem for p in root.glob("*.mat"))
     r = _compare(names)
-    assert np.median(r[:, 0]) <= 0.9 * np.median(r[:, 1]), r
+    graph, ekf = np.median(r[:, 0]), np.median(r[:, 1])
+    assert graph < 0.061, r  # its own median unchanged (0.0601 m)
+    assert graph < ekf, r
 
 
 @pytest.mark.slow
