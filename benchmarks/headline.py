@@ -35,6 +35,12 @@ from footnav.eval.statistics import gain_text, lower_first
 from footnav.pipeline import RunSpec
 
 ESTIMATORS = ("pns", "ekf", "ekf-rts", "graph")
+#: the EKF-RTS under the graph's stance pipeline (detection, gap fill, rejection as the
+#: ZUPT gate's companion, trust-limit inflation: ``stance=true``), so that issue 15's
+#: "both estimators under the same stance pipeline" is measured too; not a default,
+#: so it is left out of "best smoother"
+SAME_STANCE = "ekf-rts[stance]"
+COLUMNS = ESTIMATORS + (SAME_STANCE,)
 METRICS = {"pyshoe-vicon": ("ate_m", "pyshoe_m"), "llio-own": ("footprint_rmse_m",)}
 LABEL = {"ate_m": "horizontal ATE (yaw + translation)", "pyshoe_m": "pyshoe-style error",
          "footprint_rmse_m": "footprint RMSE"}
@@ -46,6 +52,10 @@ TARGETS = (
     ("llio-own", "footprint_rmse_m", "graph median <= 0.8 x EKF-RTS median",
      lambda m: m["graph"] <= 0.8 * m["ekf-rts"]),
     ("pyshoe-vicon", "ate_m", "graph median <= 0.9 x EKF-RTS median", lambda m: m["graph"] <= 0.9 * m["ekf-rts"]),
+    ("llio-own", "footprint_rmse_m", "graph median <= 0.8 x EKF-RTS median, both under the graph's stance pipeline",
+     lambda m: m["graph"] <= 0.8 * m[SAME_STANCE]),
+    ("pyshoe-vicon", "ate_m", "graph median <= 0.9 x EKF-RTS median, both under the graph's stance pipeline",
+     lambda m: m["graph"] <= 0.9 * m[SAME_STANCE]),
 )
 
 
@@ -81,7 +91,7 @@ def pair_row(metric, by, a, b, recs) -> str:
         return f"| {LABEL[metric]} | {a} vs {b}: no common recordings | | | | |"
     ma, mb = np.median(list(by[a].values())), np.median(list(by[b].values()))
     lo, hi = p["gain_interval_pct"]
-    return (f"| {LABEL[metric]} | {gain_text(p)} | {p['wins']} of {p['n']} | {lo:.0f} to {hi:.0f} % | "
+    return (f"| {LABEL[metric]} | {gain_text(p)} | {p['wins']} of {p['n']} | {lo:.1f} to {hi:.1f} % | "
             f"{p['sign_test_p']:.2g} | {ma / mb:.3f} |")
 
 
@@ -92,6 +102,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=1, help="local Dask worker processes (default 1)")
     ap.add_argument("--out", default="docs/results/headline.md")
     args = ap.parse_args()
+    specs = [RunSpec(e) for e in ESTIMATORS] + [RunSpec("ekf-rts", settings={"stance": True}, label=SAME_STANCE)]
     kind = {e: RunSpec(e).build().kind for e in ESTIMATORS}
     stamp, when = commit(), dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     medians_lines, pair_lines, target_lines, cover, failures = [], [], [], [], []
@@ -101,7 +112,7 @@ def main() -> None:
         if root is None:
             raise SystemExit(f"{dataset} not found (set FOOTNAV_DATASETS)")
         paths, notes = find_recordings(root)
-        tasks, more = plan_tasks(paths, ESTIMATORS)
+        tasks, more = plan_tasks(paths, specs)
         report = run_bench(tasks, Path(args.work) / dataset, workers=args.workers, notes=notes + more,
                            progress=False)
         records = report.records
@@ -111,42 +122,45 @@ def main() -> None:
         for metric in metrics:
             by = values(records, metric)
             recs = sorted({n for d in by.values() for n in d})
-            meds = {e: float(np.median(list(by[e].values()))) for e in ESTIMATORS if by.get(e)}
+            meds = {e: float(np.median(list(by[e].values()))) for e in COLUMNS if by.get(e)}
             med_of[(dataset, metric)] = meds
-            ns = {len(by.get(e, {})) for e in ESTIMATORS}
+            ns = {len(by.get(e, {})) for e in COLUMNS}
             cells = []
             best = min(meds.values())
-            for e in ESTIMATORS:
+            for e in COLUMNS:
                 c = "–" if e not in meds else f"{meds[e]:.4f}"
                 cells.append(f"**{c}**" if e in meds and meds[e] == best else c)
             medians_lines.append(f"| {dataset}, {'/'.join(map(str, sorted(ns)))} recordings | {LABEL[metric]} | "
                                  + " | ".join(cells) + " |")
-            others = [e for e in ESTIMATORS if e != "graph" and e in meds]
+            others = [e for e in COLUMNS if e != "graph" and e in meds]
             pair_lines += [f"| {dataset} " + pair_row(metric, by, "graph", e, recs) for e in others]
-            smoothers = [e for e in meds if kind[e] == "smoother"]
-            filters = [e for e in meds if kind[e] == "filter"]
+            smoothers = [e for e in meds if kind.get(e) == "smoother"]
+            filters = [e for e in meds if kind.get(e) == "filter"]
             if smoothers and filters:
                 bs, bf = min(smoothers, key=meds.get), min(filters, key=meds.get)
                 pair_lines.append(f"| {dataset} " + pair_row(metric, by, bs, bf, recs).replace(
                     f"| {LABEL[metric]} |", f"| {LABEL[metric]}, best smoother vs best filter |", 1))
     for dataset, metric, what, ok in TARGETS:
         m = med_of.get((dataset, metric), {})
-        if not {"ekf", "ekf-rts", "graph"} <= set(m):
+        if not {"ekf", "ekf-rts", "graph", SAME_STANCE} <= set(m):
             target_lines.append(f"| {dataset} | {LABEL[metric]} | {what} | not measured |")
             continue
-        figs = ", ".join(f"{e} {m[e]:.4f}" for e in ("ekf", "ekf-rts", "graph"))
+        figs = ", ".join(f"{e} {m[e]:.4f}" for e in ("ekf", "ekf-rts", "graph", SAME_STANCE))
         target_lines.append(f"| {dataset} | {LABEL[metric]} | {what} | {'met' if ok(m) else '**not met**'} "
-                            f"({figs}; graph / EKF-RTS = {m['graph'] / m['ekf-rts']:.3f}) |")
+                            f"({figs}) |")
     text = "\n".join([
         "# Headline: every estimator at its defaults", "",
         f"Written by `benchmarks/headline.py` at commit {stamp}, {when}. Data: " + "; ".join(cover) + ".",
         "Every estimator at its defaults (one configuration for all recordings, no per-trial tuning), run as "
         "`footnav bench DIR --estimators pns,ekf,ekf-rts,graph`. **In-sample**: the EKF's defaults were chosen "
         "on pyshoe-vicon, llio-own and xio-gait-tracking together (docs/results/ekf-defaults.md gives the "
-        "held-out figures), the graph's on the 40 pyshoe-vicon trials (docs/results/graph-smoother.md).", "",
+        "held-out figures), the graph's on the 40 pyshoe-vicon trials (docs/results/graph-smoother.md). "
+        f"`{SAME_STANCE}` is the EKF-RTS with `--set stance=true`: the graph's stance pipeline in place of "
+        "its own detector and trust-limit settings (its ZUPT gate stays), the same stance treatment as the "
+        "graph's; not a default.", "",
         "## Medians over recordings (m)", "",
-        "| data | metric | " + " | ".join(ESTIMATORS) + " |",
-        "|---|---|" + "---|" * len(ESTIMATORS),
+        "| data | metric | " + " | ".join(COLUMNS) + " |",
+        "|---|---|" + "---|" * len(COLUMNS),
         *medians_lines, "",
         "## Pairs, recording by recording", "",
         "\"A is X % lower than B\": X the median over recordings of (B - A)/B, its 95 % bootstrap interval, "
