@@ -35,8 +35,9 @@ from footnav.eval.statistics import gain_text, lower_first
 from footnav.pipeline import RunSpec
 
 ESTIMATORS = ("pns", "ekf", "ekf-rts", "graph")
-#: the EKF-RTS under the graph's stance pipeline (detection, gap fill, rejection as the
-#: ZUPT gate's companion, trust-limit inflation: ``stance=true``), so that issue 15's
+#: the EKF-RTS under the graph's stance pipeline (``stance=true``: the pipeline's
+#: detection, gap fill and merging give the stance flags, its trust limit the
+#: process-noise inflation; the filter's own ZUPT gate stays), so that issue 15's
 #: "both estimators under the same stance pipeline" is measured too; not a default,
 #: so it is left out of "best smoother"
 SAME_STANCE = "ekf-rts[stance]"
