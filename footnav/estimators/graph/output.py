@@ -16,7 +16,9 @@ import numpy as np
 
 from footnav.data.model import Trajectory
 from footnav.errors import EstimationError
+from footnav.estimators.graph.array import ignored_note
 from footnav.estimators.graph.builder import B, X
+from footnav.estimators.graph.constraints import snap_note
 from footnav.estimators.graph.problem import GraphProblem
 from footnav.estimators.graph.reconstruct import interpolate_covariances, per_sample_states
 from footnav.rotations import matrix_to_quat
@@ -135,4 +137,38 @@ def _marginals(problem: GraphProblem, R_nb, rep, rep_b, marginals, extras) -> np
     return position_cov
 
 
-__all__ = ["MAX_BIAS_REPORTS", "report_keyframes", "trajectory_from", "unit_extras"]
+
+def smoother_notes(est) -> list[str]:
+    """The smoother ``est``'s notes on its last run (:meth:`GraphSmoother.notes`)."""
+    out = ignored_note(getattr(est, "ignored_streams_", []))
+    out += getattr(getattr(est, "stance_pipeline_", None), "notes_", [])
+    if getattr(est, "loosened_intervals_", 0):
+        out.append(f"gyro trust limit: {est.loosened_intervals_} IMU factor(s) hold samples beyond "
+                   f"{est.gyro_limit_:g} rad/s; their rotation about those axes was loosened "
+                   f"(x{est.stance.trust_scale:g}; stance.trust_limit=null turns this off)")
+    if est.stance_selection is not None and hasattr(est.stance_selection, "scores_"):
+        out.append(est.stance_selection.describe())
+    if getattr(est, "snapped_", None) is not None:
+        out += snap_note(est.snapped_)
+        fit = getattr(est, "map_fit_", None)
+        if fit is not None and fit.in_map_frame:
+            out.append("constraints: the output is in the anchors' map frame (yaw and translation solved)"
+                       if fit.free_yaw else
+                       "constraints: the output is translated into the anchors' map frame (one place: yaw kept)")
+    rep = getattr(est, "windows_", None)
+    if rep is not None:
+        out.append(f"windows: {rep.reason} ({len(rep.windows)} windows, LM iterations "
+                   f"{min(rep.iterations)}-{max(rep.iterations)}, {sum(rep.seconds):.1f} s); window='off' solves "
+                   "the walk in one batch")
+        bad = [i + 1 for i, c in enumerate(rep.converged) if not c]
+        if bad:
+            out.append(f"solver: window(s) {', '.join(map(str, bad))} stopped at max_iterations={est.max_iterations} "
+                       "before converging")
+    elif getattr(est, "converged_", True) is False:
+        out.append(f"solver: Levenberg-Marquardt stopped at max_iterations={est.max_iterations} before converging")
+    for label, miss, limit in getattr(est, "rejected_constraints_", []):
+        out.append(f"constraints: rejected {label} as an outlier (the robust walk misses it by {miss:.2f} m, "
+                   f"more than the {limit:.2f} m dead reckoning could drift); solved without it")
+    return out
+
+__all__ = ["MAX_BIAS_REPORTS", "report_keyframes", "smoother_notes", "trajectory_from", "unit_extras"]

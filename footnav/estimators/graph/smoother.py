@@ -38,46 +38,22 @@ from typing import ClassVar
 import gtsam
 import numpy as np
 
-from footnav.arrays.resample import on_primary_time_base
+from footnav.data.constraints import Constraints
 from footnav.data.model import Recording, Trajectory
 from footnav.detectors.stance_pipeline import DEFAULT_SHOE_THRESHOLD, StancePipeline, as_stance_pipeline
-from footnav.errors import ConfigError, DataError, EstimationError
+from footnav.errors import ConfigError
 from footnav.estimators.base import Estimator
 from footnav.estimators.graph import array, builder
-from footnav.estimators.graph.keyframes import select_keyframes
-from footnav.estimators.graph.output import trajectory_from
-from footnav.estimators.graph.problem import GraphProblem, build_problem, imu_noise, resolve_sensor_model
-from footnav.data.constraints import Constraints
-from footnav.estimators.graph.builder import X
-from footnav.estimators.graph.constraints import Snapped, reject_outliers, snap, snap_note
-from footnav.estimators.graph.solve import solve_with_rejection
-from footnav.estimators.graph.unit_noise import ARRAY_NOISE_MODELS, BIAS_INITS, calibrate_units
+from footnav.estimators.graph.fitting import solve_problem
+from footnav.estimators.graph.output import smoother_notes, trajectory_from
+from footnav.estimators.graph.prepare import prepare
+from footnav.estimators.graph.problem import GraphProblem, build_problem
+from footnav.estimators.graph.windows import progress_bar as _progress
+from footnav.estimators.graph.unit_noise import ARRAY_NOISE_MODELS, BIAS_INITS
 from footnav.estimators.stance_selection import HeldOutStanceSelection, as_stance_selection
 from footnav.sensors import SENSOR_MODELS
 
 #: settings that take one of a few names
-@dataclass
-class _Prepared:
-    streams: list
-    t: np.ndarray  # s from the first sample
-    stance: np.ndarray
-    kfs: object
-    g: float
-    noise: object
-    snapped: object
-    t_abs: np.ndarray  # the recording's own stamps
-    masks: list  # per stream, (N, 3) gyro samples beyond the trust limit, or None
-    calibration: object = None  # an array's relative calibration, applied to streams
-
-
-def _progress(total: int, desc: str, enabled: bool):
-    """A tqdm bar on stderr (shown on a terminal, for runs of several windows)."""
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit="window", disable=None if (enabled and total > 1) else True,
-                leave=False, mininterval=1.0)
-
-
 _CHOICES = {"window": ("auto", "off", "laps", "fixed"), "backend": builder.BACKENDS, "accel_rotation": ("start", "midpoint"), "bias_chain": ("keyframe", "stance"),
             "bias_init": BIAS_INITS, "mode": ("batch", "incremental"), "array_noise": ARRAY_NOISE_MODELS,
             "array_mode": ("fused", "units")}
@@ -245,60 +221,12 @@ class GraphSmoother(Estimator):
         """The walk's :class:`~footnav.estimators.graph.problem.GraphProblem`: the
         stance pipeline, the array on one time base, keyframes, then the factors
         (with ``constraints`` tied to stance keyframes)."""
-        p = self._prepare(recording, constraints)
+        p = prepare(self, recording, constraints)
         problem = build_problem(self, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, self.timing_, p.masks,
                                 self.stance.trust_scale, snapped=p.snapped, calibration=p.calibration)
         self.problem_ = problem
         self.loosened_intervals_, self.heading_factors_ = problem.loosened_intervals, problem.heading_factors
         return problem
-
-    def _prepare(self, recording: Recording, constraints: Constraints | None) -> "_Prepared":
-        """Everything before the factors: stance pipeline, time base, keyframes,
-        gravity, noise, the constraints snapped to stance keyframes."""
-        self.timing_ = timing = {}
-        t0 = time.perf_counter()
-        recording, self.ignored_streams_ = array.colocated(self.stance.desaturate(recording))
-        streams = on_primary_time_base(recording)
-        self.array_fusion_ = None
-        if self.array_mode == "fused" and len(streams) > 1:
-            streams, recording, self.array_fusion_ = array.fuse_array(streams, recording)
-        prim = streams[0]
-        if prim.n_samples < 10:
-            raise DataError(f"stream {prim.name!r} has only {prim.n_samples} samples", path=recording.source.path or None)
-        pipe = self.stance.prepare(recording, self.sensor).run(prim)
-        stance = pipe.stance_
-        if not stance.any():
-            raise EstimationError(
-                f"graph: no stance detected in {recording.name!r} (detector {pipe.detector.name!r}, threshold "
-                f"{getattr(pipe.detector, 'threshold', '?')}); the smoother needs zero-velocity periods"
-            )
-        timing["detection"] = time.perf_counter() - t0
-        if self.accel_rotation == "midpoint":
-            streams = [dataclasses.replace(s, accel=builder.midpoint_accel(s.t, s.gyro, s.accel)) for s in streams]
-            prim = streams[0]
-        t = prim.t - prim.t[0]
-        g = self.gravity if self.gravity else float(np.median(np.linalg.norm(prim.accel[stance], axis=1)))
-        kfs = select_keyframes(t, stance, self.stance_dt, self.swing_dt)
-        if not kfs.in_stance.any():
-            raise EstimationError(f"graph: every detected stance in {recording.name!r} is shorter than 3 samples")
-        masks, calibration = [pipe.trust_mask_], None
-        if self.array_fusion_ is not None:
-            masks = [array.fused_trust_mask(self.array_fusion_, pipe.trust_mask, pipe.trust_mask_)]
-        elif len(streams) > 1:  # units: calibrated once over the walk, flagged jointly
-            if self.array_calibration:
-                streams, calibration = calibrate_units(streams)
-            masks = array.units_trust_masks(streams, pipe.trust_mask)
-        noise = imu_noise(self, resolve_sensor_model(self.sensor, recording))
-        snapped = None
-        if constraints is not None and not constraints.empty:
-            snapped = snap(constraints, prim.t[kfs.index], kfs.in_stance, repr(recording.name))
-            self.snapped_ = snapped
-            if self.constrained_bias_prior_scale is not None:
-                f = self.constrained_bias_prior_scale / self.bias_prior_scale
-                noise = dataclasses.replace(noise, gyro_bias_sigma=noise.gyro_bias_sigma * f,
-                                            accel_bias_sigma=noise.accel_bias_sigma * f)
-        self.stance_pipeline_, self.gyro_limit_, self.keyframes_ = pipe, pipe.trust_limit_, kfs
-        return _Prepared(streams, t, stance, kfs, g, noise, snapped, prim.t, masks, calibration)
 
     def estimate(self, recording: Recording, constraints: Constraints | None = None) -> Trajectory:
         """Smooth ``recording``; ``constraints``: what is known after the walk
@@ -314,7 +242,7 @@ class GraphSmoother(Estimator):
         self.rejected_constraints_ = []
         self.windows_ = None
         self.map_fit_ = None
-        p = self._prepare(recording, constraints)
+        p = prepare(self, recording, constraints)
         cuts, reason = self._window_cuts(p, constraints)
         if cuts is not None:
             return self._estimate_windowed(recording, p, cuts, reason)
@@ -330,7 +258,7 @@ class GraphSmoother(Estimator):
             return build_problem(self, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, {}, p.masks,
                                  self.stance.trust_scale, snapped=snapped, calibration=p.calibration)
 
-        result, marginals, problem = self._solve(problem, recording.name, rebuild=rebuild)
+        result, marginals, problem = solve_problem(self, problem, recording.name, rebuild=rebuild)
         self.problem_ = problem
         self.timing_["solve"] = time.perf_counter() - t1
         t2 = time.perf_counter()
@@ -340,44 +268,10 @@ class GraphSmoother(Estimator):
         self.timing_["output"] = time.perf_counter() - t2
         return traj
 
-    def _solve(self, problem: GraphProblem, name: str, compute_covariance: bool | None = None, rebuild=None):
-        """(result, marginals, problem) of one problem; sets ``iterations_``,
-        ``final_error_``, ``rejected_zupts_``, ``rejected_constraints_``, ``converged_``.
-        When constraints are rejected, ``rebuild(snapped)`` makes the problem again
-        without them (initial path and map fit included) and that is solved: a warm
-        start from a solution bent by a wrong constraint can stay bent."""
-        cov = self.compute_covariance if compute_covariance is None else compute_covariance
-        self.converged_ = True
-        self.rejected_constraints_ = []
-        if self.mode == "incremental":
-            from footnav.estimators.graph.incremental import solve_incremental
-
-            result = solve_incremental(problem.graph, problem.values, problem.keyframes.n, len(problem.streams))
-            self.iterations_, self.final_error_ = 0, float(problem.graph.error(result))
-            self.rejected_zupts_ = np.zeros(0, dtype=np.int64)
-            return result, None, problem
-        sol = solve_with_rejection(problem, name, self.max_iterations, self.stance.rejection, cov)
-        result, marginals = sol.result, sol.marginals
-        self.iterations_, self.final_error_, self.rejected_zupts_ = sol.iterations, sol.final_error, sol.rejected
-        self.converged_ = sol.converged
-        if problem.constraints is not None and self.constraint_reject and not self.constraint_huber:
-            its, self.rejected_constraints_ = reject_outliers(problem, result, name, self.max_iterations,
-                                                              problem.constraints.R_init)
-            self.iterations_ += its
-            if self.rejected_constraints_:
-                gone = {r[0] for r in self.rejected_constraints_}
-                sn = problem.constraints.snapped
-                kept = Snapped(anchors=[a for a in sn.anchors if a[3] not in gone],
-                               revisits=[r for r in sn.revisits if r[3] not in gone])
-                problem = rebuild(kept if kept.n else None)
-                sol = solve_with_rejection(problem, name, self.max_iterations, self.stance.rejection, cov)
-                result, marginals = sol.result, sol.marginals
-                self.iterations_ += sol.iterations
-                self.final_error_, self.rejected_zupts_ = sol.final_error, sol.rejected
-                self.converged_ = self.converged_ and sol.converged
-        return result, marginals, problem
-
     # ---------------------------------------------------------------- windows
+    def _solve(self, *args, **kwargs):  # interim: until the window methods move to windows.py
+        return solve_problem(self, *args, **kwargs)
+
     def _window_cuts(self, p: "_Prepared", constraints: Constraints | None):
         """(cut times in the recording's seconds, reason) or (None, "") for one batch."""
         if self.window == "off" or self.mode == "incremental":
@@ -479,36 +373,7 @@ class GraphSmoother(Estimator):
         return dataclasses.replace(traj, settings=self.get_params())
 
     def notes(self) -> list[str]:
-        out = array.ignored_note(getattr(self, "ignored_streams_", []))
-        out += getattr(getattr(self, "stance_pipeline_", None), "notes_", [])
-        if getattr(self, "loosened_intervals_", 0):
-            out.append(f"gyro trust limit: {self.loosened_intervals_} IMU factor(s) hold samples beyond "
-                       f"{self.gyro_limit_:g} rad/s; their rotation about those axes was loosened "
-                       f"(x{self.stance.trust_scale:g}; stance.trust_limit=null turns this off)")
-        if self.stance_selection is not None and hasattr(self.stance_selection, "scores_"):
-            out.append(self.stance_selection.describe())
-        if getattr(self, "snapped_", None) is not None:
-            out += snap_note(self.snapped_)
-            fit = getattr(self, "map_fit_", None)
-            if fit is not None and fit.in_map_frame:
-                out.append("constraints: the output is in the anchors' map frame (yaw and translation solved)"
-                           if fit.free_yaw else
-                           "constraints: the output is translated into the anchors' map frame (one place: yaw kept)")
-        rep = getattr(self, "windows_", None)
-        if rep is not None:
-            out.append(f"windows: {rep.reason} ({len(rep.windows)} windows, LM iterations "
-                       f"{min(rep.iterations)}-{max(rep.iterations)}, {sum(rep.seconds):.1f} s); window='off' solves "
-                       "the walk in one batch")
-            bad = [i + 1 for i, c in enumerate(rep.converged) if not c]
-            if bad:
-                out.append(f"solver: window(s) {', '.join(map(str, bad))} stopped at max_iterations={self.max_iterations} "
-                           "before converging")
-        elif getattr(self, "converged_", True) is False:
-            out.append(f"solver: Levenberg-Marquardt stopped at max_iterations={self.max_iterations} before converging")
-        for label, miss, limit in getattr(self, "rejected_constraints_", []):
-            out.append(f"constraints: rejected {label} as an outlier (the robust walk misses it by {miss:.2f} m, "
-                       f"more than the {limit:.2f} m dead reckoning could drift); solved without it")
-        return out
+        return smoother_notes(self)
 
 
 __all__ = ["DEFAULT_SHOE_THRESHOLD", "GraphSmoother"]

@@ -224,5 +224,13 @@ def stitch(pieces: list[tuple[int, int, Trajectory]], t, stance, estimator: str,
                       extras={k: np.concatenate(v) for k, v in extras.items()})
 
 
-__all__ = ["Border", "Window", "WindowReport", "border_from", "plan_windows", "stitch", "sub_keyframes",
+
+def progress_bar(total: int, desc: str, enabled: bool):
+    """A tqdm bar on stderr (shown on a terminal, for runs of several windows)."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="window", disable=None if (enabled and total > 1) else True,
+                leave=False, mininterval=1.0)
+
+__all__ = ["Border", "Window", "WindowReport", "border_from", "plan_windows", "progress_bar", "stitch", "sub_keyframes",
            "window_constraints"]

@@ -1,0 +1,59 @@
+"""One problem solved the smoother's way: ISAM2 (``mode="incremental"``) or
+Levenberg-Marquardt with ZUPT rejection (:mod:`~footnav.estimators.graph.solve`), then
+the constraint outlier test and a solve without the outliers.
+
+Apart from :mod:`~footnav.estimators.graph.solve` because the outlier test
+(:func:`~footnav.estimators.graph.constraints.reject_outliers`) itself uses
+:func:`~footnav.estimators.graph.solve.solve_batch`: solve.py importing the
+constraints would make an import cycle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from footnav.estimators.graph.constraints import Snapped, reject_outliers
+from footnav.estimators.graph.problem import GraphProblem
+from footnav.estimators.graph.solve import solve_with_rejection
+
+
+def solve_problem(est, problem: GraphProblem, name: str, compute_covariance: bool | None = None, rebuild=None):
+    """(result, marginals, problem) of one problem solved with the smoother ``est``'s
+    settings; sets its ``iterations_``,
+    ``final_error_``, ``rejected_zupts_``, ``rejected_constraints_``, ``converged_``.
+    When constraints are rejected, ``rebuild(snapped)`` makes the problem again
+    without them (initial path and map fit included) and that is solved: a warm
+    start from a solution bent by a wrong constraint can stay bent."""
+    cov = est.compute_covariance if compute_covariance is None else compute_covariance
+    est.converged_ = True
+    est.rejected_constraints_ = []
+    if est.mode == "incremental":
+        from footnav.estimators.graph.incremental import solve_incremental
+
+        result = solve_incremental(problem.graph, problem.values, problem.keyframes.n, len(problem.streams))
+        est.iterations_, est.final_error_ = 0, float(problem.graph.error(result))
+        est.rejected_zupts_ = np.zeros(0, dtype=np.int64)
+        return result, None, problem
+    sol = solve_with_rejection(problem, name, est.max_iterations, est.stance.rejection, cov)
+    result, marginals = sol.result, sol.marginals
+    est.iterations_, est.final_error_, est.rejected_zupts_ = sol.iterations, sol.final_error, sol.rejected
+    est.converged_ = sol.converged
+    if problem.constraints is not None and est.constraint_reject and not est.constraint_huber:
+        its, est.rejected_constraints_ = reject_outliers(problem, result, name, est.max_iterations,
+                                                          problem.constraints.R_init)
+        est.iterations_ += its
+        if est.rejected_constraints_:
+            gone = {r[0] for r in est.rejected_constraints_}
+            sn = problem.constraints.snapped
+            kept = Snapped(anchors=[a for a in sn.anchors if a[3] not in gone],
+                           revisits=[r for r in sn.revisits if r[3] not in gone])
+            problem = rebuild(kept if kept.n else None)
+            sol = solve_with_rejection(problem, name, est.max_iterations, est.stance.rejection, cov)
+            result, marginals = sol.result, sol.marginals
+            est.iterations_ += sol.iterations
+            est.final_error_, est.rejected_zupts_ = sol.final_error, sol.rejected
+            est.converged_ = est.converged_ and sol.converged
+    return result, marginals, problem
+
+
+__all__ = ["solve_problem"]

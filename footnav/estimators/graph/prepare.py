@@ -1,0 +1,91 @@
+"""The smoother's inputs before the factors (:func:`prepare`): the stance pipeline,
+an array on one time base (fused into one virtual IMU or calibrated per unit), the
+keyframes, gravity, the noise, and the constraints tied to stance keyframes."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from footnav.arrays.resample import on_primary_time_base
+from footnav.data.constraints import Constraints
+from footnav.data.model import Recording
+from footnav.errors import DataError, EstimationError
+from footnav.estimators.graph import array, builder
+from footnav.estimators.graph.constraints import snap
+from footnav.estimators.graph.keyframes import select_keyframes
+from footnav.estimators.graph.problem import imu_noise, resolve_sensor_model
+from footnav.estimators.graph.unit_noise import calibrate_units
+
+
+@dataclass
+class Prepared:
+    """What :func:`prepare` hands the problem builder (and the windows)."""
+
+    streams: list
+    t: np.ndarray  # s from the first sample
+    stance: np.ndarray
+    kfs: object
+    g: float
+    noise: object
+    snapped: object
+    t_abs: np.ndarray  # the recording's own stamps
+    masks: list  # per stream, (N, 3) gyro samples beyond the trust limit, or None
+    calibration: object = None  # an array's relative calibration, applied to streams
+
+
+def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepared:
+    """Everything before the factors for the smoother ``est`` (its settings; sets
+    its ``timing_``, ``ignored_streams_``, ``array_fusion_``, ``snapped_``,
+    ``stance_pipeline_``, ``gyro_limit_``, ``keyframes_``): stance pipeline, time
+    base, keyframes, gravity, noise, the constraints snapped to stance keyframes."""
+    est.timing_ = timing = {}
+    t0 = time.perf_counter()
+    recording, est.ignored_streams_ = array.colocated(est.stance.desaturate(recording))
+    streams = on_primary_time_base(recording)
+    est.array_fusion_ = None
+    if est.array_mode == "fused" and len(streams) > 1:
+        streams, recording, est.array_fusion_ = array.fuse_array(streams, recording)
+    prim = streams[0]
+    if prim.n_samples < 10:
+        raise DataError(f"stream {prim.name!r} has only {prim.n_samples} samples", path=recording.source.path or None)
+    pipe = est.stance.prepare(recording, est.sensor).run(prim)
+    stance = pipe.stance_
+    if not stance.any():
+        raise EstimationError(
+            f"graph: no stance detected in {recording.name!r} (detector {pipe.detector.name!r}, threshold "
+            f"{getattr(pipe.detector, 'threshold', '?')}); the smoother needs zero-velocity periods"
+        )
+    timing["detection"] = time.perf_counter() - t0
+    if est.accel_rotation == "midpoint":
+        streams = [dataclasses.replace(s, accel=builder.midpoint_accel(s.t, s.gyro, s.accel)) for s in streams]
+        prim = streams[0]
+    t = prim.t - prim.t[0]
+    g = est.gravity if est.gravity else float(np.median(np.linalg.norm(prim.accel[stance], axis=1)))
+    kfs = select_keyframes(t, stance, est.stance_dt, est.swing_dt)
+    if not kfs.in_stance.any():
+        raise EstimationError(f"graph: every detected stance in {recording.name!r} is shorter than 3 samples")
+    masks, calibration = [pipe.trust_mask_], None
+    if est.array_fusion_ is not None:
+        masks = [array.fused_trust_mask(est.array_fusion_, pipe.trust_mask, pipe.trust_mask_)]
+    elif len(streams) > 1:  # units: calibrated once over the walk, flagged jointly
+        if est.array_calibration:
+            streams, calibration = calibrate_units(streams)
+        masks = array.units_trust_masks(streams, pipe.trust_mask)
+    noise = imu_noise(est, resolve_sensor_model(est.sensor, recording))
+    snapped = None
+    if constraints is not None and not constraints.empty:
+        snapped = snap(constraints, prim.t[kfs.index], kfs.in_stance, repr(recording.name))
+        est.snapped_ = snapped
+        if est.constrained_bias_prior_scale is not None:
+            f = est.constrained_bias_prior_scale / est.bias_prior_scale
+            noise = dataclasses.replace(noise, gyro_bias_sigma=noise.gyro_bias_sigma * f,
+                                        accel_bias_sigma=noise.accel_bias_sigma * f)
+    est.stance_pipeline_, est.gyro_limit_, est.keyframes_ = pipe, pipe.trust_limit_, kfs
+    return Prepared(streams, t, stance, kfs, g, noise, snapped, prim.t, masks, calibration)
+
+
+__all__ = ["Prepared", "prepare"]
