@@ -40,6 +40,7 @@ docs/results/stance-selection.md.
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -144,6 +145,21 @@ class HeldOutStanceSelection(Estimator):
         self.stance_ = flags
         self.estimator_ = self._given(estimator, flags)
         return self.estimator_.estimate(recording)
+
+    def estimate_for(self, owner: Estimator, recording: Recording) -> Trajectory:
+        """:meth:`estimate_with` around a copy of ``owner`` (an estimator whose
+        ``stance_selection`` setting is this object) without it; the copy's results
+        are taken over onto ``owner`` (this object's own stay here), its ``timing_``
+        led by the whole selection's seconds, the trajectory's settings ``owner``'s."""
+        t0 = time.perf_counter()
+        inner = dataclasses.replace(owner, stance_selection=None)
+        traj = self.estimate_with(inner, recording)
+        fitted = self.estimator_
+        for key, value in vars(fitted).items():
+            if key.endswith("_") and not key.startswith("_"):
+                setattr(owner, key, value)
+        owner.timing_ = {"stance selection": time.perf_counter() - t0, **fitted.timing_}
+        return dataclasses.replace(traj, settings=owner.get_params())
 
     def _base_flags(self, estimator, recording):
         """(recording as the estimator sees it, candidate-0 flags, detector): the

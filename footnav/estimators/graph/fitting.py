@@ -1,6 +1,7 @@
-"""One problem solved the smoother's way: ISAM2 (``mode="incremental"``) or
-Levenberg-Marquardt with ZUPT rejection (:mod:`~footnav.estimators.graph.solve`), then
-the constraint outlier test and a solve without the outliers.
+"""The smoother's solves: a whole walk in one batch (:func:`estimate_batch`), and
+one problem (:func:`solve_problem`, also per window): ISAM2 (``mode="incremental"``)
+or Levenberg-Marquardt with ZUPT rejection (:mod:`~footnav.estimators.graph.solve`),
+then the constraint outlier test and a solve without the outliers.
 
 Apart from :mod:`~footnav.estimators.graph.solve` because the outlier test
 (:func:`~footnav.estimators.graph.constraints.reject_outliers`) itself uses
@@ -10,17 +11,23 @@ constraints would make an import cycle.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
+from footnav.data.model import Trajectory
+from footnav.estimators.graph import array
 from footnav.estimators.graph.constraints import Snapped, reject_outliers
-from footnav.estimators.graph.problem import GraphProblem
+from footnav.estimators.graph.output import trajectory_from
+from footnav.estimators.graph.prepare import Prepared
+from footnav.estimators.graph.problem import GraphProblem, build_problem
 from footnav.estimators.graph.solve import solve_with_rejection
 
 
 def solve_problem(est, problem: GraphProblem, name: str, compute_covariance: bool | None = None, rebuild=None):
     """(result, marginals, problem) of one problem solved with the smoother ``est``'s
-    settings; sets its ``iterations_``,
-    ``final_error_``, ``rejected_zupts_``, ``rejected_constraints_``, ``converged_``.
+    settings; sets its ``iterations_``, ``final_error_``, ``rejected_zupts_``,
+    ``rejected_constraints_``, ``converged_``.
     When constraints are rejected, ``rebuild(snapped)`` makes the problem again
     without them (initial path and map fit included) and that is solved: a warm
     start from a solution bent by a wrong constraint can stay bent."""
@@ -56,4 +63,31 @@ def solve_problem(est, problem: GraphProblem, name: str, compute_covariance: boo
     return result, marginals, problem
 
 
-__all__ = ["solve_problem"]
+def estimate_batch(est, recording, p: Prepared) -> Trajectory:
+    """The whole walk in one batch with the smoother ``est``: build, solve
+    (:func:`solve_problem`), read out; sets its ``problem_``, ``timing_`` and
+    the results :func:`solve_problem` sets."""
+    problem = build_problem(est, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, est.timing_, p.masks,
+                            est.stance.trust_scale, snapped=p.snapped, calibration=p.calibration)
+    est.loosened_intervals_ = problem.loosened_intervals
+    est.heading_factors_ = problem.heading_factors
+    est.problem_ = problem
+    est.map_fit_ = problem.constraints.fit if problem.constraints is not None else None
+    t1 = time.perf_counter()
+
+    def rebuild(snapped):
+        return build_problem(est, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, {}, p.masks,
+                             est.stance.trust_scale, snapped=snapped, calibration=p.calibration)
+
+    result, marginals, problem = solve_problem(est, problem, recording.name, rebuild=rebuild)
+    est.problem_ = problem
+    est.timing_["solve"] = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    traj = trajectory_from(problem, result, marginals, recording.name, est.name, est.get_params())
+    if est.array_fusion_ is not None:
+        traj = array.unit_extras(traj, est.array_fusion_)
+    est.timing_["output"] = time.perf_counter() - t2
+    return traj
+
+
+__all__ = ["estimate_batch", "solve_problem"]

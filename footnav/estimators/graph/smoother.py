@@ -17,20 +17,19 @@ solved by Levenberg-Marquardt from ZUPT-reset dead reckoning. The IMU white-nois
 densities are *model-error* densities (foot impacts, vibration, discretisation),
 well above a datasheet's sensor noise.
 
-:class:`GraphSmoother` only prepares the inputs, builds a
-:class:`~footnav.estimators.graph.problem.GraphProblem` and solves it
-(:mod:`~footnav.estimators.graph.solve`, :mod:`~footnav.estimators.graph.output`).
+:class:`GraphSmoother` only prepares the inputs (:mod:`~footnav.estimators.graph.prepare`),
+builds a :class:`~footnav.estimators.graph.problem.GraphProblem`, solves it
+(:mod:`~footnav.estimators.graph.fitting`, :mod:`~footnav.estimators.graph.windows`)
+and reads it out (:mod:`~footnav.estimators.graph.output`).
 
 Sample timing: the preintegration takes sample ``k`` over ``[t_k, t_k+1)`` (GTSAM's
-convention), so the state at ``t_k`` holds samples ``0 … k-1``; the EKF integrates
-sample ``k`` over ``(t_k-1, t_k]``: the smoother's output sits one sample behind
-the EKF's. GTSAM's convention stays because the alternative did not score better
-on jittered real stamps (docs/results/graph-smoother.md).
+convention), the EKF over ``(t_k-1, t_k]``: the smoother's output sits one sample
+behind the EKF's; kept because the alternative did not score better on jittered
+real stamps (docs/results/graph-smoother.md).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import ClassVar
@@ -44,7 +43,7 @@ from footnav.detectors.stance_pipeline import DEFAULT_SHOE_THRESHOLD, StancePipe
 from footnav.errors import ConfigError
 from footnav.estimators.base import Estimator
 from footnav.estimators.graph import array, builder
-from footnav.estimators.graph.fitting import solve_problem
+from footnav.estimators.graph.fitting import estimate_batch, solve_problem
 from footnav.estimators.graph.output import smoother_notes, trajectory_from
 from footnav.estimators.graph.prepare import prepare
 from footnav.estimators.graph.problem import GraphProblem, build_problem
@@ -68,15 +67,15 @@ class GraphSmoother(Estimator):
     Settings
     --------
     stance: the stance pipeline (:class:`~footnav.detectors.stance_pipeline.StancePipeline`:
-        detector, desaturation, gap fill, merging, the gyro trust limit and scale that
-        loosen the IMU factors over samples beyond it, and the rejection of ZUPTs the
-        first solve contradicts); its defaults are the smoother's.
-    stance_selection: None (default) or held-out stance selection run on this smoother
-        (:class:`~footnav.estimators.stance_selection.HeldOutStanceSelection`, ``true``
-        or a dict): about 50 extra smoothings, for refining a recorded walk offline.
-    sensor: sensor model in :data:`footnav.sensors.SENSOR_MODELS` for bias priors, random
-        walks and the trust limit; ``"auto"``: ``recording.metadata["sensor_model"]``,
-        else ``"generic-mems"``.
+        detector, desaturation, gap fill, merging, the gyro trust limit and the scale
+        loosening IMU factors over samples beyond it, the rejection of ZUPTs the first
+        solve contradicts); its defaults are the smoother's.
+    stance_selection: None (default) or held-out stance selection around this smoother
+        (:class:`~footnav.estimators.stance_selection.HeldOutStanceSelection`, ``true`` or
+        a dict): about 50 extra smoothings, for refining a recorded walk offline.
+    sensor: sensor model in :data:`footnav.sensors.SENSOR_MODELS` (bias priors, random
+        walks, trust limit); ``"auto"``: ``recording.metadata["sensor_model"]``, else
+        ``"generic-mems"``.
     backend: ``"standard"`` (CombinedImuFactor) or ``"galilean"`` preintegration.
     accel_rotation: ``"start"`` (GTSAM's update) or ``"midpoint"`` (samples first turned
         by half their interval's rotation, :func:`~footnav.estimators.graph.builder.midpoint_accel`;
@@ -101,16 +100,16 @@ class GraphSmoother(Estimator):
         times faster to solve) or ``"keyframe"`` (CombinedImuFactor between keyframes).
     per_unit_noise: scale each array member's densities by its own error
         (:mod:`~footnav.estimators.graph.unit_noise`).
-    array_mode: ``"fused"`` (default): the members, calibrated onto the array mean,
-        are fused into one virtual IMU (weights ``1/σ_i²``) smoothed with the single-unit
-        model; ``"units"``: one IMU and bias chain per member. On real motion the members
-        share the model error (impacts, clipping), which independent per-member factors
-        over-count (:mod:`~footnav.estimators.graph.array`, docs/results/semireal-arrays.md).
+    array_mode: ``"fused"`` (default: the members, calibrated onto the array mean, fused
+        into one virtual IMU with weights ``1/σ_i²``, smoothed as one unit) or ``"units"``
+        (one IMU and bias chain per member); on real motion the members share the model
+        error (impacts, clipping), which independent per-member factors over-count
+        (:mod:`~footnav.estimators.graph.array`, docs/results/semireal-arrays.md).
     array_calibration: (``"units"``) correct each member's scale factor and misalignment
-        onto the array's weighted mean, from the array's own redundancy over the walk
+        onto the array's weighted mean, from its redundancy over the walk
         (:func:`~footnav.estimators.graph.unit_noise.calibrate_units`).
-    array_noise: ``"stance"`` (default: stance-noise ratios, accelerometer densities ×
-        the effective number of units) or ``"correlated"`` (shared model error plus each
+    array_noise: ``"stance"`` (default: stance-noise ratios, accelerometer densities × the
+        effective number of units) or ``"correlated"`` (shared model error plus each
         member's own, :func:`~footnav.estimators.graph.unit_noise.correlated_scales`; on
         the semi-real benchmark it made 4 units worse than 3 on several cases).
     bias_init: ``"stance"`` (each unit's turn-on bias from its still stance samples) or ``"none"``.
@@ -119,37 +118,32 @@ class GraphSmoother(Estimator):
     max_iterations: Levenberg-Marquardt iteration limit.
     constraint_huber: Huber k (in σ) on the constraint factors; 0 (default): Gaussian
         factors after the outlier test below.
-    constraint_reject: test the constraints for outliers with a Cauchy-robust solve and
-        solve again without those the walk misses by far more than dead reckoning
-        drifts (:func:`~footnav.estimators.graph.constraints.reject_outliers`; each
-        rejection is named in :meth:`notes`).
-    constrained_bias_prior_scale: ``bias_prior_scale`` used when constraints are given
-        (None: unchanged). Anchors and revisits observe the gyro bias that a free
-        walk cannot, so its turn-on prior is loosened to the sensor's own σ (chosen with
-        ``benchmarks/bench_constraints.py``; docs/results/constraints.md says on which walks).
-
-    window: ``"auto"`` (default): smooth lap by lap when lap times are given, else in
-        windows of ``window_s`` when the walk is longer than ``window_above_s``
-        (:mod:`~footnav.estimators.graph.windows`; a single batch's iterations and
-        stack depth grow with the walk, see ``benchmarks/bench_long_walks.py``);
-        ``"off"``: one batch; ``"laps"``, ``"fixed"``: always windows.
+    constraint_reject: test the constraints for outliers with a Cauchy-robust solve, solve
+        again without those the walk misses by far more than dead reckoning drifts
+        (:func:`~footnav.estimators.graph.constraints.reject_outliers`; named in :meth:`notes`).
+    constrained_bias_prior_scale: ``bias_prior_scale`` with constraints (None: unchanged);
+        anchors and revisits observe the gyro bias a free walk cannot, so its turn-on prior
+        is loosened to the sensor's own σ (``benchmarks/bench_constraints.py``;
+        docs/results/constraints.md says on which walks).
+    window: ``"auto"`` (default: lap by lap when lap times are given, else windows of
+        ``window_s`` when the walk is longer than ``window_above_s``, since a single
+        batch's iterations and stack depth grow with the walk, ``benchmarks/bench_long_walks.py``,
+        :mod:`~footnav.estimators.graph.windows`); ``"off"``: one batch; ``"laps"``, ``"fixed"``.
     window_s, window_overlap_s, window_above_s: window length, the overlap each
         window re-solves before its cut, and the auto-switch length, s.
     progress: a progress bar over the windows on a terminal.
 
     Constraints (:mod:`footnav.data.constraints`) are passed to :meth:`estimate`; with
-    anchors the output is in their map frame (not from the origin), see
-    :mod:`~footnav.estimators.graph.constraints`.
+    anchors the output is in their map frame (:mod:`~footnav.estimators.graph.constraints`).
 
-    Results (after :meth:`estimate`): ``timing_`` (s per stage), ``keyframes_``,
-    ``problem_`` (:class:`~footnav.estimators.graph.problem.GraphProblem`),
-    ``stance_pipeline_`` (the pipeline as run), ``iterations_``, ``final_error_``
-    (½ Σ whitened residual²), ``rejected_zupts_`` (keyframe positions whose ZUPT was
-    dropped), ``heading_factors_``, ``gyro_limit_`` (rad/s or None) and
-    ``loosened_intervals_``; with constraints ``constraints_`` (what was used,
-    :meth:`~footnav.data.constraints.Constraints.describe`) and
+    Results (after :meth:`estimate`): ``timing_`` (s per stage), ``keyframes_``, ``problem_``
+    (:class:`~footnav.estimators.graph.problem.GraphProblem`), ``stance_pipeline_`` (as run),
+    ``iterations_``, ``final_error_`` (½ Σ whitened residual²), ``rejected_zupts_``
+    (keyframe positions whose ZUPT was dropped), ``heading_factors_``, ``gyro_limit_``
+    (rad/s or None), ``loosened_intervals_``, ``converged_``; with constraints
+    ``constraints_`` (:meth:`~footnav.data.constraints.Constraints.describe`) and
     ``rejected_constraints_`` (label, miss m, limit m); in windows ``windows_``
-    (:class:`~footnav.estimators.graph.windows.WindowReport`); ``converged_``.
+    (:class:`~footnav.estimators.graph.windows.WindowReport`).
     """
 
     name: ClassVar[str] = "graph"
@@ -236,37 +230,14 @@ class GraphSmoother(Estimator):
         if self.stance_selection is not None:
             if constraints is not None and not constraints.empty:
                 raise ConfigError("graph: stance_selection does not take constraints yet; run without one of them")
-            return self._estimate_selected(recording)
-        self.snapped_ = None
+            return self.stance_selection.estimate_for(self, recording)
+        self.snapped_, self.windows_, self.map_fit_, self.rejected_constraints_ = None, None, None, []
         self.constraints_ = None if constraints is None or constraints.empty else constraints.describe()
-        self.rejected_constraints_ = []
-        self.windows_ = None
-        self.map_fit_ = None
         p = prepare(self, recording, constraints)
         cuts, reason = self._window_cuts(p, constraints)
         if cuts is not None:
             return self._estimate_windowed(recording, p, cuts, reason)
-        problem = build_problem(self, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, self.timing_, p.masks,
-                                self.stance.trust_scale, snapped=p.snapped, calibration=p.calibration)
-        self.loosened_intervals_ = problem.loosened_intervals
-        self.heading_factors_ = problem.heading_factors
-        self.problem_ = problem
-        self.map_fit_ = problem.constraints.fit if problem.constraints is not None else None
-        t1 = time.perf_counter()
-
-        def rebuild(snapped):
-            return build_problem(self, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, {}, p.masks,
-                                 self.stance.trust_scale, snapped=snapped, calibration=p.calibration)
-
-        result, marginals, problem = solve_problem(self, problem, recording.name, rebuild=rebuild)
-        self.problem_ = problem
-        self.timing_["solve"] = time.perf_counter() - t1
-        t2 = time.perf_counter()
-        traj = trajectory_from(problem, result, marginals, recording.name, self.name, self.get_params())
-        if self.array_fusion_ is not None:
-            traj = array.unit_extras(traj, self.array_fusion_)
-        self.timing_["output"] = time.perf_counter() - t2
-        return traj
+        return estimate_batch(self, recording, p)
 
     # ---------------------------------------------------------------- windows
     def _solve(self, *args, **kwargs):  # interim: until the window methods move to windows.py
@@ -357,20 +328,6 @@ class GraphSmoother(Estimator):
         timing["solve"] = time.perf_counter() - t_start
         traj = wn.stitch(pieces, p.t_abs, p.stance, self.name, self.get_params(), map_frame)
         return traj if self.array_fusion_ is None else array.unit_extras(traj, self.array_fusion_)
-
-    def _estimate_selected(self, recording: Recording) -> Trajectory:
-        """``stance_selection`` run around a copy of this smoother without it
-        (the wrapper's own results stay on ``stance_selection``, the copy's are
-        taken over)."""
-        t0 = time.perf_counter()
-        inner = dataclasses.replace(self, stance_selection=None)
-        traj = self.stance_selection.estimate_with(inner, recording)
-        fitted = self.stance_selection.estimator_
-        for key, value in vars(fitted).items():
-            if key.endswith("_") and not key.startswith("_"):
-                setattr(self, key, value)
-        self.timing_ = {"stance selection": time.perf_counter() - t0, **fitted.timing_}
-        return dataclasses.replace(traj, settings=self.get_params())
 
     def notes(self) -> list[str]:
         return smoother_notes(self)
