@@ -48,3 +48,19 @@ def test_level_attitude_maps_gravity_down():
 def test_skew_is_cross_product():
     a, b = np.random.default_rng(4).normal(size=(2, 3))
     assert rot.skew(a) @ b == pytest.approx(np.cross(a, b))
+
+
+def test_scalar_kernels_match_the_vectorised_functions():
+    """footnav.rotations.kernels (numba, one quaternion at a time) computes what the
+    vectorised functions of the same name compute."""
+    from footnav.rotations import kernels
+
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        p, q = rng.normal(size=4), rng.normal(size=4)
+        rv = rng.normal(size=3) * rng.choice([1e-14, 1e-3, 1.0, 3.0])
+        np.testing.assert_allclose(kernels.quat_multiply(p, q), rot.quat_multiply(p[None], q[None])[0], atol=1e-14)
+        np.testing.assert_allclose(kernels.quat_normalize(p), rot.quat_normalize(p[None])[0], atol=1e-15)
+        np.testing.assert_allclose(kernels.quat_from_rotvec(rv), rot.quat_from_rotvec(rv[None])[0], atol=1e-14)
+        u = kernels.quat_normalize(p)
+        np.testing.assert_allclose(kernels.quat_to_matrix(u), rot.quat_to_matrix(u[None])[0], atol=1e-14)

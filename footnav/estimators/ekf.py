@@ -79,7 +79,7 @@ AUTO_LIMIT_MIN = 5.0
 #: fixed SHOE threshold of the ``pyshoe`` preset: of 5e7, 1e8, 2e8, 3e8, 5e8 the one
 #: with the lowest median pyshoe-style error on the pyshoe authors' own trials
 #: (in-sample by design: the preset reproduces their filter on their data)
-DEFAULT_SHOE_THRESHOLD = 1e8
+PYSHOE_SHOE_THRESHOLD = 1e8
 #: the default detector's walking threshold and the sensors that keep it fixed:
 #: chosen with benchmarks/ekf_defaults_cv.py (docs/results/ekf-defaults.md says
 #: which figures are held out and which in-sample)
@@ -111,7 +111,7 @@ PYSHOE_PRESET = {
     "detector__accel_sigma": PYSHOE_ACCEL_SIGMA,
     "detector__gyro_sigma": PYSHOE_GYRO_SIGMA,
     "detector__gravity": PYSHOE_GRAVITY,
-    "detector__threshold": DEFAULT_SHOE_THRESHOLD,
+    "detector__threshold": PYSHOE_SHOE_THRESHOLD,
 }
 
 
@@ -591,4 +591,4 @@ def _jsonable(params: dict) -> dict:
     return out
 
 
-__all__ = ["ZuptEKF", "ZuptEKFRTS", "PYSHOE_PRESET", "DEFAULT_SHOE_THRESHOLD"]
+__all__ = ["ZuptEKF", "ZuptEKFRTS", "PYSHOE_PRESET", "PYSHOE_SHOE_THRESHOLD"]

@@ -14,7 +14,8 @@ import numpy as np
 from numba import njit
 
 from footnav.estimators.rts import apply_correction, link_step, smooth_segment
-from footnav.estimators.strapdown import quat_to_rot, strapdown_step, strapdown_step_quadratic, strapdown_step_trapezoid
+from footnav.rotations.kernels import quat_to_matrix
+from footnav.estimators.strapdown import strapdown_step, strapdown_step_quadratic, strapdown_step_trapezoid
 
 
 @njit(cache=True)
@@ -72,7 +73,7 @@ def mag_measurement(q, mag_b, heading_ref, dip_ref, dip_tol, mag_var):
     (``h`` the horizontal norm). Returns ``ok=False`` (no update) when the dip angle
     ``atan2(m_D, h)`` is more than ``dip_tol`` from ``dip_ref`` (a disturbed field)
     or the field is near vertical."""
-    m = quat_to_rot(q) @ mag_b
+    m = quat_to_matrix(q) @ mag_b
     h2 = m[0] * m[0] + m[1] * m[1]
     H = np.zeros((1, 15))
     Rm = np.full((1, 1), mag_var)

@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from footnav.estimators.strapdown import quat_exp, quat_mul, quat_normalize
+from footnav.rotations.kernels import quat_from_rotvec, quat_multiply, quat_normalize
 
 
 @njit(cache=True)
@@ -44,7 +44,7 @@ def apply_correction(p, v, q, ba, bg, e, n_active):
     for i in range(3):
         p[i] += e[i]
         v[i] += e[3 + i]
-    q[:] = quat_normalize(quat_mul(quat_exp(e[6:9]), q))
+    q[:] = quat_normalize(quat_multiply(quat_from_rotvec(e[6:9]), q))
     if n_active > 9:
         for i in range(3):
             ba[i] += e[9 + i]

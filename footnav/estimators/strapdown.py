@@ -34,54 +34,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-
-@njit(cache=True)
-def quat_mul(p, q):
-    """Hamilton product ``p ⊗ q`` of two (4,) quaternions."""
-    out = np.empty(4)
-    out[0] = p[0] * q[0] - p[1] * q[1] - p[2] * q[2] - p[3] * q[3]
-    out[1] = p[0] * q[1] + p[1] * q[0] + p[2] * q[3] - p[3] * q[2]
-    out[2] = p[0] * q[2] - p[1] * q[3] + p[2] * q[0] + p[3] * q[1]
-    out[3] = p[0] * q[3] + p[1] * q[2] - p[2] * q[1] + p[3] * q[0]
-    return out
-
-
-@njit(cache=True)
-def quat_exp(rv):
-    """Rotation vector (3,) rad → unit quaternion (4,)."""
-    angle = np.sqrt(rv[0] * rv[0] + rv[1] * rv[1] + rv[2] * rv[2])
-    out = np.empty(4)
-    out[0] = np.cos(0.5 * angle)
-    if angle > 1e-12:
-        k = np.sin(0.5 * angle) / angle
-    else:
-        k = 0.5 - angle * angle / 48.0
-    out[1] = rv[0] * k
-    out[2] = rv[1] * k
-    out[3] = rv[2] * k
-    return out
-
-
-@njit(cache=True)
-def quat_normalize(q):
-    return q / np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-
-
-@njit(cache=True)
-def quat_to_rot(q):
-    """(4,) unit quaternion → (3, 3) rotation matrix ``R`` with ``v_n = R v_b``."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    R = np.empty((3, 3))
-    R[0, 0] = 1 - 2 * (y * y + z * z)
-    R[0, 1] = 2 * (x * y - w * z)
-    R[0, 2] = 2 * (x * z + w * y)
-    R[1, 0] = 2 * (x * y + w * z)
-    R[1, 1] = 1 - 2 * (x * x + z * z)
-    R[1, 2] = 2 * (y * z - w * x)
-    R[2, 0] = 2 * (x * z - w * y)
-    R[2, 1] = 2 * (y * z + w * x)
-    R[2, 2] = 1 - 2 * (x * x + y * y)
-    return R
+from footnav.rotations.kernels import quat_from_rotvec, quat_multiply, quat_normalize, quat_to_matrix
 
 
 @njit(cache=True)
@@ -104,7 +57,7 @@ def strapdown_step(p, v, q, gyro_k, accel_k, bg, ba, dt, g, pyshoe_position=Fals
     nrm = np.sqrt(q_new[0] ** 2 + q_new[1] ** 2 + q_new[2] ** 2 + q_new[3] ** 2)
     for i in range(4):
         q_new[i] /= nrm
-    R = quat_to_rot(q_new)
+    R = quat_to_matrix(q_new)
     fx = accel_k[0] - ba[0]
     fy = accel_k[1] - ba[1]
     fz = accel_k[2] - ba[2]
@@ -142,8 +95,8 @@ def strapdown_step_trapezoid(p, v, q, gyro_prev, gyro_k, accel_prev, accel_k, bg
     nrm = np.sqrt(q_new[0] ** 2 + q_new[1] ** 2 + q_new[2] ** 2 + q_new[3] ** 2)
     for i in range(4):
         q_new[i] /= nrm
-    R0 = quat_to_rot(q)
-    R = quat_to_rot(q_new)
+    R0 = quat_to_matrix(q)
+    R = quat_to_matrix(q_new)
     f_n = np.empty(3)
     p_new = np.empty(3)
     v_new = np.empty(3)
@@ -188,10 +141,10 @@ def strapdown_step_quadratic(p, v, q, v_prev, q_prev, gyro_2, gyro_1, gyro_0, ac
     rv[0] += c12 * (a1[1] * b1[2] - a1[2] * b1[1])
     rv[1] += c12 * (a1[2] * b1[0] - a1[0] * b1[2])
     rv[2] += c12 * (a1[0] * b1[1] - a1[1] * b1[0])
-    q_new = quat_normalize(quat_mul(q, quat_exp(rv)))
-    R2 = quat_to_rot(q_prev)
-    R1 = quat_to_rot(q)
-    R = quat_to_rot(q_new)
+    q_new = quat_normalize(quat_multiply(q, quat_from_rotvec(rv)))
+    R2 = quat_to_matrix(q_prev)
+    R1 = quat_to_matrix(q)
+    R = quat_to_matrix(q_new)
     f_n = np.empty(3)
     p_new = np.empty(3)
     v_new = np.empty(3)
@@ -258,4 +211,4 @@ def strapdown(
     )
 
 
-__all__ = ["strapdown", "strapdown_step", "strapdown_step_trapezoid", "strapdown_step_quadratic", "quadratic_weights", "quat_mul", "quat_exp", "quat_to_rot", "quat_normalize"]
+__all__ = ["strapdown", "strapdown_step", "strapdown_step_trapezoid", "strapdown_step_quadratic", "quadratic_weights"]
