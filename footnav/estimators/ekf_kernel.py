@@ -135,7 +135,10 @@ def fast_update(P, dx, y, H, Rm):
             acc = S[i, j]
             for t in range(j):
                 acc -= L[i, t] * L[j, t]
-            L[i, j] = np.sqrt(acc) if i == j else acc / L[j, j]
+            if i == j:  # the same positivity guard as rts.right_solve_spd
+                L[i, i] = np.sqrt(acc) if acc > 0.0 else 1e-300
+            else:
+                L[i, j] = acc / L[j, j]
     # K = PHT S⁻¹: solve S Kᵀ = PHTᵀ row by row of PHT
     K = np.zeros((15, m))
     z = np.zeros(m)
