@@ -3,6 +3,7 @@ smoother (windowed automatically above ``window_above_s``) against the EKF.
 
     python benchmarks/bench_long_walks.py [--minutes 5 30 60 120] [--out docs/results/long-walks.md]
     python benchmarks/bench_long_walks.py --batch-minutes 5 10 20   # one batch, LM iterations
+    python benchmarks/bench_long_walks.py --compare-minutes 15 20   # windowed against one batch
 
 Inputs: the simulator's ``track`` scenario (the thesis's 404.6 m lap, about 4.9 min
 per lap) walked ``N`` laps at 200 Hz, 3DM-GX5-25 error model, seed 0; a walk of M
@@ -163,6 +164,42 @@ def lm_variants(minutes: float) -> list[str]:
     return rows
 
 
+def windowed_vs_batch(minutes: float) -> list[str]:
+    """The walk of about ``minutes`` solved in windows (forced on) and in one batch,
+    free (``window="fixed"``, ``window_s`` s windows) and with its true lap times
+    (lap by lap against one batch with the same lap constraints): ATE against the
+    truth positions (yaw + translation aligned) and end error. Short enough that
+    the one batch converges (its iteration count is in the table)."""
+    from footnav.data.constraints import Constraints, Laps
+    from footnav.estimators.graph import GraphSmoother
+    from footnav.eval.metrics import evaluate
+
+    rec = walk(minutes)
+    laps = Constraints(laps=Laps(tuple(rec.truth.lap_times)))
+    rows = []
+    for label, kw, cons in (("free, one batch", {"window": "off"}, None),
+                            ("free, windows of 300 s", {"window": "fixed"}, None),
+                            ("laps, one batch", {"window": "off"}, laps),
+                            ("laps, lap by lap", {"window": "laps"}, laps)):
+        est = GraphSmoother(compute_covariance=False, progress=False, **kw)
+        t0 = time.perf_counter()
+        tr = est.estimate(rec, constraints=cons)
+        dt = time.perf_counter() - t0
+        p = tr.position
+        nw = 0 if est.windows_ is None else len(est.windows_.windows)
+        rows.append((label, evaluate(tr, rec)["ate_m"], float(np.linalg.norm(p[-1, :2] - p[0, :2])), dt,
+                     est.iterations_, est.converged_, nw))
+        print(rows[-1], flush=True)
+    out = ["", f"Windowed against one batch, {rec.primary.duration_s / 60:.1f} min ({len(rec.truth.lap_times) - 1} laps, "
+               f"lap times from the simulator's truth):", "",
+           "| run | windows | ATE m (aligned, truth positions) | end error m | s | LM iterations | converged |",
+           "|---|---|---|---|---|---|---|"]
+    out += [f"| {a} | {g} | {b:.2f} | {c:.2f} | {d:.1f} | {e} | {f} |" for a, b, c, d, e, f, g in rows]
+    out += ["", f"Windowed ATE / one-batch ATE: free {rows[1][1] / rows[0][1]:.3f}, laps {rows[3][1] / rows[2][1]:.3f} "
+                "(the issue asks for at most 1.05)."]
+    return out
+
+
 def run_child(minutes: float, estimator: str, settings: dict) -> dict:
     walk_file(minutes)
     cmd = [sys.executable, __file__, "--child", str(minutes), estimator, json.dumps(settings)]
@@ -188,6 +225,8 @@ def main() -> None:
                     help="also one batch (window=off) at these lengths")
     ap.add_argument("--out", default=None, help="markdown file to write (default: print only)")
     ap.add_argument("--lm-minutes", type=float, default=None, help="also Levenberg-Marquardt variants at this length")
+    ap.add_argument("--compare-minutes", type=float, nargs="*", default=[],
+                    help="also windowed against one batch at these lengths (free and with lap times)")
     ap.add_argument("--child", nargs=3, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
@@ -240,6 +279,8 @@ def main() -> None:
             else:
                 lines.append(f"| {b['minutes']:.1f} min | {b['seconds']:.1f} | {b.get('estimate_peak_mb', float('nan')):.0f} | {b['iterations']} | "
                              f"{b['converged']} | {b['loop_error_m']:.2f} |")
+    for m in args.compare_minutes:
+        lines += windowed_vs_batch(m)
     if args.lm_minutes:
         lines += lm_variants(args.lm_minutes)
     text = "\n".join(lines) + "\n"

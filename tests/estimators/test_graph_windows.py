@@ -88,3 +88,20 @@ def test_windowed_solve_matches_one_batch_and_covers_every_sample(one_lap):
     closed = est.estimate(one_lap, constraints=Constraints(laps=Laps(tuple(lt))))
     end = lambda tr: np.linalg.norm(tr.position[-1, :2] - tr.position[0, :2])  # noqa: E731
     assert end(closed) < 0.3 < end(whole)
+
+
+def test_lap_by_lap_is_within_5_percent_of_one_batch_on_two_laps():
+    """Issue 14's "windowed within 5 % of a whole-walk solve", on a walk short enough
+    for the one batch to converge (2 laps, 100 Hz, its true lap times)."""
+    from footnav.data.simulate import simulate
+    from footnav.estimators.graph import GraphSmoother
+    from footnav.eval.metrics import evaluate
+
+    rec = simulate("track", laps=2, rate_hz=100.0, timing=None, synchronous=True, sensor="3dm-gx5-25", seed=2)
+    laps = Constraints(laps=Laps(tuple(rec.truth.lap_times)))
+    whole = GraphSmoother(compute_covariance=False, window="off", progress=False)
+    a = evaluate(whole.estimate(rec, constraints=laps), rec)["ate_m"]
+    est = GraphSmoother(compute_covariance=False, window="laps", progress=False)
+    b = evaluate(est.estimate(rec, constraints=laps), rec)["ate_m"]
+    assert whole.converged_ and est.converged_ and len(est.windows_.windows) == 2
+    assert abs(b / a - 1.0) <= 0.05

@@ -43,14 +43,20 @@ def regularised_linearisation(graph, result) -> gtsam.GaussianFactorGraph:
     return lin
 
 
-def solve_batch(graph, values, name: str, max_iterations: int):
-    """Levenberg-Marquardt from ``values``; returns (result, iterations, final
-    error). gtsam failures become :class:`EstimationError`."""
+def lm_params(max_iterations: int) -> gtsam.LevenbergMarquardtParams:
+    """footnav's Levenberg-Marquardt settings (see the constants above)."""
     params = gtsam.LevenbergMarquardtParams()
     params.setMaxIterations(int(max_iterations))
     params.setRelativeErrorTol(RELATIVE_ERROR_TOL)
     params.setAbsoluteErrorTol(1e-6)
     params.setlambdaInitial(LAMBDA_INITIAL)
+    return params
+
+
+def solve_batch(graph, values, name: str, max_iterations: int):
+    """Levenberg-Marquardt from ``values``; returns (result, iterations, final
+    error). gtsam failures become :class:`EstimationError`."""
+    params = lm_params(max_iterations)
     try:
         opt = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
         result = opt.optimize()
