@@ -198,6 +198,9 @@ class GroundTruth:
         ``end`` inclusive (the last sample of the event; see
         :func:`step_events_from_flags`).
     frame: free-text name of the truth frame (``"vicon"``, ``"tile-grid"``).
+    extras: further truth arrays by documented key, e.g. a simulated array's
+        per-unit biases ``"true_accel_bias/<stream>"``, ``"true_gyro_bias/<stream>"``
+        ((N, 3) on the primary's timestamps, m/s² and rad/s, sensor frame).
     position_valid: optional (M,) bool over ``position``: False where the truth is
         a glitch (held or jumping; see :mod:`footnav.data.validation.truth`), which
         the metrics then skip. ``None``: all valid.
@@ -214,11 +217,13 @@ class GroundTruth:
     zero_velocity: Mapping[str, np.ndarray] = field(default_factory=dict)
     step_events: np.ndarray | None = None
     frame: str = ""
+    extras: Mapping[str, np.ndarray] = field(default_factory=dict)
     position_valid: np.ndarray | None = None
     lap_times: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        set_(self, "extras", {k: _frozen_array(v) for k, v in dict(self.extras).items()})
         set_(self, "lap_times", _optional_array(self.lap_times))
         set_(self, "position_t", _optional_array(self.position_t))
         set_(self, "position", _optional_array(self.position))
@@ -329,7 +334,10 @@ class Trajectory:
         ``"accel_bias/<stream>"``, ``"gyro_bias/<stream>"`` (N, 3) or (K, 3) with
         ``"bias_t/<stream>"``; ``"..._sigma/<stream>"`` their 1-σ; ``"metric"`` (N,)
         a detector statistic; ``"stance_cov_index"`` (K,) indices of samples whose
-        ``position_cov`` is a marginal (smoother).
+        ``position_cov`` is a marginal (smoother); per array member
+        ``"unit_weight/<stream>"`` (1,) or (N,) its weight (share of the array's
+        information) and ``"noise_scale/<stream>"`` (2,) its (accel, gyro) noise
+        multipliers, from the smoother or the fusion that made the input.
     """
 
     t: np.ndarray

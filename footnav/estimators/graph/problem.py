@@ -36,7 +36,7 @@ from footnav.estimators.graph.heading import add_heading_factors, magnetic_headi
 from footnav.estimators.graph.initialise import initial_states
 from footnav.estimators.graph.keyframes import Keyframes
 from footnav.estimators.graph.stance import StanceModel, stance_model
-from footnav.estimators.graph.unit_noise import UnitModel, unit_models
+from footnav.estimators.graph.unit_noise import ArrayCalibration, UnitModel, calibrate_units, unit_models
 from footnav.factors.yaw import yaw_free_pose_prior_noise
 from footnav.rotations import quat_to_matrix
 from footnav.sensors import SENSOR_MODELS, ImuNoiseModel, sensor_model
@@ -63,6 +63,8 @@ class GraphProblem:
     zupt_factor: keyframe position → index of its ZUPT factor in ``graph``.
     R_bs, levers: per stream, mounting rotation (body ← sensor) and lever arm (m).
     units: per stream, the bias and noise model used.
+    calibration: the array's relative scale / misalignment corrections (None: single
+        stream or off); ``streams`` are the corrected members.
     loosened_intervals: IMU factors loosened beyond the gyro trust limit.
     heading_factors: magnetic heading factors added.
     """
@@ -80,6 +82,7 @@ class GraphProblem:
     R_bs: list[np.ndarray]
     levers: list[np.ndarray]
     units: list[UnitModel] = field(default_factory=list)
+    calibration: ArrayCalibration | None = None
     loosened_intervals: int = 0
     heading_factors: int = 0
     constraints: "ConstraintFactors | None" = None
@@ -147,13 +150,16 @@ class ConstraintFactors:
 
 def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuNoise, timing: dict,
                   trust_masks=None, trust_scale: float = 50.0, snapped: Snapped | None = None,
-                  border=None) -> GraphProblem:
+                  border=None, calibration: ArrayCalibration | None = None) -> GraphProblem:
     """The factor graph of one walk. ``cfg`` carries the model settings (a
     :class:`~footnav.estimators.graph.GraphSmoother`); ``trust_masks``: per stream
     an (N, 3) bool mask of gyro samples beyond the trust limit (or None), whose
-    intervals get the gyro density × ``trust_scale`` on the flagged axes;
+    intervals get the gyro density × ``trust_scale`` on the flagged axes (an
+    array's joint flags: :func:`~footnav.estimators.graph.array.joint_masks`);
     ``timing`` receives the seconds spent in ``initialise``, ``preintegration``
-    and ``build``.
+    and ``build``. ``calibration``: the array's relative calibration, already
+    applied to ``streams`` (None: with ``cfg.array_calibration`` an array is
+    calibrated here, :func:`~footnav.estimators.graph.unit_noise.calibrate_units`).
 
     ``snapped``: constraints tied to keyframes
     (:mod:`~footnav.estimators.graph.constraints`): the initial path is fitted to
@@ -166,7 +172,11 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
     R_bs = [quat_to_matrix(s.mounting) for s in streams]
     levers = [np.asarray(s.lever_arm, float) for s in streams]
     idx = kfs.index
-    units = unit_models(streams, stance, g, noise, cfg.per_unit_noise, cfg.bias_init)
+    if calibration is None and len(streams) > 1 and getattr(cfg, "array_calibration", False):
+        streams, calibration = calibrate_units(streams)
+        prim = streams[0]
+    units = unit_models(streams, stance, g, noise, cfg.per_unit_noise, cfg.bias_init,
+                        array_noise=getattr(cfg, "array_noise", "stance"), calibration=calibration)
     prim_c = dataclasses.replace(prim, gyro=prim.gyro - units[0].bias[3:], accel=prim.accel - units[0].bias[:3])
     R_nb, p_b, v_b = initial_states(prim_c, t, stance, g, R_bs[0], levers[0], cfg.initial_yaw, idx)
     headings = None
@@ -224,7 +234,7 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
     timing["build"] = time.perf_counter() - t0
     return GraphProblem(graph=graph, values=values, keyframes=kfs, streams=list(streams), t=t, stance=stance,
                         gravity=g, bias_of=bias_of, stance_model=sm, zupt_factor=zupt_factor, R_bs=R_bs,
-                        levers=levers, units=units, loosened_intervals=loosened, heading_factors=heading_factors,
+                        levers=levers, units=units, calibration=calibration, loosened_intervals=loosened, heading_factors=heading_factors,
                         constraints=cons, map_frame=fit.in_map_frame or (border is not None and border.map_frame))
 
 
