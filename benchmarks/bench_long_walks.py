@@ -4,6 +4,7 @@ smoother (windowed automatically above ``window_above_s``) against the EKF.
     python benchmarks/bench_long_walks.py [--minutes 5 30 60 120] [--out docs/results/long-walks.md]
     python benchmarks/bench_long_walks.py --batch-minutes 5 10 20   # one batch, LM iterations
     python benchmarks/bench_long_walks.py --compare-minutes 15 20   # windowed against one batch
+    python benchmarks/bench_long_walks.py --profile-minutes 30 120   # where the time goes
 
 Inputs: the simulator's ``track`` scenario (the thesis's 404.6 m lap, about 4.9 min
 per lap) walked ``N`` laps at 200 Hz, 3DM-GX5-25 error model, seed 0; a walk of M
@@ -200,6 +201,43 @@ def windowed_vs_batch(minutes: float) -> list[str]:
     return out
 
 
+#: profile rows: (stage, (file suffix, function name)); cumulative seconds under cProfile
+STAGES = (("stance detection, time base, keyframes", ("graph/smoother.py", "_prepare")),
+          ("preintegration", ("graph/problem.py", "_preintegrate_all")),
+          ("graph building (build_problem, preintegration included)", ("graph/problem.py", "build_problem")),
+          ("Levenberg-Marquardt (gtsam optimize)", ("~", "<built-in method gtsam.gtsam.optimize>")),
+          ("border marginals (linearise + regularise + Marginals)", ("graph/solve.py", "batch_marginals")),
+          ("output: per-sample states", ("graph/output.py", "trajectory_from")),
+          ("stitching the windows", ("graph/windows.py", "stitch")))
+
+
+def profile_stages(minutes: float) -> list[str]:
+    """Where the windowed smoother's time goes on the walk of about ``minutes``
+    (cProfile, cumulative seconds per stage; cProfile's own overhead included)."""
+    import cProfile
+    import pstats
+
+    from footnav.estimators.graph import GraphSmoother
+
+    rec = walk(minutes)
+    est = GraphSmoother(compute_covariance=False, progress=False)
+    est.clone().estimate(rec.with_streams([rec.primary.slice(0, 4000)]))
+    prof = cProfile.Profile()
+    t0 = time.perf_counter()
+    prof.enable()
+    est.estimate(rec)
+    prof.disable()
+    total = time.perf_counter() - t0
+    stats = pstats.Stats(prof).stats
+    rows = ["", f"Profile of the {rec.primary.duration_s / 60:.0f}-min walk ({len(est.windows_.windows) if est.windows_ else 0} "
+                f"windows, {est.iterations_} LM iterations, {total:.1f} s under cProfile, load {os.getloadavg()[0]:.1f}):", "",
+            "| stage | s | share |", "|---|---|---|"]
+    for label, (suffix, fn) in STAGES:
+        sec = sum(v[3] for (f, _, name), v in stats.items() if name == fn and f.endswith(suffix))
+        rows.append(f"| {label} | {sec:.1f} | {100 * sec / total:.0f} % |")
+    return rows
+
+
 def run_child(minutes: float, estimator: str, settings: dict) -> dict:
     walk_file(minutes)
     cmd = [sys.executable, __file__, "--child", str(minutes), estimator, json.dumps(settings)]
@@ -227,6 +265,8 @@ def main() -> None:
     ap.add_argument("--lm-minutes", type=float, default=None, help="also Levenberg-Marquardt variants at this length")
     ap.add_argument("--compare-minutes", type=float, nargs="*", default=[],
                     help="also windowed against one batch at these lengths (free and with lap times)")
+    ap.add_argument("--profile-minutes", type=float, nargs="*", default=[],
+                    help="also profile the windowed smoother (stage by stage) at these lengths")
     ap.add_argument("--child", nargs=3, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
@@ -279,6 +319,8 @@ def main() -> None:
             else:
                 lines.append(f"| {b['minutes']:.1f} min | {b['seconds']:.1f} | {b.get('estimate_peak_mb', float('nan')):.0f} | {b['iterations']} | "
                              f"{b['converged']} | {b['loop_error_m']:.2f} |")
+    for m in args.profile_minutes:
+        lines += profile_stages(m)
     for m in args.compare_minutes:
         lines += windowed_vs_batch(m)
     if args.lm_minutes:
