@@ -207,9 +207,19 @@ class ZuptEKF(Estimator):
         (``p += v_k Δt + ½ a Δt²``, the authors' order; see
         :mod:`footnav.estimators.strapdown`); with ``integration="hold"`` only.
     backend: ``"numba"`` or ``"filterpy"`` (reference, slow).
+    anchor_gate: chi-square threshold (2 dof horizontal, 3 dof 3-D) on each
+        anchor's normalised innovation; an anchor above it is not applied and is
+        named in the notes; 0 disables. Default 25: a right anchor exceeds it
+        with probability 4e-6 at 2 dof (:mod:`.ekf_anchors` has the model).
+
+    Constraints: ``estimate(recording, constraints=...)`` takes anchors as
+    position updates (:mod:`footnav.estimators.ekf_anchors`); the output is then in
+    the anchors' map frame. Revisits, the closed loop and laps are refused (they
+    need state cloning; the graph takes them).
     """
 
     name: ClassVar[str] = "ekf"
+    supports_constraints: ClassVar[bool] = True
     presets: ClassVar[dict] = {"pyshoe": PYSHOE_PRESET}
 
     detector: ZeroVelocityDetector = field(default_factory=_default_detector)
@@ -250,6 +260,7 @@ class ZuptEKF(Estimator):
     gyro_limit_scale: float = 50.0
     position_update: str = "exact"
     backend: str = "numba"
+    anchor_gate: float = 25.0
 
     _smooth: ClassVar[bool] = False
 
@@ -288,6 +299,8 @@ class ZuptEKF(Estimator):
         for key in positive:
             if not (isinstance(getattr(self, key), (int, float)) and getattr(self, key) > 0):
                 raise ConfigError(f"{self.name}: {key} must be a positive number, got {getattr(self, key)!r}")
+        if not (_number(self.anchor_gate) and self.anchor_gate >= 0):
+            raise ConfigError(f"{self.name}: anchor_gate must be a chi-square threshold >= 0 (0 disables), got {self.anchor_gate!r}")
         if int(self.init_samples) != self.init_samples or self.init_samples < 1:
             raise ConfigError(f"{self.name}: init_samples must be a positive integer, got {self.init_samples!r}")
 
@@ -494,6 +507,7 @@ class ZuptEKF(Estimator):
             out.append(f"{self.joined_gaps_} gap(s) longer than {JOIN_GAP_S:g} s: the motion in them is unknown, "
                        "the trajectory joins each gap's two ends instead of integrating across it")
         out += list(getattr(self, "stance_notes_", []))
+        out += list(getattr(self, "anchor_notes_", []))
         if getattr(self, "zupts_rejected_", 0):
             out.append(f"the chi-square gate ({self.gate_:g}) rejected {self.zupts_rejected_} of "
                        f"{self.zupts_rejected_ + self.zupts_applied_} ZUPT samples (zupt_gate=0 turns it off)")
@@ -503,29 +517,45 @@ class ZuptEKF(Estimator):
         return out
 
     # -------------------------------------------------------------- estimate
-    def estimate(self, recording: Recording) -> Trajectory:
+    def estimate(self, recording: Recording, constraints=None) -> Trajectory:
+        """Trajectory of ``recording`` (origin at the first sample), or with anchors
+        in ``constraints`` their map frame (:mod:`.ekf_anchors`)."""
+        from footnav.estimators import ekf_anchors
+
+        cons = constraints if constraints is not None and not constraints.empty else None
+        if cons is not None:
+            ekf_anchors.refuse_relative(cons, self.name)
         recording = desaturate_recording(recording, self.desaturation)
         if self.stance is not None:
             recording = self.stance.desaturate(recording)
         inp = self._inputs(recording)
-        cut, max_seg = self._segment_params(inp["period"])
-        args = (
-            inp["gyro"], inp["accel"], inp["dt"], inp["zv"], inp["mag"], inp["mag_sched"], inp["q0"], inp["P0"],
-            inp["noise"], float(self.gravity), float(self.zupt_sigma) ** 2, bool(self.zaru), float(self.zaru_sigma) ** 2,
-            inp["heading_ref"], inp["dip_ref"], float(self.mag_dip_tolerance), float(self.mag_heading_sigma) ** 2,
-            inp["n_active"], self._smooth, cut, max_seg, self.position_update == "pyshoe",
-            {"hold": 0, "trapezoid": 1, "quadratic": 2}[self.integration], inp["gscale"], inp["qv_add"], inp["qa_add"], inp["gate"],
-            self._gate_allow(inp["zv"], inp["period"]), self._keep_after(inp["zv"], inp["dt"]),
-        )
-        if self.backend == "numba":
-            from footnav.estimators.ekf_kernel import run_filter
-        else:
-            from footnav.estimators.ekf_reference import run_filter
-        pos, vel, quat, ba, bg, pos_cov, bias_var, status = run_filter(*args)
+        n = inp["zv"].shape[0]
+        plan = None
+        self.anchor_notes_, self.rejected_constraints_ = [], []
+        if cons is not None and cons.anchors:
+            # the dead-reckoned path the map frame is fitted to: the forward filter alone
+            p_dr = self._run(inp, smooth=False)[0]
+            where = recording.source.path or inp["stream"].name
+            plan = ekf_anchors.plan(cons, inp["stream"].t, inp["zv"], p_dr, str(where))
+            inp["P0"][0:2, 0:2] = np.eye(2) * plan.prior_sigma**2
+            if not plan.fit.pin_height:
+                inp["P0"][2, 2] = plan.prior_sigma**2
+            if plan.yaw_sigma is not None:
+                inp["P0"][8, 8] = plan.yaw_sigma**2
+        anc = ((plan.idx, plan.pos, plan.var, plan.cum) if plan is not None else
+               (np.full(n, -1, np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros(n)))
+        pos, vel, quat, ba, bg, pos_cov, bias_var, status, anc_status, anc_nis = self._run(inp, self._smooth, *anc)
         self._record(inp, status)
         if not (np.isfinite(pos).all() and np.isfinite(pos_cov).all()):
             bad = int(np.flatnonzero(~np.isfinite(pos).all(axis=1))[0]) if not np.isfinite(pos).all() else 0
             raise EstimationError(f"{self.name} diverged (non-finite state from sample {bad}); check units and noise settings")
+        if plan is not None:
+            pos, vel, quat, pos_cov = ekf_anchors.to_map(plan, pos, vel, quat, pos_cov)
+            self.anchor_notes_, self.rejected_constraints_ = ekf_anchors.notes(plan, anc_status, anc_nis,
+                                                                               float(self.anchor_gate))
+            self.anchor_status_ = anc_status
+        else:
+            pos = pos - pos[0]
         name = inp["stream"].name
         sig = np.sqrt(np.maximum(bias_var, 0.0))
         extras = {
@@ -537,9 +567,38 @@ class ZuptEKF(Estimator):
             f"gyro_bias_sigma/{name}": sig[:, 3:6],
         }
         return Trajectory(
-            t=inp["stream"].t, position=pos - pos[0], velocity=vel, attitude=quat, stance=inp["zv"],
+            t=inp["stream"].t, position=pos, velocity=vel, attitude=quat, stance=inp["zv"],
             position_cov=pos_cov, estimator=self.name, settings=_jsonable(self.get_params()), extras=extras,
         )
+
+    def _run(self, inp: dict, smooth: bool, anc_idx=None, anc_pos=None, anc_var=None, anc_cum=None):
+        """One call of the backend's ``run_filter``; returns its outputs plus the
+        anchors' status (1 applied, 2 gated) and normalised innovations."""
+        n = inp["zv"].shape[0]
+        if anc_idx is None:
+            anc_idx, anc_pos, anc_var, anc_cum = np.full(n, -1, np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros(n)
+        anc_status = np.zeros(len(anc_var), np.int8)
+        anc_nis = np.zeros(len(anc_var))
+        from footnav.estimators import ekf_anchors
+
+        cut, max_seg = self._segment_params(inp["period"])
+        args = (
+            inp["gyro"], inp["accel"], inp["dt"], inp["zv"], inp["mag"], inp["mag_sched"], inp["q0"], inp["P0"],
+            inp["noise"], float(self.gravity), float(self.zupt_sigma) ** 2, bool(self.zaru), float(self.zaru_sigma) ** 2,
+            inp["heading_ref"], inp["dip_ref"], float(self.mag_dip_tolerance), float(self.mag_heading_sigma) ** 2,
+            inp["n_active"], bool(smooth), cut, max_seg, self.position_update == "pyshoe",
+            {"hold": 0, "trapezoid": 1, "quadratic": 2}[self.integration], inp["gscale"], inp["qv_add"], inp["qa_add"], inp["gate"],
+            self._gate_allow(inp["zv"], inp["period"]), self._keep_after(inp["zv"], inp["dt"]),
+            np.ascontiguousarray(anc_idx, np.int64), np.ascontiguousarray(anc_pos, float),
+            np.ascontiguousarray(anc_var, float),
+            np.array([float(self.anchor_gate), ekf_anchors.GATE_SLACK_FLOOR_M, ekf_anchors.GATE_SLACK_PER_M, 0.0, 0.0]),
+            np.ascontiguousarray(anc_cum, float), anc_status, anc_nis,
+        )
+        if self.backend == "numba":
+            from footnav.estimators.ekf_kernel import run_filter
+        else:
+            from footnav.estimators.ekf_reference import run_filter
+        return (*run_filter(*args), anc_status, anc_nis)
 
 
 @dataclass

@@ -249,16 +249,53 @@ def zupt_nis(P, v, zupt_var):
 
 
 @njit(cache=True)
+def anchor_update(P, dx, p_nom, a_pos, a_var, gate, slack):
+    """Anchor (known position in the filter's frame) update. ``a_pos`` (3,) with a
+    NaN height for a horizontal anchor (then 2 rows): ``y = a - p̂ = δp + ν``,
+    ``R = σ² I``. Returns ``(applied, nis, P, dx)``; with ``gate > 0`` the update is
+    not applied when ``nis = νᵀ (H P Hᵀ + R + slack² I)⁻¹ ν > gate`` (chi-square,
+    2 or 3 dof; ``ν = y - H dx``; ``slack`` m, the drift the filter's covariance
+    does not model, :mod:`footnav.estimators.ekf_anchors`)."""
+    m = 2 if np.isnan(a_pos[2]) else 3
+    H = np.zeros((m, 15))
+    Rm = np.zeros((m, m))
+    y = np.zeros(m)
+    nu = np.zeros(m)
+    S = np.zeros((m, m))
+    for i in range(m):
+        H[i, i] = 1.0
+        Rm[i, i] = a_var
+        y[i] = a_pos[i] - p_nom[i]
+        nu[i] = y[i] - dx[i]
+        for j in range(m):
+            S[i, j] = P[i, j]
+        S[i, i] += a_var + slack * slack
+    nis = nu @ np.linalg.solve(S, nu)
+    if gate > 0.0 and nis > gate:
+        return False, nis, P, dx
+    P, dx = fast_update(P, dx, y, H, Rm)
+    return True, nis, P, dx
+
+
+@njit(cache=True)
 def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sched, noise, g, zupt_var, zaru,
                 zaru_var, heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, order, gscale,
-                qv_add, qa_add, gate, gate_allow, keep_after, rejected_run, since, status, replay):
+                qv_add, qa_add, gate, gate_allow, keep_after, rejected_run, since, status, replay,
+                anc_idx, anc_pos, anc_var, anc_gate, anc_cum, anc_status, anc_nis):
     """Predict sample ``k`` from ``k-1`` and apply its updates; writes the nominal
     state at ``k``. ``status[k]``: 0 no ZUPT, 1 applied, 2 rejected by the gate
     (with ``replay`` the stored decision is repeated); the gate may reject at most
     ``gate_allow[k]`` ZUPTs of one stance (``rejected_run`` counts them), after
     which the rest of that stance is applied, and none once ``since`` (s since the
     last applied ZUPT) reaches ``keep_after`` (> 0). Returns ``(P, P_pred, Φ, dx,
-    rejected_run, since)``."""
+    rejected_run, since)``. ``anc_idx[k] >= 0``: anchor of that index (row of
+    ``anc_pos`` / ``anc_var``) at sample ``k``, after the stance updates;
+    ``anc_status`` 1 applied, 2 rejected by the gate (replayed like the ZUPTs),
+    ``anc_nis`` its normalised innovation. ``anc_gate`` (5,): chi-square
+    threshold, slack floor (m), slack per metre of path, and (state) the path
+    length ``anc_cum`` (N,) at the last applied anchor and 1.0 when the previous
+    anchor was rejected (the next is then applied ungated); the slack is
+    ``floor + per_m × (anc_cum[k] - last)``."""
     quad = order == 2 and k >= 2 and 0.125 * dt[k - 1] <= dt[k] <= 8.0 * dt[k - 1]
     if quad:
         p, v, q, R, f_n = strapdown_step_quadratic(pos[k - 1], vel[k - 1], quat[k - 1], vel[k - 2], quat[k - 2],
@@ -301,6 +338,22 @@ def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sche
         ok, y, H, Rm = mag_measurement(q, mag[k], heading_ref, dip_ref, dip_tol, mag_var)
         if ok:
             P, dx = fast_update(P, dx, y, H, Rm)
+    a = anc_idx[k]
+    if a >= 0:
+        if replay:
+            if anc_status[a] == 1:
+                _ok, _nis, P, dx = anchor_update(P, dx, p, anc_pos[a], anc_var[a], 0.0, 0.0)
+        else:
+            slack = anc_gate[1] + anc_gate[2] * (anc_cum[k] - anc_gate[3])
+            # right after a rejected anchor the gate is off: two anchors in a row
+            # against the filter say the filter drifted, not that both are wrong
+            g_on = anc_gate[0] if anc_gate[4] == 0.0 else 0.0
+            ok, nis, P, dx = anchor_update(P, dx, p, anc_pos[a], anc_var[a], g_on, slack)
+            anc_status[a] = 1 if ok else 2
+            anc_gate[4] = 0.0 if ok else 1.0
+            anc_nis[a] = nis
+            if ok:
+                anc_gate[3] = anc_cum[k]
     apply_correction(p, v, q, b_a, b_g, dx, n_active)
     pos[k] = p
     vel[k] = v
@@ -333,13 +386,16 @@ def segment_ends(zv, cut_stance, max_seg):
 @njit(cache=True)
 def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, zaru, zaru_var,
                heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg, pyshoe_position,
-               order, gscale, qv_add, qa_add, gate, gate_allow, keep_after):
+               order, gscale, qv_add, qa_add, gate, gate_allow, keep_after, anc_idx, anc_pos, anc_var, anc_gate,
+               anc_cum, anc_status, anc_nis):
     """Forward filter over all samples; with ``smooth``, a full-walk RTS pass
     (:mod:`footnav.estimators.rts`: segments of at most ``max_seg`` samples, each
     re-filtered from a stored checkpoint and linked to the next, so memory holds
     one segment's matrices plus one 15×15 checkpoint per segment). Returns the
     nominal states, position covariances (N, 3, 3), bias variances (N, 6: accel
-    xyz, gyro xyz) and the ZUPT status per sample (0 none, 1 applied, 2 gated)."""
+    xyz, gyro xyz) and the ZUPT status per sample (0 none, 1 applied, 2 gated);
+    the anchors' decisions and statistics are written into ``anc_status`` and
+    ``anc_nis`` (see :func:`filter_step`)."""
     n = gyro.shape[0]
     pos = np.zeros((n, 3))
     vel = np.zeros((n, 3))
@@ -367,7 +423,8 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
         P, P_pred, Phi, dx, rejected_run, since = filter_step(
             k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sched, noise, g, zupt_var, zaru, zaru_var,
             heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, order, gscale, qv_add, qa_add,
-            gate, gate_allow, keep_after, rejected_run, since, status, False)
+            gate, gate_allow, keep_after, rejected_run, since, status, False,
+            anc_idx, anc_pos, anc_var, anc_gate, anc_cum, anc_status, anc_nis)
         pos_cov[k] = P[0:3, 0:3]
         for i in range(6):
             bias_var[k, i] = P[9 + i, 9 + i]
@@ -403,7 +460,8 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
             P, P_pred, Phi, dx, _r, _s = filter_step(
                 k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sched, noise, g, zupt_var, zaru,
                 zaru_var, heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, order, gscale,
-                qv_add, qa_add, gate, gate_allow, keep_after, 0, 0.0, status, True)
+                qv_add, qa_add, gate, gate_allow, keep_after, 0, 0.0, status, True,
+                anc_idx, anc_pos, anc_var, anc_gate, anc_cum, anc_status, anc_nis)
             j = k - first
             Pf_buf[j] = P
             Pp_buf[j] = P_pred

@@ -110,7 +110,8 @@ def apply_correction(p, v, q, ba, bg, e, n_active):
 
 def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, zaru, zaru_var,
                heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg, pyshoe_position,
-               order, gscale, qv_add, qa_add, gate, gate_allow, keep_after):
+               order, gscale, qv_add, qa_add, gate, gate_allow, keep_after, anc_idx, anc_pos, anc_var, anc_gate,
+               anc_cum, anc_status, anc_nis):
     """Same signature and outputs as the numba kernel; the smoother here is one
     RTS pass over the whole walk at once (every ``F, P, P⁻`` held in lists), the
     independent check of the kernel's segment-by-segment re-filtering."""
@@ -167,6 +168,25 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
             ok, y, H, Rm = mag_measurement(q, mag[k], heading_ref, dip_ref, dip_tol, mag_var)
             if ok:
                 kf.dim_z = 1
+                kf.update(y, R=Rm, H=H)
+        a = int(anc_idx[k])
+        if a >= 0:  # anchor: y = a - p̂ on δp (horizontal: 2 rows), chi-square gated
+            dims = 2 if np.isnan(anc_pos[a][2]) else 3
+            H = np.eye(3, 15)[:dims]
+            Rm = anc_var[a] * np.eye(dims)
+            y = anc_pos[a][:dims] - p[:dims]
+            nu = y - H @ kf.x
+            slack = anc_gate[1] + anc_gate[2] * (anc_cum[k] - anc_gate[3])  # unmodelled drift, m
+            nis = float(nu @ np.linalg.solve(H @ kf.P @ H.T + Rm + slack**2 * np.eye(dims), nu))
+            anc_nis[a] = nis
+            if anc_gate[0] > 0 and anc_gate[4] == 0 and nis > anc_gate[0]:  # never two rejections in a row
+                anc_status[a] = 2
+                anc_gate[4] = 1.0
+            else:
+                anc_status[a] = 1
+                anc_gate[3] = anc_cum[k]
+                anc_gate[4] = 0.0
+                kf.dim_z = dims
                 kf.update(y, R=Rm, H=H)
         dx = kf.x.copy()
         apply_correction(p, v, q, b_a, b_g, dx, n_active)

@@ -1,0 +1,184 @@
+"""Anchors (known positions, :class:`footnav.data.constraints.Anchor`) as position
+measurements of the ZUPT EKF and its RTS smoother, so a comparison with the graph
+under the same constraints stays like for like.
+
+Model:
+
+* each anchor is tied to the nearest *stance* sample (the graph's snapping rule,
+  :func:`footnav.estimators.graph.constraints.snap`, with samples as keyframes);
+* map frame, found as the graph finds it (:func:`~footnav.estimators.graph.constraints.map_fit`):
+  the dead-reckoned (forward-filter) positions at the anchor samples are fitted to
+  the anchors by a 2-D Procrustes rotation about the vertical plus translation
+  when the anchors span at least ``MIN_ANCHOR_SPREAD_M``, by the translation
+  alone otherwise. The fit is made robust by one refit without the anchors whose
+  misfit exceeds ``max(3 s, ANCHOR_PRIOR_FLOOR_M)`` (``s`` = 1.4826 × median
+  misfit), so one wrong anchor does not set the frame;
+* the filter runs in its own start frame (the dynamics do not depend on the
+  heading), with the anchors taken into it by the inverse fit, and its output is
+  turned into the map frame by the fit. The fit's uncertainty enters the initial
+  covariance: horizontal position σ ``σ_p = max(ANCHOR_PRIOR_FLOOR_M, 3 s)`` (and
+  the height with 3-D anchors), yaw σ ``max(ANCHOR_PRIOR_YAW_FLOOR, σ_p / spread)``
+  (a misfit ``σ_p`` over the anchors' lever arm); with anchors at one place the
+  translation is free (σ :data:`FREE_PRIOR_M`) and the yaw keeps its own prior;
+* each anchor is then a position update ``y = a − p̂ = δp + ν``, ``R = σ_a² I``
+  (2 rows for a horizontal anchor, 3 with a height), so the RTS pass carries it
+  backward through the whole walk;
+* robust step: an anchor whose normalised innovation ``νᵀ S⁻¹ ν`` exceeds the
+  chi-square gate is not applied and is named in the notes; ``S`` is the
+  filter's innovation covariance plus a slack for the drift it does not model
+  (:data:`GATE_SLACK_FLOOR_M` + :data:`GATE_SLACK_PER_M` × path length since the
+  last applied anchor; at the default gate its radius is the graph's outlier limit).
+  The anchor right after a rejected one is applied whatever its innovation: two
+  anchors in a row against the filter say the filter has drifted (a user's
+  mistake is one anchor), and a filter that rejected them all would lock itself
+  out of the map.
+
+Revisits, the closed loop and laps relate two times of the walk; a filter would
+need the position at ``t1`` cloned into the state until ``t2`` (stochastic
+cloning). That is not implemented: they are the graph's alone, and the EKF
+refuses them with a one-line error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from footnav.data.constraints import Constraints
+from footnav.errors import ConfigError
+
+#: m; floor of the initial horizontal position σ after the map fit: no walk's
+#: dead reckoning fits its anchors better than this over tens of metres
+ANCHOR_PRIOR_FLOOR_M = 0.5
+#: rad; floor of the initial yaw σ after the map fit (2°)
+ANCHOR_PRIOR_YAW_FLOOR = np.deg2rad(2.0)
+#: m; initial position σ when the anchors fix the translation alone (one place):
+#: free against any walk, harmless in float64
+FREE_PRIOR_M = 100.0
+#: slack of the gate (m): the filter's position covariance models white sensor
+#: noise, not the impacts and scale errors that make a real foot-mounted walk
+#: drift, so the gate's innovation covariance gets ``(floor + per_m × d)² I`` with
+#: ``d`` the path length since the last applied anchor. At the default gate (25,
+#: a radius of 5 slacks when the filter's own covariance is small) the radius is
+#: the graph's outlier limit, 0.5 m + 10 % of the path
+#: (:data:`footnav.estimators.graph.constraints.REJECT_FLOOR_M`, ``REJECT_DRIFT``)
+GATE_SLACK_FLOOR_M = 0.1
+GATE_SLACK_PER_M = 0.02
+#: chi-square gate default of the anchor updates: at 2 dof (horizontal) a right
+#: anchor exceeds it with probability 4e-6 (3 dof: 3e-5); a 5 m mistake against
+#: a σ of a few decimetres exceeds it by far
+ANCHOR_GATE = 25.0
+
+
+@dataclass
+class AnchorPlan:
+    """Anchors prepared for one run. ``idx`` (N,) int64: anchor row at each sample
+    (-1 none); ``pos`` (M, 3) in the filter's start frame (NaN height for a
+    horizontal anchor); ``var`` (M,) m²; ``labels``; ``fit`` the
+    :class:`~footnav.estimators.graph.constraints.MapFit`; ``prior_sigma`` (m)
+    and ``yaw_sigma`` (rad) of the initial covariance; ``dropped_from_fit``:
+    labels the robust fit left out; ``snapped`` for the snap notes; ``cum``
+    (N,) m, the dead-reckoned path length from the start (the gate's slack)."""
+
+    idx: np.ndarray
+    pos: np.ndarray
+    var: np.ndarray
+    labels: list
+    fit: object
+    prior_sigma: float
+    yaw_sigma: float | None
+    snapped: object
+    cum: np.ndarray
+    dropped_from_fit: list = field(default_factory=list)
+
+    def rotation(self) -> np.ndarray:
+        c, s = np.cos(self.fit.yaw), np.sin(self.fit.yaw)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def refuse_relative(constraints: Constraints, name: str) -> None:
+    """One-line error for the constraints a filter cannot take (see module docstring)."""
+    if constraints.revisits or constraints.closed_loop or constraints.laps is not None:
+        raise ConfigError(f"{name} takes anchors only; revisits, --closed-loop and --laps need state cloning a "
+                          "filter does not have: use the graph estimator for them")
+
+
+def _misfit(fit, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    c, s = np.cos(fit.yaw), np.sin(fit.yaw)
+    moved = src[:, :2] @ np.array([[c, -s], [s, c]]).T + fit.translation[:2]
+    return np.linalg.norm(moved - dst[:, :2], axis=1)
+
+
+def plan(constraints: Constraints, t: np.ndarray, zv: np.ndarray, p_dr: np.ndarray, recording: str) -> AnchorPlan:
+    """Snap the anchors to stance samples (``t`` (N,) s, ``zv`` (N,) bool), fit the
+    map frame to the dead-reckoned positions ``p_dr`` (N, 3) and express the
+    anchors in the filter's start frame."""
+    from footnav.estimators.graph.constraints import MIN_ANCHOR_SPREAD_M, Snapped, map_fit, snap
+
+    sn = snap(Constraints(anchors=constraints.anchors), t, zv, recording)
+    ks = np.array([a[0] for a in sn.anchors], np.int64)
+    dst = np.array([a[1] for a in sn.anchors], float)
+    if len(set(ks.tolist())) < len(ks):
+        dup = [a[3] for a in sn.anchors if int(np.sum(ks == a[0])) > 1]
+        raise ConfigError(f"{dup[0]}: snaps to the same stance sample as {dup[1]}; give one anchor per stance")
+    fit = map_fit(sn, p_dr)
+    dropped = []
+    spread = float(np.max(np.linalg.norm(dst[:, :2] - dst[:, :2].mean(0), axis=1)))
+    if fit.free_yaw:
+        r = _misfit(fit, p_dr[ks], dst)
+        keep = r <= max(3.0 * 1.4826 * np.median(r), ANCHOR_PRIOR_FLOOR_M)
+        sub = Snapped(anchors=[a for a, k in zip(sn.anchors, keep) if k])
+        if 2 <= keep.sum() < len(keep) and map_fit(sub, p_dr).free_yaw:
+            fit = map_fit(sub, p_dr)
+            dropped = [a[3] for a, k in zip(sn.anchors, keep) if not k]
+            r = _misfit(fit, p_dr[ks], dst)
+        s = 1.4826 * float(np.median(r[keep]))
+        prior = max(ANCHOR_PRIOR_FLOOR_M, 3.0 * s)
+        yaw_sigma = max(ANCHOR_PRIOR_YAW_FLOOR, prior / max(spread, MIN_ANCHOR_SPREAD_M))
+    else:
+        prior, yaw_sigma = FREE_PRIOR_M, None
+    c, s_ = np.cos(fit.yaw), np.sin(fit.yaw)
+    Rz = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    local = dst - fit.translation
+    local[:, :2] = local[:, :2] @ Rz[:2, :2]  # Rzᵀ (a - T), row-wise; NaN heights stay NaN
+    idx = np.full(len(t), -1, np.int64)
+    idx[ks] = np.arange(len(ks))
+    var = np.array([a[2] ** 2 for a in sn.anchors], float)
+    cum = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p_dr[:, :2], axis=0), axis=1))]
+    return AnchorPlan(idx, np.ascontiguousarray(local), var, [a[3] for a in sn.anchors], fit, prior, yaw_sigma, sn,
+                      cum, dropped)
+
+
+def to_map(plan_: AnchorPlan, pos, vel, quat, pos_cov):
+    """Filter output (start frame) turned into the map frame by the fit."""
+    from footnav.rotations import quat_multiply
+
+    Rz = plan_.rotation()
+    half = 0.5 * plan_.fit.yaw
+    qz = np.array([np.cos(half), 0.0, 0.0, np.sin(half)])
+    quat = np.array([quat_multiply(qz, q) for q in quat])
+    return pos @ Rz.T + plan_.fit.translation, vel @ Rz.T, quat, Rz @ pos_cov @ Rz.T
+
+
+def notes(plan_: AnchorPlan, status: np.ndarray, nis: np.ndarray, gate: float) -> tuple[list[str], list]:
+    """(notes, rejected) for a run: the snap, the frame, each rejected anchor as
+    ``(label, nis, gate)``."""
+    from footnav.estimators.graph.constraints import snap_note
+
+    out = snap_note(plan_.snapped)
+    fit = plan_.fit
+    out.append("constraints: the output is in the anchors' map frame (yaw and translation fitted, then updated "
+               "by each anchor)" if fit.free_yaw else
+               "constraints: the output is translated into the anchors' map frame (one place: yaw kept)")
+    if plan_.dropped_from_fit:
+        out.append(f"constraints: the map fit left out {len(plan_.dropped_from_fit)} anchor(s) that misfit the "
+                   f"others: {', '.join(plan_.dropped_from_fit[:5])}")
+    rejected = [(lab, float(v), float(gate)) for lab, st, v in zip(plan_.labels, status, nis) if st == 2]
+    for lab, v, g in rejected:
+        out.append(f"constraints: rejected {lab} as an outlier (normalised innovation {v:.1f} > gate {g:g}); "
+                   "not applied")
+    return out, rejected
+
+
+__all__ = ["ANCHOR_GATE", "AnchorPlan", "notes", "plan", "refuse_relative", "to_map"]
