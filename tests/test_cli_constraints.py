@@ -28,11 +28,16 @@ def test_bad_constraint_file_is_one_line_naming_file_and_row(tmp_path, capsys):
 
 
 def test_an_estimator_without_constraints_refuses_them(tmp_path, capsys):
-    rc = main(["run", str(_exp(15)), "--estimator", "ekf", "--closed-loop", "--out", str(tmp_path / "o.csv")])
+    rc = main(["run", str(_exp(15)), "--estimator", "pns", "--closed-loop", "--out", str(tmp_path / "o.csv")])
     assert rc == 2 and "takes no --anchors" in capsys.readouterr().err
+    # the EKF takes anchors only: a closed loop needs state cloning it does not have
+    rc = main(["run", str(_exp(15)), "--estimator", "ekf-rts", "--closed-loop", "--out", str(tmp_path / "o.csv")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and err.count("\n") == 0 and "takes anchors only" in err and "graph" in err
 
 
-def test_anchors_from_a_file_put_the_output_in_the_map_frame(tmp_path, capsys):
+@pytest.mark.parametrize("estimator", ["graph", "ekf-rts"])
+def test_anchors_from_a_file_put_the_output_in_the_map_frame(tmp_path, capsys, estimator):
     from footnav.data import load_recording
 
     rec = load_recording(_exp(32))
@@ -40,7 +45,7 @@ def test_anchors_from_a_file_put_the_output_in_the_map_frame(tmp_path, capsys):
     rows = [f"{rec.primary.t[idx[k]]:.4f},{fp[k, 0]:.3f},{fp[k, 1]:.3f}" for k in range(0, len(idx), 10)]
     (tmp_path / "a.csv").write_text("t,x,y\n" + "\n".join(rows) + "\n")
     out = tmp_path / "o.csv"
-    rc = main(["run", str(_exp(32)), "--estimator", "graph", "--anchors", str(tmp_path / "a.csv"), "--out", str(out)])
+    rc = main(["run", str(_exp(32)), "--estimator", estimator, "--anchors", str(tmp_path / "a.csv"), "--out", str(out)])
     text = capsys.readouterr().out
     assert rc == 0 and "snapped to stance keyframes" in text and "map frame" in text
     traj = np.loadtxt(out, delimiter=",", skiprows=1)
@@ -55,5 +60,6 @@ def test_compare_anchor_every_scores_the_others_and_records_constraints(tmp_path
     m = json.loads((out / "metrics.json").read_text())
     runs = m["recordings"]["SensorConnectData_32"]["estimators"]
     assert runs["graph"]["constraints"]["anchors"] == 7 and runs["graph"]["anchored_rmse_frame"] == "map"
-    assert runs["ekf"]["constraints"] is None and runs["ekf"]["anchored_rmse_frame"] == "aligned"
+    # the EKF takes the same anchors as position updates and is scored the same way
+    assert runs["ekf"]["constraints"]["anchors"] == 7 and runs["ekf"]["anchored_rmse_frame"] == "map"
     assert runs["graph"]["anchored_rmse_m"] < 0.25

@@ -211,6 +211,11 @@ class ZuptEKF(Estimator):
         anchor's normalised innovation; an anchor above it is not applied and is
         named in the notes; 0 disables. Default 25: a right anchor exceeds it
         with probability 4e-6 at 2 dof (:mod:`.ekf_anchors` has the model).
+    anchor_drift: m/√m; with anchors, the horizontal position variance also
+        grows by ``anchor_drift²`` per metre walked (the drift of a real walk
+        that the sensor-noise model does not produce; without it the filter is
+        too sure of its position to move onto an anchor). Default 0.05 (1-σ
+        0.16 m over 10 m, 0.5 m over 100 m): set once by hand, not tuned.
 
     Constraints: ``estimate(recording, constraints=...)`` takes anchors as
     position updates (:mod:`footnav.estimators.ekf_anchors`); the output is then in
@@ -261,6 +266,7 @@ class ZuptEKF(Estimator):
     position_update: str = "exact"
     backend: str = "numba"
     anchor_gate: float = 25.0
+    anchor_drift: float = 0.05
 
     _smooth: ClassVar[bool] = False
 
@@ -299,6 +305,8 @@ class ZuptEKF(Estimator):
         for key in positive:
             if not (isinstance(getattr(self, key), (int, float)) and getattr(self, key) > 0):
                 raise ConfigError(f"{self.name}: {key} must be a positive number, got {getattr(self, key)!r}")
+        if not (_number(self.anchor_drift) and self.anchor_drift >= 0):
+            raise ConfigError(f"{self.name}: anchor_drift must be a number >= 0 (m/√m), got {self.anchor_drift!r}")
         if not (_number(self.anchor_gate) and self.anchor_gate >= 0):
             raise ConfigError(f"{self.name}: anchor_gate must be a chi-square threshold >= 0 (0 disables), got {self.anchor_gate!r}")
         if int(self.init_samples) != self.init_samples or self.init_samples < 1:
@@ -591,7 +599,8 @@ class ZuptEKF(Estimator):
             self._gate_allow(inp["zv"], inp["period"]), self._keep_after(inp["zv"], inp["dt"]),
             np.ascontiguousarray(anc_idx, np.int64), np.ascontiguousarray(anc_pos, float),
             np.ascontiguousarray(anc_var, float),
-            np.array([float(self.anchor_gate), ekf_anchors.GATE_SLACK_FLOOR_M, ekf_anchors.GATE_SLACK_PER_M, 0.0, 0.0]),
+            np.array([float(self.anchor_gate), ekf_anchors.GATE_SLACK_FLOOR_M, ekf_anchors.GATE_SLACK_PER_M, 0.0, 0.0,
+                      float(self.anchor_drift) if len(anc_var) else 0.0]),
             np.ascontiguousarray(anc_cum, float), anc_status, anc_nis,
         )
         if self.backend == "numba":

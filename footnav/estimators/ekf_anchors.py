@@ -20,6 +20,10 @@ Model:
   the height with 3-D anchors), yaw σ ``max(ANCHOR_PRIOR_YAW_FLOOR, σ_p / spread)``
   (a misfit ``σ_p`` over the anchors' lever arm); with anchors at one place the
   translation is free (σ :data:`FREE_PRIOR_M`) and the yaw keeps its own prior;
+* with anchors the horizontal position also random-walks, variance
+  ``anchor_drift²`` per metre of the dead-reckoned path (the drift the
+  sensor-noise model leaves out), so the filter moves onto an anchor and the
+  smoother spreads each correction along the path walked;
 * each anchor is then a position update ``y = a − p̂ = δp + ν``, ``R = σ_a² I``
   (2 rows for a horizontal anchor, 3 with a height), so the RTS pass carries it
   backward through the whole walk;

@@ -294,7 +294,9 @@ def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sche
     ``anc_nis`` its normalised innovation. ``anc_gate`` (5,): chi-square
     threshold, slack floor (m), slack per metre of path, and (state) the path
     length ``anc_cum`` (N,) at the last applied anchor and 1.0 when the previous
-    anchor was rejected (the next is then applied ungated); the slack is
+    anchor was rejected (the next is then applied ungated), and the drift
+    density ``q`` (m/√m): the horizontal position variance grows by
+    ``q² (anc_cum[k] - anc_cum[k-1])`` per step; the slack is
     ``floor + per_m × (anc_cum[k] - last)``."""
     quad = order == 2 and k >= 2 and 0.125 * dt[k - 1] <= dt[k] <= 8.0 * dt[k - 1]
     if quad:
@@ -312,6 +314,10 @@ def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sche
     Phi, Qd = transition(R, f_n, dt[k], noise)
     shape_noise(Qd, R, dt[k], noise, gscale[k], qv_add[k], qa_add[k])
     P = predict_cov(P, Phi, Qd, _PHI_COLS)
+    if anc_gate[5] > 0.0:  # with anchors: horizontal position random walk per metre walked
+        dq = anc_gate[5] * anc_gate[5] * (anc_cum[k] - anc_cum[k - 1])
+        P[0, 0] += dq
+        P[1, 1] += dq
     P_pred = P
     dx = np.zeros(15)
     since += dt[k]

@@ -147,6 +147,10 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
                                              bg[k - 1], ba[k - 1], dt[k], g, pyshoe_position)
         b_a, b_g = ba[k - 1].copy(), bg[k - 1].copy()
         F, Q = transition(R, f_n, dt[k], noise, gscale[k], qv_add[k], qa_add[k])
+        if anc_gate[5] > 0:  # with anchors: horizontal position random walk per metre walked
+            Q = Q.copy()
+            Q[0, 0] += anc_gate[5] ** 2 * (anc_cum[k] - anc_cum[k - 1])
+            Q[1, 1] += anc_gate[5] ** 2 * (anc_cum[k] - anc_cum[k - 1])
         kf.predict(F=F, Q=Q)
         P_pred = kf.P.copy()
         since += dt[k]
