@@ -6,11 +6,13 @@
    RMSE (yaw + translation aligned, all 7 footprints) against the free walk.
 2. llio-own walks 31-44, every 10th measured footprint (``GCP_meters``, y negated)
    as a horizontal anchor (σ 0.05 m): RMSE of the *other* footprints in the map
-   frame with no alignment; beside it the free graph and the EKF-RTS (which takes
-   no constraints) on the same footprints after alignment.
+   frame with no alignment; beside it the EKF-RTS with the same anchors (as
+   position updates, also in the map frame), and the free graph and EKF-RTS on
+   the same footprints after alignment.
 3. The same plus one wrong anchor: the footprint halfway between two middle
    anchors given 5 m off in x (that footprint is left out of every score in the
-   table): change of the others' RMSE and whether the outlier test rejected it.
+   table): change of the others' RMSE and whether the outlier test (the graph's)
+   or the chi-square gate (the EKF-RTS's) rejected it.
 4. A simulated 9-lap ``track`` walk (200 Hz, 3DM-GX5-25, seed 0) with its true lap
    times: end and ATE errors without laps, with laps in one batch (window="off") and
    with laps lap by lap (the default).
@@ -73,9 +75,10 @@ def anchors_section() -> list[str]:
     lines = ["## llio-own walks, every 10th footprint as an anchor", "",
              "RMSE (m) of the footprints that were not anchors. *map*: as output, no alignment; "
              "*aligned*: after yaw + translation alignment on those footprints.", "",
-             "| walk | footprints | anchors | graph anchored (map) | graph free (aligned) | ekf-rts free (aligned) | "
-             "graph, one anchor 5 m off (map) | change | wrong one rejected |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| walk | footprints | anchors | graph anchored (map) | ekf-rts anchored (map) | graph free (aligned) | "
+             "ekf-rts free (aligned) | graph, one anchor 5 m off (map) | change | wrong one rejected | "
+             "ekf-rts, 5 m off (map) | change | rejected (ekf-rts) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     res = []
     for w in WALKS:
         rec = llio(w)
@@ -86,22 +89,36 @@ def anchors_section() -> list[str]:
         anch = others_rmse(graph().estimate(rec, constraints=Constraints(anchors=anchors)), rec, used, True)
         free = others_rmse(graph().estimate(rec), rec, used, False)
         ekf = others_rmse(make_estimator("ekf-rts").estimate(rec), rec, used, False)
+        ekf_anch = others_rmse(make_estimator("ekf-rts").estimate(rec, constraints=Constraints(anchors=anchors)),
+                               rec, used, True)
         fp, t = rec.truth.footprints, rec.primary.t[rec.truth.footprint_indices]
         bad = tuple(sorted(anchors + (Anchor(float(t[k_bad]), fp[k_bad, 0] + 5.0, fp[k_bad, 1], source="wrong"),),
                            key=lambda a: a.t))
         est = graph()
         wrong = others_rmse(est.estimate(rec, constraints=Constraints(anchors=bad)), rec, used, True)
         rejected = any(r[0] == "wrong" for r in est.rejected_constraints_)
-        res.append((anch, free, ekf, wrong))
-        lines.append(f"| {w} | {len(used)} | {len(anchors)} | {anch:.3f} | {free:.3f} | {ekf:.3f} | {wrong:.3f} | "
-                     f"{wrong - anch:+.3f} | {'yes' if rejected else 'no'} |")
+        est = make_estimator("ekf-rts")
+        ekf_wrong = others_rmse(est.estimate(rec, constraints=Constraints(anchors=bad)), rec, used, True)
+        ekf_rej = [r[0] for r in est.rejected_constraints_]
+        ekf_rej_txt = ("yes" if "wrong" in ekf_rej else "no") + (
+            f" (+{len(ekf_rej) - ('wrong' in ekf_rej)} right ones)" if len(ekf_rej) > ("wrong" in ekf_rej) else "")
+        res.append((anch, ekf_anch, free, ekf, wrong, ekf_wrong))
+        lines.append(f"| {w} | {len(used)} | {len(anchors)} | {anch:.3f} | {ekf_anch:.3f} | {free:.3f} | {ekf:.3f} | "
+                     f"{wrong:.3f} | {wrong - anch:+.3f} | {'yes' if rejected else 'no'} | {ekf_wrong:.3f} | "
+                     f"{ekf_wrong - ekf_anch:+.3f} | {ekf_rej_txt} |")
         print(lines[-1], flush=True)
     r = np.array(res)
     med = np.median(r, axis=0)
-    lines.append(f"| **median** | | | **{med[0]:.3f}** | {med[1]:.3f} | {med[2]:.3f} | {med[3]:.3f} | "
-                 f"{np.median(r[:, 3] - r[:, 0]):+.3f} | |")
-    lines += ["", f"Anchored median / free aligned median: {med[0] / med[1]:.2f}. Walks where the 5 m anchor changed "
-                  f"the others' RMSE by 0.1 m or more: {int(np.sum(np.abs(r[:, 3] - r[:, 0]) >= 0.1))} of {len(r)}.", ""]
+    lines.append(f"| **median** | | | **{med[0]:.3f}** | **{med[1]:.3f}** | {med[2]:.3f} | {med[3]:.3f} | {med[4]:.3f} | "
+                 f"{np.median(r[:, 4] - r[:, 0]):+.3f} | | {med[5]:.3f} | {np.median(r[:, 5] - r[:, 1]):+.3f} | |")
+    lines += ["", f"Graph: anchored median / free aligned median: {med[0] / med[2]:.2f}. EKF-RTS: anchored median / "
+                  f"free aligned median: {med[1] / med[3]:.2f}. Walks where the 5 m anchor changed the others' RMSE by "
+                  f"0.1 m or more: graph {int(np.sum(np.abs(r[:, 4] - r[:, 0]) >= 0.1))}, EKF-RTS "
+                  f"{int(np.sum(np.abs(r[:, 5] - r[:, 1]) >= 0.1))} of {len(r)}.", "",
+              "EKF-RTS with anchors (`footnav.estimators.ekf_anchors`): map frame by the graph's 2-D Procrustes fit, "
+              "each anchor a position update at its stance sample, chi-square gate 25 with a drift slack, "
+              "anchor_drift 0.05 m/√m. Those settings were set by hand while looking at these walks (in-sample; "
+              "walk 42's lock-out led to the rule that the anchor after a rejected one is applied ungated).", ""]
     return lines
 
 
