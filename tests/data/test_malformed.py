@@ -69,6 +69,7 @@ def test_folder_and_missing_file(tmp_path, capsys):
 # wrong with each file is the defect it was made with.
 
 import dataclasses
+import re
 import errno
 import os
 import signal
@@ -543,7 +544,8 @@ def test_align_errors_name_the_file(tmp_path, walk, still, capsys):
     b = native.write_recording(dataclasses.replace(still, streams=(dataclasses.replace(still.primary, name="b"),)),
                                tmp_path / "b.h5")
     line = _err(capsys, ["align", str(a), str(b), "--out", str(tmp_path / "arr.h5")])
-    assert line.startswith(f"footnav: error: {b}: stream 'b': no 20-s window with enough common motion")
+    # the window shrinks to what the recordings hold (here about 8 s)
+    assert re.match(rf"footnav: error: {re.escape(str(b))}: stream 'b': no [0-9.]+-s window with enough common motion", line)
 
 
 def test_no_desaturation_suggestion_in_warnings():

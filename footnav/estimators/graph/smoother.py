@@ -43,7 +43,7 @@ from footnav.data.model import Recording, Trajectory
 from footnav.detectors.stance_pipeline import DEFAULT_SHOE_THRESHOLD, StancePipeline, as_stance_pipeline
 from footnav.errors import ConfigError, DataError, EstimationError
 from footnav.estimators.base import Estimator
-from footnav.estimators.graph import builder
+from footnav.estimators.graph import array, builder
 from footnav.estimators.graph.keyframes import select_keyframes
 from footnav.estimators.graph.output import trajectory_from
 from footnav.estimators.graph.problem import GraphProblem, build_problem, imu_noise, resolve_sensor_model
@@ -51,7 +51,7 @@ from footnav.data.constraints import Constraints
 from footnav.estimators.graph.builder import X
 from footnav.estimators.graph.constraints import Snapped, reject_outliers, snap, snap_note
 from footnav.estimators.graph.solve import solve_with_rejection
-from footnav.estimators.graph.unit_noise import BIAS_INITS
+from footnav.estimators.graph.unit_noise import ARRAY_NOISE_MODELS, BIAS_INITS, calibrate_units
 from footnav.estimators.stance_selection import HeldOutStanceSelection, as_stance_selection
 from footnav.sensors import SENSOR_MODELS
 
@@ -67,6 +67,7 @@ class _Prepared:
     snapped: object
     t_abs: np.ndarray  # the recording's own stamps
     masks: list  # per stream, (N, 3) gyro samples beyond the trust limit, or None
+    calibration: object = None  # an array's relative calibration, applied to streams
 
 
 def _progress(total: int, desc: str, enabled: bool):
@@ -78,7 +79,8 @@ def _progress(total: int, desc: str, enabled: bool):
 
 
 _CHOICES = {"window": ("auto", "off", "laps", "fixed"), "backend": builder.BACKENDS, "accel_rotation": ("start", "midpoint"), "bias_chain": ("keyframe", "stance"),
-            "bias_init": BIAS_INITS, "mode": ("batch", "incremental")}
+            "bias_init": BIAS_INITS, "mode": ("batch", "incremental"), "array_noise": ARRAY_NOISE_MODELS,
+            "array_mode": ("fused", "units")}
 _POSITIVE = ("stance_dt", "swing_dt", "accel_noise", "gyro_noise", "integration_sigma", "zupt_sigma",
              "still_sigma_rot", "still_sigma_pos")
 
@@ -121,8 +123,20 @@ class GraphSmoother(Estimator):
     gravity: m/s², None → median specific-force norm over stance samples.
     bias_chain: ``"stance"`` (one bias per gait cycle, a chain between cycles; several
         times faster to solve) or ``"keyframe"`` (CombinedImuFactor between keyframes).
-    per_unit_noise: scale each array member's densities by its stance noise
+    per_unit_noise: scale each array member's densities by its own error
         (:mod:`~footnav.estimators.graph.unit_noise`).
+    array_mode: ``"fused"`` (default): the members, calibrated onto the array mean,
+        are fused into one virtual IMU (weights ``1/σ_i²``) smoothed with the single-unit
+        model; ``"units"``: one IMU and bias chain per member. On real motion the members
+        share the model error (impacts, clipping), which independent per-member factors
+        over-count (:mod:`~footnav.estimators.graph.array`, docs/results/semireal-arrays.md).
+    array_calibration: (``"units"``) correct each member's scale factor and misalignment
+        onto the array's weighted mean, from the array's own redundancy over the walk
+        (:func:`~footnav.estimators.graph.unit_noise.calibrate_units`).
+    array_noise: ``"stance"`` (default: stance-noise ratios, accelerometer densities ×
+        the effective number of units) or ``"correlated"`` (shared model error plus each
+        member's own, :func:`~footnav.estimators.graph.unit_noise.correlated_scales`; on
+        the semi-real benchmark it made 4 units worse than 3 on several cases).
     bias_init: ``"stance"`` (each unit's turn-on bias from its still stance samples) or ``"none"``.
     mode: ``"batch"`` or ``"incremental"`` (ISAM2, keyframe by keyframe; no rejection).
     compute_covariance: marginal position covariance at each stance, bias sigmas.
@@ -135,8 +149,8 @@ class GraphSmoother(Estimator):
         rejection is named in :meth:`notes`).
     constrained_bias_prior_scale: ``bias_prior_scale`` used when constraints are given
         (None: unchanged). Anchors and revisits observe the gyro bias that a free
-        walk cannot, so its turn-on prior is loosened to the sensor's own σ (chosen on
-        the anchored llio-own walks 31-44, ``benchmarks/bench_constraints.py``).
+        walk cannot, so its turn-on prior is loosened to the sensor's own σ (chosen with
+        ``benchmarks/bench_constraints.py``; docs/results/constraints.md says on which walks).
 
     window: ``"auto"`` (default): smooth lap by lap when lap times are given, else in
         windows of ``window_s`` when the walk is longer than ``window_above_s``
@@ -194,6 +208,9 @@ class GraphSmoother(Estimator):
     gravity: float | None = None
     bias_chain: str = "stance"
     per_unit_noise: bool = True
+    array_mode: str = "fused"
+    array_calibration: bool = True
+    array_noise: str = "stance"
     bias_init: str = "stance"
     mode: str = "batch"
     compute_covariance: bool = True
@@ -230,7 +247,7 @@ class GraphSmoother(Estimator):
         (with ``constraints`` tied to stance keyframes)."""
         p = self._prepare(recording, constraints)
         problem = build_problem(self, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, self.timing_, p.masks,
-                                self.stance.trust_scale, snapped=p.snapped)
+                                self.stance.trust_scale, snapped=p.snapped, calibration=p.calibration)
         self.problem_ = problem
         self.loosened_intervals_, self.heading_factors_ = problem.loosened_intervals, problem.heading_factors
         return problem
@@ -240,8 +257,11 @@ class GraphSmoother(Estimator):
         gravity, noise, the constraints snapped to stance keyframes."""
         self.timing_ = timing = {}
         t0 = time.perf_counter()
-        recording = self.stance.desaturate(recording)
+        recording, self.ignored_streams_ = array.colocated(self.stance.desaturate(recording))
         streams = on_primary_time_base(recording)
+        self.array_fusion_ = None
+        if self.array_mode == "fused" and len(streams) > 1:
+            streams, recording, self.array_fusion_ = array.fuse_array(streams, recording)
         prim = streams[0]
         if prim.n_samples < 10:
             raise DataError(f"stream {prim.name!r} has only {prim.n_samples} samples", path=recording.source.path or None)
@@ -261,7 +281,13 @@ class GraphSmoother(Estimator):
         kfs = select_keyframes(t, stance, self.stance_dt, self.swing_dt)
         if not kfs.in_stance.any():
             raise EstimationError(f"graph: every detected stance in {recording.name!r} is shorter than 3 samples")
-        masks = [pipe.trust_mask_] + [pipe.trust_mask(s.gyro) for s in streams[1:]]
+        masks, calibration = [pipe.trust_mask_], None
+        if self.array_fusion_ is not None:
+            masks = [array.fused_trust_mask(self.array_fusion_, pipe.trust_mask, pipe.trust_mask_)]
+        elif len(streams) > 1:  # units: calibrated once over the walk, flagged jointly
+            if self.array_calibration:
+                streams, calibration = calibrate_units(streams)
+            masks = array.units_trust_masks(streams, pipe.trust_mask)
         noise = imu_noise(self, resolve_sensor_model(self.sensor, recording))
         snapped = None
         if constraints is not None and not constraints.empty:
@@ -272,7 +298,7 @@ class GraphSmoother(Estimator):
                 noise = dataclasses.replace(noise, gyro_bias_sigma=noise.gyro_bias_sigma * f,
                                             accel_bias_sigma=noise.accel_bias_sigma * f)
         self.stance_pipeline_, self.gyro_limit_, self.keyframes_ = pipe, pipe.trust_limit_, kfs
-        return _Prepared(streams, t, stance, kfs, g, noise, snapped, prim.t, masks)
+        return _Prepared(streams, t, stance, kfs, g, noise, snapped, prim.t, masks, calibration)
 
     def estimate(self, recording: Recording, constraints: Constraints | None = None) -> Trajectory:
         """Smooth ``recording``; ``constraints``: what is known after the walk
@@ -293,7 +319,7 @@ class GraphSmoother(Estimator):
         if cuts is not None:
             return self._estimate_windowed(recording, p, cuts, reason)
         problem = build_problem(self, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, self.timing_, p.masks,
-                                self.stance.trust_scale, snapped=p.snapped)
+                                self.stance.trust_scale, snapped=p.snapped, calibration=p.calibration)
         self.loosened_intervals_ = problem.loosened_intervals
         self.heading_factors_ = problem.heading_factors
         self.problem_ = problem
@@ -302,13 +328,15 @@ class GraphSmoother(Estimator):
 
         def rebuild(snapped):
             return build_problem(self, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, {}, p.masks,
-                                 self.stance.trust_scale, snapped=snapped)
+                                 self.stance.trust_scale, snapped=snapped, calibration=p.calibration)
 
         result, marginals, problem = self._solve(problem, recording.name, rebuild=rebuild)
         self.problem_ = problem
         self.timing_["solve"] = time.perf_counter() - t1
         t2 = time.perf_counter()
         traj = trajectory_from(problem, result, marginals, recording.name, self.name, self.get_params())
+        if self.array_fusion_ is not None:
+            traj = array.unit_extras(traj, self.array_fusion_)
         self.timing_["output"] = time.perf_counter() - t2
         return traj
 
@@ -391,7 +419,8 @@ class GraphSmoother(Estimator):
             def rebuild(snapped, streams=streams, t_sub=t_sub, s0=s0, e=e, sub=sub, border=border):
                 masks = [None if m is None else m[s0:e] for m in p.masks]
                 return build_problem(self, streams, t_sub, p.stance[s0:e], sub, p.g, p.noise, {}, masks,
-                                     self.stance.trust_scale, snapped=snapped, border=border)
+                                     self.stance.trust_scale, snapped=snapped, border=border,
+                                     calibration=p.calibration)
 
             problem = rebuild(wc)
             map_frame = map_frame or problem.map_frame
@@ -432,7 +461,8 @@ class GraphSmoother(Estimator):
         self.windows_ = report
         self.problem_ = None
         timing["solve"] = time.perf_counter() - t_start
-        return wn.stitch(pieces, p.t_abs, p.stance, self.name, self.get_params(), map_frame)
+        traj = wn.stitch(pieces, p.t_abs, p.stance, self.name, self.get_params(), map_frame)
+        return traj if self.array_fusion_ is None else array.unit_extras(traj, self.array_fusion_)
 
     def _estimate_selected(self, recording: Recording) -> Trajectory:
         """``stance_selection`` run around a copy of this smoother without it
@@ -449,7 +479,8 @@ class GraphSmoother(Estimator):
         return dataclasses.replace(traj, settings=self.get_params())
 
     def notes(self) -> list[str]:
-        out = list(getattr(getattr(self, "stance_pipeline_", None), "notes_", []))
+        out = array.ignored_note(getattr(self, "ignored_streams_", []))
+        out += getattr(getattr(self, "stance_pipeline_", None), "notes_", [])
         if getattr(self, "loosened_intervals_", 0):
             out.append(f"gyro trust limit: {self.loosened_intervals_} IMU factor(s) hold samples beyond "
                        f"{self.gyro_limit_:g} rad/s; their rotation about those axes was loosened "
