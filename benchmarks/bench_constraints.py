@@ -68,7 +68,7 @@ def closed_loop_section() -> list[str]:
     return ["## llio-own exp 15, closed loop", "",
             "| estimator | constraints | footprint RMSE m (aligned, 7 footprints) |", "|---|---|---|",
             f"| graph | none | {free:.3f} |", f"| graph | closed_loop | {closed:.3f} |",
-            f"| ekf-rts | none (takes no constraints) | {ekf:.3f} |", ""]
+            f"| ekf-rts | none (a closed loop needs state cloning: n/a for the EKF) | {ekf:.3f} |", ""]
 
 
 def anchors_section() -> list[str]:

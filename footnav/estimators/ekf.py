@@ -53,6 +53,7 @@ from footnav.detectors.inertial import PYSHOE_ACCEL_SIGMA, PYSHOE_GRAVITY, PYSHO
 from footnav.detectors.stance_pipeline import as_stance_pipeline
 from footnav.errors import ConfigError, DataError, EstimationError
 from footnav.estimators.base import Estimator
+from footnav.estimators.ekf_anchors import ANCHOR_DRIFT, ANCHOR_GATE
 from footnav.preprocessing.saturation import GyroDesaturation, as_desaturation, desaturate_recording
 from footnav.rotations import level_attitude, quat_to_matrix
 from footnav.sensors import DEG, G0, sensor_model as lookup_sensor_model
@@ -264,8 +265,8 @@ class ZuptEKF(Estimator):
     gyro_limit_scale: float = 50.0
     position_update: str = "exact"
     backend: str = "numba"
-    anchor_gate: float = 25.0
-    anchor_drift: float = 0.05
+    anchor_gate: float = ANCHOR_GATE
+    anchor_drift: float = ANCHOR_DRIFT
 
     _smooth: ClassVar[bool] = False
 

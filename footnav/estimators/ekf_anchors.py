@@ -73,6 +73,9 @@ GATE_SLACK_PER_M = 0.02
 #: anchor exceeds it with probability 4e-6 (3 dof: 3e-5); a 5 m mistake against
 #: a σ of a few decimetres exceeds it by far
 ANCHOR_GATE = 25.0
+#: m/√m; default horizontal position random walk per metre walked with anchors
+#: (1-σ 0.16 m over 10 m, 0.5 m over 100 m), set by hand, not tuned
+ANCHOR_DRIFT = 0.05
 
 
 @dataclass
@@ -185,4 +188,4 @@ def notes(plan_: AnchorPlan, status: np.ndarray, nis: np.ndarray, gate: float) -
     return out, rejected
 
 
-__all__ = ["ANCHOR_GATE", "AnchorPlan", "notes", "plan", "refuse_relative", "to_map"]
+__all__ = ["ANCHOR_DRIFT", "ANCHOR_GATE", "AnchorPlan", "notes", "plan", "refuse_relative", "to_map"]
