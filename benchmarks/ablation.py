@@ -19,10 +19,7 @@ covers. ``--pyshoe-every K`` takes every K-th trial (sorted by name) to save tim
 from __future__ import annotations
 
 import argparse
-import os
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -31,6 +28,8 @@ from footnav.data.datasets import dataset_dir
 from footnav.eval.ablation import ablation_markdown, ablation_table, plan_ablation
 from footnav.eval.compare import compare
 from footnav.pipeline import RunSpec
+
+from _stamp import commit, write
 
 ESTIMATORS = ("graph", "ekf-rts")
 METRICS = {"pyshoe-vicon": ("ate_m", "pyshoe_m"), "llio-own": ("footprint_rmse_m",)}
@@ -54,22 +53,6 @@ def planned(pyshoe_every: int, llio: tuple[int, ...]) -> tuple[list[tuple[str, P
         if i < len(py):
             out.append(("pyshoe-vicon", py[i]))
     return out, total_py
-
-
-def commit() -> str:
-    sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
-                           text=True).stdout.strip()
-    return sha + (" (+ uncommitted changes)" if dirty else "")
-
-
-def write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".ablation-")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
 
 
 def main() -> None:

@@ -29,10 +29,7 @@ was not used to choose it (held out).
 from __future__ import annotations
 
 import argparse
-import os
-import subprocess
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -42,6 +39,8 @@ from footnav.data.datasets import dataset_dir
 from footnav.estimators import make_estimator
 from footnav.eval.constrained import others_rmse
 from footnav.eval.metrics import evaluate, footprint_rmse
+
+from _stamp import commit, write
 
 WALKS = (31, 32, 33, 34, 35, 36, 38, 42, 43, 44)
 
@@ -151,8 +150,7 @@ def main() -> None:
     ap.add_argument("--out", default=None)
     ap.add_argument("--skip-laps", action="store_true")
     args = ap.parse_args()
-    rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                         cwd=Path(__file__).parent).stdout.strip()
+    rev = commit()
     lines = ["# Constraints known after the walk: measured", "",
              f"Commit {rev}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, `python benchmarks/bench_constraints.py`. "
              "Datasets: llio-own (exps 15, 31-44; truth `GCP_meters`, y negated), simulated track. "
@@ -166,11 +164,7 @@ def main() -> None:
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_suffix(".tmp")
-        tmp.write_text(text)
-        os.replace(tmp, out)
+        write(args.out, text)
 
 
 if __name__ == "__main__":

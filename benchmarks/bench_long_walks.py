@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from _stamp import commit, write
+
 LAP_MIN = 4.9
 
 
@@ -248,14 +250,6 @@ def run_child(minutes: float, estimator: str, settings: dict) -> dict:
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
-def commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                              cwd=Path(__file__).parent).stdout.strip() or "?"
-    except OSError:
-        return "?"
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--minutes", type=float, nargs="*", default=[5, 30, 60, 120])
@@ -328,11 +322,7 @@ def main() -> None:
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_suffix(".tmp")
-        tmp.write_text(text)
-        os.replace(tmp, out)
+        write(args.out, text)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import os
-import subprocess
 import tempfile
 from pathlib import Path
 
@@ -33,6 +32,8 @@ from footnav.data.datasets import dataset_dir
 from footnav.eval.batch import find_recordings, plan_tasks, run_bench
 from footnav.eval.statistics import gain_text, lower_first
 from footnav.pipeline import RunSpec
+
+from _stamp import commit, write
 
 ESTIMATORS = ("pns", "ekf", "ekf-rts", "graph")
 #: the EKF-RTS under the graph's stance pipeline (``stance=true``: the pipeline's
@@ -58,22 +59,6 @@ TARGETS = (
     ("pyshoe-vicon", "ate_m", "graph median <= 0.9 x EKF-RTS median, both under the graph's stance pipeline",
      lambda m: m["graph"] <= 0.9 * m[SAME_STANCE]),
 )
-
-
-def commit() -> str:
-    sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
-                           text=True).stdout.strip()
-    return sha + (" (+ uncommitted changes)" if dirty else "")
-
-
-def write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".headline-")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
 
 
 def values(records, metric) -> dict[str, dict[str, float]]:
