@@ -47,7 +47,7 @@ def solve_problem(est, problem: GraphProblem, name: str, compute_covariance: boo
     est.converged_ = sol.converged
     if problem.constraints is not None and est.constraint_reject and not est.constraint_huber:
         its, est.rejected_constraints_ = reject_outliers(problem, result, name, est.max_iterations,
-                                                          problem.constraints.R_init)
+                                                         problem.constraints.R_init)
         est.iterations_ += its
         if est.rejected_constraints_:
             gone = {r[0] for r in est.rejected_constraints_}

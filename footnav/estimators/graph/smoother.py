@@ -30,11 +30,9 @@ real stamps (docs/results/graph-smoother.md).
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-import gtsam
 import numpy as np
 
 from footnav.data.constraints import Constraints
@@ -42,13 +40,13 @@ from footnav.data.model import Recording, Trajectory
 from footnav.detectors.stance_pipeline import DEFAULT_SHOE_THRESHOLD, StancePipeline, as_stance_pipeline
 from footnav.errors import ConfigError
 from footnav.estimators.base import Estimator
-from footnav.estimators.graph import array, builder
-from footnav.estimators.graph.fitting import estimate_batch, solve_problem
-from footnav.estimators.graph.output import smoother_notes, trajectory_from
+from footnav.estimators.graph import builder
+from footnav.estimators.graph.fitting import estimate_batch
+from footnav.estimators.graph.output import smoother_notes
 from footnav.estimators.graph.prepare import prepare
 from footnav.estimators.graph.problem import GraphProblem, build_problem
-from footnav.estimators.graph.windows import progress_bar as _progress
 from footnav.estimators.graph.unit_noise import ARRAY_NOISE_MODELS, BIAS_INITS
+from footnav.estimators.graph.windows import estimate_windowed, window_cuts
 from footnav.estimators.stance_selection import HeldOutStanceSelection, as_stance_selection
 from footnav.sensors import SENSOR_MODELS
 
@@ -234,100 +232,10 @@ class GraphSmoother(Estimator):
         self.snapped_, self.windows_, self.map_fit_, self.rejected_constraints_ = None, None, None, []
         self.constraints_ = None if constraints is None or constraints.empty else constraints.describe()
         p = prepare(self, recording, constraints)
-        cuts, reason = self._window_cuts(p, constraints)
+        cuts, reason = window_cuts(self, p, constraints)
         if cuts is not None:
-            return self._estimate_windowed(recording, p, cuts, reason)
+            return estimate_windowed(self, recording, p, cuts, reason)
         return estimate_batch(self, recording, p)
-
-    # ---------------------------------------------------------------- windows
-    def _solve(self, *args, **kwargs):  # interim: until the window methods move to windows.py
-        return solve_problem(self, *args, **kwargs)
-
-    def _window_cuts(self, p: "_Prepared", constraints: Constraints | None):
-        """(cut times in the recording's seconds, reason) or (None, "") for one batch."""
-        if self.window == "off" or self.mode == "incremental":
-            return None, ""
-        laps = constraints.laps if constraints is not None else None
-        duration = float(p.t[-1])
-        if laps is not None and len(laps.times) >= 2 and self.window in ("auto", "laps"):
-            return list(laps.times), f"{len(laps.times)} lap times given: smoothed lap by lap"
-        if self.window == "laps":
-            raise ConfigError("graph: window='laps' needs lap times (--laps)")
-        if self.window == "fixed" or duration > self.window_above_s:
-            n = max(1, int(round(duration / self.window_s)))
-            step = duration / n
-            why = (f"the walk is {duration / 60:.0f} min, over window_above_s={self.window_above_s:g} s" if self.window == "auto"
-                   else "window='fixed'")
-            return [float(p.t_abs[0]) + step * i for i in range(1, n)], f"{why}: smoothed in {n} windows of {step:.0f} s"
-        return None, ""
-
-    def _estimate_windowed(self, recording: Recording, p: "_Prepared", cuts, reason: str) -> Trajectory:
-        from footnav.estimators.graph import windows as wn
-
-        kfs = p.kfs
-        kf_t = p.t_abs[kfs.index]
-        plan = wn.plan_windows(kf_t, kfs.in_stance, cuts, self.window_overlap_s)
-        report = wn.WindowReport(windows=plan, reason=reason)
-        solved = np.full((kfs.n, 3), np.nan)  # solved stance positions (an array: a dict of arrays slows the GC)
-        pieces, border, map_frame = [], None, False
-        timing = self.timing_
-        loosened, headings, its_total, rej_z = 0, 0, 0, []
-        t_start = time.perf_counter()
-        bar = _progress(len(plan), f"graph {recording.name}", self.progress)
-        for wi, w in enumerate(plan):
-            t0 = time.perf_counter()
-            sub, s0 = wn.sub_keyframes(kfs, w)
-            e = s0 + int(sub.index[-1]) + 1
-            streams = [s.slice(s0, e) for s in p.streams]
-            t_sub = p.t[s0:e] - p.t[s0]
-            wc = wn.window_constraints(p.snapped, w, solved)
-            def rebuild(snapped, streams=streams, t_sub=t_sub, s0=s0, e=e, sub=sub, border=border):
-                masks = [None if m is None else m[s0:e] for m in p.masks]
-                return build_problem(self, streams, t_sub, p.stance[s0:e], sub, p.g, p.noise, {}, masks,
-                                     self.stance.trust_scale, snapped=snapped, border=border,
-                                     calibration=p.calibration)
-
-            problem = rebuild(wc)
-            map_frame = map_frame or problem.map_frame
-            if wi == 0:
-                self.map_fit_ = problem.constraints.fit if problem.constraints is not None else None
-            loosened += problem.loosened_intervals
-            headings += problem.heading_factors
-            last = wi == len(plan) - 1
-            result, marginals, problem = self._solve(problem, f"{recording.name} window {wi + 1}",
-                                                     compute_covariance=self.compute_covariance or not last,
-                                                     rebuild=rebuild)
-            its_total += self.iterations_
-            rej_z += [int(k) + w.a for k in self.rejected_zupts_]
-            report.iterations.append(self.iterations_)
-            report.converged.append(self.converged_)
-            report.rejected += self.rejected_constraints_
-            # solved stance positions, for revisits reaching back to this window
-            st = np.flatnonzero(sub.in_stance)
-            solved[st + w.a] = gtsam.utilities.extractPose3(result)[st, 9:]
-            if not last:
-                nxt = plan[wi + 1]
-                kb = nxt.a - w.a
-                border = wn.border_from(result, marginals, kb, int(problem.bias_of[kb]), len(streams), map_frame)
-                nxt_sub, _ = wn.sub_keyframes(kfs, nxt)
-                from footnav.estimators.graph.problem import bias_index
-
-                border.bias_key = int(bias_index(nxt_sub, self.bias_chain)[0])
-            traj_w = trajectory_from(problem, result, marginals if self.compute_covariance else None, recording.name,
-                                     self.name, {}, relative=False)
-            pieces.append((s0, int(kfs.index[w.keep]), traj_w))
-            report.seconds.append(time.perf_counter() - t0)
-            bar.update(1)
-        bar.close()
-        self.iterations_, self.rejected_zupts_ = its_total, np.array(sorted(set(rej_z)), dtype=np.int64)
-        self.rejected_constraints_ = report.rejected
-        self.converged_ = all(report.converged)
-        self.loosened_intervals_, self.heading_factors_ = loosened, headings
-        self.windows_ = report
-        self.problem_ = None
-        timing["solve"] = time.perf_counter() - t_start
-        traj = wn.stitch(pieces, p.t_abs, p.stance, self.name, self.get_params(), map_frame)
-        return traj if self.array_fusion_ is None else array.unit_extras(traj, self.array_fusion_)
 
     def notes(self) -> list[str]:
         return smoother_notes(self)

@@ -23,17 +23,23 @@ or before it (a forward pass): that is the price of bounded cost.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass, field
 
 import gtsam
 import numpy as np
 
-from footnav.data.model import Trajectory
+from footnav.data.constraints import Constraints
+from footnav.data.model import Recording, Trajectory
+from footnav.errors import ConfigError
+from footnav.estimators.graph import array
 from footnav.estimators.graph.builder import B, V, X
 from footnav.estimators.graph.constraints import Snapped
+from footnav.estimators.graph.fitting import solve_problem
 from footnav.estimators.graph.keyframes import Keyframes
+from footnav.estimators.graph.output import trajectory_from
+from footnav.estimators.graph.prepare import Prepared
+from footnav.estimators.graph.problem import bias_index, build_problem
 
 
 @dataclass
@@ -232,5 +238,92 @@ def progress_bar(total: int, desc: str, enabled: bool):
     return tqdm(total=total, desc=desc, unit="window", disable=None if (enabled and total > 1) else True,
                 leave=False, mininterval=1.0)
 
-__all__ = ["Border", "Window", "WindowReport", "border_from", "plan_windows", "progress_bar", "stitch", "sub_keyframes",
-           "window_constraints"]
+
+def window_cuts(est, p: Prepared, constraints: Constraints | None):
+    """(cut times in the recording's seconds, reason) or (None, "") for one batch,
+    from the smoother ``est``'s ``window`` settings and the lap times."""
+    if est.window == "off" or est.mode == "incremental":
+        return None, ""
+    laps = constraints.laps if constraints is not None else None
+    duration = float(p.t[-1])
+    if laps is not None and len(laps.times) >= 2 and est.window in ("auto", "laps"):
+        return list(laps.times), f"{len(laps.times)} lap times given: smoothed lap by lap"
+    if est.window == "laps":
+        raise ConfigError("graph: window='laps' needs lap times (--laps)")
+    if est.window == "fixed" or duration > est.window_above_s:
+        n = max(1, int(round(duration / est.window_s)))
+        step = duration / n
+        why = (f"the walk is {duration / 60:.0f} min, over window_above_s={est.window_above_s:g} s" if est.window == "auto"
+               else "window='fixed'")
+        return [float(p.t_abs[0]) + step * i for i in range(1, n)], f"{why}: smoothed in {n} windows of {step:.0f} s"
+    return None, ""
+
+
+def estimate_windowed(est, recording: Recording, p: Prepared, cuts, reason: str) -> Trajectory:
+    """The walk smoothed window by window at ``cuts`` (module docstring) with the
+    smoother ``est``; sets its results (``windows_``: the :class:`WindowReport`)."""
+    kfs = p.kfs
+    kf_t = p.t_abs[kfs.index]
+    plan = plan_windows(kf_t, kfs.in_stance, cuts, est.window_overlap_s)
+    report = WindowReport(windows=plan, reason=reason)
+    solved = np.full((kfs.n, 3), np.nan)  # solved stance positions (an array: a dict of arrays slows the GC)
+    pieces, border, map_frame = [], None, False
+    timing = est.timing_
+    loosened, headings, its_total, rej_z = 0, 0, 0, []
+    t_start = time.perf_counter()
+    bar = progress_bar(len(plan), f"graph {recording.name}", est.progress)
+    for wi, w in enumerate(plan):
+        t0 = time.perf_counter()
+        sub, s0 = sub_keyframes(kfs, w)
+        e = s0 + int(sub.index[-1]) + 1
+        streams = [s.slice(s0, e) for s in p.streams]
+        t_sub = p.t[s0:e] - p.t[s0]
+        wc = window_constraints(p.snapped, w, solved)
+        def rebuild(snapped, streams=streams, t_sub=t_sub, s0=s0, e=e, sub=sub, border=border):
+            masks = [None if m is None else m[s0:e] for m in p.masks]
+            return build_problem(est, streams, t_sub, p.stance[s0:e], sub, p.g, p.noise, {}, masks,
+                                 est.stance.trust_scale, snapped=snapped, border=border,
+                                 calibration=p.calibration)
+
+        problem = rebuild(wc)
+        map_frame = map_frame or problem.map_frame
+        if wi == 0:
+            est.map_fit_ = problem.constraints.fit if problem.constraints is not None else None
+        loosened += problem.loosened_intervals
+        headings += problem.heading_factors
+        last = wi == len(plan) - 1
+        result, marginals, problem = solve_problem(est, problem, f"{recording.name} window {wi + 1}",
+                                                   compute_covariance=est.compute_covariance or not last,
+                                                   rebuild=rebuild)
+        its_total += est.iterations_
+        rej_z += [int(k) + w.a for k in est.rejected_zupts_]
+        report.iterations.append(est.iterations_)
+        report.converged.append(est.converged_)
+        report.rejected += est.rejected_constraints_
+        # solved stance positions, for revisits reaching back to this window
+        st = np.flatnonzero(sub.in_stance)
+        solved[st + w.a] = gtsam.utilities.extractPose3(result)[st, 9:]
+        if not last:
+            nxt = plan[wi + 1]
+            kb = nxt.a - w.a
+            border = border_from(result, marginals, kb, int(problem.bias_of[kb]), len(streams), map_frame)
+            nxt_sub, _ = sub_keyframes(kfs, nxt)
+            border.bias_key = int(bias_index(nxt_sub, est.bias_chain)[0])
+        traj_w = trajectory_from(problem, result, marginals if est.compute_covariance else None, recording.name,
+                                 est.name, {}, relative=False)
+        pieces.append((s0, int(kfs.index[w.keep]), traj_w))
+        report.seconds.append(time.perf_counter() - t0)
+        bar.update(1)
+    bar.close()
+    est.iterations_, est.rejected_zupts_ = its_total, np.array(sorted(set(rej_z)), dtype=np.int64)
+    est.rejected_constraints_ = report.rejected
+    est.converged_ = all(report.converged)
+    est.loosened_intervals_, est.heading_factors_ = loosened, headings
+    est.windows_ = report
+    est.problem_ = None
+    timing["solve"] = time.perf_counter() - t_start
+    traj = stitch(pieces, p.t_abs, p.stance, est.name, est.get_params(), map_frame)
+    return traj if est.array_fusion_ is None else array.unit_extras(traj, est.array_fusion_)
+
+__all__ = ["Border", "Window", "WindowReport", "border_from", "estimate_windowed", "plan_windows", "progress_bar",
+           "stitch", "sub_keyframes", "window_constraints", "window_cuts"]
