@@ -204,7 +204,7 @@ def windowed_vs_batch(minutes: float) -> list[str]:
 
 
 #: profile rows: (stage, (file suffix, function name)); cumulative seconds under cProfile
-STAGES = (("stance detection, time base, keyframes", ("graph/smoother.py", "_prepare")),
+STAGES = (("stance detection, time base, keyframes", ("graph/prepare.py", "prepare")),
           ("preintegration", ("graph/problem.py", "_preintegrate_all")),
           ("graph building (build_problem, preintegration included)", ("graph/problem.py", "build_problem")),
           ("Levenberg-Marquardt (gtsam optimize)", ("~", "<built-in method gtsam.gtsam.optimize>")),
