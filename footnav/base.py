@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import importlib
 from typing import Any
 
 import numpy as np
 
 from footnav.errors import ConfigError
-
 
 _TRUE = ("true", "yes", "on", "1")
 _FALSE = ("false", "no", "off", "0")
@@ -116,6 +116,19 @@ def as_parameter_object(value, cls, owner: str, setting: str):
             known = sorted(f.name for f in dataclasses.fields(cls))
             raise ConfigError(f"{owner}: {setting} takes {known}, got {sorted(params)}") from None
     raise ConfigError(f"{owner}: {setting} must be true, false, a dict of settings or a {cls.__name__}, got {value!r}")
+
+
+def lazy_attributes(package: str, names: dict[str, str]):
+    """A module ``__getattr__`` (PEP 562) for ``package``: each public name in
+    ``names`` (name → module) is imported from its module on first access, so
+    importing the package stays light (no numba or gtsam until a class is used)."""
+
+    def __getattr__(name: str):
+        if name in names:
+            return getattr(importlib.import_module(names[name]), name)
+        raise AttributeError(f"module {package!r} has no attribute {name!r}")
+
+    return __getattr__
 
 
 class Registry(dict):

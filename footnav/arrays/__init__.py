@@ -5,7 +5,7 @@ names are imported on first access (PEP 562)."""
 
 from __future__ import annotations
 
-import importlib
+from footnav.base import lazy_attributes
 
 _LAZY = {
     "AverageFusion": "footnav.arrays.fusion",
@@ -20,10 +20,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_attributes(__name__, _LAZY)
 
 
 __all__ = list(_LAZY)

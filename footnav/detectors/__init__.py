@@ -8,8 +8,7 @@ its documented unit) so ``--detector NAME --threshold VALUE`` works.
 
 from __future__ import annotations
 
-import importlib
-
+from footnav.base import lazy_attributes
 from footnav.detectors.base import ZeroVelocityDetector, intervals
 from footnav.registry import DETECTORS as REGISTRY
 
@@ -26,10 +25,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_attributes(__name__, _LAZY)
 
 
 def make_detector(name: str, **params) -> ZeroVelocityDetector:

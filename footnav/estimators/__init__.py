@@ -8,8 +8,7 @@ info`` does not pay for gtsam or numba; so are the public classes
 
 from __future__ import annotations
 
-import importlib
-
+from footnav.base import lazy_attributes
 from footnav.estimators.base import Estimator
 from footnav.registry import ESTIMATORS as REGISTRY
 
@@ -22,10 +21,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_attributes(__name__, _LAZY)
 
 
 def estimator_class(name: str) -> type[Estimator]:
