@@ -69,6 +69,31 @@ def test_irregular_stamps_error_free_walk():
     assert horizontal_errors(old.estimate(rec).position, rec.truth.position).max() > 50 * err.max()
 
 
+def _rms_per_100m(rec) -> float:
+    traj = ZuptEKF(detector=make_detector("labels", label="truth")).estimate(rec)
+    err = horizontal_errors(traj.position, rec.truth.position)
+    return float(np.sqrt(np.mean(err**2)) * 100 / rec.truth.path_length_m)
+
+
+def test_irregular_stamps_normal_gait():
+    """The simulator's normal walking gait (1.83 Hz, -40/+22 deg pitch, 1.5 g heel
+    strike ringing at 20 Hz) with irregular stamps, jitter and gaps: 150-400 Hz
+    stays within issue 15's 1 cm per 100 m; with 60 Hz clusters added, the error
+    is what the same rates give on regular stamps (the irregular timing costs
+    nothing of its own). At a regular 60 Hz this gait alone is above the bound:
+    its heel-strike ringing and the acceleration steps of the simulator's
+    asymmetric bumps (C1 at their centres) are not resolved by 60 Hz samples, so
+    no mechanisation recovers them."""
+    fast = SampleTiming(rates_hz=(150.0, 400.0), dwell_s=5.0, drop_rates_hz=(), drops_per_min=0.0, jitter_s=5e-4)
+    rec = _drop_in_stance(_walk(fast, gait=Gait()))
+    assert np.diff(rec.primary.t).max() > 0.2
+    assert _rms_per_100m(rec) < 0.01  # measured 0.47 cm
+    wide = _rms_per_100m(_drop_in_stance(_walk(WIDE, gait=Gait())))
+    regular = [_rms_per_100m(_walk(None, r, Gait())) for r in WIDE.rates_hz]
+    # about a third of the walk at each rate: the mean of the regular-rate errors
+    assert wide < 1.25 * np.mean(regular), (wide, regular)  # measured 1.41 against 1.39 cm
+
+
 def test_trapezoid_is_second_order_where_holding_is_first():
     errs = {}
     for rate in (100.0, 400.0):
