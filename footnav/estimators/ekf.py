@@ -197,7 +197,9 @@ class ZuptEKF(Estimator):
         a stance at least ``gate_protect`` s long (a long stance is real; keeps a
         filter whose velocity has drifted from locking itself out); shorter
         flagged stances may be rejected whole (a brief dip of the detector
-        statistic inside a swing).
+        statistic inside a swing); a stance rejected whole is left out of the
+        trajectory's ``stance`` (:func:`used_stances`), so it is no step and no
+        footprint.
     gyro_trust_limit: rad/s, ``"auto"`` (the sensor model's
         ``gyro_trust_limit``; without one, 0.9 × the recording's largest gyro
         reading when that exceeds 5 rad/s) or None; on every sample beyond it on a body axis,
@@ -499,6 +501,7 @@ class ZuptEKF(Estimator):
         self.joined_gaps_ = int((gaps & (inp["gap_dt"] > JOIN_GAP_S)).sum())
         self.moving_gaps_ = int(inp["moving_gaps"].sum())
         self.zupts_rejected_ = int((status == 2).sum())
+        self.stances_rejected_ = int(len(intervals(inp["zv"])) - len(intervals(used_stances(inp["zv"], status))))
         self.zupts_applied_ = int((status == 1).sum())
         self.gyro_limit_ = inp["gyro_limit"]
         self.gate_ = inp["gate"]
@@ -518,7 +521,9 @@ class ZuptEKF(Estimator):
         out += list(getattr(self, "anchor_notes_", []))
         if getattr(self, "zupts_rejected_", 0):
             out.append(f"the chi-square gate ({self.gate_:g}) rejected {self.zupts_rejected_} of "
-                       f"{self.zupts_rejected_ + self.zupts_applied_} ZUPT samples (zupt_gate=0 turns it off)")
+                       f"{self.zupts_rejected_ + self.zupts_applied_} ZUPT samples (zupt_gate=0 turns it off)"
+                       + (f"; {self.stances_rejected_} flagged stance(s) lost every ZUPT and are not "
+                          "reported as stances" if getattr(self, "stances_rejected_", 0) else ""))
         if getattr(self, "beyond_limit_", 0):
             out.append(f"{self.beyond_limit_} sample(s) beyond the gyro trust limit {self.gyro_limit_:g} rad/s; "
                        f"process noise inflated x{self.gyro_limit_scale if self.stance is None else self.stance.trust_scale:g} on those axes (gyro_trust_limit=null turns this off)")
@@ -575,7 +580,7 @@ class ZuptEKF(Estimator):
             f"gyro_bias_sigma/{name}": sig[:, 3:6],
         }
         return Trajectory(
-            t=inp["stream"].t, position=pos, velocity=vel, attitude=quat, stance=inp["zv"],
+            t=inp["stream"].t, position=pos, velocity=vel, attitude=quat, stance=used_stances(inp["zv"], status),
             position_cov=pos_cov, estimator=self.name, settings=_jsonable(self.get_params()), extras=extras,
         )
 
@@ -644,6 +649,21 @@ class ZuptEKFRTS(ZuptEKF):
         return max(1, int(round(self.segment_stance / period))), max(2, int(round(self.max_segment / period)))
 
 
+def used_stances(zv: np.ndarray, status: np.ndarray) -> np.ndarray:
+    """The stance flags an EKF reports: ``zv`` without the flagged stances whose
+    every ZUPT the gate rejected (``status`` 2; sample 0 has no update). Those
+    are dips of the detector statistic on a moving foot, the filter's
+    counterpart of the graph's rejected stances: the filter did not treat them
+    as stance, so they are neither steps nor footprints."""
+    out = np.asarray(zv, bool).copy()
+    applied = np.asarray(status) == 1
+    applied[0] = bool(out[0])  # the initial rest: no update at sample 0, still a stance
+    for a, b in intervals(out):
+        if not applied[a:b].any():
+            out[a:b] = False
+    return out
+
+
 def _number(x) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
@@ -660,4 +680,4 @@ def _jsonable(params: dict) -> dict:
     return out
 
 
-__all__ = ["ZuptEKF", "ZuptEKFRTS", "PYSHOE_PRESET", "PYSHOE_SHOE_THRESHOLD"]
+__all__ = ["ZuptEKF", "ZuptEKFRTS", "PYSHOE_PRESET", "PYSHOE_SHOE_THRESHOLD", "used_stances"]

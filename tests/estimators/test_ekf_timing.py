@@ -13,7 +13,7 @@ from footnav.data.simulate import Gait, simulate
 from footnav.data.simulate.sensors import SampleTiming
 from footnav.detectors import make_detector
 from footnav.detectors.labels import GivenStance
-from footnav.estimators.ekf import ZuptEKF, ZuptEKFRTS
+from footnav.estimators.ekf import ZuptEKF, ZuptEKFRTS, used_stances
 from footnav.estimators.ekf_kernel import shape_noise, transition
 from footnav.estimators.ekf_reference import transition as ref_transition
 from footnav.eval.metrics import horizontal_errors
@@ -135,6 +135,28 @@ def test_gate_rejects_stance_flags_on_a_moving_foot():
     assert rejected[16.3][zv].mean() < 0.02  # the true ones stay
     assert errs[16.3] < 0.2 * errs[0.0], errs
     assert t[-1] > 60
+
+
+def test_stances_the_gate_rejected_whole_are_no_steps():
+    zv = np.zeros(40, bool)
+    zv[0:5] = zv[10:14] = zv[20:30] = True
+    status = np.zeros(40, np.int8)
+    status[1:5] = 1
+    status[10:14] = 2  # rejected whole: a dip of the statistic in a swing
+    status[20:23] = 2
+    status[23:30] = 1  # partly rejected: kept whole
+    out = used_stances(zv, status)
+    assert not out[10:14].any() and out[20:30].all() and out[0:5].all() and out.sum() == 15
+    # on a walk with false stance flags, the reported stances are the true steps
+    rec = _walk(None, 100.0, Gait())
+    zv = rec.truth.zero_velocity["truth"]
+    flags = zv | _with_false_stances(zv)
+    est = ZuptEKF(detector=GivenStance.of(flags), zupt_gate=16.3)
+    traj = est.estimate(rec)
+    n_true, n_flagged = len(intervals(zv)), len(intervals(flags))
+    assert n_flagged > n_true + 20
+    assert len(traj.stance_intervals()) == n_true == n_flagged - est.stances_rejected_
+    assert any("not reported as stances" in n for n in est.notes())
 
 
 def test_gate_keeps_part_of_every_long_stance_and_stance_after_long_swing():
