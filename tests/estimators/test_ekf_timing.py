@@ -81,9 +81,10 @@ def test_irregular_stamps_normal_gait():
     stays within issue 15's 1 cm per 100 m; with 60 Hz clusters added, the error
     is what the same rates give on regular stamps (the irregular timing costs
     nothing of its own). At a regular 60 Hz this gait alone is above the bound:
-    its heel-strike ringing and the acceleration steps of the simulator's
-    asymmetric bumps (C1 at their centres) are not resolved by 60 Hz samples, so
-    no mechanisation recovers them."""
+    its toe-off (-40 deg within about 0.13 s), its heel-strike ringing and the
+    acceleration steps at the centres of the simulator's asymmetric bumps (C1
+    there) hold more than 60 Hz samples carry; a cubic rule through four samples
+    integrates a stride's acceleration no better than the quadratic."""
     fast = SampleTiming(rates_hz=(150.0, 400.0), dwell_s=5.0, drop_rates_hz=(), drops_per_min=0.0, jitter_s=5e-4)
     rec = _drop_in_stance(_walk(fast, gait=Gait()))
     assert np.diff(rec.primary.t).max() > 0.2
