@@ -59,7 +59,7 @@ from footnav.rotations import level_attitude, quat_to_matrix
 from footnav.sensors import DEG, G0, sensor_model as lookup_sensor_model
 
 BACKENDS = ("numba", "filterpy")
-TIMINGS = ("timestamps", "median")
+TIMINGS = ("timestamps", "median", "nominal")
 INTEGRATIONS = ("quadratic", "trapezoid", "hold")
 POSITION_UPDATES = ("exact", "pyshoe")
 
@@ -101,7 +101,7 @@ PYSHOE_PRESET = {
     "init_position_sigma": 1e-5,
     "init_velocity_sigma": 1e-5,
     "init_attitude_sigma": 0.1 * DEG,
-    "timing": "median",
+    "timing": "nominal",
     "integration": "hold",
     "position_update": "pyshoe",
     "zupt_gate": 0.0,
@@ -171,8 +171,9 @@ class ZuptEKF(Estimator):
     init_position_sigma (m), init_velocity_sigma (m/s), init_attitude_sigma (rad).
     timing: ``"timestamps"`` (default) integrates each sample over its own
         interval ``t_k - t_{k-1}``, with no nominal rate (irregular loggers, drops,
-        gaps); ``"median"`` uses the median period except across gaps longer than
-        1.5 periods (the pyshoe authors' fixed ``T``, for their preset).
+        gaps); ``"median"`` uses the median period and ``"nominal"`` the stream's
+        configured period (``1 / nominal_rate_hz``; the pyshoe authors' fixed ``T``,
+        for their preset), each except across gaps longer than 1.5 periods.
     integration: ``"trapezoid"`` (default; rate and acceleration averaged over the
         two samples bounding each interval, second order, so low or irregular rates
         stay exact) or ``"hold"`` (sample ``k`` held over its interval, the
@@ -347,7 +348,12 @@ class ZuptEKF(Estimator):
         if not (diffs > 0).all():
             raise DataError("timestamps are not strictly increasing", path=where, sample=int(np.flatnonzero(diffs <= 0)[0]) + 1)
         period = float(np.median(diffs))
-        if self.timing == "median":  # nominal period, except across real gaps (> 1.5 periods)
+        if self.timing == "nominal":
+            if not stream.nominal_rate_hz:
+                raise ConfigError(f"{self.name}: timing='nominal' needs the stream's nominal_rate_hz, which "
+                                  f"{where} does not give; use timing='median' or 'timestamps'")
+            period = 1.0 / float(stream.nominal_rate_hz)
+        if self.timing in ("median", "nominal"):  # one period, except across real gaps (> 1.5 periods)
             diffs = np.where(diffs > 1.5 * period, diffs, period)
         dt = np.concatenate([[period], diffs])
         pipe = None

@@ -14,8 +14,9 @@ ways of fixing it are used:
   vertical offset is the mean height difference.
 * :func:`align_first_distance`: the pyshoe evaluation's alignment: both paths
   shifted to start at the origin, then the estimate turned about the vertical so
-  that its first sample at least ``distance_m`` (0.8 m, horizontally) from the
-  start points the same way as the truth's sample of the same index.
+  that its sample just before the first one at least ``distance_m`` (0.8 m,
+  horizontally) from the start points the same way as the truth's sample of the
+  same index (the authors' index: their distance array starts at the second sample).
 
 Both return a :class:`YawTransform`, applied with :meth:`YawTransform.apply`.
 """
@@ -112,15 +113,19 @@ def align_first_distance(est, true, distance_m: float = 0.8) -> YawTransform:
     """The pyshoe evaluation's alignment of ``est`` onto ``true`` (see module doc).
 
     The transform moves the estimate's first sample onto the truth's first sample
-    and turns it about the vertical so that the estimate's first sample at least
-    ``distance_m`` from the start points in the direction of the truth's sample of
-    the same index. If the estimate never gets ``distance_m`` away, its farthest
-    sample is used; if it never moves, only the translation is applied.
+    and turns it about the vertical so that the estimate's sample just before its
+    first one at least ``distance_m`` from the start (the pyshoe authors' index)
+    points in the direction of the truth's sample of the same index. If the
+    estimate never gets ``distance_m`` away, its farthest sample is used (the
+    authors fall back on sample 300); if it never moves, only the translation is
+    applied.
     """
     e, g = _paired(est, true)
     e0, g0 = _pad3(e)[0], _pad3(g)[0]
     idx = first_index_beyond(e, distance_m)
-    if idx is None:
+    if idx is not None:
+        idx = max(idx - 1, 1)
+    else:
         r = np.linalg.norm(e[:, :2] - e[0, :2], axis=1)
         idx = int(np.argmax(r))
     de = e[idx, :2] - e[0, :2]

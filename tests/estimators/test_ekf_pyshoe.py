@@ -61,6 +61,25 @@ def test_subset_reproduces_published_errors_and_rts_improves():
     assert np.mean(smoothed) < np.mean(ours), (smoothed, ours)
 
 
+def test_preset_matches_an_independent_rewrite_of_the_authors_filter():
+    """The preset on the authors' own SHOE labels against a per-sample rewrite of
+    their filter and error (tests/estimators/pyshoe_authors.py): same path to a
+    few mm, same error to 1 %. Catches timing (their fixed T, not the median
+    period: 7 % on trial 0), initialisation and alignment-index differences."""
+    from footnav.detectors.labels import LabelDetector
+    from tests.estimators.pyshoe_authors import authors_error, authors_filter
+
+    rec = _load(_trials()[12])  # the shortest trial, 3424 samples
+    s = rec.primary
+    zv = rec.truth.zero_velocity["shoe_opt"]
+    ref = authors_filter(s.accel, s.gyro, zv)
+    ours = ZuptEKF.from_preset("pyshoe").set_params(detector=LabelDetector(label="shoe_opt")).estimate(rec)
+    assert np.max(np.abs(ours.position - ref)) < 2e-3
+    truth = rec.truth.position
+    assert pyshoe_error(ours.position, truth) == pytest.approx(authors_error(ref, truth), rel=0.01)
+    assert pyshoe_error(ref, truth) == pytest.approx(authors_error(ref, truth), rel=1e-9)
+
+
 def test_backends_agree_on_a_real_trial():
     rec = _load(_trials()[12])  # the shortest trial, 3424 samples
     for cls, update in ((ZuptEKF, "pyshoe"), (ZuptEKFRTS, "exact")):
@@ -98,7 +117,7 @@ def test_whole_table():
         theirs.append(rec.metadata["trial_error"][0])
     ours, theirs, smoothed, fixed = map(np.array, (ours, theirs, smoothed, fixed))
     assert np.median(theirs) == pytest.approx(0.0495)
-    assert abs(np.median(ours) / np.median(theirs) - 1) < 0.15
+    assert abs(np.median(ours / theirs) - 1) < 0.02, np.round(ours / theirs, 3)
     ratio = ours / theirs  # published errors are rounded to 1 mm
     assert np.sum(np.abs(ratio - 1) < 0.10) >= 36, np.round(ratio, 3)
     assert np.all(np.abs(ratio - 1) < 0.2), np.round(ratio, 3)

@@ -35,7 +35,8 @@ def _pyshoe_reference(est, gt, dist=0.8):
     g = [list(p[:2]) for p in gt]
     e = [[x - e[0][0], y - e[0][1]] for x, y in e]
     g = [[x - g[0][0], y - g[0][1]] for x, y in g]
-    idx = next(i for i, (x, y) in enumerate(e) if (x * x + y * y) ** 0.5 >= dist)
+    # the authors' index: the sample just before the first one ``dist`` from the start
+    idx = next(i for i, (x, y) in enumerate(e) if (x * x + y * y) ** 0.5 >= dist) - 1
     ang = np.arctan2(g[idx][1], g[idx][0]) - np.arctan2(e[idx][1], e[idx][0])
     c, s = np.cos(ang), np.sin(ang)
     total = 0.0
@@ -67,7 +68,7 @@ def test_pyshoe_yaw_offset_is_the_early_heading_error_and_ignores_rigid_motion()
     true = np.column_stack([np.linspace(0, 10, n), np.zeros(n), np.zeros(n)])
     assert M.pyshoe_yaw_offset(YawTransform(1.1, np.array([3, -2, 0.0])).apply(true), true) == pytest.approx(0, abs=1e-12)
     est = true.copy()
-    i = first_index_beyond(est, 0.8)
+    i = first_index_beyond(est, 0.8) - 1  # the alignment sample: the one before the first 0.8 m out
     est[i, 1] = est[i, 0] * np.tan(np.radians(2.0))  # only the alignment sample points 2° off
     off = np.degrees(M.pyshoe_yaw_offset(est, true))
     assert off == pytest.approx(-2.0, abs=0.02)  # the whole-path fit barely moves (1 of 1001 samples)
