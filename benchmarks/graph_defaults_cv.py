@@ -7,10 +7,12 @@ Run: /work/bin/heavy python benchmarks/graph_defaults_cv.py [--workers 1] [--cac
 [--out docs/results/graph-defaults.md]
 
 Datasets with truth, each scored by its own metric (never mixed in one median):
-pyshoe-vicon (40 trials, horizontal ATE against VICON, m; the pyshoe-style error
-is reported beside it), llio-own (11 walks, footprint RMSE against
-``GCP_meters``, m) and xio-gait-tracking (one closed walk, end-to-start distance,
-m), loaded and scored as ``benchmarks/headline.py`` does
+pyshoe-vicon (40 trials, horizontal ATE against VICON, m, and, as a second
+scoring, the pyshoe-style error: headline.py reports both), llio-own (11 walks,
+footprint RMSE against ``GCP_meters``, m), xio-gait-tracking (one closed walk,
+end-to-start distance, m) and gaitmap-example (its one walk with motion capture,
+horizontal ATE, m; not in the EKF's check, but the graph's ``still_gyro`` was
+already looked at there), loaded and scored as ``benchmarks/headline.py`` does
 (:func:`footnav.eval.batch.find_recordings`, :func:`footnav.pipeline.run_one`,
 :func:`footnav.eval.metrics.evaluate`).
 
@@ -22,8 +24,8 @@ divided by the current default's median on it, so datasets with different metric
 weigh alike (1 = no change); ties go to the value listed first (the current
 default, or for the trust limit the rules that do not know the sensor: a
 per-sensor limit is in-sample for the one dataset of that sensor). A value replaces
-the current default only when every fold chooses it and on no held-out dataset it
-does worse than the current value.
+the current default only when every fold under both scorings chooses it and on no
+held-out dataset it does worse than the current value.
 
 Runs are cached per (knob, value, recording) in ``--cache`` (JSON, written
 atomically after each recording), so a rerun only computes what is missing; delete
@@ -44,6 +46,8 @@ import numpy as np
 
 from footnav.data import load_recording
 from footnav.data.datasets import dataset_dir
+from footnav.detectors.stance_pipeline import resolve_trust_limit
+from footnav.estimators.ekf import AUTO_LIMIT_FRACTION, AUTO_LIMIT_MIN
 from footnav.eval.batch import find_recordings
 from footnav.eval.metrics import evaluate
 from footnav.pipeline import RunSpec, run_one
@@ -51,18 +55,21 @@ from footnav.pipeline import RunSpec, run_one
 from _stamp import commit, write
 
 #: dataset → the metric it is scored by (``evaluate``'s key)
-METRIC = {"pyshoe-vicon": "ate_m", "llio-own": "footprint_rmse_m", "xio-gait-tracking": "end_error_m"}
+METRIC = {"pyshoe-vicon": "ate_m", "llio-own": "footprint_rmse_m", "xio-gait-tracking": "end_error_m",
+          "gaitmap-example": "ate_m"}
 LABEL = {"ate_m": "horizontal ATE", "footprint_rmse_m": "footprint RMSE", "end_error_m": "closed-loop end error"}
 KEPT = ("ate_m", "pyshoe_m", "footprint_rmse_m", "end_error_m")
 
-#: knob → [(value label, settings, peak fraction)], the current default marked by
-#: ``DEFAULT`` in its label list below; the trust-limit rules that know the sensor
-#: come last (ties go to the first)
+#: knob → [(value label, settings, trust-limit rule)]; the rule (None, ``"peak"``:
+#: AUTO_LIMIT_FRACTION × the recording's largest gyro reading; ``"ekf"``: the EKF's
+#: ``gyro_trust_limit="auto"``) sets ``stance.trust_limit`` per recording. The
+#: trust-limit rules that know the sensor come last (ties go to the first).
 KNOBS = {
     "stance.trust_limit": [
         ("off", {"stance__trust_limit": None}, None),
         ("9 rad/s on every sensor", {"stance__trust_limit": 9.0}, None),
-        ("0.9 x the recording's peak rate", {}, 0.9),
+        ("0.9 x the recording's peak rate", {}, "peak"),
+        ("the EKF's auto rule (sensor model's, else 0.9 x the peak rate above 5 rad/s)", {}, "ekf"),
         ("auto (sensor model's: 9 rad/s on the 3DM-GX3-25, none otherwise)", {}, None),
     ],
     "still_gyro": [("0.1", {}, None)] + [(f"{v:g}", {"still_gyro": v}, None) for v in (0.05, 0.15, 0.2, 0.3)],
@@ -82,9 +89,11 @@ def recordings() -> dict[str, list[Path]]:
             continue
         if ds == "xio-gait-tracking":
             out[ds] = sorted(root.glob("*.csv"))
+        elif ds == "gaitmap-example":  # the one walk with mocap (imu_sample_not_rotated.csv is the same walk)
+            out[ds] = [root / "imu_sample.csv"] if (root / "imu_sample.csv").exists() else []
         else:
             out[ds] = find_recordings(root)[0]
-    return out
+    return {ds: paths for ds, paths in out.items() if paths}
 
 
 def key(knob: str, value: str) -> str:
@@ -92,13 +101,24 @@ def key(knob: str, value: str) -> str:
     return "default" if DEFAULT[knob] == value else f"{knob}={value}"
 
 
-def points() -> dict[str, tuple[dict, float | None]]:
+def points() -> dict[str, tuple[dict, str | None]]:
     """Distinct grid points: key → (settings, peak fraction)."""
     out = {}
     for knob, values in KNOBS.items():
         for label, settings, peak in values:
             out.setdefault(key(knob, label), (settings, peak))
     return out
+
+
+def trust_rule(rule: str, rec) -> float | None:
+    """``stance.trust_limit`` of a per-recording rule (see ``KNOBS``), rad/s."""
+    top = float(np.max(np.abs(rec.primary.gyro)))
+    if rule == "peak":
+        return AUTO_LIMIT_FRACTION * top
+    limit = resolve_trust_limit("auto", rec)  # the sensor model's, None for an unknown sensor
+    if limit is None and top > AUTO_LIMIT_MIN:
+        limit = AUTO_LIMIT_FRACTION * top
+    return limit
 
 
 def _run(task) -> tuple[str, dict]:
@@ -108,7 +128,7 @@ def _run(task) -> tuple[str, dict]:
     for k, (settings, peak) in todo.items():
         settings = dict(settings)
         if peak is not None:
-            settings["stance__trust_limit"] = float(peak * np.max(np.abs(rec.primary.gyro)))
+            settings["stance__trust_limit"] = trust_rule(peak, rec)
         try:
             m = evaluate(run_one(RunSpec("graph", settings=settings), rec).trajectory, rec)
             out[k] = {name: (None if m.get(name) is None else float(m[name])) for name in KEPT}
@@ -128,18 +148,44 @@ def save_cache(path: Path, cache: dict) -> None:
     os.replace(tmp, path)
 
 
-def errors(cache, sets, k, metric=None) -> dict[str, np.ndarray]:
-    """dataset → per-recording errors of grid point ``k`` (inf for a failed run)."""
+def errors(cache, sets, k, scoring) -> dict[str, np.ndarray]:
+    """dataset → per-recording errors of grid point ``k`` under ``scoring``
+    (dataset → metric key; inf for a failed run)."""
     out = {}
     for ds, paths in sets.items():
-        name = metric or METRIC[ds]
         vals = []
         for p in paths:
             r = cache[str(p)][k]
-            v = r.get(name) if "error" not in r else None
+            v = r.get(scoring[ds]) if "error" not in r else None
             vals.append(float("inf") if v is None else v)
         out[ds] = np.array(vals)
     return out
+
+
+def run_missing(pool, cache, cache_path, wanted: dict[str, dict]) -> None:
+    """Compute the grid points ``wanted`` (recording path → {key: (settings, rule)})
+    that the cache lacks, saving the cache after each recording."""
+    tasks = [(p, todo) for p, pts in wanted.items()
+             if (todo := {k: v for k, v in pts.items() if k not in cache.get(p, {})})]
+    print(f"{sum(len(t[1]) for t in tasks)} runs to do on {len(tasks)} recordings", flush=True)
+    for i, (path, res) in enumerate(pool.map(_run, tasks)):
+        cache.setdefault(path, {}).update(res)
+        save_cache(cache_path, cache)
+        print(f"  {i + 1}/{len(tasks)} {Path(path).name}", flush=True)
+
+
+def cross_validate(med, names, knob) -> list[tuple[str, int, int]]:
+    """Per held-out dataset (name, chosen index, in-sample best index) for ``knob``
+    under the medians ``med`` (grid key → dataset → median)."""
+    keys = [key(knob, label) for label, _, _ in KNOBS[knob]]
+    base = med["default"]
+    folds = []
+    for ds in names:
+        others = [o for o in names if o != ds]
+        i = int(np.argmin([sum(med[k][o] / base[o] for o in others) for k in keys]))  # first of equals
+        b = int(np.argmin([med[k][ds] for k in keys]))
+        folds.append((ds, i, b))
+    return folds
 
 
 def main() -> None:
@@ -151,96 +197,126 @@ def main() -> None:
     stamp, when = commit(), dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     sets = recordings()
     if len(sets) < 2:
-        raise SystemExit("needs at least two of pyshoe-vicon, llio-own, xio-gait-tracking under FOOTNAV_DATASETS")
+        raise SystemExit("needs at least two of " + ", ".join(METRIC) + " under FOOTNAV_DATASETS")
     grid = points()
     cache_path = Path(args.cache)
     cache = load_cache(cache_path)
-    tasks = []
-    for paths in sets.values():
-        for p in paths:
-            todo = {k: v for k, v in grid.items() if k not in cache.get(str(p), {})}
-            if todo:
-                tasks.append((str(p), todo))
-    print(f"{sum(len(t[1]) for t in tasks)} runs to do on {len(tasks)} recordings", flush=True)
-    with ProcessPoolExecutor(args.workers) as pool:
-        for i, (path, res) in enumerate(pool.map(_run, tasks)):
-            cache.setdefault(path, {}).update(res)
-            save_cache(cache_path, cache)
-            print(f"  {i + 1}/{len(tasks)} {Path(path).name}", flush=True)
-
     names = list(sets)
-    med = {k: {ds: float(np.median(e)) for ds, e in errors(cache, sets, k).items()} for k in grid}
-    base = med["default"]
+    scorings = {"ATE": dict(METRIC)}
+    if "pyshoe-vicon" in sets:  # headline.py reports both of pyshoe-vicon's metrics; a change must hold under both
+        scorings["pyshoe-style"] = {**METRIC, "pyshoe-vicon": "pyshoe_m"}
+    with ProcessPoolExecutor(args.workers) as pool:
+        run_missing(pool, cache, cache_path, {str(p): grid for ps in sets.values() for p in ps})
+        med = {sc: {k: {ds: float(np.median(e)) for ds, e in errors(cache, sets, k, m).items()} for k in grid}
+               for sc, m in scorings.items()}
+        mean = {k: {ds: float(np.mean(e)) for ds, e in errors(cache, sets, k, METRIC).items()} for k in grid}
+        fold_lines = {sc: [] for sc in scorings}
+        every_lines, verdict_lines, changed = [], [], {}
+        for knob, values in KNOBS.items():
+            keys = [key(knob, label) for label, _, _ in values]
+            labels = [label for label, _, _ in values]
+            default_i = labels.index(DEFAULT[knob])
+            worse, picks = [], set()
+            for sc, scoring in scorings.items():
+                m, base = med[sc], med[sc]["default"]
+                for ds, i, b in cross_validate(m, names, knob):
+                    others = [o for o in names if o != ds]
+                    train = sum(m[keys[i]][o] / base[o] for o in others)
+                    fold_lines[sc].append(
+                        f"| {knob} | {ds} | {labels[i]} | {train:.3f} | {m[keys[i]][ds]:.4f} | {base[ds]:.4f} | "
+                        f"{labels[b]}: {m[keys[b]][ds]:.4f} |")
+                    picks.add(i)
+                    if m[keys[i]][ds] > base[ds]:
+                        worse.append(f"{ds} ({sc}: {labels[i]} {m[keys[i]][ds]:.4f} against {base[ds]:.4f})")
+            only = next(iter(picks)) if len(picks) == 1 else None
+            if only is not None and only != default_i and not worse:
+                changed[knob] = (labels[only], keys[only])
+                verdict_lines.append(f"- `{knob}`: **{labels[only]}** (was {DEFAULT[knob]}): every fold under both "
+                                     "scorings chose it, and no held-out median is worse than the current value's.")
+            elif only == default_i:
+                verdict_lines.append(f"- `{knob}`: kept at **{DEFAULT[knob]}**: every fold under both scorings chose it.")
+            else:
+                verdict_lines.append(
+                    f"- `{knob}`: kept at **{DEFAULT[knob]}**: the folds do not agree on one value that holds (chosen: "
+                    f"{', '.join(labels[i] for i in sorted(picks))}"
+                    + (f"; the choice is worse held out on {'; '.join(worse)}" if worse else "") + ").")
+            for label, k in zip(labels, keys):
+                cells = [f"{med['ATE'][k][ds]:.4f} / {mean[k][ds]:.4f}" for ds in names]
+                if "pyshoe-style" in med:
+                    cells.append(f"{med['pyshoe-style'][k]['pyshoe-vicon']:.4f}")
+                cells += [f"{sum(med[sc][k][ds] / med[sc]['default'][ds] for ds in names):.3f}" for sc in scorings]
+                every_lines.append(f"| {knob} | {label}{' (current)' if label == DEFAULT[knob] else ''} | "
+                                   + " | ".join(cells) + " |")
+        # the changed knobs together
+        final_settings, final_rule = {}, None
+        for knob, (_, k) in changed.items():
+            settings, rule = grid[k]
+            final_settings.update(settings)
+            final_rule = rule or final_rule
+        final_key = "final:" + json.dumps({"settings": final_settings, "rule": final_rule}, sort_keys=True)
+        if len(changed) > 1:
+            run_missing(pool, cache, cache_path,
+                        {str(p): {final_key: (final_settings, final_rule)} for ps in sets.values() for p in ps})
+        elif changed:
+            final_key = next(iter(changed.values()))[1]
 
-    def score(k, datasets) -> float:
-        return sum(med[k][ds] / base[ds] for ds in datasets)
-
-    fold_lines, every_lines, verdict_lines, changed = [], [], [], {}
-    for knob, values in KNOBS.items():
-        keys = [key(knob, label) for label, _, _ in values]
-        labels = [label for label, _, _ in values]
-        chosen = []
+    combined = []
+    if changed:
         for ds in names:
-            others = [o for o in names if o != ds]
-            i = int(np.argmin([score(k, others) for k in keys]))  # first of equals
-            b = int(np.argmin([med[k][ds] for k in keys]))
-            chosen.append((ds, i))
-            fold_lines.append(
-                f"| {knob} | {ds} | {labels[i]} | {score(keys[i], others):.3f} | {med[keys[i]][ds]:.4f} | "
-                f"{base[ds]:.4f} | {labels[b]}: {med[keys[b]][ds]:.4f} |")
-        picks = {i for _, i in chosen}
-        default_i = labels.index(DEFAULT[knob])
-        only = next(iter(picks)) if len(picks) == 1 else None
-        if only is not None and only != default_i and all(med[keys[only]][ds] <= base[ds] for ds in names):
-            changed[knob] = labels[only]
-            verdict_lines.append(f"- `{knob}`: **{labels[only]}** (was {DEFAULT[knob]}): every fold chose it and it "
-                                 "is no worse than the current value on any held-out dataset.")
-        else:
-            why = ("every fold chose the current value" if only == default_i
-                   else "the folds do not agree on one value that holds: "
-                   + "; ".join(f"held out {ds}, chosen {labels[i]}" for ds, i in chosen))
-            verdict_lines.append(f"- `{knob}`: kept at **{DEFAULT[knob]}** ({why}).")
-        for label, k in zip(labels, keys):
-            ps = float(np.median(errors(cache, sets, k, "pyshoe_m")["pyshoe-vicon"])) if "pyshoe-vicon" in sets else None
-            every_lines.append(f"| {knob} | {label}{' (current)' if label == DEFAULT[knob] else ''} | "
-                               + " | ".join(f"{med[k][ds]:.4f}" for ds in names)
-                               + (f" | {ps:.4f}" if ps is not None else "") + f" | {score(k, names):.3f} |")
-
+            for sc, scoring in scorings.items():
+                if sc != "ATE" and scoring[ds] == METRIC[ds]:
+                    continue
+                e0 = errors(cache, {ds: sets[ds]}, "default", scoring)[ds]
+                e1 = errors(cache, {ds: sets[ds]}, final_key, scoring)[ds]
+                combined.append(f"| {ds} | {LABEL.get(scoring[ds], 'pyshoe-style error')} | {np.median(e0):.4f} | "
+                                f"{np.median(e1):.4f} | {np.mean(e0):.4f} | {np.mean(e1):.4f} | "
+                                f"{int(np.sum(e1 < e0))} / {int(np.sum(e1 > e0))} of {len(e0)} | in-sample |")
     wanted = {str(p) for ps in sets.values() for p in ps}
     failures = [f"- {Path(p).name} × {k}: {r['error']}" for p, rs in cache.items() if p in wanted
                 for k, r in rs.items() if k in grid and "error" in r]
     metrics = "; ".join(f"{ds}: {LABEL[METRIC[ds]]} (m)" for ds in names)
+    fold_header = ["| knob | held out | chosen on the others | training score | held-out median of the choice | "
+                   "held-out median, current default | in-sample best on the held-out set |",
+                   "|---|---|---|---|---|---|---|"]
     text = "\n".join([
         "# Graph smoother defaults: leave-one-dataset-out check", "",
         f"Written by `benchmarks/graph_defaults_cv.py` at commit {stamp}, {when}. Datasets: "
-        + ", ".join(f"{ds} ({len(p)} recordings)" for ds, p in sets.items()) + f". Scored by {metrics}.",
+        + ", ".join(f"{ds} ({len(p)} recordings)" for ds, p in sets.items()) + f". Scored by {metrics}; "
+        "pyshoe-vicon also by the pyshoe-style error (headline.py reports both).",
         "The knobs issue 15 names as fitted on pyshoe-vicon alone, each varied with the others at their defaults "
         "(coordinate-wise). A fold holds one dataset out, chooses the value with the lowest score on the others "
         "(score: the sum over those datasets of the median error divided by the current default's median there; "
         "1 per dataset = no change) and reports the held-out median of that choice beside the held-out dataset's "
         "own best value, which is **in-sample** (chosen and scored on the same recordings). Ties go to the value "
-        "listed first: the current default, or for the trust limit the rules that do not know the sensor model "
-        "(the `auto` limit of 9 rad/s belongs to pyshoe-vicon's 3DM-GX3-25 and was fitted there, so it is in-sample "
-        "for pyshoe-vicon by construction).", "",
-        "## Folds", "",
-        "| knob | held out | chosen on the others | training score | held-out median of the choice | "
-        "held-out median, current default | in-sample best on the held-out set |",
-        "|---|---|---|---|---|---|---|",
-        *fold_lines, "",
+        "listed first: the current default, or for the trust limit the rules that do not know the sensor model. "
+        "The 9 rad/s of the trust limit was itself fitted on pyshoe-vicon's 3DM-GX3-25 "
+        "(docs/results/graph-smoother.md), so every trust-limit figure on pyshoe-vicon is **in-sample**; the "
+        "held-out evidence for it is llio-own and xio-gait-tracking.", "",
+        "## Folds, pyshoe-vicon scored by horizontal ATE", "", *fold_header, *fold_lines["ATE"], "",
+        *(["## Folds, pyshoe-vicon scored by the pyshoe-style error", "", *fold_header,
+           *fold_lines["pyshoe-style"], ""] if "pyshoe-style" in fold_lines else []),
         "## Verdict", "",
-        "A value replaces the current default only when every fold chooses it and it does no worse than the current "
-        "value on any held-out dataset (fewer knobs that hold everywhere beat many that fit one dataset).", "",
+        "A value replaces the current default only when every fold, under both scorings of pyshoe-vicon, chooses "
+        "it and no held-out median is worse than the current value's (fewer knobs that hold everywhere beat many "
+        "that fit one dataset).", "",
         *verdict_lines, "",
-        "## Every grid point (in-sample medians, m)", "",
+        *(["## The changed defaults together", "",
+           "The new defaults (" + ", ".join(f"`{k}` {v[0]}" for k, v in changed.items()) + ") against the old, "
+           "on every recording; better / worse counts recordings. **In-sample** (the datasets the choice was "
+           "made on).", "",
+           "| data | metric | old median | new median | old mean | new mean | better / worse | |",
+           "|---|---|---|---|---|---|---|---|", *combined, ""] if changed else []),
+        "## Every grid point (in-sample; median / mean over recordings, m)", "",
         "| knob | value | " + " | ".join(f"{ds} {LABEL[METRIC[ds]]}" for ds in names)
-        + (" | pyshoe-vicon pyshoe-style" if "pyshoe-vicon" in sets else "") + " | score, all datasets |",
-        "|---|---|" + "---|" * (len(names) + ("pyshoe-vicon" in sets) + 1),
+        + (" | pyshoe-vicon pyshoe-style median" if "pyshoe-style" in med else "")
+        + "".join(f" | score ({sc}), all datasets" for sc in scorings) + " |",
+        "|---|---|" + "---|" * (len(names) + ("pyshoe-style" in med) + len(scorings)),
         *every_lines, "",
         *(["## Failed runs (scored as infinitely bad)", "", *failures, ""] if failures else []),
     ])
     write(Path(args.out), text)
     print(text)
-    print(json.dumps({"changed": changed}))
+    print(json.dumps({"changed": {k: v[0] for k, v in changed.items()}}))
 
 
 if __name__ == "__main__":
