@@ -216,7 +216,7 @@ def main() -> None:
             keys = [key(knob, label) for label, _, _ in values]
             labels = [label for label, _, _ in values]
             default_i = labels.index(DEFAULT[knob])
-            worse, picks = [], set()
+            worse, picks, ate_picks = [], set(), {}
             for sc, scoring in scorings.items():
                 m, base = med[sc], med[sc]["default"]
                 for ds, i, b in cross_validate(m, names, knob):
@@ -226,8 +226,11 @@ def main() -> None:
                         f"| {knob} | {ds} | {labels[i]} | {train:.3f} | {m[keys[i]][ds]:.4f} | {base[ds]:.4f} | "
                         f"{labels[b]}: {m[keys[b]][ds]:.4f} |")
                     picks.add(i)
+                    ate_picks.setdefault(sc, set()).add(i)
+                    if sc != "ATE" and scoring[ds] == METRIC[ds]:
+                        continue  # the same metric as under the first scoring
                     if m[keys[i]][ds] > base[ds]:
-                        worse.append(f"{ds} ({sc}: {labels[i]} {m[keys[i]][ds]:.4f} against {base[ds]:.4f})")
+                        worse.append(f"{ds} ({LABEL.get(scoring[ds], 'pyshoe-style error')}: {labels[i]} {m[keys[i]][ds]:.4f} against {base[ds]:.4f})")
             only = next(iter(picks)) if len(picks) == 1 else None
             if only is not None and only != default_i and not worse:
                 changed[knob] = (labels[only], keys[only])
@@ -240,6 +243,17 @@ def main() -> None:
                     f"- `{knob}`: kept at **{DEFAULT[knob]}**: the folds do not agree on one value that holds (chosen: "
                     f"{', '.join(labels[i] for i in sorted(picks))}"
                     + (f"; the choice is worse held out on {'; '.join(worse)}" if worse else "") + ").")
+            first = ate_picks.get("ATE", set())
+            if len(scorings) > 1 and len(first) == 1 and (j := next(iter(first))) != default_i and knob not in changed \
+                    and all(med["ATE"][keys[j]][ds] <= med["ATE"]["default"][ds] for ds in names):
+                e0 = errors(cache, sets, "default", METRIC)["pyshoe-vicon"]
+                e1 = errors(cache, sets, keys[j], METRIC)["pyshoe-vicon"]
+                verdict_lines.append(
+                    f"  Scored by ATE alone, every fold would choose {labels[j]} and no held-out median would be "
+                    f"worse; but pyshoe-vicon's mean ATE goes from {np.mean(e0):.4f} to {np.mean(e1):.4f} m, "
+                    f"{int(np.sum(e1 > 1.5 * e0))} of its {len(e0)} trials more than 1.5 x worse "
+                    f"({int(np.sum(e1 < e0))} better, {int(np.sum(e1 > e0))} worse): a lower median bought with a "
+                    "heavier tail, and the pyshoe-style error disagrees.")
             for label, k in zip(labels, keys):
                 cells = [f"{med['ATE'][k][ds]:.4f} / {mean[k][ds]:.4f}" for ds in names]
                 if "pyshoe-style" in med:
