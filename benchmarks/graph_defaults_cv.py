@@ -1,7 +1,10 @@
 """Leave-one-dataset-out check of the graph smoother's knobs that were fitted on
 pyshoe-vicon alone (issue 15): the gyro trust limit (``stance.trust_limit``), the
-no-motion factor's ``still_gyro`` and the adaptive SHOE ``margin``
-(``stance.detector.margin``); writes docs/results/graph-defaults.md.
+no-motion factor's ``still_gyro``, the adaptive SHOE ``margin``
+(``stance.detector.margin``) and, as the EKF's check did for the filter, the walking
+threshold (``stance.detector.threshold``) and the rejection's σ
+(``stance.rejection.sigma``, the filter's ZUPT gate); writes
+docs/results/graph-defaults.md.
 
 Run: /work/bin/heavy python benchmarks/graph_defaults_cv.py [--workers 1] [--cache /tmp/graph-defaults-cv.json]
 [--out docs/results/graph-defaults.md]
@@ -75,10 +78,17 @@ KNOBS = {
     "still_gyro": [("0.1", {}, None)] + [(f"{v:g}", {"still_gyro": v}, None) for v in (0.05, 0.15, 0.2, 0.3)],
     "stance.detector.margin": [("2.2", {}, None)]
     + [(f"{v:g}", {"stance__detector__margin": v}, None) for v in (1.8, 2.0, 2.4, 2.6)],
+    # the knobs the EKF's check chose, for the graph too: walking threshold and gate
+    "stance.detector.threshold": [("1e+08", {}, None)]
+    + [(f"{v:.0e}", {"stance__detector__threshold": v}, None) for v in (5e7, 2e8, 3e8)]
+    + [("3e+08, fixed on the 3DM-GX5-25 (the EKF's default detector)",
+        {"stance__detector__threshold": 3e8, "stance__detector__fixed_sensors": ["3dm-gx5-25"]}, None)],
+    "stance.rejection.sigma": [("4", {}, None)]
+    + [(f"{v:g}", {"stance__rejection__sigma": v}, None) for v in (3.0, 5.0, 6.0)],
 }
 #: the current default's label per knob
 DEFAULT = {"stance.trust_limit": KNOBS["stance.trust_limit"][-1][0], "still_gyro": "0.1",
-           "stance.detector.margin": "2.2"}
+           "stance.detector.margin": "2.2", "stance.detector.threshold": "1e+08", "stance.rejection.sigma": "4"}
 
 
 def recordings() -> dict[str, list[Path]]:
@@ -227,10 +237,9 @@ def main() -> None:
                         f"{labels[b]}: {m[keys[b]][ds]:.4f} |")
                     picks.add(i)
                     ate_picks.setdefault(sc, set()).add(i)
-                    if sc != "ATE" and scoring[ds] == METRIC[ds]:
-                        continue  # the same metric as under the first scoring
                     if m[keys[i]][ds] > base[ds]:
                         worse.append(f"{ds} ({LABEL.get(scoring[ds], 'pyshoe-style error')}: {labels[i]} {m[keys[i]][ds]:.4f} against {base[ds]:.4f})")
+            worse = list(dict.fromkeys(worse))  # a dataset scored alike under both scorings: once
             only = next(iter(picks)) if len(picks) == 1 else None
             if only is not None and only != default_i and not worse:
                 changed[knob] = (labels[only], keys[only])
@@ -297,7 +306,8 @@ def main() -> None:
         f"Written by `benchmarks/graph_defaults_cv.py` at commit {stamp}, {when}. Datasets: "
         + ", ".join(f"{ds} ({len(p)} recordings)" for ds, p in sets.items()) + f". Scored by {metrics}; "
         "pyshoe-vicon also by the pyshoe-style error (headline.py reports both).",
-        "The knobs issue 15 names as fitted on pyshoe-vicon alone, each varied with the others at their defaults "
+        "The knobs issue 15 names as fitted on pyshoe-vicon alone (trust limit, `still_gyro`, adaptive SHOE margin) "
+        "and, as for the EKF (docs/results/ekf-defaults.md), the walking threshold and the rejection's sigma, each varied with the others at their defaults "
         "(coordinate-wise). A fold holds one dataset out, chooses the value with the lowest score on the others "
         "(score: the sum over those datasets of the median error divided by the current default's median there; "
         "1 per dataset = no change) and reports the held-out median of that choice beside the held-out dataset's "
@@ -312,7 +322,12 @@ def main() -> None:
         "## Verdict", "",
         "A value replaces the current default only when every fold, under both scorings of pyshoe-vicon, chooses "
         "it and no held-out median is worse than the current value's (fewer knobs that hold everywhere beat many "
-        "that fit one dataset).", "",
+        "that fit one dataset). Two cautions. The requirement to hold under both scorings, and gaitmap-example as a "
+        "fourth dataset, were added after a first run (three datasets, pyshoe-vicon by ATE alone), which would have "
+        "changed the trust limit to 9 rad/s on every sensor and the margin to 2.4. And the current "
+        "values were tuned on pyshoe-vicon by the pyshoe-style error, so on that dataset and metric the current "
+        "value's figure is **in-sample** while a fold's choice is held out: that comparison favours the current "
+        "value.", "",
         *verdict_lines, "",
         *(["## The changed defaults together", "",
            "The new defaults (" + ", ".join(f"`{k}` {v[0]}" for k, v in changed.items()) + ") against the old, "
