@@ -18,7 +18,9 @@ gap fill) leaves a lowered one alone.
 Defaults: ``margin`` 2.2 decades and ``snap`` 0.3, chosen by two-fold
 cross-validation over one dataset's trials, with the constraint that brisk walks
 keep the walking threshold (larger margins lower it there too); the figures, and
-that the choice is single-dataset, are in docs/results/stance-pipeline.md.
+that the choice is single-dataset, are in docs/results/stance-pipeline.md. A
+leave-one-dataset-out check with the graph smoother over four datasets keeps
+both 2.2 and the walking threshold (docs/results/graph-defaults.md).
 """
 
 from __future__ import annotations

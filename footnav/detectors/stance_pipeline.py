@@ -262,7 +262,8 @@ class StancePipeline(Algorithm):
         (0, default: off; a step's swing takes far longer than 0.15 s).
     rejection: :class:`StanceRejection` (default; ``true``/dict/None) or None (off).
     trust_limit: rad/s, ``"auto"`` (default: the sensor model's, none for an unknown
-        sensor) or None (off).
+        sensor: one limit for every sensor did not hold across datasets,
+        docs/results/graph-defaults.md) or None (off).
     trust_scale: gyro noise-density multiplier over samples beyond the limit (50:
         loose enough that the next stance's tilt decides the rotation lost there).
 

@@ -87,7 +87,8 @@ class GraphSmoother(Estimator):
         (:mod:`~footnav.estimators.graph.stance`; ``zupt_huber`` 0 off).
     still_gyro, still_accel: rad/s and m/s², stationarity of the no-motion factor (mean
         gyro norm over ±½ ``stance_dt``); low, so that a stance still turning the foot
-        does not pull the gyro bias onto the turn.
+        does not pull the gyro bias onto the turn (kept by a leave-one-dataset-out
+        check, docs/results/graph-defaults.md).
     still_sigma_rot, still_sigma_pos: no-motion factor sigmas, rad and m.
     initial_yaw: heading of the first pose, rad (unused with magnetic headings).
     use_magnetometer, mag_sigma, declination: Huber-robust true-north yaw factors (rad,
