@@ -31,8 +31,8 @@ the current default only when every fold under both scorings chooses it and on n
 held-out dataset it does worse than the current value.
 
 Runs are cached per (knob, value, recording) in ``--cache`` (JSON, written
-atomically after each recording), so a rerun only computes what is missing; delete
-the file after changing the smoother.
+atomically after each recording), so a rerun only computes what is missing; the
+cache is dropped when ``footnav/`` differs from the code that wrote it.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ from footnav.eval.batch import find_recordings
 from footnav.eval.metrics import evaluate
 from footnav.pipeline import RunSpec, run_one
 
-from _stamp import commit, write
+from _stamp import ROOT, commit, write
 
 #: dataset → the metric it is scored by (``evaluate``'s key)
 METRIC = {"pyshoe-vicon": "ate_m", "llio-own": "footprint_rmse_m", "xio-gait-tracking": "end_error_m",
@@ -147,8 +147,22 @@ def _run(task) -> tuple[str, dict]:
     return str(path), out
 
 
+def code_version() -> str:
+    """Git tree hash of ``footnav/`` (with ``+`` when it has uncommitted changes):
+    a cache written by other code is not reused."""
+    import subprocess
+
+    run = lambda *a: subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True).stdout.strip()  # noqa: E731
+    return run("rev-parse", "HEAD:footnav") + ("+" if run("status", "--porcelain", "footnav") else "")
+
+
 def load_cache(path: Path) -> dict:
-    return json.loads(path.read_text()) if path.exists() else {}
+    """The cached runs if ``footnav/`` is as when they were made, else an empty cache."""
+    cache = json.loads(path.read_text()) if path.exists() else {}
+    code = code_version()
+    if cache.get("_code") != code or code.endswith("+"):
+        cache = {"_code": code}
+    return cache
 
 
 def save_cache(path: Path, cache: dict) -> None:
