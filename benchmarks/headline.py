@@ -15,7 +15,7 @@ Metrics: pyshoe-vicon horizontal ATE against VICON (``ate_m``) and the
 pyshoe-style error (``pyshoe_m``); llio-own footprint RMSE against ``GCP_meters``
 (``footprint_rmse_m``). Trajectory and footprint errors are never pooled. The
 defaults were chosen on these datasets among others (docs/results/ekf-defaults.md,
-docs/results/graph-smoother.md), so these figures are in-sample.
+docs/results/graph-defaults.md), so these figures are in-sample.
 """
 
 from __future__ import annotations
@@ -140,7 +140,9 @@ def main() -> None:
         "Every estimator at its defaults (one configuration for all recordings, no per-trial tuning), run as "
         "`footnav bench DIR --estimators pns,ekf,ekf-rts,graph`. **In-sample**: the EKF's defaults were chosen "
         "on pyshoe-vicon, llio-own and xio-gait-tracking together (docs/results/ekf-defaults.md gives the "
-        "held-out figures), the graph's on the 40 pyshoe-vicon trials (docs/results/graph-smoother.md). "
+        "held-out figures), the graph's first on the 40 pyshoe-vicon trials and then checked leave one dataset "
+        "out on pyshoe-vicon, llio-own, xio-gait-tracking and gaitmap-example, which kept every value "
+        "(docs/results/graph-defaults.md gives the held-out figures). "
         f"`{SAME_STANCE}` is the EKF-RTS with `--set stance=true`: the graph's stance pipeline in place of "
         "its own detector and trust-limit settings (its ZUPT gate stays), the same stance treatment as the "
         "graph's; not a default.", "",
