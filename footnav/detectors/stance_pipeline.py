@@ -136,6 +136,29 @@ def typical_swing(stances: np.ndarray) -> float:
     return float(lengths[np.searchsorted(c, c[-1] / 2)])
 
 
+def supported_stances(stance: np.ndarray, applied: np.ndarray) -> np.ndarray:
+    """The stance flags an estimator reports: ``stance`` (N,) bool without the runs
+    in which no zero-velocity update was applied (``applied`` (N,) bool, True where
+    one was: a filter's accepted ZUPT samples, the graph's stance keyframes whose
+    ZUPT factor rejection kept). A flagged stance that lost every update is a dip
+    of the detector statistic on a moving foot (step 6 rejected it whole): the
+    estimator did not treat it as stance, so it is neither a step nor a footprint.
+    The filter and the smoother share this rule so that their step counts and
+    footprints mean the same."""
+    out = np.asarray(stance, bool).copy()
+    applied = np.asarray(applied, bool)
+    if applied.shape != out.shape:
+        raise ValueError(f"applied has shape {applied.shape}, the stance flags {out.shape}")
+    if not out.any():
+        return out
+    iv = intervals(out)
+    c = np.concatenate([[0], np.cumsum(applied, dtype=np.int64)])
+    hits = c[iv[:, 1]] - c[iv[:, 0]]  # applied samples inside each run
+    for a, b in iv[hits == 0]:
+        out[a:b] = False
+    return out
+
+
 def protect_stances(drop, active, normalised_speed, stance_id: np.ndarray, stances: np.ndarray, ratio: float) -> list:
     """The zero-velocity updates ``drop`` minus those that keep a stance alive.
 
@@ -363,4 +386,5 @@ def as_stance_pipeline(value, owner: str) -> StancePipeline:
 
 
 __all__ = ["DEFAULT_SHOE_THRESHOLD", "StancePipeline", "StanceRejection", "as_stance_pipeline", "fill_missed_stances",
-           "inner_swings", "merge_short_swings", "moving_mean", "protect_stances", "resolve_trust_limit", "typical_swing"]
+           "inner_swings", "merge_short_swings", "moving_mean", "protect_stances", "resolve_trust_limit", "supported_stances",
+           "typical_swing"]

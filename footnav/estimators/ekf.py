@@ -50,7 +50,7 @@ import numpy as np
 from footnav.data.model import ImuStream, Recording, Trajectory, intervals
 from footnav.detectors.base import ZeroVelocityDetector
 from footnav.detectors.inertial import PYSHOE_ACCEL_SIGMA, PYSHOE_GRAVITY, PYSHOE_GYRO_SIGMA, SHOE
-from footnav.detectors.stance_pipeline import as_stance_pipeline
+from footnav.detectors.stance_pipeline import as_stance_pipeline, supported_stances
 from footnav.errors import ConfigError, DataError, EstimationError
 from footnav.estimators.base import Estimator
 from footnav.estimators.ekf_anchors import ANCHOR_DRIFT, ANCHOR_GATE
@@ -657,17 +657,13 @@ class ZuptEKFRTS(ZuptEKF):
 
 def used_stances(zv: np.ndarray, status: np.ndarray) -> np.ndarray:
     """The stance flags an EKF reports: ``zv`` without the flagged stances whose
-    every ZUPT the gate rejected (``status`` 2; sample 0 has no update). Those
-    are dips of the detector statistic on a moving foot, the filter's
-    counterpart of the graph's rejected stances: the filter did not treat them
-    as stance, so they are neither steps nor footprints."""
-    out = np.asarray(zv, bool).copy()
+    every ZUPT the gate rejected (``status`` 2; sample 0 has no update, the initial
+    rest still counts): :func:`~footnav.detectors.stance_pipeline.supported_stances`,
+    the rule the graph applies to the stances its rejection emptied."""
+    zv = np.asarray(zv, bool)
     applied = np.asarray(status) == 1
-    applied[0] = bool(out[0])  # the initial rest: no update at sample 0, still a stance
-    for a, b in intervals(out):
-        if not applied[a:b].any():
-            out[a:b] = False
-    return out
+    applied[0] = bool(zv[0])
+    return supported_stances(zv, applied)
 
 
 def _number(x) -> bool:

@@ -20,6 +20,7 @@ from footnav.detectors.stance_pipeline import (
     merge_short_swings,
     protect_stances,
     resolve_trust_limit,
+    supported_stances,
     typical_swing,
 )
 from footnav.errors import ConfigError
@@ -293,3 +294,16 @@ def test_adaptive_shoe_computes_its_statistic_once_per_stream(walk, monkeypatch)
     assert len(calls) == 3
     assert "_statistic_cache" not in vars(det.clone())
     np.testing.assert_array_equal(det.statistic(other), original(det, other))
+
+
+def test_supported_stances_drops_only_the_runs_without_an_applied_update():
+    stance = np.zeros(30, bool)
+    stance[2:6] = stance[10:12] = stance[20:28] = True
+    applied = np.zeros(30, bool)
+    applied[[3, 27]] = True  # one update in the first and in the last run
+    applied[15] = True  # an update outside any stance keeps nothing alive
+    out = supported_stances(stance, applied)
+    assert out[2:6].all() and out[20:28].all() and not out[10:12].any() and out.sum() == 12
+    assert not supported_stances(stance, np.zeros(30, bool)).any()
+    assert np.array_equal(supported_stances(stance, stance), stance)
+    assert not supported_stances(np.zeros(5, bool), np.ones(5, bool)).any()

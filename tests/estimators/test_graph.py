@@ -360,3 +360,30 @@ def test_zupts_contradicted_by_the_imu_are_rejected(walk):
     # every false ZUPT goes (true ones next to them may go too: the first solve is distorted)
     assert np.all(np.isin(false_kf, est.rejected_zupts_))
     assert len(est.rejected_zupts_) < 0.5 * np.count_nonzero(kf.in_stance)
+
+
+def test_stances_whose_every_zupt_was_rejected_are_no_steps(walk):
+    """The EKF's rule (footnav.detectors.stance_pipeline.supported_stances): a
+    flagged stance that kept no ZUPT is not reported; the positions stay."""
+    from footnav.estimators.graph.output import reported_stance
+
+    rec, _ = walk
+    kw = {"gravity": 9.80665, "backend": "standard", "compute_covariance": False}
+    est = GraphSmoother(stance=StancePipeline(detector=FalseStance(), gap_fill=0.0,
+                                              rejection=StanceRejection(sigma=4.0)), **kw)
+    traj = est.estimate(rec)
+    truth_flags = rec.truth.zero_velocity["truth"]
+    flagged = est.stance_pipeline_.stance_
+    n_true, n_flagged = len(intervals(truth_flags)), len(intervals(flagged))
+    assert n_flagged >= n_true + 3
+    reported = traj.stance_intervals()
+    # every reported stance is a true one, and every true one is reported
+    assert len(reported) == n_true == n_flagged - est.stances_unreported_
+    assert np.all(truth_flags[reported[:, 0]])
+    assert np.array_equal(traj.stance, flagged & traj.stance)  # flags only removed, never moved
+    assert any("not reported as stances" in n for n in est.notes())
+    # without the rejected keyframes every flagged stance would be reported
+    assert np.array_equal(reported_stance(est.problem_, ()), flagged)
+    # rejection off: nothing rejected, every flagged stance (all longer than a keyframe) stays
+    plain = GraphSmoother(stance=StancePipeline(detector=FalseStance(), gap_fill=0.0, rejection=None), **kw)
+    assert len(plain.estimate(rec).stance_intervals()) == n_flagged and plain.stances_unreported_ == 0

@@ -105,3 +105,26 @@ def test_lap_by_lap_is_within_5_percent_of_one_batch_on_two_laps():
     b = evaluate(est.estimate(rec, constraints=laps), rec)["ate_m"]
     assert whole.converged_ and est.converged_ and len(est.windows_.windows) == 2
     assert abs(b / a - 1.0) <= 0.05
+
+
+def test_stitch_reports_a_stance_at_a_cut_when_either_window_kept_it():
+    from footnav.data.model import Trajectory
+
+    n = 40
+    t = np.arange(n) * 0.01
+    stance = np.zeros(n, bool)
+    stance[5:9] = stance[18:24] = stance[30:34] = True
+
+    def piece(s0, flags):
+        m = len(flags)
+        return Trajectory(t=t[s0:s0 + m], position=np.zeros((m, 3)), velocity=np.zeros((m, 3)),
+                          attitude=np.tile([1.0, 0, 0, 0], (m, 1)), stance=flags, estimator="graph")
+
+    first = stance[0:24].copy()
+    first[5:9] = False  # the first window dropped the stance at 5..8 and kept the one at the cut
+    second = stance[15:40].copy()
+    second[18 - 15:24 - 15] = False  # the second window dropped the stance at the cut (keep = 20)
+    traj = wn.stitch([(0, 0, piece(0, first)), (15, 20, piece(15, second))], t, stance, "graph", {}, False)
+    assert not traj.stance[5:9].any()
+    assert traj.stance[18:24].all()  # whole, though the second window's share of it was dropped
+    assert traj.stance[30:34].all() and traj.stance.sum() == 10

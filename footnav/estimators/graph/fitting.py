@@ -18,7 +18,7 @@ import numpy as np
 from footnav.data.model import Trajectory
 from footnav.estimators.graph import array
 from footnav.estimators.graph.constraints import Snapped, reject_outliers
-from footnav.estimators.graph.output import trajectory_from
+from footnav.estimators.graph.output import trajectory_from, unreported_stances
 from footnav.estimators.graph.prepare import Prepared
 from footnav.estimators.graph.problem import GraphProblem, build_problem
 from footnav.estimators.graph.solve import solve_with_rejection
@@ -83,7 +83,9 @@ def estimate_batch(est, recording, p: Prepared) -> Trajectory:
     est.problem_ = problem
     est.timing_["solve"] = time.perf_counter() - t1
     t2 = time.perf_counter()
-    traj = trajectory_from(problem, result, marginals, recording.name, est.name, est.get_params())
+    traj = trajectory_from(problem, result, marginals, recording.name, est.name, est.get_params(),
+                           rejected=est.rejected_zupts_)
+    est.stances_unreported_ = unreported_stances(p.stance, traj)
     if est.array_fusion_ is not None:
         traj = array.unit_extras(traj, est.array_fusion_)
     est.timing_["output"] = time.perf_counter() - t2

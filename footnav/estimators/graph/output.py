@@ -14,7 +14,8 @@ from __future__ import annotations
 import gtsam
 import numpy as np
 
-from footnav.data.model import Trajectory
+from footnav.data.model import Trajectory, intervals
+from footnav.detectors.stance_pipeline import supported_stances
 from footnav.errors import EstimationError
 from footnav.estimators.graph.array import ignored_note
 from footnav.estimators.graph.builder import B, X
@@ -44,6 +45,20 @@ def report_keyframes(kfs) -> tuple[np.ndarray, np.ndarray]:
     return rep, rep_b
 
 
+def reported_stance(problem: GraphProblem, rejected=()) -> np.ndarray:
+    """(N,) the stance flags the smoother reports: the problem's flags without the
+    stances none of whose keyframes kept a ZUPT factor (``rejected``: keyframe
+    positions whose ZUPT was dropped; a stance too short for a keyframe has none),
+    :func:`~footnav.detectors.stance_pipeline.supported_stances`, the EKF's rule:
+    a stance the estimate did not hold at zero velocity is no step and no footprint."""
+    kfs = problem.keyframes
+    kept = kfs.in_stance.copy()
+    kept[np.asarray(rejected, dtype=np.int64)] = False
+    applied = np.zeros(len(problem.stance), bool)
+    applied[kfs.index[kept]] = True
+    return supported_stances(problem.stance, applied)
+
+
 def unit_extras(problem: GraphProblem) -> dict[str, np.ndarray]:
     """Per array member: ``noise_scale/<stream>`` (2,) its (accel, gyro) density
     multipliers; ``unit_weight/<stream>`` (1,) its share of the array's IMU
@@ -68,10 +83,12 @@ def unit_extras(problem: GraphProblem) -> dict[str, np.ndarray]:
 
 
 def trajectory_from(problem: GraphProblem, result, marginals, name: str, estimator: str, settings: dict,
-                    relative: bool | None = None) -> Trajectory:
+                    relative: bool | None = None, rejected=()) -> Trajectory:
     """The :class:`~footnav.data.model.Trajectory` of a solved problem, on the
     primary stream's own stamps. Positions start at the origin (``relative``;
-    default unless the problem is in a map frame given by anchors)."""
+    default unless the problem is in a map frame given by anchors). Its stance
+    flags are :func:`reported_stance` (``rejected``: keyframe positions whose ZUPT
+    rejection dropped)."""
     kfs, streams = problem.keyframes, problem.streams
     K = kfs.n
     poses = gtsam.utilities.extractPose3(result)  # rows ordered by key: x0 … x(K-1)
@@ -109,8 +126,8 @@ def trajectory_from(problem: GraphProblem, result, marginals, name: str, estimat
                 f"graph: covariance of {name!r} is indeterminate ({type(exc).__name__}); "
                 "some state is poorly constrained (set compute_covariance=False to skip the marginals)"
             ) from None
-    return Trajectory(t=prim.t, position=pb, velocity=vb, attitude=matrix_to_quat(Rb), stance=problem.stance,
-                      position_cov=position_cov, estimator=estimator, settings=settings, extras=extras)
+    return Trajectory(t=prim.t, position=pb, velocity=vb, attitude=matrix_to_quat(Rb),
+                      stance=reported_stance(problem, rejected), position_cov=position_cov, estimator=estimator, settings=settings, extras=extras)
 
 
 def _marginals(problem: GraphProblem, R_nb, rep, rep_b, marginals, extras) -> np.ndarray:
@@ -137,11 +154,20 @@ def _marginals(problem: GraphProblem, R_nb, rep, rep_b, marginals, extras) -> np
     return position_cov
 
 
+def unreported_stances(stance: np.ndarray, traj: Trajectory) -> int:
+    """How many flagged stances (``stance``, the pipeline's flags) ``traj`` does not report."""
+    return int(len(intervals(stance)) - len(traj.stance_intervals()))
+
 
 def smoother_notes(est) -> list[str]:
     """The smoother ``est``'s notes on its last run (:meth:`GraphSmoother.notes`)."""
     out = ignored_note(getattr(est, "ignored_streams_", []))
     out += getattr(getattr(est, "stance_pipeline_", None), "notes_", [])
+    n_rej, n_gone = len(getattr(est, "rejected_zupts_", ())), getattr(est, "stances_unreported_", 0)
+    if n_rej or n_gone:
+        out.append(f"stance rejection dropped {n_rej} ZUPT keyframe(s)"
+                   + (f"; {n_gone} flagged stance(s) kept no ZUPT (all rejected, or too short for a keyframe) "
+                      "and are not reported as stances (steps, footprints)" if n_gone else ""))
     if getattr(est, "loosened_intervals_", 0):
         out.append(f"gyro trust limit: {est.loosened_intervals_} IMU factor(s) hold samples beyond "
                    f"{est.gyro_limit_:g} rad/s; their rotation about those axes was loosened "
@@ -171,4 +197,5 @@ def smoother_notes(est) -> list[str]:
                    f"more than the {limit:.2f} m dead reckoning could drift); solved without it")
     return out
 
-__all__ = ["MAX_BIAS_REPORTS", "report_keyframes", "smoother_notes", "trajectory_from", "unit_extras"]
+__all__ = ["MAX_BIAS_REPORTS", "report_keyframes", "reported_stance", "smoother_notes", "trajectory_from", "unit_extras",
+           "unreported_stances"]

@@ -31,13 +31,14 @@ import numpy as np
 
 from footnav.data.constraints import Constraints
 from footnav.data.model import Recording, Trajectory
+from footnav.detectors.stance_pipeline import supported_stances
 from footnav.errors import ConfigError
 from footnav.estimators.graph import array
 from footnav.estimators.graph.builder import B, V, X
 from footnav.estimators.graph.constraints import Snapped
 from footnav.estimators.graph.fitting import solve_problem
 from footnav.estimators.graph.keyframes import Keyframes
-from footnav.estimators.graph.output import trajectory_from
+from footnav.estimators.graph.output import trajectory_from, unreported_stances
 from footnav.estimators.graph.prepare import Prepared
 from footnav.estimators.graph.problem import bias_index, build_problem
 
@@ -200,9 +201,12 @@ class WindowReport:
 def stitch(pieces: list[tuple[int, int, Trajectory]], t, stance, estimator: str, settings: dict,
            map_frame: bool) -> Trajectory:
     """One :class:`Trajectory` from per-window pieces ``(first sample of the window,
-    first sample kept, its trajectory)``, each kept up to the next's first kept sample."""
+    first sample kept, its trajectory)``, each kept up to the next's first kept sample.
+    A run of ``stance`` (the pipeline's flags) is reported when the pieces report
+    any of its samples (a stance at a cut is whole even if one window dropped it)."""
     n = len(t)
     pos, vel, att = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 4))
+    kept = np.zeros(n, bool)
     covs = None if any(p[2].position_cov is None for p in pieces) else np.empty((n, 3, 3))
     extras: dict[str, list] = {}
     t = np.asarray(t, float)
@@ -210,6 +214,7 @@ def stitch(pieces: list[tuple[int, int, Trajectory]], t, stance, estimator: str,
         stop = pieces[i + 1][1] if i + 1 < len(pieces) else n
         a, b = keep - s0, stop - s0
         pos[keep:stop], vel[keep:stop], att[keep:stop] = tr.position[a:b], tr.velocity[a:b], tr.attitude[a:b]
+        kept[keep:stop] = tr.stance[a:b]
         if covs is not None:
             covs[keep:stop] = tr.position_cov[a:b]
         t_hi = t[stop] if stop < n else np.inf
@@ -225,7 +230,8 @@ def stitch(pieces: list[tuple[int, int, Trajectory]], t, stance, estimator: str,
             extras.setdefault(key, []).append(val)
     if not map_frame:
         pos -= pos[0].copy()
-    return Trajectory(t=t, position=pos, velocity=vel, attitude=att, stance=stance, position_cov=covs,
+    return Trajectory(t=t, position=pos, velocity=vel, attitude=att, stance=supported_stances(stance, kept),
+                      position_cov=covs,
                       estimator=estimator, settings=settings,
                       extras={k: np.concatenate(v) for k, v in extras.items()})
 
@@ -310,7 +316,7 @@ def estimate_windowed(est, recording: Recording, p: Prepared, cuts, reason: str)
             nxt_sub, _ = sub_keyframes(kfs, nxt)
             border.bias_key = int(bias_index(nxt_sub, est.bias_chain)[0])
         traj_w = trajectory_from(problem, result, marginals if est.compute_covariance else None, recording.name,
-                                 est.name, {}, relative=False)
+                                 est.name, {}, relative=False, rejected=est.rejected_zupts_)
         pieces.append((s0, int(kfs.index[w.keep]), traj_w))
         report.seconds.append(time.perf_counter() - t0)
         bar.update(1)
@@ -323,6 +329,7 @@ def estimate_windowed(est, recording: Recording, p: Prepared, cuts, reason: str)
     est.problem_ = None
     timing["solve"] = time.perf_counter() - t_start
     traj = stitch(pieces, p.t_abs, p.stance, est.name, est.get_params(), map_frame)
+    est.stances_unreported_ = unreported_stances(p.stance, traj)
     return traj if est.array_fusion_ is None else array.unit_extras(traj, est.array_fusion_)
 
 __all__ = ["Border", "Window", "WindowReport", "border_from", "estimate_windowed", "plan_windows", "progress_bar",
