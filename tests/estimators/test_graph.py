@@ -379,6 +379,7 @@ def test_stances_whose_every_zupt_was_rejected_are_no_steps(walk):
     reported = traj.stance_intervals()
     # every reported stance is a true one, and every true one is reported
     assert len(reported) == n_true == n_flagged - est.stances_unreported_
+    assert est.stances_too_short_ == 0 and est.stances_rejected_ == n_flagged - n_true
     assert np.all(truth_flags[reported[:, 0]])
     assert np.array_equal(traj.stance, flagged & traj.stance)  # flags only removed, never moved
     assert any("not reported as stances" in n for n in est.notes())

@@ -18,7 +18,7 @@ import numpy as np
 from footnav.data.model import Trajectory
 from footnav.estimators.graph import array
 from footnav.estimators.graph.constraints import Snapped, reject_outliers
-from footnav.estimators.graph.output import trajectory_from, unreported_stances
+from footnav.estimators.graph.output import record_unreported, trajectory_from
 from footnav.estimators.graph.prepare import Prepared
 from footnav.estimators.graph.problem import GraphProblem, build_problem
 from footnav.estimators.graph.solve import solve_with_rejection
@@ -85,7 +85,7 @@ def estimate_batch(est, recording, p: Prepared) -> Trajectory:
     t2 = time.perf_counter()
     traj = trajectory_from(problem, result, marginals, recording.name, est.name, est.get_params(),
                            rejected=est.rejected_zupts_)
-    est.stances_unreported_ = unreported_stances(p.stance, traj)
+    record_unreported(est, p.stance, p.kfs, traj)
     if est.array_fusion_ is not None:
         traj = array.unit_extras(traj, est.array_fusion_)
     est.timing_["output"] = time.perf_counter() - t2

@@ -154,20 +154,28 @@ def _marginals(problem: GraphProblem, R_nb, rep, rep_b, marginals, extras) -> np
     return position_cov
 
 
-def unreported_stances(stance: np.ndarray, traj: Trajectory) -> int:
-    """How many flagged stances (``stance``, the pipeline's flags) ``traj`` does not report."""
-    return int(len(intervals(stance)) - len(traj.stance_intervals()))
+def record_unreported(est, stance: np.ndarray, kfs, traj: Trajectory) -> None:
+    """Set the smoother ``est``'s ``stances_unreported_`` (flagged stances, of the
+    pipeline's ``stance``, that ``traj`` does not report), ``stances_too_short_``
+    (those too short for a keyframe: the keyframe layout ``kfs`` has no stance for
+    them) and ``stances_rejected_`` (the rest: rejection dropped every ZUPT of them)."""
+    est.stances_unreported_ = int(len(intervals(stance)) - len(traj.stance_intervals()))
+    est.stances_too_short_ = int(len(intervals(stance)) - len(kfs.stances))
+    est.stances_rejected_ = est.stances_unreported_ - est.stances_too_short_
 
 
 def smoother_notes(est) -> list[str]:
     """The smoother ``est``'s notes on its last run (:meth:`GraphSmoother.notes`)."""
     out = ignored_note(getattr(est, "ignored_streams_", []))
     out += getattr(getattr(est, "stance_pipeline_", None), "notes_", [])
-    n_rej, n_gone = len(getattr(est, "rejected_zupts_", ())), getattr(est, "stances_unreported_", 0)
-    if n_rej or n_gone:
+    n_rej, n_gone = len(getattr(est, "rejected_zupts_", ())), getattr(est, "stances_rejected_", 0)
+    if n_rej:
         out.append(f"stance rejection dropped {n_rej} ZUPT keyframe(s)"
-                   + (f"; {n_gone} flagged stance(s) kept no ZUPT (all rejected, or too short for a keyframe) "
-                      "and are not reported as stances (steps, footprints)" if n_gone else ""))
+                   + (f"; {n_gone} flagged stance(s) lost every ZUPT and are not reported as stances "
+                      "(steps, footprints)" if n_gone else ""))
+    if getattr(est, "stances_too_short_", 0):
+        out.append(f"{est.stances_too_short_} flagged stance(s) shorter than a keyframe's 3 samples got no ZUPT "
+                   "and are not reported as stances (steps, footprints)")
     if getattr(est, "loosened_intervals_", 0):
         out.append(f"gyro trust limit: {est.loosened_intervals_} IMU factor(s) hold samples beyond "
                    f"{est.gyro_limit_:g} rad/s; their rotation about those axes was loosened "
@@ -198,4 +206,4 @@ def smoother_notes(est) -> list[str]:
     return out
 
 __all__ = ["MAX_BIAS_REPORTS", "report_keyframes", "reported_stance", "smoother_notes", "trajectory_from", "unit_extras",
-           "unreported_stances"]
+           "record_unreported"]

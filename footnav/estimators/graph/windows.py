@@ -38,7 +38,7 @@ from footnav.estimators.graph.builder import B, V, X
 from footnav.estimators.graph.constraints import Snapped
 from footnav.estimators.graph.fitting import solve_problem
 from footnav.estimators.graph.keyframes import Keyframes
-from footnav.estimators.graph.output import trajectory_from, unreported_stances
+from footnav.estimators.graph.output import record_unreported, trajectory_from
 from footnav.estimators.graph.prepare import Prepared
 from footnav.estimators.graph.problem import bias_index, build_problem
 
@@ -329,7 +329,7 @@ def estimate_windowed(est, recording: Recording, p: Prepared, cuts, reason: str)
     est.problem_ = None
     timing["solve"] = time.perf_counter() - t_start
     traj = stitch(pieces, p.t_abs, p.stance, est.name, est.get_params(), map_frame)
-    est.stances_unreported_ = unreported_stances(p.stance, traj)
+    record_unreported(est, p.stance, p.kfs, traj)
     return traj if est.array_fusion_ is None else array.unit_extras(traj, est.array_fusion_)
 
 __all__ = ["Border", "Window", "WindowReport", "border_from", "estimate_windowed", "plan_windows", "progress_bar",
