@@ -6,7 +6,7 @@ Run: /work/bin/heavy python benchmarks/graph_steps_check.py [--out docs/results/
 
 Per llio-own walk, the graph and the EKF at their defaults. Steps: the stances each
 reports (:func:`footnav.detectors.stance_pipeline.supported_stances`: a flagged
-stance that kept no ZUPT is no step), the graph's stance pipeline flags (what the
+stance whose every ZUPT was rejected is no step), the graph's stance pipeline flags (what the
 graph reported before that rule), against ``numberOfStrides`` + 1 (the walk's
 stances, the first rest included) from the walk's .mat. Footprint RMSE (yaw +
 translation alignment, as ``footnav bench``) of the graph with its reported
@@ -49,7 +49,7 @@ def walk_row(path: Path) -> dict:
     row = {
         "walk": path.stem, "true_steps": int(np.ravel(mat["numberOfStrides"])[0]) + 1,
         "ekf": len(f.stance_intervals()), "flags": len(intervals(flags)), "graph": len(g.stance_intervals()),
-        "unreported": graph.stances_unreported_, "short": graph.stances_too_short_, "rejected_kf": len(graph.rejected_zupts_),
+        "unreported": graph.stances_rejected_, "rejected_kf": len(graph.rejected_zupts_),
         "rmse_new": footprint_rmse(g, rec.truth), "rmse_old": footprint_rmse(old, rec.truth), "changed": 0,
     }
     if rec.truth is not None and rec.truth.footprints is not None:
@@ -80,25 +80,25 @@ def main() -> None:
         f"({len(rows)} walks: {root}). Defaults of both estimators (chosen on this dataset among others: "
         "**in-sample**).", "",
         "`true`: `numberOfStrides` + 1 from the walk's .mat. `EKF`, `graph`: the stances each reports (a flagged "
-        "stance that kept no ZUPT is no step: `footnav.detectors.stance_pipeline.supported_stances`). "
+        "stance whose every ZUPT was rejected is no step: `footnav.detectors.stance_pipeline.supported_stances`). "
         "`flags`: the graph's stance pipeline flags (what it reported before). `not reported`: flagged stances "
-        "with no ZUPT left (of them `too short`: under 3 samples, no keyframe; the rest lost every ZUPT to the "
-        "rejection; `rejected keyframes`: ZUPT keyframes the rejection dropped). Footprint RMSE on the same "
+        "whose every ZUPT the rejection dropped (`rejected keyframes`: ZUPT keyframes it dropped; a stance too "
+        "short for a keyframe has no ZUPT, none rejected, and stays reported). Footprint RMSE on the same "
         "positions with the reported stances and with every flagged stance; `changed`: footprints inside a stance "
         "no longer reported (matched to the sample's own position instead of the stance's mean).", "",
-        "| walk | true | EKF | graph | graph flags | not reported | too short | rejected keyframes | footprint RMSE (m) "
+        "| walk | true | EKF | graph | graph flags | not reported | rejected keyframes | footprint RMSE (m) "
         "| with every flag (m) | changed |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         ch = f"{r['changed']} of {r['n_fp']}" if "n_fp" in r else "–"
         lines.append(f"| {r['walk']} | {r['true_steps']} | {r['ekf']} | {r['graph']} | {r['flags']} | "
-                     f"{r['unreported']} | {r['short']} | {r['rejected_kf']} | {fmt(r['rmse_new'])} | {fmt(r['rmse_old'])} | {ch} |")
+                     f"{r['unreported']} | {r['rejected_kf']} | {fmt(r['rmse_new'])} | {fmt(r['rmse_old'])} | {ch} |")
     new = [r["rmse_new"] for r in rows if r["rmse_new"] is not None]
     old = [r["rmse_old"] for r in rows if r["rmse_old"] is not None]
     err = lambda k: np.array([r[k] - r["true_steps"] for r in rows])  # noqa: E731
     lines += [
-        f"| **median** | | | | | | | | {np.median(new):.4f} | {np.median(old):.4f} | |", "",
+        f"| **median** | | | | | | | {np.median(new):.4f} | {np.median(old):.4f} | |", "",
         f"Steps minus true, median (largest |·|): EKF {np.median(err('ekf')):+.0f} ({np.abs(err('ekf')).max()}), "
         f"graph {np.median(err('graph')):+.0f} ({np.abs(err('graph')).max()}), graph flags "
         f"{np.median(err('flags')):+.0f} ({np.abs(err('flags')).max()}).", "",

@@ -139,8 +139,9 @@ def typical_swing(stances: np.ndarray) -> float:
 def supported_stances(stance: np.ndarray, applied: np.ndarray) -> np.ndarray:
     """The stance flags an estimator reports: ``stance`` (N,) bool without the runs
     in which no zero-velocity update was applied (``applied`` (N,) bool, True where
-    one was: a filter's accepted ZUPT samples, the graph's stance keyframes whose
-    ZUPT factor rejection kept). A flagged stance that lost every update is a dip
+    one was: a filter's accepted ZUPT samples; the graph's stance keyframes whose
+    ZUPT factor rejection kept, and its stances too short for a keyframe, where
+    nothing was rejected). A flagged stance that lost every update is a dip
     of the detector statistic on a moving foot (step 6 rejected it whole): the
     estimator did not treat it as stance, so it is neither a step nor a footprint.
     The filter and the smoother share this rule so that their step counts and

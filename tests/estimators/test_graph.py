@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -378,13 +379,17 @@ def test_stances_whose_every_zupt_was_rejected_are_no_steps(walk):
     assert n_flagged >= n_true + 3
     reported = traj.stance_intervals()
     # every reported stance is a true one, and every true one is reported
-    assert len(reported) == n_true == n_flagged - est.stances_unreported_
-    assert est.stances_too_short_ == 0 and est.stances_rejected_ == n_flagged - n_true
+    assert len(reported) == n_true == n_flagged - est.stances_rejected_
     assert np.all(truth_flags[reported[:, 0]])
     assert np.array_equal(traj.stance, flagged & traj.stance)  # flags only removed, never moved
     assert any("not reported as stances" in n for n in est.notes())
     # without the rejected keyframes every flagged stance would be reported
     assert np.array_equal(reported_stance(est.problem_, ()), flagged)
+    # a stance too short for a keyframe has no ZUPT, but none was rejected: it stays
+    short = flagged.copy()
+    short[reported[2, 1] + 5 : reported[2, 1] + 7] = True  # 2 samples inside a swing
+    problem = dataclasses.replace(est.problem_, stance=short)
+    assert np.array_equal(reported_stance(problem, est.rejected_zupts_), traj.stance | (short & ~flagged))
     # rejection off: nothing rejected, every flagged stance (all longer than a keyframe) stays
     plain = GraphSmoother(stance=StancePipeline(detector=FalseStance(), gap_fill=0.0, rejection=None), **kw)
-    assert len(plain.estimate(rec).stance_intervals()) == n_flagged and plain.stances_unreported_ == 0
+    assert len(plain.estimate(rec).stance_intervals()) == n_flagged and plain.stances_rejected_ == 0

@@ -79,9 +79,7 @@ def test_false_stances_lose_to_a_shoe_candidate(walk):
     assert sel.scores_[sel.chosen_] < sel.switch_ratio * sel.scores_[0]
     assert e_chosen < 0.5 * e_plain, (e_chosen, e_plain)
     assert "stance selection" in chosen.timing_
-    # SHOE flags a few 1-2 sample stances: no keyframe, no ZUPT, so no step (and a note says so)
-    assert chosen.notes()[-1] == sel.describe() and "replaces the detector's flags" in sel.describe()
-    assert all("shorter than a keyframe" in n for n in chosen.notes()[:-1])
+    assert chosen.notes() == [sel.describe()] and "replaces the detector's flags" in sel.describe()
     assert plain.notes() == []
 
 

@@ -85,7 +85,7 @@ def estimate_batch(est, recording, p: Prepared) -> Trajectory:
     t2 = time.perf_counter()
     traj = trajectory_from(problem, result, marginals, recording.name, est.name, est.get_params(),
                            rejected=est.rejected_zupts_)
-    record_unreported(est, p.stance, p.kfs, traj)
+    record_unreported(est, p.stance, traj)
     if est.array_fusion_ is not None:
         traj = array.unit_extras(traj, est.array_fusion_)
     est.timing_["output"] = time.perf_counter() - t2

@@ -47,14 +47,19 @@ def report_keyframes(kfs) -> tuple[np.ndarray, np.ndarray]:
 
 def reported_stance(problem: GraphProblem, rejected=()) -> np.ndarray:
     """(N,) the stance flags the smoother reports: the problem's flags without the
-    stances none of whose keyframes kept a ZUPT factor (``rejected``: keyframe
-    positions whose ZUPT was dropped; a stance too short for a keyframe has none),
-    :func:`~footnav.detectors.stance_pipeline.supported_stances`, the EKF's rule:
-    a stance the estimate did not hold at zero velocity is no step and no footprint."""
+    stances whose every ZUPT keyframe was rejected (``rejected``: keyframe
+    positions whose ZUPT was dropped), by the EKF's rule
+    (:func:`~footnav.detectors.stance_pipeline.supported_stances`): a stance the
+    estimate did not hold at zero velocity is no step and no footprint. A stance
+    too short for a keyframe (no ZUPT at all, nothing rejected) stays reported."""
     kfs = problem.keyframes
+    n = len(problem.stance)
+    edges = np.zeros(n + 1, np.int64)
+    np.add.at(edges, kfs.stances[:, 0], 1)
+    np.add.at(edges, kfs.stances[:, 1], -1)
+    applied = np.asarray(problem.stance, bool) & (np.cumsum(edges[:n]) == 0)  # stances without keyframes
     kept = kfs.in_stance.copy()
     kept[np.asarray(rejected, dtype=np.int64)] = False
-    applied = np.zeros(len(problem.stance), bool)
     applied[kfs.index[kept]] = True
     return supported_stances(problem.stance, applied)
 
@@ -154,14 +159,10 @@ def _marginals(problem: GraphProblem, R_nb, rep, rep_b, marginals, extras) -> np
     return position_cov
 
 
-def record_unreported(est, stance: np.ndarray, kfs, traj: Trajectory) -> None:
-    """Set the smoother ``est``'s ``stances_unreported_`` (flagged stances, of the
-    pipeline's ``stance``, that ``traj`` does not report), ``stances_too_short_``
-    (those too short for a keyframe: the keyframe layout ``kfs`` has no stance for
-    them) and ``stances_rejected_`` (the rest: rejection dropped every ZUPT of them)."""
-    est.stances_unreported_ = int(len(intervals(stance)) - len(traj.stance_intervals()))
-    est.stances_too_short_ = int(len(intervals(stance)) - len(kfs.stances))
-    est.stances_rejected_ = est.stances_unreported_ - est.stances_too_short_
+def record_unreported(est, stance: np.ndarray, traj: Trajectory) -> None:
+    """Set the smoother ``est``'s ``stances_rejected_``: flagged stances (of the
+    pipeline's ``stance``) that ``traj`` does not report, every ZUPT of them rejected."""
+    est.stances_rejected_ = int(len(intervals(stance)) - len(traj.stance_intervals()))
 
 
 def smoother_notes(est) -> list[str]:
@@ -173,9 +174,6 @@ def smoother_notes(est) -> list[str]:
         out.append(f"stance rejection dropped {n_rej} ZUPT keyframe(s)"
                    + (f"; {n_gone} flagged stance(s) lost every ZUPT and are not reported as stances "
                       "(steps, footprints)" if n_gone else ""))
-    if getattr(est, "stances_too_short_", 0):
-        out.append(f"{est.stances_too_short_} flagged stance(s) shorter than a keyframe's 3 samples got no ZUPT "
-                   "and are not reported as stances (steps, footprints)")
     if getattr(est, "loosened_intervals_", 0):
         out.append(f"gyro trust limit: {est.loosened_intervals_} IMU factor(s) hold samples beyond "
                    f"{est.gyro_limit_:g} rad/s; their rotation about those axes was loosened "

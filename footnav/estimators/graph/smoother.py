@@ -138,9 +138,8 @@ class GraphSmoother(Estimator):
     Results (after :meth:`estimate`): ``timing_`` (s per stage), ``keyframes_``, ``problem_``
     (:class:`~footnav.estimators.graph.problem.GraphProblem`), ``stance_pipeline_`` (as run),
     ``iterations_``, ``final_error_`` (½ Σ whitened residual²), ``rejected_zupts_``
-    (keyframe positions whose ZUPT was dropped), ``stances_unreported_`` (flagged
-    stances the trajectory does not report: ``stances_rejected_`` lost every ZUPT,
-    ``stances_too_short_`` had no keyframe), ``heading_factors_``, ``gyro_limit_``
+    (keyframe positions whose ZUPT was dropped), ``stances_rejected_`` (flagged
+    stances that lost every ZUPT: the trajectory does not report them), ``heading_factors_``, ``gyro_limit_``
     (rad/s or None), ``loosened_intervals_``, ``converged_``; with constraints
     ``constraints_`` (:meth:`~footnav.data.constraints.Constraints.describe`) and
     ``rejected_constraints_`` (label, miss m, limit m); in windows ``windows_``

@@ -329,7 +329,7 @@ def estimate_windowed(est, recording: Recording, p: Prepared, cuts, reason: str)
     est.problem_ = None
     timing["solve"] = time.perf_counter() - t_start
     traj = stitch(pieces, p.t_abs, p.stance, est.name, est.get_params(), map_frame)
-    record_unreported(est, p.stance, p.kfs, traj)
+    record_unreported(est, p.stance, traj)
     return traj if est.array_fusion_ is None else array.unit_extras(traj, est.array_fusion_)
 
 __all__ = ["Border", "Window", "WindowReport", "border_from", "estimate_windowed", "plan_windows", "progress_bar",
