@@ -44,6 +44,21 @@ def test_snap_to_the_nearest_stance_keyframe_and_report_the_shift():
         gc.snap(Constraints(anchors=(Anchor(99.0, 0, 0, source="a.csv line 2"),)), t, st)
 
 
+def test_a_time_far_from_any_detected_stance_is_tied_to_the_keyframe_at_that_time():
+    # stances at keyframes 0-4 and 20-24 (0.1 s apart), a missed stance in between:
+    # the nearest detected stance is another footfall, so the keyframe at the time is used
+    t = np.arange(25) * 0.1 + 100.0
+    st = (np.arange(25) < 5) | (np.arange(25) >= 20)
+    sn = gc.snap(Constraints(anchors=(Anchor(101.2, 1, 2, source="a.csv line 2"), Anchor(100.8, 0, 0)),
+                             revisits=(Revisit(100.1, 101.3),)), t, st)
+    assert sn.anchors[0][0] == 12 and sn.anchors[0][4] == pytest.approx(0.0, abs=1e-9)
+    assert sn.anchors[1][0] == 4  # 0.4 s from the stance: still snapped to it
+    assert sn.revisits[0][:2] == (1, 13)
+    assert [lab for lab, _ in sn.off_stance] == ["a.csv line 2", "revisit 100.1/101.3 s"]
+    assert sn.off_stance[0][1] == pytest.approx(0.8)
+    assert any("a.csv line 2" in n and "missed" in n for n in gc.snap_note(sn))
+
+
 def test_map_fit_frees_yaw_only_with_spread_anchors():
     t, st = _kf()
     p = np.zeros((40, 3))

@@ -49,6 +49,13 @@ FREE_SIGMA = 1e3
 MIN_ANCHOR_SPREAD_M = 0.5
 #: a snap farther than this (s) is reported constraint by constraint
 SNAP_WARN_S = 0.5
+#: s; a constraint time with no stance keyframe this close is tied to the nearest
+#: keyframe of any kind instead: the user says the foot stood there then, so the
+#: detector missed that stance, and the nearest stance it did see is another
+#: footfall (a stance and a swing last about 0.4-0.7 s each, so beyond this the
+#: nearest stance is most likely a step or a stride away; swing keyframes are at
+#: most ``swing_dt``, 0.15 s, apart, so the keyframe nearest in time is close)
+SNAP_STANCE_MAX_S = 0.5
 
 
 @dataclass
@@ -56,10 +63,12 @@ class Snapped:
     """Constraints tied to keyframes.
 
     ``anchors``: (keyframe, position (3,) with NaN z for horizontal, σ, label, shift s);
-    ``revisits``: (keyframe 1, keyframe 2, σ, label, max shift s)."""
+    ``revisits``: (keyframe 1, keyframe 2, σ, label, max shift s); ``off_stance``:
+    (label, s to the nearest stance keyframe) of those tied to a swing keyframe."""
 
     anchors: list = field(default_factory=list)
     revisits: list = field(default_factory=list)
+    off_stance: list = field(default_factory=list)
 
     @property
     def n(self) -> int:
@@ -85,9 +94,11 @@ def _nearest(times: np.ndarray, t: float) -> int:
 
 
 def snap(constraints: Constraints, kf_t: np.ndarray, in_stance: np.ndarray, recording: str = "the recording") -> Snapped:
-    """Tie every constraint to its nearest stance keyframe. ``kf_t``: (K,) keyframe
-    times in the recording's seconds; ``in_stance``: (K,) bool. Times outside the
-    recording are refused (one line naming the constraint)."""
+    """Tie every constraint to its nearest stance keyframe, or, when none is within
+    :data:`SNAP_STANCE_MAX_S`, to the nearest keyframe (a stance the detector
+    missed). ``kf_t``: (K,) keyframe times in the recording's seconds; ``in_stance``:
+    (K,) bool. The closed loop ties the first and last stance keyframes. Times
+    outside the recording are refused (one line naming the constraint)."""
     kf_t = np.asarray(kf_t, float)
     constraints.check_times(float(kf_t[0]), float(kf_t[-1]), recording)
     pos, times = stance_keyframes(kf_t, in_stance)
@@ -96,15 +107,22 @@ def snap(constraints: Constraints, kf_t: np.ndarray, in_stance: np.ndarray, reco
         return out
     if len(pos) < 2:
         raise DataError(f"{recording}: fewer than two stance keyframes; constraints cannot be tied to stances")
+
+    def tie(t: float, label: str) -> int:
+        j = _nearest(times, t)
+        if abs(times[j] - t) <= SNAP_STANCE_MAX_S:
+            return int(pos[j])
+        out.off_stance.append((label, float(abs(times[j] - t))))
+        return _nearest(kf_t, t)
+
     for a in constraints.anchors:
-        j = _nearest(times, a.t)
-        out.anchors.append((int(pos[j]), a.position, a.sigma_m, a.label(), abs(times[j] - a.t)))
+        k = tie(a.t, a.label())
+        out.anchors.append((k, a.position, a.sigma_m, a.label(), abs(kf_t[k] - a.t)))
     for r in constraints.all_revisits():
-        j1, j2 = _nearest(times, r.t1), _nearest(times, r.t2)
-        if j1 == j2:
+        k1, k2 = tie(r.t1, r.label()), tie(r.t2, r.label())
+        if k1 == k2:
             raise DataError(f"{r.label()}: {r.t1:g} s and {r.t2:g} s snap to the same stance keyframe")
-        out.revisits.append((int(pos[j1]), int(pos[j2]), r.sigma_m, r.label(),
-                             max(abs(times[j1] - r.t1), abs(times[j2] - r.t2))))
+        out.revisits.append((k1, k2, r.sigma_m, r.label(), max(abs(kf_t[k1] - r.t1), abs(kf_t[k2] - r.t2))))
     if constraints.closed_loop:
         out.revisits.append((int(pos[0]), int(pos[-1]), constraints.closed_loop_sigma_m, "closed loop", 0.0))
     return out
@@ -308,6 +326,11 @@ def snap_note(snapped: Snapped) -> list[str]:
         out.append(f"constraints: {labs[i]} is {sh[i]:.2f} s from the nearest stance; it was moved there")
     if len(far) > 10:
         out.append(f"constraints: {len(far) - 10} more moved over {SNAP_WARN_S:g} s")
+    for lab, d in snapped.off_stance[:10]:
+        out.append(f"constraints: {lab} is {d:.2f} s from the nearest detected stance (a stance the detector "
+                   "missed); tied to the keyframe nearest its time instead")
+    if len(snapped.off_stance) > 10:
+        out.append(f"constraints: {len(snapped.off_stance) - 10} more tied to keyframes outside a detected stance")
     return out
 
 
