@@ -30,10 +30,12 @@ def test_bad_constraint_file_is_one_line_naming_file_and_row(tmp_path, capsys):
 def test_an_estimator_without_constraints_refuses_them(tmp_path, capsys):
     rc = main(["run", str(_exp(15)), "--estimator", "pns", "--closed-loop", "--out", str(tmp_path / "o.csv")])
     assert rc == 2 and "takes no --anchors" in capsys.readouterr().err
-    # the EKF takes anchors only: a closed loop needs state cloning it does not have
-    rc = main(["run", str(_exp(15)), "--estimator", "ekf-rts", "--closed-loop", "--out", str(tmp_path / "o.csv")])
-    err = capsys.readouterr().err.strip()
-    assert rc == 2 and err.count("\n") == 0 and "takes anchors only" in err and "graph" in err
+    # the EKF takes a closed loop as a measurement against a cloned position
+    out = tmp_path / "e.csv"
+    rc = main(["run", str(_exp(15)), "--estimator", "ekf-rts", "--closed-loop", "--out", str(out)])
+    assert rc == 0 and "cloned position" in capsys.readouterr().out
+    traj = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert np.linalg.norm(traj[-1, 1:3] - traj[0, 1:3]) < 0.1  # the loop is closed (free: 3.6 m)
 
 
 @pytest.mark.parametrize("estimator", ["graph", "ekf-rts"])

@@ -7,8 +7,8 @@ sample) or, for a ``.h5`` output, footnav's native HDF5 trajectory. Outputs are
 written atomically and never overwrite a file without ``--force``.
 
 Constraints (``--anchors``, ``--revisits``, ``--closed-loop``, ``--laps``,
-:mod:`footnav.data.constraints`) go to estimators that take them (the graph; the
-EKF and EKF-RTS take anchors only and refuse the rest in one line); with
+:mod:`footnav.data.constraints`) go to estimators that take them (the graph, the
+EKF and EKF-RTS: revisits there by stochastic cloning); with
 anchors the output is in their map frame instead of from the origin. How far each
 constraint time moved to its stance, and any constraint rejected as an outlier, are
 printed as notes.

@@ -211,16 +211,17 @@ class ZuptEKF(Estimator):
         anchor's normalised innovation; an anchor above it is not applied and is
         named in the notes; 0 disables. Default 25: a right anchor exceeds it
         with probability 4e-6 at 2 dof (:mod:`.ekf_anchors` has the model).
-    anchor_drift: m/√m; with anchors, the horizontal position variance also
+    anchor_drift: m/√m; with constraints, the horizontal position variance also
         grows by ``anchor_drift²`` per metre walked (the drift of a real walk
         that the sensor-noise model does not produce; without it the filter is
         too sure of its position to move onto an anchor). Default 0.05 (1-σ
         0.16 m over 10 m, 0.5 m over 100 m): set once by hand, not tuned.
 
     Constraints: ``estimate(recording, constraints=...)`` takes anchors as
-    position updates (:mod:`footnav.estimators.ekf_anchors`); the output is then in
-    the anchors' map frame. Revisits, the closed loop and laps are refused (they
-    need state cloning; the graph takes them).
+    position updates (:mod:`footnav.estimators.ekf_anchors`; the output is then in
+    the anchors' map frame) and revisits, the closed loop and laps as
+    measurements against cloned positions (stochastic cloning, same module; at
+    most ``MAX_CLONES`` revisited places, refused beyond).
     """
 
     name: ClassVar[str] = "ekf"
@@ -531,28 +532,36 @@ class ZuptEKF(Estimator):
         from footnav.estimators import ekf_anchors
 
         cons = constraints if constraints is not None and not constraints.empty else None
-        if cons is not None:
-            ekf_anchors.refuse_relative(cons, self.name)
         recording = desaturate_recording(recording, self.desaturation)
         if self.stance is not None:
             recording = self.stance.desaturate(recording)
         inp = self._inputs(recording)
         n = inp["zv"].shape[0]
         plan = None
+        rp = ekf_anchors.RevisitPlan.none(n)
+        cum = np.zeros(n)
         self.anchor_notes_, self.rejected_constraints_ = [], []
-        if cons is not None and cons.anchors:
+        if cons is not None:
             # the dead-reckoned path the map frame is fitted to: the forward filter alone
             p_dr = self._run(inp, smooth=False)[0]
-            where = recording.source.path or inp["stream"].name
-            plan = ekf_anchors.plan(cons, inp["stream"].t, inp["zv"], p_dr, str(where))
-            inp["P0"][0:2, 0:2] = np.eye(2) * plan.prior_sigma**2
-            if not plan.fit.pin_height:
-                inp["P0"][2, 2] = plan.prior_sigma**2
-            if plan.yaw_sigma is not None:
-                inp["P0"][8, 8] = plan.yaw_sigma**2
-        anc = ((plan.idx, plan.pos, plan.var, plan.cum) if plan is not None else
-               (np.full(n, -1, np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros(n)))
-        pos, vel, quat, ba, bg, pos_cov, bias_var, status, anc_status, anc_nis = self._run(inp, self._smooth, *anc)
+            where = str(recording.source.path or inp["stream"].name)
+            if cons.anchors:
+                plan = ekf_anchors.plan(cons, inp["stream"].t, inp["zv"], p_dr, where)
+                cum = plan.cum
+                inp["P0"][0:2, 0:2] = np.eye(2) * plan.prior_sigma**2
+                if not plan.fit.pin_height:
+                    inp["P0"][2, 2] = plan.prior_sigma**2
+                if plan.yaw_sigma is not None:
+                    inp["P0"][8, 8] = plan.yaw_sigma**2
+            else:
+                cum = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p_dr[:, :2], axis=0), axis=1))]
+            if cons.revisits or cons.closed_loop or cons.laps is not None:
+                rp = ekf_anchors.plan_revisits(cons, inp["stream"].t, inp["zv"], self.name, where)
+                inp["P0"] = ekf_anchors.widen_covariance(inp["P0"], rp.n_clones)
+        anc = ((plan.idx, plan.pos, plan.var, cum) if plan is not None else
+               (np.full(n, -1, np.int64), np.zeros((0, 3)), np.zeros(0), cum))
+        (pos, vel, quat, ba, bg, pos_cov, bias_var, status, anc_status, anc_nis, rev_status,
+         rev_nis) = self._run(inp, self._smooth, *anc, rp)
         self._record(inp, status)
         if not (np.isfinite(pos).all() and np.isfinite(pos_cov).all()):
             bad = int(np.flatnonzero(~np.isfinite(pos).all(axis=1))[0]) if not np.isfinite(pos).all() else 0
@@ -564,6 +573,11 @@ class ZuptEKF(Estimator):
             self.anchor_status_ = anc_status
         else:
             pos = pos - pos[0]
+        if rp.labels:
+            rn, rr = ekf_anchors.revisit_notes(rp, rev_status, rev_nis, float(self.anchor_gate))
+            self.anchor_notes_ += rn
+            self.rejected_constraints_ += rr
+            self.revisit_status_ = rev_status
         name = inp["stream"].name
         sig = np.sqrt(np.maximum(bias_var, 0.0))
         extras = {
@@ -579,19 +593,27 @@ class ZuptEKF(Estimator):
             position_cov=pos_cov, estimator=self.name, settings=_jsonable(self.get_params()), extras=extras,
         )
 
-    def _run(self, inp: dict, smooth: bool, anc_idx=None, anc_pos=None, anc_var=None, anc_cum=None):
+    def _run(self, inp: dict, smooth: bool, anc_idx=None, anc_pos=None, anc_var=None, anc_cum=None, revisits=None):
         """One call of the backend's ``run_filter``; returns its outputs plus the
-        anchors' status (1 applied, 2 gated) and normalised innovations."""
+        anchors' and the revisits' status (1 applied, 2 gated) and normalised
+        innovations (``revisits``: an :class:`~footnav.estimators.ekf_anchors.RevisitPlan`,
+        whose clones ``inp["P0"]`` must already carry)."""
+        from footnav.estimators import ekf_anchors
+
         n = inp["zv"].shape[0]
         if anc_idx is None:
             anc_idx, anc_pos, anc_var, anc_cum = np.full(n, -1, np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros(n)
+        rp = revisits if revisits is not None else ekf_anchors.RevisitPlan.none(n)
+        P0 = inp["P0"] if inp["P0"].shape[0] == 15 + 3 * rp.n_clones else inp["P0"][:15, :15]
         anc_status = np.zeros(len(anc_var), np.int8)
         anc_nis = np.zeros(len(anc_var))
-        from footnav.estimators import ekf_anchors
+        rev_status = np.zeros(len(rp.var), np.int8)
+        rev_nis = np.zeros(len(rp.var))
+        act = np.r_[np.arange(inp["n_active"]), np.arange(15, P0.shape[0])].astype(np.int64)
 
         cut, max_seg = self._segment_params(inp["period"])
         args = (
-            inp["gyro"], inp["accel"], inp["dt"], inp["zv"], inp["mag"], inp["mag_sched"], inp["q0"], inp["P0"],
+            inp["gyro"], inp["accel"], inp["dt"], inp["zv"], inp["mag"], inp["mag_sched"], inp["q0"], np.ascontiguousarray(P0),
             inp["noise"], float(self.gravity), float(self.zupt_sigma) ** 2, bool(self.zaru), float(self.zaru_sigma) ** 2,
             inp["heading_ref"], inp["dip_ref"], float(self.mag_dip_tolerance), float(self.mag_heading_sigma) ** 2,
             inp["n_active"], bool(smooth), cut, max_seg, self.position_update == "pyshoe",
@@ -600,14 +622,16 @@ class ZuptEKF(Estimator):
             np.ascontiguousarray(anc_idx, np.int64), np.ascontiguousarray(anc_pos, float),
             np.ascontiguousarray(anc_var, float),
             np.array([float(self.anchor_gate), ekf_anchors.GATE_SLACK_FLOOR_M, ekf_anchors.GATE_SLACK_PER_M, 0.0, 0.0,
-                      float(self.anchor_drift) if len(anc_var) else 0.0]),
+                      float(self.anchor_drift) if len(anc_var) or len(rp.var) else 0.0]),
             np.ascontiguousarray(anc_cum, float), anc_status, anc_nis,
+            np.ascontiguousarray(rp.at, np.int64), np.ascontiguousarray(rp.rows, np.int64),
+            np.ascontiguousarray(rp.var, float), ekf_anchors.CLONE_TIE_SIGMA_M**2, rev_status, rev_nis, act,
         )
         if self.backend == "numba":
             from footnav.estimators.ekf_kernel import run_filter
         else:
             from footnav.estimators.ekf_reference import run_filter
-        return (*run_filter(*args), anc_status, anc_nis)
+        return (*run_filter(*args), anc_status, anc_nis, rev_status, rev_nis)
 
 
 @dataclass

@@ -37,10 +37,25 @@ Model:
   mistake is one anchor), and a filter that rejected them all would lock itself
   out of the map.
 
-Revisits, the closed loop and laps relate two times of the walk; a filter would
-need the position at ``t1`` cloned into the state until ``t2`` (stochastic
-cloning). That is not implemented: they are the graph's alone, and the EKF
-refuses them with a one-line error.
+Revisits, the closed loop and laps relate two times of the walk: stochastic
+cloning. Each revisit ``(t1, t2)`` is snapped like an anchor (the closed loop:
+first and last stance samples; lap boundary ``i``: a revisit of boundary 0), the
+revisits sharing a ``t1`` share one clone, and the error state is widened to
+``D = 15 + 3 C`` with ``C`` cloned positions (at most :data:`MAX_CLONES`). A clone
+is a constant state (``Φ = I``, ``Q = 0``) with a free prior (σ
+:data:`FREE_PRIOR_M`, uncorrelated); at ``t1`` it is tied to the position by the
+measurement ``p - c = 0`` with σ :data:`CLONE_TIE_SIGMA_M` (in the limit of a
+free prior and an exact tie that is the textbook clone ``c = p(t1)`` with the
+cross-covariances copied; done as a measurement the model stays linear-Gaussian
+with a constant transition, so the RTS pass runs over the widened state
+unchanged). At ``t2`` the revisit is the measurement ``p - c = 0``, ``R = σ² I``,
+gated like an anchor (slack over the path since the last applied constraint, at
+most the loop's length; the constraint right after a rejected one is applied
+ungated). Lap boundaries and the closed loop all refer to the first stance, so
+one clone serves them. With any constraint the horizontal position random walk
+``anchor_drift`` is on (without it the filter is as sure of ``p(t2) - p(t1)`` as
+white sensor noise makes it and barely closes a loop). Without revisits the state
+stays 15-dimensional and the arithmetic is the one without them, bit for bit.
 """
 
 from __future__ import annotations
@@ -73,6 +88,13 @@ GATE_SLACK_PER_M = 0.02
 #: anchor exceeds it with probability 4e-6 (3 dof: 3e-5); a 5 m mistake against
 #: a σ of a few decimetres exceeds it by far
 ANCHOR_GATE = 25.0
+#: clones at most (distinct ``t1`` stances of the revisits): each widens every
+#: stored matrix of the RTS segment buffer, 5 × D² doubles a sample (D = 27 at 4:
+#: 175 MB for a 30 s segment at 200 Hz)
+MAX_CLONES = 4
+#: m; 1-σ of the tie of a clone to the position at ``t1``: far below any revisit
+#: σ (0.05 m by default, whose variance it changes by 0.04 %), far above rounding
+CLONE_TIE_SIGMA_M = 1e-3
 #: m/√m; default horizontal position random walk per metre walked with anchors
 #: (1-σ 0.16 m over 10 m, 0.5 m over 100 m), set by hand, not tuned
 ANCHOR_DRIFT = 0.05
@@ -104,11 +126,85 @@ class AnchorPlan:
         return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def refuse_relative(constraints: Constraints, name: str) -> None:
-    """One-line error for the constraints a filter cannot take (see module docstring)."""
-    if constraints.revisits or constraints.closed_loop or constraints.laps is not None:
-        raise ConfigError(f"{name} takes anchors only; revisits, --closed-loop and --laps need state cloning a "
-                          "filter does not have: use the graph estimator for them")
+@dataclass
+class RevisitPlan:
+    """Revisits prepared for one run. ``at`` (N, 2) int64: per sample the clone
+    slot tied there and the revisit row measured there (-1 none); ``rows`` (R, 2)
+    int64: each revisit's slot and ``t1`` sample; ``var`` (R,) m²; ``labels``;
+    ``n_clones``; ``snapped`` for the snap notes."""
+
+    at: np.ndarray
+    rows: np.ndarray
+    var: np.ndarray
+    labels: list
+    n_clones: int
+    snapped: object
+
+    @staticmethod
+    def none(n: int) -> "RevisitPlan":
+        return RevisitPlan(np.full((n, 2), -1, np.int64), np.zeros((0, 2), np.int64), np.zeros(0), [], 0, None)
+
+
+def plan_revisits(constraints: Constraints, t: np.ndarray, zv: np.ndarray, name: str, recording: str) -> RevisitPlan:
+    """Snap the revisits, the closed loop and the lap boundaries to stance samples
+    (``t`` (N,) s, ``zv`` (N,) bool) and give each distinct ``t1`` a clone slot
+    (tied at the sample of ``t1``, at sample 1 at the earliest: sample 0 is the
+    initial state). Refused in one line: more than :data:`MAX_CLONES` distinct
+    ``t1``, two revisits measured at the same sample."""
+    from footnav.estimators.graph.constraints import snap
+
+    rel = Constraints(revisits=constraints.revisits, closed_loop=constraints.closed_loop,
+                      closed_loop_sigma_m=constraints.closed_loop_sigma_m, laps=constraints.laps)
+    sn = snap(rel, t, zv, recording)
+    n = len(t)
+    at = np.full((n, 2), -1, np.int64)
+    slots: dict[int, int] = {}
+    rows, var, labels = [], [], []
+    for r, (k1, k2, sig, lab, _) in enumerate(sn.revisits):
+        k1, k2 = (k1, k2) if k1 < k2 else (k2, k1)
+        k1 = max(int(k1), 1)
+        if k1 not in slots:
+            if len(slots) == MAX_CLONES:
+                raise ConfigError(f"{lab}: {name} clones at most {MAX_CLONES} revisited places (distinct t1 stances); "
+                                  "this one would be the next: give revisits of fewer places or use the graph")
+            slots[k1] = len(slots)
+        if at[k2, 1] >= 0:
+            raise ConfigError(f"{lab}: snaps to the same stance sample as {labels[at[k2, 1]]}; "
+                              f"{name} takes one revisit per stance")
+        at[k2, 1] = r
+        rows.append((slots[k1], k1))
+        var.append(sig**2)
+        labels.append(lab)
+    for k1, slot in slots.items():
+        at[k1, 0] = slot
+    return RevisitPlan(at, np.array(rows, np.int64).reshape(-1, 2), np.array(var, float), labels, len(slots), sn)
+
+
+def widen_covariance(P0: np.ndarray, n_clones: int) -> np.ndarray:
+    """The initial covariance (15, 15) widened by ``n_clones`` free, uncorrelated
+    cloned positions (σ :data:`FREE_PRIOR_M`)."""
+    D = 15 + 3 * n_clones
+    out = np.zeros((D, D))
+    out[:15, :15] = P0
+    out[15:, 15:] = np.eye(D - 15) * FREE_PRIOR_M**2
+    return out
+
+
+def revisit_notes(rp: RevisitPlan, status: np.ndarray, nis: np.ndarray, gate: float) -> tuple[list[str], list]:
+    """(notes, rejected) for the revisits of a run: the snap, the clones, each
+    rejected one as ``(label, nis, gate)``."""
+    from footnav.estimators.graph.constraints import snap_note
+
+    if not rp.labels:
+        return [], []
+    out = snap_note(rp.snapped)
+    out.append(f"constraints: {len(rp.labels)} revisit(s) as measurements against {rp.n_clones} cloned "
+               "position(s) (stochastic cloning)")
+    rejected = [(lab, float(v), float(gate)) for lab, st, v in zip(rp.labels, status, nis) if st == 2]
+    for lab, v, g in rejected:
+        out.append(f"constraints: rejected {lab} as an outlier (normalised innovation {v:.1f} > gate {g:g}); "
+                   "not applied")
+    return out, rejected
 
 
 def _misfit(fit, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
@@ -188,4 +284,5 @@ def notes(plan_: AnchorPlan, status: np.ndarray, nis: np.ndarray, gate: float) -
     return out, rejected
 
 
-__all__ = ["ANCHOR_DRIFT", "ANCHOR_GATE", "AnchorPlan", "notes", "plan", "refuse_relative", "to_map"]
+__all__ = ["ANCHOR_DRIFT", "ANCHOR_GATE", "AnchorPlan", "CLONE_TIE_SIGMA_M", "MAX_CLONES", "RevisitPlan", "notes",
+           "plan", "plan_revisits", "revisit_notes", "to_map", "widen_covariance"]

@@ -45,11 +45,11 @@ def transition(R, f_n, dt, noise):
 
 
 @njit(cache=True)
-def zupt_measurement(v, gyro_k, bg, zupt_var, zaru, zaru_var):
-    """Stance measurement: innovation ``y``, ``H`` and ``R``. ZUPT: ``0 - v = δv``;
+def zupt_measurement(v, gyro_k, bg, zupt_var, zaru, zaru_var, dim=15):
+    """Stance measurement: innovation ``y``, ``H`` (``dim`` columns) and ``R``. ZUPT: ``0 - v = δv``;
     with ``zaru``, also ``ω_meas - b_g = δb_g`` (the gyro reads its bias at rest)."""
     m = 6 if zaru else 3
-    H = np.zeros((m, 15))
+    H = np.zeros((m, dim))
     Rm = np.zeros((m, m))
     y = np.zeros(m)
     for i in range(3):
@@ -64,7 +64,7 @@ def zupt_measurement(v, gyro_k, bg, zupt_var, zaru, zaru_var):
 
 
 @njit(cache=True)
-def mag_measurement(q, mag_b, heading_ref, dip_ref, dip_tol, mag_var):
+def mag_measurement(q, mag_b, heading_ref, dip_ref, dip_tol, mag_var, dim=15):
     """Heading measurement from a unit magnetometer vector ``mag_b`` (body frame).
 
     With ``m = R(q) m_b`` the field in NED and ``α = atan2(m_E, m_N)`` its
@@ -75,7 +75,7 @@ def mag_measurement(q, mag_b, heading_ref, dip_ref, dip_tol, mag_var):
     or the field is near vertical."""
     m = quat_to_matrix(q) @ mag_b
     h2 = m[0] * m[0] + m[1] * m[1]
-    H = np.zeros((1, 15))
+    H = np.zeros((1, dim))
     Rm = np.full((1, 1), mag_var)
     y = np.zeros(1)
     if h2 < 1e-6:
@@ -102,7 +102,7 @@ def kalman_update(P, dx, y, H, Rm):
     S = H @ PHT + Rm
     K = PHT @ np.linalg.inv(S)
     dx_new = dx + K @ innov
-    IKH = np.eye(15) - K @ H
+    IKH = np.eye(P.shape[0]) - K @ H
     P_new = IKH @ P @ IKH.T + K @ Rm @ K.T
     return P_new, dx_new
 
@@ -112,18 +112,19 @@ def fast_update(P, dx, y, H, Rm):
     """The same update as :func:`kalman_update` with ``P ← P - K (P Hᵀ)ᵀ``
     (algebraically equal to the Joseph form for the optimal gain), symmetrised;
     explicit loops over the m×15 ``H`` and a Cholesky solve for the gain instead
-    of 15×15 products and an inverse."""
+    of D×D products (D = 15, or more with cloned positions) and an inverse."""
     m = H.shape[0]
-    PHT = np.zeros((15, m))
-    for j in range(15):
+    D = P.shape[0]
+    PHT = np.zeros((D, m))
+    for j in range(D):
         for r in range(m):
             h = H[r, j]
             if h != 0.0:
-                for i in range(15):
+                for i in range(D):
                     PHT[i, r] += P[i, j] * h
     S = Rm.copy()
     for r in range(m):
-        for j in range(15):
+        for j in range(D):
             h = H[r, j]
             if h != 0.0:
                 for c in range(m):
@@ -140,9 +141,9 @@ def fast_update(P, dx, y, H, Rm):
             else:
                 L[i, j] = acc / L[j, j]
     # K = PHT S⁻¹: solve S Kᵀ = PHTᵀ row by row of PHT
-    K = np.zeros((15, m))
+    K = np.zeros((D, m))
     z = np.zeros(m)
-    for i in range(15):
+    for i in range(D):
         for r in range(m):
             acc = PHT[i, r]
             for t in range(r):
@@ -155,21 +156,21 @@ def fast_update(P, dx, y, H, Rm):
             K[i, r] = acc / L[r, r]
     innov = y.copy()
     for r in range(m):
-        for j in range(15):
+        for j in range(D):
             innov[r] -= H[r, j] * dx[j]
     dx_new = dx.copy()
-    for i in range(15):
+    for i in range(D):
         for r in range(m):
             dx_new[i] += K[i, r] * innov[r]
-    P_new = np.empty((15, 15))
-    for i in range(15):
-        for j in range(i, 15):
+    P_new = np.empty((D, D))
+    for i in range(D):
+        for j in range(i, D):
             acc = P[i, j]
             for r in range(m):
                 acc -= K[i, r] * PHT[j, r]
             P_new[i, j] = acc
-    for i in range(15):
-        for j in range(i + 1, 15):
+    for i in range(D):
+        for j in range(i + 1, D):
             a = 0.5 * (P_new[i, j] + P[j, i] - _dot_row(K, PHT, j, i, m))
             P_new[i, j] = a
             P_new[j, i] = a
@@ -197,24 +198,25 @@ _PHI_COLS = np.array([
 @njit(cache=True)
 def predict_cov(P, Phi, Qd, cols):
     """``Φ P Φᵀ + Q`` using the fixed sparsity of ``Φ`` (``cols``: its non-zero
-    columns per row, -1 padded)."""
-    M = np.zeros((15, 15))
-    for i in range(15):
+    columns per row, -1 padded; one row per state, clones included)."""
+    D = P.shape[0]
+    M = np.zeros((D, D))
+    for i in range(D):
         for t in range(cols.shape[1]):
             j = cols[i, t]
             if j < 0:
                 break
             f = Phi[i, j]
-            for c in range(15):
+            for c in range(D):
                 M[i, c] += f * P[j, c]
     out = Qd.copy()
-    for i in range(15):
+    for i in range(D):
         for t in range(cols.shape[1]):
             j = cols[i, t]
             if j < 0:
                 break
             f = Phi[i, j]
-            for r in range(15):
+            for r in range(D):
                 out[r, i] += M[r, j] * f
     return out
 
@@ -261,7 +263,7 @@ def anchor_update(P, dx, p_nom, a_pos, a_var, gate, slack):
     2 or 3 dof; ``ν = y - H dx``; ``slack`` m, the drift the filter's covariance
     does not model, :mod:`footnav.estimators.ekf_anchors`)."""
     m = 2 if np.isnan(a_pos[2]) else 3
-    H = np.zeros((m, 15))
+    H = np.zeros((m, P.shape[0]))
     Rm = np.zeros((m, m))
     y = np.zeros(m)
     nu = np.zeros(m)
@@ -282,10 +284,54 @@ def anchor_update(P, dx, p_nom, a_pos, a_var, gate, slack):
 
 
 @njit(cache=True)
+def embed_transition(Phi, Qd, D):
+    """``Φ`` and ``Q`` (15, 15) of the navigation states widened to ``D`` states:
+    a cloned position is constant (``Φ = I``, ``Q = 0`` on its block)."""
+    Phi_D = np.eye(D)
+    Q_D = np.zeros((D, D))
+    for i in range(15):
+        for j in range(15):
+            Phi_D[i, j] = Phi[i, j]
+            Q_D[i, j] = Qd[i, j]
+    return Phi_D, Q_D
+
+
+@njit(cache=True)
+def clone_update(P, dx, p_nom, c_nom, slot, var, gate, slack):
+    """``p - c = 0``, the position against the clone in ``slot`` (states
+    ``15 + 3 slot …``), ``R = var I``: ``y = p̂ - ĉ = -δp + δc + ν``. Used to tie
+    a clone to the position (``var`` tiny, no gate) and for a revisit (chi-square
+    gated like an anchor, :func:`anchor_update`). Returns ``(applied, nis, P, dx)``."""
+    D = P.shape[0]
+    o = 15 + 3 * slot
+    H = np.zeros((3, D))
+    Rm = np.zeros((3, 3))
+    y = np.zeros(3)
+    nu = np.zeros(3)
+    S = np.zeros((3, 3))
+    for i in range(3):
+        H[i, i] = -1.0
+        H[i, o + i] = 1.0
+        Rm[i, i] = var
+        y[i] = p_nom[i] - c_nom[i]
+        nu[i] = y[i] + dx[i] - dx[o + i]
+    for i in range(3):
+        for j in range(3):
+            S[i, j] = P[i, j] - P[i, o + j] - P[o + i, j] + P[o + i, o + j]
+        S[i, i] += var + slack * slack
+    nis = nu @ np.linalg.solve(S, nu)
+    if gate > 0.0 and nis > gate:
+        return False, nis, P, dx
+    P, dx = fast_update(P, dx, y, H, Rm)
+    return True, nis, P, dx
+
+
+@njit(cache=True)
 def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sched, noise, g, zupt_var, zaru,
                 zaru_var, heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, order, gscale,
                 qv_add, qa_add, gate, gate_allow, keep_after, rejected_run, since, status, replay,
-                anc_idx, anc_pos, anc_var, anc_gate, anc_cum, anc_status, anc_nis):
+                anc_idx, anc_pos, anc_var, anc_gate, anc_cum, anc_status, anc_nis,
+                cols, rev_at, rev_rows, rev_var, c_nom, tie_var, rev_status, rev_nis):
     """Predict sample ``k`` from ``k-1`` and apply its updates; writes the nominal
     state at ``k``. ``status[k]``: 0 no ZUPT, 1 applied, 2 rejected by the gate
     (with ``replay`` the stored decision is repeated); the gate may reject at most
@@ -301,7 +347,16 @@ def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sche
     anchor was rejected (the next is then applied ungated), and the drift
     density ``q`` (m/√m): the horizontal position variance grows by
     ``q² (anc_cum[k] - anc_cum[k-1])`` per step; the slack is
-    ``floor + per_m × (anc_cum[k] - last)``."""
+    ``floor + per_m × (anc_cum[k] - last)``.
+
+    Revisits (stochastic cloning, :mod:`footnav.estimators.ekf_anchors`): ``P`` is
+    ``D × D`` with ``D = 15 + 3 C`` (``C`` clone slots, ``c_nom`` (C, 3) their
+    nominal positions, ``cols`` the sparsity of ``Φ`` for ``D`` states);
+    ``rev_at[k] = (slot tied at k or -1, revisit row measured at k or -1)``;
+    ``rev_rows[r] = (slot, sample of t1)``, ``rev_var[r]`` m²; the tie has
+    variance ``tie_var``; a revisit's gate slack runs over the path since the last
+    applied constraint, at most the loop's length; ``rev_status`` / ``rev_nis``
+    as for the anchors."""
     quad = order == 2 and k >= 2 and 0.125 * dt[k - 1] <= dt[k] <= 8.0 * dt[k - 1]
     if quad:
         p, v, q, R, f_n = strapdown_step_quadratic(pos[k - 1], vel[k - 1], quat[k - 1], vel[k - 2], quat[k - 2],
@@ -317,13 +372,16 @@ def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sche
     b_g = bg[k - 1].copy()
     Phi, Qd = transition(R, f_n, dt[k], noise)
     shape_noise(Qd, R, dt[k], noise, gscale[k], qv_add[k], qa_add[k])
-    P = predict_cov(P, Phi, Qd, _PHI_COLS)
+    D = P.shape[0]
+    if D > 15:
+        Phi, Qd = embed_transition(Phi, Qd, D)
+    P = predict_cov(P, Phi, Qd, cols)
     if anc_gate[5] > 0.0:  # with anchors: horizontal position random walk per metre walked
         dq = anc_gate[5] * anc_gate[5] * (anc_cum[k] - anc_cum[k - 1])
         P[0, 0] += dq
         P[1, 1] += dq
     P_pred = P
-    dx = np.zeros(15)
+    dx = np.zeros(D)
     since += dt[k]
     if zv[k]:
         if replay:
@@ -340,12 +398,12 @@ def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sche
                 rejected_run += 1
         if apply:
             since = 0.0
-            y, H, Rm = zupt_measurement(v, gyro[k], b_g, zupt_var, zaru, zaru_var)
+            y, H, Rm = zupt_measurement(v, gyro[k], b_g, zupt_var, zaru, zaru_var, D)
             P, dx = fast_update(P, dx, y, H, Rm)
     else:
         rejected_run = 0
     if mag_sched[k]:
-        ok, y, H, Rm = mag_measurement(q, mag[k], heading_ref, dip_ref, dip_tol, mag_var)
+        ok, y, H, Rm = mag_measurement(q, mag[k], heading_ref, dip_ref, dip_tol, mag_var, D)
         if ok:
             P, dx = fast_update(P, dx, y, H, Rm)
     a = anc_idx[k]
@@ -364,6 +422,31 @@ def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sche
             anc_nis[a] = nis
             if ok:
                 anc_gate[3] = anc_cum[k]
+    if D > 15:
+        r = rev_at[k, 1]
+        if r >= 0:
+            slot = rev_rows[r, 0]
+            if replay:
+                if rev_status[r] == 1:
+                    _ok, _nis, P, dx = clone_update(P, dx, p, c_nom[slot], slot, rev_var[r], 0.0, 0.0)
+            else:
+                loop = anc_cum[k] - anc_cum[rev_rows[r, 1]]
+                slack = anc_gate[1] + anc_gate[2] * min(loop, anc_cum[k] - anc_gate[3])
+                g_on = anc_gate[0] if anc_gate[4] == 0.0 else 0.0
+                ok, nis, P, dx = clone_update(P, dx, p, c_nom[slot], slot, rev_var[r], g_on, slack)
+                rev_status[r] = 1 if ok else 2
+                anc_gate[4] = 0.0 if ok else 1.0
+                rev_nis[r] = nis
+                if ok:
+                    anc_gate[3] = anc_cum[k]
+        slot = rev_at[k, 0]
+        if slot >= 0:  # clone the position: the clone's nominal is p̂ now, then tied to it
+            for i in range(3):
+                c_nom[slot, i] = p[i]
+            _ok, _nis, P, dx = clone_update(P, dx, p, c_nom[slot], slot, tie_var, 0.0, 0.0)
+        for c in range(c_nom.shape[0]):
+            for i in range(3):
+                c_nom[c, i] += dx[15 + 3 * c + i]
     apply_correction(p, v, q, b_a, b_g, dx, n_active)
     pos[k] = p
     vel[k] = v
@@ -397,7 +480,7 @@ def segment_ends(zv, cut_stance, max_seg):
 def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, zaru, zaru_var,
                heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg, pyshoe_position,
                order, gscale, qv_add, qa_add, gate, gate_allow, keep_after, anc_idx, anc_pos, anc_var, anc_gate,
-               anc_cum, anc_status, anc_nis):
+               anc_cum, anc_status, anc_nis, rev_at, rev_rows, rev_var, tie_var, rev_status, rev_nis, act):
     """Forward filter over all samples; with ``smooth``, a full-walk RTS pass
     (:mod:`footnav.estimators.rts`: segments of at most ``max_seg`` samples, each
     re-filtered from a stored checkpoint and linked to the next, so memory holds
@@ -405,7 +488,11 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
     nominal states, position covariances (N, 3, 3), bias variances (N, 6: accel
     xyz, gyro xyz) and the ZUPT status per sample (0 none, 1 applied, 2 gated);
     the anchors' decisions and statistics are written into ``anc_status`` and
-    ``anc_nis`` (see :func:`filter_step`)."""
+    ``anc_nis`` (see :func:`filter_step`). With revisits ``P0`` is ``D × D``
+    (``D = 15 + 3 C``, clone blocks free and uncorrelated), the revisits' decisions
+    go to ``rev_status`` / ``rev_nis``, the clones' nominal positions are
+    checkpointed with the covariance, and the smoother runs over the states
+    ``act`` (the active navigation states and the clones)."""
     n = gyro.shape[0]
     pos = np.zeros((n, 3))
     vel = np.zeros((n, 3))
@@ -419,8 +506,16 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
     if zv[0]:
         status[0] = 1
     P = P0.copy()
+    D = P0.shape[0]
+    n_cl = (D - 15) // 3
+    cols = np.full((D, _PHI_COLS.shape[1]), -1, np.int64)
+    cols[:15] = _PHI_COLS
+    for i in range(15, D):
+        cols[i, 0] = i
+    c_nom = np.zeros((n_cl, 3))
     ends = segment_ends(zv, cut_stance, max_seg) if smooth else np.zeros(0, np.int64)
-    checkpoints = np.zeros((ends.shape[0], 15, 15))
+    checkpoints = np.zeros((ends.shape[0], D, D))
+    c_checks = np.zeros((ends.shape[0], n_cl, 3))
     seg = 0
     if smooth and ends.shape[0] > 0:
         checkpoints[0] = P0
@@ -434,13 +529,15 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
             k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sched, noise, g, zupt_var, zaru, zaru_var,
             heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, order, gscale, qv_add, qa_add,
             gate, gate_allow, keep_after, rejected_run, since, status, False,
-            anc_idx, anc_pos, anc_var, anc_gate, anc_cum, anc_status, anc_nis)
+            anc_idx, anc_pos, anc_var, anc_gate, anc_cum, anc_status, anc_nis,
+            cols, rev_at, rev_rows, rev_var, c_nom, tie_var, rev_status, rev_nis)
         pos_cov[k] = P[0:3, 0:3]
         for i in range(6):
             bias_var[k, i] = P[9 + i, 9 + i]
         if smooth and k == ends[seg] and seg + 1 < ends.shape[0]:
             seg += 1
             checkpoints[seg] = P  # filtered covariance at the sample before segment seg
+            c_checks[seg] = c_nom
     if not smooth:
         return pos, vel, quat, ba, bg, pos_cov, bias_var, status
     # backward: segments last to first, each re-filtered from its checkpoint
@@ -448,20 +545,21 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
     for m in range(ends.shape[0]):
         first = 0 if m == 0 else ends[m - 1] + 1
         nb = max(nb, ends[m] - first + 1)
-    Pf_buf = np.zeros((nb, 15, 15))
-    Pp_buf = np.zeros((nb, 15, 15))
-    Phi_buf = np.zeros((nb, 15, 15))
-    dx_buf = np.zeros((nb, 15))
-    cov_buf = np.zeros((nb, 15, 15))
-    link_Phi = np.eye(15)
-    link_Pp = np.eye(15)
-    link_dx = np.zeros(15)
-    e_next = np.zeros(15)
-    Ps_next = np.zeros((15, 15))
+    Pf_buf = np.zeros((nb, D, D))
+    Pp_buf = np.zeros((nb, D, D))
+    Phi_buf = np.zeros((nb, D, D))
+    dx_buf = np.zeros((nb, D))
+    cov_buf = np.zeros((nb, D, D))
+    link_Phi = np.eye(D)
+    link_Pp = np.eye(D)
+    link_dx = np.zeros(D)
+    e_next = np.zeros(D)
+    Ps_next = np.zeros((D, D))
     for m in range(ends.shape[0] - 1, -1, -1):
         first = 0 if m == 0 else ends[m - 1] + 1
         last = ends[m]
         P = checkpoints[m].copy()
+        c_nom = c_checks[m].copy()
         j0 = 0
         if first == 0:
             Pf_buf[0] = P0
@@ -471,16 +569,17 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
                 k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sched, noise, g, zupt_var, zaru,
                 zaru_var, heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, order, gscale,
                 qv_add, qa_add, gate, gate_allow, keep_after, 0, 0.0, status, True,
-                anc_idx, anc_pos, anc_var, anc_gate, anc_cum, anc_status, anc_nis)
+                anc_idx, anc_pos, anc_var, anc_gate, anc_cum, anc_status, anc_nis,
+                cols, rev_at, rev_rows, rev_var, c_nom, tie_var, rev_status, rev_nis)
             j = k - first
             Pf_buf[j] = P
             Pp_buf[j] = P_pred
             Phi_buf[j] = Phi
             dx_buf[j] = dx
-        e_end, Ps_end = link_step(Pf_buf[last - first], link_Phi, link_Pp, link_dx, e_next, Ps_next, n_active,
+        e_end, Ps_end = link_step(Pf_buf[last - first], link_Phi, link_Pp, link_dx, e_next, Ps_next, act,
                                   m == ends.shape[0] - 1)
-        e_next, Ps_next = smooth_segment(first, last, Pf_buf, Pp_buf, Phi_buf, dx_buf, n_active, pos, vel, quat,
-                                         ba, bg, cov_buf, e_end, Ps_end)
+        e_next, Ps_next = smooth_segment(first, last, Pf_buf, Pp_buf, Phi_buf, dx_buf, n_active, act, pos, vel,
+                                         quat, ba, bg, cov_buf, e_end, Ps_end)
         for kk in range(first, last + 1):
             pos_cov[kk] = cov_buf[kk - first, 0:3, 0:3]
             for i in range(6):

@@ -6,7 +6,7 @@ of the compiled kernel). It is the "straightforward per-sample loop" the benchma
 compares the numba backend with, and the cross-check of the numba kernel (same
 signature and outputs as :func:`footnav.estimators.ekf_kernel.run_filter`).
 
-The filter's ``x`` is the 15-dim error state; after each sample's updates the
+The filter's ``x`` is the 15-dim error state (plus cloned positions with revisits); after each sample's updates the
 correction ``x`` is injected into the nominal state and ``x`` reset to zero. The
 RTS pass (one pass over the whole walk) uses
 :func:`footnav.estimators.rts.smooth_segment_reference` (filterpy's
@@ -111,10 +111,13 @@ def apply_correction(p, v, q, ba, bg, e, n_active):
 def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, zaru, zaru_var,
                heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg, pyshoe_position,
                order, gscale, qv_add, qa_add, gate, gate_allow, keep_after, anc_idx, anc_pos, anc_var, anc_gate,
-               anc_cum, anc_status, anc_nis):
+               anc_cum, anc_status, anc_nis, rev_at, rev_rows, rev_var, tie_var, rev_status, rev_nis, act):
     """Same signature and outputs as the numba kernel; the smoother here is one
     RTS pass over the whole walk at once (every ``F, P, P⁻`` held in lists), the
-    independent check of the kernel's segment-by-segment re-filtering."""
+    independent check of the kernel's segment-by-segment re-filtering. With
+    revisits the state has ``D = 15 + 3 C`` entries, the last ``3 C`` cloned
+    positions (constant; each tied to the position at its ``t1`` by a measurement
+    ``p - c = 0`` of variance ``tie_var`` and measured against it at ``t2``)."""
     n = gyro.shape[0]
     pos = np.zeros((n, 3))
     vel = np.zeros((n, 3))
@@ -127,10 +130,22 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
     status[0] = 1 if zv[0] else 0
     quat[0] = q0
 
-    kf = KalmanFilter(dim_x=15, dim_z=3)
-    kf.x = np.zeros(15)
+    D = P0.shape[0]
+    n_cl = (D - 15) // 3
+    c_nom = np.zeros((n_cl, 3))
+    kf = KalmanFilter(dim_x=D, dim_z=3)
+    kf.x = np.zeros(D)
     kf.P = P0.copy()
-    hist = {"P": [kf.P.copy()], "Pp": [None], "Phi": [None], "dx": [np.zeros(15)]}
+    hist = {"P": [kf.P.copy()], "Pp": [None], "Phi": [None], "dx": [np.zeros(D)]}
+
+    def wide(H):  # a measurement of the navigation states, clone columns zero
+        return np.pad(H, ((0, 0), (0, D - 15)))
+
+    def clone_rows(slot):  # p - c: -I on δp, +I on the clone
+        H = np.zeros((3, D))
+        H[:, 0:3] = -np.eye(3)
+        H[:, 15 + 3 * slot:18 + 3 * slot] = np.eye(3)
+        return H
     pos_cov[0] = kf.P[0:3, 0:3]
     bias_var[0] = np.diag(kf.P)[9:15]
     rejected, since = 0, 0.0
@@ -147,6 +162,10 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
                                              bg[k - 1], ba[k - 1], dt[k], g, pyshoe_position)
         b_a, b_g = ba[k - 1].copy(), bg[k - 1].copy()
         F, Q = transition(R, f_n, dt[k], noise, gscale[k], qv_add[k], qa_add[k])
+        if D > 15:  # the clones are constant
+            F = np.pad(F, ((0, D - 15), (0, D - 15)))
+            F[15:, 15:] = np.eye(D - 15)
+            Q = np.pad(Q, ((0, D - 15), (0, D - 15)))
         if anc_gate[5] > 0:  # with anchors: horizontal position random walk per metre walked
             Q = Q.copy()
             Q[0, 0] += anc_gate[5] ** 2 * (anc_cum[k] - anc_cum[k - 1])
@@ -165,18 +184,18 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
                 since = 0.0
                 y, H, Rm = zupt_measurement(v, gyro[k], b_g, zupt_var, zaru, zaru_var)
                 kf.dim_z = y.shape[0]
-                kf.update(y, R=Rm, H=H)
+                kf.update(y, R=Rm, H=wide(H))
         else:
             rejected = 0
         if mag_sched[k]:
             ok, y, H, Rm = mag_measurement(q, mag[k], heading_ref, dip_ref, dip_tol, mag_var)
             if ok:
                 kf.dim_z = 1
-                kf.update(y, R=Rm, H=H)
+                kf.update(y, R=Rm, H=wide(H))
         a = int(anc_idx[k])
         if a >= 0:  # anchor: y = a - p̂ on δp (horizontal: 2 rows), chi-square gated
             dims = 2 if np.isnan(anc_pos[a][2]) else 3
-            H = np.eye(3, 15)[:dims]
+            H = np.eye(3, D)[:dims]
             Rm = anc_var[a] * np.eye(dims)
             y = anc_pos[a][:dims] - p[:dims]
             nu = y - H @ kf.x
@@ -192,9 +211,35 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
                 anc_gate[4] = 0.0
                 kf.dim_z = dims
                 kf.update(y, R=Rm, H=H)
+        r = int(rev_at[k, 1]) if D > 15 else -1
+        if r >= 0:  # revisit: p(t2) - clone(t1) = 0, gated like an anchor
+            slot = int(rev_rows[r, 0])
+            H = clone_rows(slot)
+            y = p - c_nom[slot]
+            nu = y - H @ kf.x
+            loop = anc_cum[k] - anc_cum[int(rev_rows[r, 1])]
+            slack = anc_gate[1] + anc_gate[2] * min(loop, anc_cum[k] - anc_gate[3])
+            nis = float(nu @ np.linalg.solve(H @ kf.P @ H.T + (rev_var[r] + slack**2) * np.eye(3), nu))
+            rev_nis[r] = nis
+            if anc_gate[0] > 0 and anc_gate[4] == 0 and nis > anc_gate[0]:
+                rev_status[r] = 2
+                anc_gate[4] = 1.0
+            else:
+                rev_status[r] = 1
+                anc_gate[3] = anc_cum[k]
+                anc_gate[4] = 0.0
+                kf.dim_z = 3
+                kf.update(y, R=rev_var[r] * np.eye(3), H=H)
+        slot = int(rev_at[k, 0]) if D > 15 else -1
+        if slot >= 0:  # clone the position at t1
+            c_nom[slot] = p
+            kf.dim_z = 3
+            kf.update(np.zeros(3), R=tie_var * np.eye(3), H=clone_rows(slot))
         dx = kf.x.copy()
+        for c in range(n_cl):
+            c_nom[c] += dx[15 + 3 * c:18 + 3 * c]
         apply_correction(p, v, q, b_a, b_g, dx, n_active)
-        kf.x = np.zeros(15)
+        kf.x = np.zeros(D)
         pos[k], vel[k], quat[k], ba[k], bg[k] = p, v, q, b_a, b_g
         pos_cov[k] = kf.P[0:3, 0:3]
         bias_var[k] = np.diag(kf.P)[9:15]
@@ -202,7 +247,7 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
             for key, val in (("P", kf.P.copy()), ("Pp", P_pred), ("Phi", F), ("dx", dx)):
                 hist[key].append(val)
     if smooth:
-        errors, covs = smooth_segment_reference(hist["P"], hist["Pp"], hist["Phi"], hist["dx"], n_active)
+        errors, covs = smooth_segment_reference(hist["P"], hist["Pp"], hist["Phi"], hist["dx"], n_active, act)
         for k in range(n):
             apply_correction(pos[k], vel[k], quat[k], ba[k], bg[k], errors[k], n_active)
             pos_cov[k] = covs[k, 0:3, 0:3]

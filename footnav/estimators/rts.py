@@ -103,50 +103,65 @@ def _matmul(A, B):
 
 
 @njit(cache=True)
-def rts_gain_step(Pk, Phi_next, Pp_next, dx_next, e_next, Ps_next, na):
-    """One backward RTS step over the first ``na`` error states: with
-    ``C = P_k Φᵀ (P⁻_{k+1})⁻¹``, returns ``e_k = C (e_{k+1} + dx_{k+1})`` (15,) and
-    ``Pˢ_k = P_k + C (Pˢ_{k+1} - P⁻_{k+1}) Cᵀ`` (15, 15), zero outside the block."""
+def rts_gain_step(Pk, Phi_next, Pp_next, dx_next, e_next, Ps_next, act):
+    """One backward RTS step over the error states ``act`` (indices, ascending):
+    with ``C = P_k Φᵀ (P⁻_{k+1})⁻¹`` on those states, returns ``e_k = C (e_{k+1} +
+    dx_{k+1})`` (D,) and ``Pˢ_k = P_k + C (Pˢ_{k+1} - P⁻_{k+1}) Cᵀ`` (D, D), zero
+    outside them."""
+    na = act.shape[0]
+    D = Pk.shape[0]
     A = np.zeros((na, na))  # P_k Φᵀ, skipping the zeros of the sparse Φ
     for i in range(na):
+        ai = act[i]
         for t in range(na):
-            f = Phi_next[i, t]
+            at = act[t]
+            f = Phi_next[ai, at]
             if f != 0.0:
                 for r in range(na):
-                    A[r, i] += Pk[r, t] * f
-    C = right_solve_spd(A, np.ascontiguousarray(Pp_next[:na, :na]))
-    e = np.zeros(15)
+                    A[r, i] += Pk[act[r], at] * f
+    S = np.empty((na, na))
+    for i in range(na):
+        for j in range(na):
+            S[i, j] = Pp_next[act[i], act[j]]
+    C = right_solve_spd(A, S)
+    e = np.zeros(D)
     for i in range(na):
         acc = 0.0
         for t in range(na):
-            acc += C[i, t] * (e_next[t] + dx_next[t])
-        e[i] = acc
-    D = np.ascontiguousarray(Ps_next[:na, :na] - Pp_next[:na, :na])
-    CD = _matmul(C, D)
-    Ps = np.zeros((15, 15))
+            at = act[t]
+            acc += C[i, t] * (e_next[at] + dx_next[at])
+        e[act[i]] = acc
+    Dm = np.empty((na, na))
+    for i in range(na):
+        for j in range(na):
+            Dm[i, j] = Ps_next[act[i], act[j]] - Pp_next[act[i], act[j]]
+    CD = _matmul(C, Dm)
+    Ps = np.zeros((D, D))
     for r in range(na):
+        ar = act[r]
         for c in range(r, na):
-            acc = Pk[r, c]
+            ac = act[c]
+            acc = Pk[ar, ac]
             for t in range(na):
                 acc += CD[r, t] * C[c, t]
-            Ps[r, c] = acc
-            Ps[c, r] = acc
+            Ps[ar, ac] = acc
+            Ps[ac, ar] = acc
     return e, Ps
 
 
 @njit(cache=True)
-def link_step(Pf_last, link_Phi, link_Pp, link_dx, e_next, Ps_next, n_active, is_last):
+def link_step(Pf_last, link_Phi, link_Pp, link_dx, e_next, Ps_next, act, is_last):
     """The smoothed error and covariance at a segment's last sample: the filtered
     ones (zero error) at the walk's end, else one RTS step from the next
     segment's first sample (``link_*``: its transition, predicted covariance and
     update)."""
     if is_last:
-        return np.zeros(15), Pf_last.copy()
-    return rts_gain_step(Pf_last, link_Phi, link_Pp, link_dx, e_next, Ps_next, n_active)
+        return np.zeros(Pf_last.shape[0]), Pf_last.copy()
+    return rts_gain_step(Pf_last, link_Phi, link_Pp, link_dx, e_next, Ps_next, act)
 
 
 @njit(cache=True)
-def smooth_segment(start, stop, Pf, Pp, Phi, dx, n_active, pos, vel, quat, ba, bg, cov_out, e_end, Ps_end):
+def smooth_segment(start, stop, Pf, Pp, Phi, dx, n_active, act, pos, vel, quat, ba, bg, cov_out, e_end, Ps_end):
     """Smooth samples ``start..stop`` (inclusive) in place, given the smoothed error
     ``e_end`` and covariance ``Ps_end`` at ``stop``.
 
@@ -154,7 +169,8 @@ def smooth_segment(start, stop, Pf, Pp, Phi, dx, n_active, pos, vel, quat, ba, b
     covariance, the predicted covariance, the transition into sample ``k`` and the
     update applied at ``k``. ``pos, vel, quat, ba, bg`` (global arrays) hold the
     filtered nominal states and receive the smoothed ones; ``cov_out[j]`` (15, 15)
-    receives the smoothed covariance. Returns the smoothed error and covariance at
+    receives the smoothed covariance; ``act``: the smoothed error states (the first
+    ``n_active`` and any clones; the clones' corrections are not needed). Returns the smoothed error and covariance at
     ``start`` (the next, earlier, segment's link).
     """
     na = n_active
@@ -165,7 +181,7 @@ def smooth_segment(start, stop, Pf, Pp, Phi, dx, n_active, pos, vel, quat, ba, b
     apply_correction(pos[stop], vel[stop], quat[stop], ba[stop], bg[stop], e_end, na)
     for j in range(L - 2, -1, -1):
         k = start + j
-        e, Ps = rts_gain_step(Pf[j], Phi[j + 1], Pp[j + 1], dx[j + 1], e_next, Ps_next, na)
+        e, Ps = rts_gain_step(Pf[j], Phi[j + 1], Pp[j + 1], dx[j + 1], e_next, Ps_next, act)
         apply_correction(pos[k], vel[k], quat[k], ba[k], bg[k], e, na)
         cov_out[j] = Ps
         e_next = e
@@ -173,25 +189,28 @@ def smooth_segment(start, stop, Pf, Pp, Phi, dx, n_active, pos, vel, quat, ba, b
     return e_next, Ps_next
 
 
-def smooth_segment_reference(Pf, Pp, Phi, dx, n_active):
-    """The same recursion in plain numpy over lists (the readable reference):
-    returns the smoothed errors (L, 15) and covariances (L, 15, 15)."""
-    na = n_active
+def smooth_segment_reference(Pf, Pp, Phi, dx, n_active, act=None):
+    """The same recursion in plain numpy over lists (the readable reference) on
+    the states ``act`` (default the first ``n_active``): returns the smoothed
+    errors (L, D) and covariances (L, D, D)."""
+    act = np.arange(n_active) if act is None else np.asarray(act)
+    ix = np.ix_(act, act)
     L = len(Pf)
-    errors = np.zeros((L, 15))
-    covs = np.zeros((L, 15, 15))
+    D = Pf[0].shape[0]
+    errors = np.zeros((L, D))
+    covs = np.zeros((L, D, D))
     covs[-1] = Pf[-1]
-    e_next = np.zeros(na)
-    Ps_next = Pf[-1][:na, :na]
+    e_next = np.zeros(len(act))
+    Ps_next = Pf[-1][ix]
     for j in range(L - 2, -1, -1):
-        Pk = Pf[j][:na, :na]
-        Ppn = Pp[j + 1][:na, :na]
-        C = np.linalg.solve(Ppn, (Pk @ Phi[j + 1][:na, :na].T).T).T
-        e = C @ (e_next + dx[j + 1][:na])
+        Pk = Pf[j][ix]
+        Ppn = Pp[j + 1][ix]
+        C = np.linalg.solve(Ppn, (Pk @ Phi[j + 1][ix].T).T).T
+        e = C @ (e_next + dx[j + 1][act])
         Ps = Pk + C @ (Ps_next - Ppn) @ C.T
         Ps = 0.5 * (Ps + Ps.T)
-        errors[j, :na] = e
-        covs[j, :na, :na] = Ps
+        errors[j, act] = e
+        covs[j][ix] = Ps
         e_next, Ps_next = e, Ps
     return errors, covs
 

@@ -1,8 +1,12 @@
 """Anchors as position updates of the EKF / EKF-RTS (footnav.estimators.ekf_anchors):
 known answer on a simulated walk whose map is the truth turned and shifted, a wrong
-anchor rejected, the numba and filterpy backends agreeing, relative constraints refused."""
+anchor rejected, the numba and filterpy backends agreeing; revisits, the closed loop
+and laps by stochastic cloning (known answers, a wrong one rejected, backends
+agreeing, and without them the output bit-identical to the kernel before cloning)."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -108,11 +112,128 @@ def test_backends_agree_with_anchors(walk, name):
     assert a_est.rejected_constraints_[0][1] == pytest.approx(b_est.rejected_constraints_[0][1], rel=1e-9)
 
 
-def test_relative_constraints_are_refused_in_one_line(walk):
-    rec = walk[0]
-    for cons in (Constraints(closed_loop=True), Constraints(revisits=(Revisit(1.0, 20.0),))):
-        with pytest.raises(ConfigError, match="takes anchors only.*use the graph") as info:
-            make_estimator("ekf-rts").estimate(rec, constraints=cons)
-        assert "\n" not in str(info.value)
+def test_anchor_gate_is_checked():
     with pytest.raises(ConfigError, match="anchor_gate"):
         make_estimator("ekf", anchor_gate=-1.0)
+
+
+# ---------------------------------------------------------------- revisits (cloning)
+
+BEFORE = Path(__file__).parent / "data" / "ekf_before_clones.npz"
+
+
+@pytest.mark.parametrize("name", ["ekf", "ekf-rts"])
+def test_without_revisits_the_output_is_bit_identical_to_before_cloning(walk, name):
+    """``data/ekf_before_clones.npz``: every 25th sample of this walk's output,
+    free and with its anchors, written by the kernel before cloning existed
+    (commit 42059bd, x86-64, numba). The 15-state arithmetic must be untouched."""
+    rec, _, _, anchors, _ = walk
+    ref = np.load(BEFORE)
+    for lab, cons in (("free", None), ("anchors", Constraints(anchors=anchors))):
+        tr = make_estimator(name).estimate(rec, constraints=cons)
+        for key in ("position", "position_cov", "attitude"):
+            np.testing.assert_array_equal(getattr(tr, key)[::25], ref[f"{name}/{lab}/{key}"], err_msg=f"{lab} {key}")
+
+
+def test_an_untied_clone_leaves_the_navigation_states_bit_identical(walk):
+    """The widened kernel with a clone that is never tied nor measured (its block
+    stays uncorrelated) repeats the 15-state arithmetic exactly: every extra term
+    is a product with an exact zero."""
+    from footnav.estimators import ekf_anchors
+
+    rec = walk[0]
+    est = make_estimator("ekf-rts")
+    inp = est._inputs(rec)
+    n = inp["zv"].shape[0]
+    plain = est._run(inp, True)
+    inert = ekf_anchors.RevisitPlan.none(n)
+    inert.n_clones = 1
+    inp["P0"] = ekf_anchors.widen_covariance(inp["P0"], 1)
+    wide = est._run(inp, True, revisits=inert)
+    for a, b in zip(plain[:7], wide[:7]):  # states, position covariance, bias variances
+        np.testing.assert_array_equal(a, b)
+
+
+def _end_error(traj) -> float:
+    return float(np.linalg.norm(traj.position[-1, :2] - traj.position[0, :2]))
+
+
+@pytest.mark.parametrize("name", ["ekf-rts", "ekf"])
+def test_a_closed_loop_closes_the_simulated_loop(walk, name):
+    rec = walk[0]
+    assert rec.truth.closed_loop
+    free = make_estimator(name).estimate(rec)
+    est = make_estimator(name)
+    closed = est.estimate(rec, constraints=Constraints(closed_loop=True))
+    assert _end_error(free) > 0.3  # the free walk does not return to its start ...
+    assert _end_error(closed) < 0.05  # ... the closed loop does (σ 0.05 m)
+    assert est.rejected_constraints_ == []
+    assert any("cloned position" in n for n in est.notes())
+
+
+@pytest.fixture(scope="module")
+def two_laps():
+    from footnav.data.simulate import simulate
+
+    return simulate("track", laps=2, rate_hz=100.0, timing=None, synchronous=True, sensor="3dm-gx5-25", seed=0)
+
+
+def test_lap_constraints_lower_the_error_at_every_lap_boundary(two_laps):
+    """Known answer: the walker passes the start at each true lap time; with the
+    laps the smoothed positions there coincide with the first boundary's (and the
+    truth's), without them they drift by metres."""
+    from footnav.data.constraints import Laps
+
+    rec = two_laps
+    lt = np.asarray(rec.truth.lap_times)
+    k = np.searchsorted(rec.primary.t, lt)
+    free = make_estimator("ekf-rts").estimate(rec)
+    est = make_estimator("ekf-rts")
+    laps = est.estimate(rec, constraints=Constraints(laps=Laps(tuple(lt))))
+    miss = lambda tr: np.linalg.norm(tr.position[k[1:], :2] - tr.position[k[0], :2], axis=1)
+    assert miss(free).min() > 1.0
+    assert miss(laps).max() < 0.25  # snapped to the nearest stance: a few cm of foot motion plus σ 0.05 m
+    assert est.rejected_constraints_ == [] and est.revisit_status_.tolist() == [1, 1]
+
+
+def test_a_wrong_revisit_is_rejected_and_noted(walk):
+    rec, truth_map, ks, _, zv = walk
+    t = rec.primary.t
+    # two stances 10 m or more apart in the truth, given as a revisit
+    d = np.linalg.norm(truth_map[ks] - truth_map[ks[0]], axis=1)
+    far = ks[np.flatnonzero(d > 10.0)[0]]
+    est = make_estimator("ekf-rts")
+    traj = est.estimate(rec, constraints=Constraints(revisits=(Revisit(float(t[ks[0]]), float(t[far]), source="r.csv line 2"),),
+                                                      closed_loop=True))
+    assert [r[0] for r in est.rejected_constraints_] == ["r.csv line 2"]
+    assert any("rejected r.csv line 2" in n for n in est.notes())
+    assert _end_error(traj) < 0.05  # the right closed loop is still applied
+
+
+@pytest.mark.parametrize("name", ["ekf", "ekf-rts"])
+def test_backends_agree_with_revisits(walk, name):
+    """Two clones (the first stance for the closed loop, a middle one for a
+    revisit back to it) and an anchor: numba and filterpy agree, decisions too."""
+    rec, truth_map, ks, anchors, zv = walk
+    t = rec.primary.t
+    d = np.linalg.norm(truth_map[ks[3:]] - truth_map[ks[2]], axis=1)
+    back = ks[3 + int(np.argmin(d))]
+    cons = Constraints(anchors=anchors[:3], revisits=(Revisit(float(t[ks[2]]), float(t[back])),), closed_loop=True)
+    a_est, b_est = make_estimator(name), make_estimator(name, backend="filterpy")
+    a, b = a_est.estimate(rec, constraints=cons), b_est.estimate(rec, constraints=cons)
+    np.testing.assert_allclose(a.position, b.position, atol=1e-7)
+    np.testing.assert_allclose(a.attitude, b.attitude, atol=1e-8)
+    np.testing.assert_allclose(a.position_cov, b.position_cov, atol=1e-9)
+    np.testing.assert_array_equal(a_est.revisit_status_, b_est.revisit_status_)
+
+
+def test_revisits_of_too_many_places_are_refused_in_one_line(walk):
+    from footnav.estimators.ekf_anchors import MAX_CLONES
+
+    rec, _, ks, _, _ = walk
+    t = rec.primary.t
+    revs = tuple(Revisit(float(t[ks[i]]), float(t[ks[i + 1]] + 0.0), source=f"r.csv line {i + 2}")
+                 for i in range(MAX_CLONES + 1))
+    with pytest.raises(ConfigError, match=f"at most {MAX_CLONES} revisited places") as info:
+        make_estimator("ekf-rts").estimate(rec, constraints=Constraints(revisits=revs))
+    assert "\n" not in str(info.value) and f"line {MAX_CLONES + 2}" in str(info.value)
