@@ -15,7 +15,11 @@
    or the chi-square gate (the EKF-RTS's) rejected it.
 4. A simulated 9-lap ``track`` walk (200 Hz, 3DM-GX5-25, seed 0) with its true lap
    times: end and ATE errors without laps, with laps in one batch (window="off") and
-   with laps lap by lap (the default).
+   with laps lap by lap (the default); beside them the EKF-RTS free and with the lap
+   constraints (stochastic cloning), also with bias states.
+
+Item 1 also gives the EKF-RTS the closed loop (a clone of the first stance measured
+at the last).
 
 Run with ``ulimit -s unlimited``: item 4's one-batch solve of 45 minutes with lap
 constraints overflows GTSAM's recursion at the default 8 MB stack (the windowed
@@ -64,10 +68,14 @@ def closed_loop_section() -> list[str]:
     est = graph()
     closed = footprint_rmse(est.estimate(rec, constraints=Constraints(closed_loop=True)), rec.truth)
     ekf = footprint_rmse(make_estimator("ekf-rts").estimate(rec), rec.truth)
+    est = make_estimator("ekf-rts")
+    ekf_closed = footprint_rmse(est.estimate(rec, constraints=Constraints(closed_loop=True)), rec.truth)
+    ekf_rej = "rejected" if est.rejected_constraints_ else "applied"
     return ["## llio-own exp 15, closed loop", "",
             "| estimator | constraints | footprint RMSE m (aligned, 7 footprints) |", "|---|---|---|",
             f"| graph | none | {free:.3f} |", f"| graph | closed_loop | {closed:.3f} |",
-            f"| ekf-rts | none (a closed loop needs state cloning: n/a for the EKF) | {ekf:.3f} |", ""]
+            f"| ekf-rts | none | {ekf:.3f} |",
+            f"| ekf-rts | closed_loop (first stance cloned, {ekf_rej} at the last) | {ekf_closed:.3f} |", ""]
 
 
 def anchors_section() -> list[str]:
@@ -127,21 +135,33 @@ def laps_section() -> list[str]:
     rec = simulate("track", laps=9, rate_hz=200.0, timing=None, synchronous=True, sensor="3dm-gx5-25", seed=0)
     laps = Constraints(laps=Laps(tuple(rec.truth.lap_times)))
     rows = []
-    for label, kw, cons in (("free, windowed (auto)", {}, None), ("laps, one batch", {"window": "off"}, laps),
-                            ("laps, lap by lap (default)", {}, laps)):
-        est = graph(**kw)
+    biases = {"estimate_biases": True, "sensor_model": "3dm-gx5-25"}
+    for label, make, cons in (
+            ("graph, free, windowed (auto)", lambda: graph(), None),
+            ("graph, laps, one batch", lambda: graph(window="off"), laps),
+            ("graph, laps, lap by lap (default)", lambda: graph(), laps),
+            ("ekf-rts, free", lambda: make_estimator("ekf-rts"), None),
+            ("ekf-rts, laps (one clone of the first stance)", lambda: make_estimator("ekf-rts"), laps),
+            ("ekf-rts with bias states, free", lambda: make_estimator("ekf-rts", **biases), None),
+            ("ekf-rts with bias states, laps", lambda: make_estimator("ekf-rts", **biases), laps)):
+        est = make()
         t0 = time.perf_counter()
         tr = est.estimate(rec, constraints=cons)
         dt = time.perf_counter() - t0
         m = evaluate(tr, rec)
         p = tr.position
-        rows.append((label, float(np.linalg.norm(p[-1, :2] - p[0, :2])), m["ate_m"], dt, est.iterations_))
+        its = getattr(est, "iterations_", None)
+        rows.append((label, float(np.linalg.norm(p[-1, :2] - p[0, :2])), m["ate_m"], dt, "" if its is None else its))
         print(rows[-1], flush=True)
     lines = [f"## Simulated 9-lap track ({rec.primary.duration_s / 60:.0f} min) with its true lap times", "",
              "| run | end error m | ATE m (aligned, truth positions) | s | LM iterations |", "|---|---|---|---|---|"]
     lines += [f"| {a} | {b:.2f} | {c:.2f} | {d:.1f} | {e} |" for a, b, c, d, e in rows]
     whole, windowed = rows[1][2], rows[2][2]
-    lines += ["", f"Windowed ATE / one-batch ATE: {windowed / whole:.3f}.", ""]
+    lines += ["", f"Windowed ATE / one-batch ATE (graph): {windowed / whole:.3f}.", "",
+              "EKF-RTS with laps: each lap boundary is a measurement of the position against a clone of the "
+              "first boundary's (`footnav.estimators.ekf_anchors`), gated like an anchor, with the same "
+              "`anchor_drift` position random walk; the default EKF has no bias states (9 states), the bias-state "
+              "rows use the 3DM-GX5-25 sensor model the walk was simulated with.", ""]
     return lines
 
 
@@ -156,7 +176,9 @@ def main() -> None:
              "Datasets: llio-own (exps 15, 31-44; truth `GCP_meters`, y negated), simulated track. "
              "Graph defaults (constraint_alpha 1e-3, constrained_bias_prior_scale 1.0), compute_covariance off.", "",
              "Selection: constrained_bias_prior_scale was chosen on the anchored walks 31-44 (in-sample for that "
-             "table); exp 15 was held out of that choice.", ""]
+             "table); exp 15 was held out of that choice. The snapping rule (a constraint time with no detected "
+             "stance within 0.5 s is tied to the keyframe at its time, not to another footfall's stance) was found "
+             "on walk 38 of this table (in-sample; it changes walks 38 and 44, the two with such an anchor).", ""]
     lines += closed_loop_section()
     lines += anchors_section()
     if not args.skip_laps:
