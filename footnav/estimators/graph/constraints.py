@@ -1,7 +1,9 @@
 """A user's after-the-fact knowledge (:mod:`footnav.data.constraints`) as graph factors.
 
 Every constraint time is snapped to the nearest *stance* keyframe (the foot stands
-there; :func:`snap`), and the snap is reported. Factors, all built-in GTSAM
+there; :func:`snap`), or, with no detected stance within :data:`SNAP_STANCE_MAX_S`,
+to the keyframe nearest its time (a stance the detector missed), and the snap is
+reported. Factors, all built-in GTSAM
 factors (Gaussian; Huber on request):
 
 * anchor ``a`` at keyframe ``k``: ``GPSFactor(X(k), p_a)``, the keyframe's position
