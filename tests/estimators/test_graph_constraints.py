@@ -168,3 +168,27 @@ def test_anchors_put_llio_exp32_in_the_map_frame_and_a_wrong_one_is_rejected():
     assert abs(worse - good) < 0.1
     assert [r[0] for r in est.rejected_constraints_] == ["the wrong one"]
     assert any("rejected the wrong one" in n for n in est.notes())
+
+
+def test_llio_exp38_anchor_on_a_missed_stance_is_tied_to_its_time_and_a_wrong_one_changes_little():
+    """Exp 38's footprint 20 lies in a stretch where the graph's detector sees no
+    stance within 0.8 s; tied to that other footfall's stance it misfit by 0.9 m and
+    the outlier test then dropped it. Tied to the keyframe at its time it is kept,
+    and one extra anchor 5 m off (between two anchors) changes the others by < 0.1 m."""
+    from footnav.data.constraints import anchors_from_footprints
+    from footnav.estimators.graph import GraphSmoother
+
+    rec = _llio(38)
+    anchors, used = anchors_from_footprints(rec, 10)
+    k = 25  # halfway between two anchors: the wrong one goes there, scored nowhere
+    used = used.copy()
+    used[k] = True
+    est = GraphSmoother(compute_covariance=False)
+    good = _others_rmse(est.estimate(rec, constraints=Constraints(anchors=anchors)), rec, used)
+    assert [lab for lab, _ in est.snapped_.off_stance] == ["SensorConnectData_38 footprint 20"]
+    assert est.rejected_constraints_ == [] and good < 0.3  # 0.48 m when it snapped to the other stance
+    fp, t = rec.truth.footprints, rec.primary.t[rec.truth.footprint_indices]
+    bad = tuple(sorted(anchors + (Anchor(float(t[k]), fp[k, 0] + 5.0, fp[k, 1], source="wrong"),), key=lambda a: a.t))
+    est = GraphSmoother(compute_covariance=False)
+    worse = _others_rmse(est.estimate(rec, constraints=Constraints(anchors=bad)), rec, used)
+    assert [r[0] for r in est.rejected_constraints_] == ["wrong"] and abs(worse - good) < 0.1
