@@ -129,8 +129,9 @@ class AnchorPlan:
 @dataclass
 class RevisitPlan:
     """Revisits prepared for one run. ``at`` (N, 2) int64: per sample the clone
-    slot tied there and the revisit row measured there (-1 none); ``rows`` (R, 2)
-    int64: each revisit's slot and ``t1`` sample; ``var`` (R,) m²; ``labels``;
+    slot tied there and the first revisit row measured there (-1 none); ``rows``
+    (R, 3) int64: each revisit's slot, ``t1`` sample and the next revisit measured
+    at the same sample (-1 none); ``var`` (R,) m²; ``labels``;
     ``n_clones``; ``snapped`` for the snap notes."""
 
     at: np.ndarray
@@ -142,15 +143,15 @@ class RevisitPlan:
 
     @staticmethod
     def none(n: int) -> "RevisitPlan":
-        return RevisitPlan(np.full((n, 2), -1, np.int64), np.zeros((0, 2), np.int64), np.zeros(0), [], 0, None)
+        return RevisitPlan(np.full((n, 2), -1, np.int64), np.zeros((0, 3), np.int64), np.zeros(0), [], 0, None)
 
 
 def plan_revisits(constraints: Constraints, t: np.ndarray, zv: np.ndarray, name: str, recording: str) -> RevisitPlan:
     """Snap the revisits, the closed loop and the lap boundaries to stance samples
     (``t`` (N,) s, ``zv`` (N,) bool) and give each distinct ``t1`` a clone slot
     (tied at the sample of ``t1``, at sample 1 at the earliest: sample 0 is the
-    initial state). Refused in one line: more than :data:`MAX_CLONES` distinct
-    ``t1``, two revisits measured at the same sample."""
+    initial state). Revisits ending at the same sample are applied one after the
+    other. Refused in one line: more than :data:`MAX_CLONES` distinct ``t1``."""
     from footnav.estimators.graph.constraints import snap
 
     rel = Constraints(revisits=constraints.revisits, closed_loop=constraints.closed_loop,
@@ -168,16 +169,19 @@ def plan_revisits(constraints: Constraints, t: np.ndarray, zv: np.ndarray, name:
                 raise ConfigError(f"{lab}: {name} clones at most {MAX_CLONES} revisited places (distinct t1 stances); "
                                   "this one would be the next: give revisits of fewer places or use the graph")
             slots[k1] = len(slots)
-        if at[k2, 1] >= 0:
-            raise ConfigError(f"{lab}: snaps to the same stance sample as {labels[at[k2, 1]]}; "
-                              f"{name} takes one revisit per stance")
-        at[k2, 1] = r
-        rows.append((slots[k1], k1))
+        rows.append([slots[k1], k1, -1])
+        if at[k2, 1] >= 0:  # another revisit ends at this sample too: chain it after the last one
+            j = int(at[k2, 1])
+            while rows[j][2] >= 0:
+                j = rows[j][2]
+            rows[j][2] = r
+        else:
+            at[k2, 1] = r
         var.append(sig**2)
         labels.append(lab)
     for k1, slot in slots.items():
         at[k1, 0] = slot
-    return RevisitPlan(at, np.array(rows, np.int64).reshape(-1, 2), np.array(var, float), labels, len(slots), sn)
+    return RevisitPlan(at, np.array(rows, np.int64).reshape(-1, 3), np.array(var, float), labels, len(slots), sn)
 
 
 def widen_covariance(P0: np.ndarray, n_clones: int) -> np.ndarray:

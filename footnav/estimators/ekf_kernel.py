@@ -353,7 +353,8 @@ def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sche
     ``D × D`` with ``D = 15 + 3 C`` (``C`` clone slots, ``c_nom`` (C, 3) their
     nominal positions, ``cols`` the sparsity of ``Φ`` for ``D`` states);
     ``rev_at[k] = (slot tied at k or -1, revisit row measured at k or -1)``;
-    ``rev_rows[r] = (slot, sample of t1)``, ``rev_var[r]`` m²; the tie has
+    ``rev_rows[r] = (slot, sample of t1, next revisit measured at k or -1)``,
+    ``rev_var[r]`` m²; the tie has
     variance ``tie_var``; a revisit's gate slack runs over the path since the last
     applied constraint, at most the loop's length; ``rev_status`` / ``rev_nis``
     as for the anchors."""
@@ -424,7 +425,7 @@ def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sche
                 anc_gate[3] = anc_cum[k]
     if D > 15:
         r = rev_at[k, 1]
-        if r >= 0:
+        while r >= 0:
             slot = rev_rows[r, 0]
             if replay:
                 if rev_status[r] == 1:
@@ -439,6 +440,7 @@ def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sche
                 rev_nis[r] = nis
                 if ok:
                     anc_gate[3] = anc_cum[k]
+            r = rev_rows[r, 2]
         slot = rev_at[k, 0]
         if slot >= 0:  # clone the position: the clone's nominal is p̂ now, then tied to it
             for i in range(3):

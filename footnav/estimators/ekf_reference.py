@@ -212,7 +212,7 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
                 kf.dim_z = dims
                 kf.update(y, R=Rm, H=H)
         r = int(rev_at[k, 1]) if D > 15 else -1
-        if r >= 0:  # revisit: p(t2) - clone(t1) = 0, gated like an anchor
+        while r >= 0:  # revisits: p(t2) - clone(t1) = 0, gated like an anchor, one after the other
             slot = int(rev_rows[r, 0])
             H = clone_rows(slot)
             y = p - c_nom[slot]
@@ -230,6 +230,7 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
                 anc_gate[4] = 0.0
                 kf.dim_z = 3
                 kf.update(y, R=rev_var[r] * np.eye(3), H=H)
+            r = int(rev_rows[r, 2])
         slot = int(rev_at[k, 0]) if D > 15 else -1
         if slot >= 0:  # clone the position at t1
             c_nom[slot] = p

@@ -212,19 +212,22 @@ def test_a_wrong_revisit_is_rejected_and_noted(walk):
 
 @pytest.mark.parametrize("name", ["ekf", "ekf-rts"])
 def test_backends_agree_with_revisits(walk, name):
-    """Two clones (the first stance for the closed loop, a middle one for a
-    revisit back to it) and an anchor: numba and filterpy agree, decisions too."""
+    """Three clones and an anchor: a wrong revisit (two stances 11.5 m apart, to
+    be gated), the closed loop (first stance to last) and a revisit from 0.5 s in
+    the initial rest to the end, measured at the same last stance as the closed
+    loop (applied one after the other): numba and filterpy agree, decisions too."""
     rec, truth_map, ks, anchors, zv = walk
     t = rec.primary.t
-    d = np.linalg.norm(truth_map[ks[3:]] - truth_map[ks[2]], axis=1)
-    back = ks[3 + int(np.argmin(d))]
-    cons = Constraints(anchors=anchors[:3], revisits=(Revisit(float(t[ks[2]]), float(t[back])),), closed_loop=True)
+    assert np.linalg.norm(truth_map[ks[3]] - truth_map[ks[2]]) > 10.0
+    revs = (Revisit(float(t[ks[2]]), float(t[ks[3]]), source="wrong"), Revisit(0.5, float(t[-1])))
+    cons = Constraints(anchors=anchors[:3], revisits=revs, closed_loop=True)
     a_est, b_est = make_estimator(name), make_estimator(name, backend="filterpy")
     a, b = a_est.estimate(rec, constraints=cons), b_est.estimate(rec, constraints=cons)
     np.testing.assert_allclose(a.position, b.position, atol=1e-7)
     np.testing.assert_allclose(a.attitude, b.attitude, atol=1e-8)
     np.testing.assert_allclose(a.position_cov, b.position_cov, atol=1e-9)
     np.testing.assert_array_equal(a_est.revisit_status_, b_est.revisit_status_)
+    assert a_est.revisit_status_.tolist() == [2, 1, 1]  # the wrong one gated, both ending at the last stance applied
 
 
 def test_revisits_of_too_many_places_are_refused_in_one_line(walk):
