@@ -28,7 +28,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
 from footnav.errors import ConfigError
-from footnav.estimators.ekf_kernel import filter_step
+from footnav.estimators.ekf_kernel import _PHI_COLS, filter_step
 
 _ORDER = {"hold": 0, "trapezoid": 1, "quadratic": 2}
 
@@ -67,6 +67,8 @@ def linear_model(est, recording) -> LinearModel:
     phi, q, dx = np.zeros((n, na, na)), np.zeros((n, na, na)), np.zeros((n, na))
     no_anchor = (np.full(n, -1, np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros(6), np.zeros(n),
                  np.zeros(0, np.int8), np.zeros(0))
+    no_revisit = (_PHI_COLS, np.full((n, 2), -1, np.int64), np.zeros((0, 3), np.int64), np.zeros(0),
+                  np.zeros((0, 3)), 0.0, np.zeros(0, np.int8), np.zeros(0))
     allow, keep = est._gate_allow(inp["zv"], inp["period"]), est._keep_after(inp["zv"], inp["dt"])
     run, since = 0, 0.0
     for k in range(1, n):
@@ -75,7 +77,7 @@ def linear_model(est, recording) -> LinearModel:
             k, pos, vel, quat, ba, bg, P, inp["gyro"], inp["accel"], inp["dt"], inp["zv"], inp["mag"],
             inp["mag_sched"], inp["noise"], float(est.gravity), float(est.zupt_sigma) ** 2, False, 1.0, 0.0, 0.0,
             1.0, 1.0, na, est.position_update == "pyshoe", _ORDER[est.integration], inp["gscale"], inp["qv_add"],
-            inp["qa_add"], inp["gate"], allow, keep, run, since, status, False, *no_anchor)
+            inp["qa_add"], inp["gate"], allow, keep, run, since, status, False, *no_anchor, *no_revisit)
         phi[k] = Phi[:na, :na]
         q[k] = (Pp - Phi @ prev @ Phi.T)[:na, :na]
         dx[k] = d[:na]
