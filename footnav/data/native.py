@@ -15,6 +15,9 @@ Layout of a recording file (``format`` attribute ``"footnav-recording"``, versio
     /truth/footprints, /truth/step_events, /truth/lap_times,
     /truth/position_valid   optional datasets
     /truth/zero_velocity/<label>            (N,) uint8 stance labels
+    /truth/extras/<key>    optional numeric arrays (``GroundTruth.extras``, e.g. a
+                           simulated array's per-unit true biases; ``/`` in a key is
+                           stored as ``|``)
 
 A trajectory file (``format`` ``"footnav-trajectory"``) holds ``t, position,
 velocity, attitude, stance, position_cov`` (optional) at the root, ``extras/<key>``
@@ -113,6 +116,10 @@ def write_recording(rec: Recording, path: str | Path, force: bool = False) -> Pa
             zv = g.create_group("zero_velocity")
             for label, flags in tr.zero_velocity.items():
                 zv.create_dataset(label, data=flags.astype(np.uint8), compression="gzip")
+            if tr.extras:
+                ex = g.create_group("extras")
+                for key, val in tr.extras.items():
+                    ex.create_dataset(key.replace("/", "|"), data=val, compression="gzip")
 
     check_writable(path, force)  # before the work
     return _write_image(path, force, fill)
@@ -261,8 +268,12 @@ def _read_recording(f, path: Path) -> Recording:
         zv = {}
         if "zero_velocity" in g:
             zv = {k: _numeric(v, path).astype(bool) for k, v in _group(g, "zero_velocity", path).items()}
+        extras = {}
+        if "extras" in g:
+            extras = {k.replace("|", "/"): _numeric(v, path) for k, v in _group(g, "extras", path).items()}
         truth = GroundTruth(
             **arrays,
+            extras=extras,
             closed_loop=bool(np.asarray(g.attrs.get("closed_loop", False)).reshape(())),
             path_length_m=None if np.isnan(pl) else pl,
             zero_velocity=zv,

@@ -82,3 +82,27 @@ def test_foreign_hdf5_is_rejected(tmp_path):
         f["x"] = [1, 2, 3]
     with pytest.raises(DataError, match="not a footnav recording"):
         native.read_recording(p)
+
+
+def test_truth_extras_round_trip(tmp_path):
+    """A semi-real array's per-unit true biases (GroundTruth.extras, keys with '/')
+    survive the native file: the report overlays them on the estimated biases."""
+    from footnav.data.simulate.semireal import semireal_array
+
+    n = 400
+    t = np.arange(n) / 200.0
+    w = np.stack([np.sin(t * 7), np.cos(t * 5), 0.3 * np.sin(t * 3)], axis=1)
+    f = np.stack([0.5 * np.cos(t * 4), 0.2 * np.sin(t * 6), -9.81 + 0.1 * np.sin(t)], axis=1)
+    src = Recording((ImuStream("foot", t, w, f, placement="right_foot", nominal_rate_hz=200.0),),
+                    truth=GroundTruth(position_t=t, position=np.zeros((n, 3)), frame="vicon"))
+    arr = semireal_array(src, 3, seed=4)
+    keys = sorted(arr.truth.extras)
+    assert keys == sorted(f"true_{k}_bias/imu{i}" for k in ("accel", "gyro") for i in range(3))
+    back = native.read_recording(native.write_recording(arr, tmp_path / "a.h5"), validate=False)
+    assert sorted(back.truth.extras) == keys
+    for k in keys:
+        assert np.any(arr.truth.extras[k] != 0)
+        np.testing.assert_array_equal(back.truth.extras[k], arr.truth.extras[k])
+    # a truth without extras writes no extras group and reads back empty
+    plain = native.read_recording(native.write_recording(_recording(), tmp_path / "p.h5"), validate=False)
+    assert plain.truth.extras == {}
