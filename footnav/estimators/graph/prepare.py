@@ -18,7 +18,7 @@ from footnav.estimators.graph import array, builder
 from footnav.estimators.graph.constraints import snap
 from footnav.estimators.graph.keyframes import select_keyframes
 from footnav.estimators.graph.problem import imu_noise, resolve_sensor_model
-from footnav.estimators.graph.unit_noise import calibrate_units
+from footnav.estimators.graph.unit_noise import calibrate_units, spread_floored_noise
 
 
 @dataclass
@@ -84,6 +84,11 @@ def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepa
             f = est.constrained_bias_prior_scale / est.bias_prior_scale
             noise = dataclasses.replace(noise, gyro_bias_sigma=noise.gyro_bias_sigma * f,
                                         accel_bias_sigma=noise.accel_bias_sigma * f)
+    # an array's members show how large their biases are: the prior is no tighter
+    if est.array_fusion_ is not None:
+        noise = spread_floored_noise(noise, est.array_fusion_["calibration"], est.array_fusion_["weights"])
+    elif calibration is not None:
+        noise = spread_floored_noise(noise, calibration)
     est.stance_pipeline_, est.gyro_limit_, est.keyframes_ = pipe, pipe.trust_limit_, kfs
     return Prepared(streams, t, stance, kfs, g, noise, snapped, prim.t, masks, calibration)
 

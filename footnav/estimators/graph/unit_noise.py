@@ -267,6 +267,56 @@ def fuse_units(streams, calibration: ArrayCalibration, name: str = "fused"):
     return dataclasses.replace(streams[0], name=name, gyro=g, accel=a), w, sigma  # the primary's magnetometer
 
 
+#: the sensors whose turn-on bias prior an array floors at its members' spread
+#: (:func:`member_bias_spread`)
+SPREAD_FLOORED_PRIORS = ("gyro", "accel")
+
+
+def member_bias_spread(calibration: ArrayCalibration) -> tuple[float, float]:
+    """(gyro rad/s, accel m/s²) the members' turn-on bias σ as the array itself shows
+    it: the sample σ of the relative offsets ``d_i`` (:class:`ArrayCalibration`;
+    ``d_i − d_j`` is ``b_j − b_i``, the motion cancels between co-located units),
+    pooled over the axes, ``√(Σ‖d_i − d̄‖² / (3 (M − 1)))``.
+
+    Why: the smoother's bias prior is the sensor model's turn-on σ × a small
+    ``bias_prior_scale`` (a real unit's bias is far below its datasheet's), and
+    where the stances cannot give the bias that prior pins it near zero. One unit
+    cannot tell whether that is right; an array can: members whose biases differ by
+    far more than the prior allows have biases of that order themselves, so a
+    prior tighter than their spread would make the smoothed walk follow whichever
+    biases the members happen to have. (Semi-real arrays at 0.01 rad/s turn-on
+    against the 3DM-GX3's 4.4e-4 rad/s prior: benchmarks/semireal_arrays.py.)"""
+    out = []
+    for d in (calibration.gyro_offset, calibration.accel_offset):
+        if d is None or len(d) < 2:
+            out.append(0.0)
+            continue
+        d = np.asarray(d, float)
+        out.append(float(np.sqrt(np.sum((d - d.mean(axis=0)) ** 2) / (3 * (len(d) - 1)))))
+    return out[0], out[1]
+
+
+def spread_floored_noise(noise: ImuNoise, calibration: ArrayCalibration | None, weights=None) -> ImuNoise:
+    """``noise`` with its turn-on bias priors no tighter than the array's members'
+    spread (:func:`member_bias_spread`): for one member's bias (``weights`` None,
+    one chain per member) or for the fused virtual IMU's, the weighted mean
+    ``Σ w_i b_i`` of independent member biases (σ × ``√Σ w_i²``, ``weights`` the
+    (M, 2) (gyro, accel) fusion weights). Unchanged without a calibration."""
+    if calibration is None:
+        return noise
+    s_g, s_a = member_bias_spread(calibration)
+    if weights is not None:
+        w = np.asarray(weights, float)
+        s_g *= float(np.sqrt(np.sum(w[:, 0] ** 2)))
+        s_a *= float(np.sqrt(np.sum(w[:, 1] ** 2)))
+    kw = {}
+    if "gyro" in SPREAD_FLOORED_PRIORS:
+        kw["gyro_bias_sigma"] = max(noise.gyro_bias_sigma, s_g)
+    if "accel" in SPREAD_FLOORED_PRIORS:
+        kw["accel_bias_sigma"] = max(noise.accel_bias_sigma, s_a)
+    return dataclasses.replace(noise, **kw)
+
+
 def correlated_scales(sigma: np.ndarray, rate_hz: float, noise: ImuNoise) -> np.ndarray:
     """(M, 2) (gyro, accel) density multipliers of an array's members when every
     member's error is the model error common to all (density ``d``, the shared
