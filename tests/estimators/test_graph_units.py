@@ -201,3 +201,36 @@ def test_fused_array_gives_a_far_noisier_unit_almost_no_weight():
     w = np.array([float(traj.extras[f"unit_weight/{s.name}"][0]) for s in rec.streams])
     assert w[2] < 0.05 and w[0] == pytest.approx(w[1], rel=0.3)
     assert traj.extras[f"noise_scale/{rec.streams[2].name}"][0] > 3.0
+
+
+def test_array_bias_prior_is_floored_at_the_members_spread():
+    """Known answer: relative offsets d_i with a known pooled σ floor the turn-on
+    priors, for one member (units) and for the weighted mean (fused, σ·√Σw²); a
+    prior already looser, or no calibration, is left as it is."""
+    import dataclasses
+
+    from footnav.estimators.graph.unit_noise import ArrayCalibration, member_bias_spread, spread_floored_noise
+
+    rng = np.random.default_rng(3)
+    d_g = rng.normal(0, 0.01, (3, 3))
+    d_a = rng.normal(0, 0.1, (3, 3))
+    cal = ArrayCalibration(np.repeat(np.eye(3)[None], 3, 0), np.repeat(np.eye(3)[None], 3, 0), np.ones((3, 2)),
+                           gyro_offset=d_g, accel_offset=d_a)
+    want_g = np.sqrt(np.sum((d_g - d_g.mean(0)) ** 2) / 6)
+    want_a = np.sqrt(np.sum((d_a - d_a.mean(0)) ** 2) / 6)
+    assert member_bias_spread(cal) == pytest.approx((want_g, want_a))
+    # a common offset (the array's mean bias) is not seen: the spread is unchanged
+    shifted = dataclasses.replace(cal, gyro_offset=d_g + 5.0, accel_offset=d_a - 3.0)
+    assert member_bias_spread(shifted) == pytest.approx((want_g, want_a))
+    noise = imu_noise(GraphSmoother(), resolve_sensor_model("3dm-gx3-25", None))
+    assert noise.gyro_bias_sigma < 0.1 * want_g
+    units = spread_floored_noise(noise, cal)
+    assert (units.gyro_bias_sigma, units.accel_bias_sigma) == pytest.approx((want_g, want_a))
+    w = np.array([[0.5, 0.2], [0.3, 0.3], [0.2, 0.5]])
+    fused = spread_floored_noise(noise, cal, w)
+    assert fused.gyro_bias_sigma == pytest.approx(want_g * np.sqrt(0.38))
+    assert fused.accel_bias_sigma == pytest.approx(want_a * np.sqrt(0.38))
+    assert fused.gyro_density == noise.gyro_density and fused.gyro_bias_rw == noise.gyro_bias_rw
+    loose = dataclasses.replace(noise, gyro_bias_sigma=1.0, accel_bias_sigma=10.0)
+    assert spread_floored_noise(loose, cal) == loose
+    assert spread_floored_noise(noise, None) == noise
