@@ -13,7 +13,7 @@ from footnav.data.simulate import Gait, simulate
 from footnav.data.simulate.sensors import SampleTiming
 from footnav.detectors import make_detector
 from footnav.detectors.labels import GivenStance
-from footnav.estimators.ekf import ZuptEKF, ZuptEKFRTS
+from footnav.estimators.ekf import ZuptEKF, ZuptEKFRTS, used_stances
 from footnav.estimators.ekf_kernel import shape_noise, transition
 from footnav.estimators.ekf_reference import transition as ref_transition
 from footnav.eval.metrics import horizontal_errors
@@ -69,6 +69,32 @@ def test_irregular_stamps_error_free_walk():
     assert horizontal_errors(old.estimate(rec).position, rec.truth.position).max() > 50 * err.max()
 
 
+def _rms_per_100m(rec) -> float:
+    traj = ZuptEKF(detector=make_detector("labels", label="truth")).estimate(rec)
+    err = horizontal_errors(traj.position, rec.truth.position)
+    return float(np.sqrt(np.mean(err**2)) * 100 / rec.truth.path_length_m)
+
+
+def test_irregular_stamps_normal_gait():
+    """The simulator's normal walking gait (1.83 Hz, -40/+22 deg pitch, 1.5 g heel
+    strike ringing at 20 Hz) with irregular stamps, jitter and gaps: 150-400 Hz
+    stays within issue 15's 1 cm per 100 m; with 60 Hz clusters added, the error
+    is what the same rates give on regular stamps (the irregular timing costs
+    nothing of its own). At a regular 60 Hz this gait alone is above the bound:
+    its toe-off (-40 deg within about 0.13 s), its heel-strike ringing and the
+    acceleration steps at the centres of the simulator's asymmetric bumps (C1
+    there) hold more than 60 Hz samples carry; a cubic rule through four samples
+    integrates a stride's acceleration no better than the quadratic."""
+    fast = SampleTiming(rates_hz=(150.0, 400.0), dwell_s=5.0, drop_rates_hz=(), drops_per_min=0.0, jitter_s=5e-4)
+    rec = _drop_in_stance(_walk(fast, gait=Gait()))
+    assert np.diff(rec.primary.t).max() > 0.2
+    assert _rms_per_100m(rec) < 0.01  # measured 0.47 cm
+    wide = _rms_per_100m(_drop_in_stance(_walk(WIDE, gait=Gait())))
+    regular = [_rms_per_100m(_walk(None, r, Gait())) for r in WIDE.rates_hz]
+    # about a third of the walk at each rate: the mean of the regular-rate errors
+    assert wide < 1.25 * np.mean(regular), (wide, regular)  # measured 1.41 against 1.39 cm
+
+
 def test_trapezoid_is_second_order_where_holding_is_first():
     errs = {}
     for rate in (100.0, 400.0):
@@ -110,6 +136,28 @@ def test_gate_rejects_stance_flags_on_a_moving_foot():
     assert rejected[16.3][zv].mean() < 0.02  # the true ones stay
     assert errs[16.3] < 0.2 * errs[0.0], errs
     assert t[-1] > 60
+
+
+def test_stances_the_gate_rejected_whole_are_no_steps():
+    zv = np.zeros(40, bool)
+    zv[0:5] = zv[10:14] = zv[20:30] = True
+    status = np.zeros(40, np.int8)
+    status[1:5] = 1
+    status[10:14] = 2  # rejected whole: a dip of the statistic in a swing
+    status[20:23] = 2
+    status[23:30] = 1  # partly rejected: kept whole
+    out = used_stances(zv, status)
+    assert not out[10:14].any() and out[20:30].all() and out[0:5].all() and out.sum() == 15
+    # on a walk with false stance flags, the reported stances are the true steps
+    rec = _walk(None, 100.0, Gait())
+    zv = rec.truth.zero_velocity["truth"]
+    flags = zv | _with_false_stances(zv)
+    est = ZuptEKF(detector=GivenStance.of(flags), zupt_gate=16.3)
+    traj = est.estimate(rec)
+    n_true, n_flagged = len(intervals(zv)), len(intervals(flags))
+    assert n_flagged > n_true + 20
+    assert len(traj.stance_intervals()) == n_true == n_flagged - est.stances_rejected_
+    assert any("not reported as stances" in n for n in est.notes())
 
 
 def test_gate_keeps_part_of_every_long_stance_and_stance_after_long_swing():
