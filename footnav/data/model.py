@@ -40,6 +40,12 @@ PLACEMENTS = (
 
 MAG_UNITS = ("gauss", "tesla", "microtesla", "milligauss", "normalized", "counts")
 
+#: what a gyro/accelerometer sample is: ``"point"`` the value at its stamp (most
+#: loggers' rate and acceleration outputs), ``"interval"`` the mean over the
+#: sample's own interval ``(t_{k-1}, t_k]`` (``Δθ / Δt``, ``Δv / Δt`` of an IMU that
+#: integrates internally; the first sample's interval precedes ``t_0``)
+SAMPLINGS = ("point", "interval")
+
 
 def intervals(flags: np.ndarray) -> np.ndarray:
     """(K, 2) int array of [start, stop) sample indices of the True runs of ``flags``."""
@@ -110,6 +116,8 @@ class ImuStream:
         (bracket / array reference) frame; identity for a single IMU.
     lever_arm: (3,) position of the sensor in the body frame, metres.
     nominal_rate_hz: the rate the device was configured for, if known.
+    sampling: one of :data:`SAMPLINGS` (default ``"point"``, what readers of
+        rate/acceleration outputs deliver); estimators integrate accordingly.
     """
 
     name: str
@@ -122,6 +130,7 @@ class ImuStream:
     mounting: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
     lever_arm: np.ndarray = field(default_factory=lambda: np.zeros(3))
     nominal_rate_hz: float | None = None
+    sampling: str = "point"
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -144,6 +153,8 @@ class ImuStream:
             raise DataError(f"{where}: unknown magnetometer unit {self.mag_unit!r}; use one of {MAG_UNITS}")
         if self.placement not in PLACEMENTS:
             raise DataError(f"{where}: unknown placement {self.placement!r}; use one of {PLACEMENTS}")
+        if self.sampling not in SAMPLINGS:
+            raise DataError(f"{where}: unknown sampling {self.sampling!r}; use one of {SAMPLINGS}")
 
     @property
     def n_samples(self) -> int:

@@ -9,7 +9,8 @@ Layout of a recording file (``format`` attribute ``"footnav-recording"``, versio
     /streams/<name>/accel  (N, 3) float64, m/s² specific force
     /streams/<name>/mag    (N, 3) float64, optional, in attr mag_unit
                            attrs: order (int, stream position), mag_unit, placement,
-                                  mounting (4,), lever_arm (3,), nominal_rate_hz
+                                  mounting (4,), lever_arm (3,), nominal_rate_hz,
+                                  sampling (absent: "point")
     /truth                 optional group; attrs: closed_loop, path_length_m, frame
     /truth/position_t, /truth/position, /truth/footprint_indices,
     /truth/footprints, /truth/step_events, /truth/lap_times,
@@ -100,6 +101,7 @@ def write_recording(rec: Recording, path: str | Path, force: bool = False) -> Pa
             g.attrs["mounting"] = s.mounting
             g.attrs["lever_arm"] = s.lever_arm
             g.attrs["nominal_rate_hz"] = np.nan if s.nominal_rate_hz is None else s.nominal_rate_hz
+            g.attrs["sampling"] = s.sampling
         if rec.truth is not None:
             tr = rec.truth
             g = f.create_group("truth")
@@ -251,6 +253,7 @@ def _read_recording(f, path: Path) -> Recording:
                 mounting=_attr_vector(g.attrs, "mounting", [1.0, 0, 0, 0], 4, path, where),
                 lever_arm=_attr_vector(g.attrs, "lever_arm", [0.0, 0, 0], 3, path, where),
                 nominal_rate_hz=None if not np.isfinite(rate) or rate <= 0 else rate,
+                sampling=_text(g.attrs.get("sampling", "point")),
             )
         )
     truth = None

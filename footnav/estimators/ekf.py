@@ -9,7 +9,9 @@ Math (NED, flat Earth; details of the mechanisation in
   ``b_true = b̂ + δb``;
 * timing: every step uses its own interval ``Δt_k = t_k - t_{k-1}`` (no nominal
   rate); the mechanisation treats samples as instantaneous readings at their
-  stamps (quadratic through three samples by default, third order; see
+  stamps (quadratic through three samples by default, third order), or, for a
+  stream of interval means (``ImuStream.sampling == "interval"``), holds each
+  over its own interval with coning and sculling terms (see
   :mod:`footnav.estimators.strapdown`); an interval longer than ``gap_limit`` is a
   gap, bridged outside stance with velocity / attitude variance added;
 * prediction ``x_k = Φ_k x_{k-1} + w``, ``Φ = I + Δt A`` with ``A_{p,v} = I``,
@@ -60,7 +62,9 @@ from footnav.sensors import DEG, G0, sensor_model as lookup_sensor_model
 
 BACKENDS = ("numba", "filterpy")
 TIMINGS = ("timestamps", "median", "nominal")
-INTEGRATIONS = ("quadratic", "trapezoid", "hold")
+INTEGRATIONS = ("auto", "quadratic", "trapezoid", "hold", "increment")
+#: kernel code of each integration rule
+INTEGRATION_ORDERS = {"hold": 0, "trapezoid": 1, "quadratic": 2, "increment": 3}
 POSITION_UPDATES = ("exact", "pyshoe")
 
 #: s; a timestamp gap longer than this is joined, not integrated across: no
@@ -174,10 +178,16 @@ class ZuptEKF(Estimator):
         gaps); ``"median"`` uses the median period and ``"nominal"`` the stream's
         configured period (``1 / nominal_rate_hz``; the pyshoe authors' fixed ``T``,
         for their preset), each except across gaps longer than 1.5 periods.
-    integration: ``"trapezoid"`` (default; rate and acceleration averaged over the
-        two samples bounding each interval, second order, so low or irregular rates
-        stay exact) or ``"hold"`` (sample ``k`` held over its interval, the
-        pyshoe/OpenShoe mechanisation); :mod:`footnav.estimators.strapdown`.
+    integration: ``"auto"`` (default: ``"increment"`` for a stream whose
+        ``sampling`` is ``"interval"``, else ``"quadratic"``; the input says what
+        its samples are, so the rule follows it), ``"quadratic"`` (point samples,
+        quadratic through three, third order), ``"trapezoid"`` (rate and
+        acceleration averaged over the two samples bounding each interval, second
+        order), ``"hold"`` (sample ``k`` held over its interval, the
+        pyshoe/OpenShoe mechanisation) or ``"increment"`` (interval means held
+        over their own intervals plus two-sample coning and sculling terms);
+        :mod:`footnav.estimators.strapdown`. ``integration_`` after a run: the
+        rule used.
     gap_limit: s; an interval longer than this is a gap: it is bridged by the same
         integration and reported in :meth:`notes`; unless both its ends are in
         stance (the foot stood), the velocity variance is raised by
@@ -255,7 +265,7 @@ class ZuptEKF(Estimator):
     init_velocity_sigma: float = 1e-5
     init_attitude_sigma: float = 0.1 * DEG
     timing: str = "timestamps"
-    integration: str = "quadratic"
+    integration: str = "auto"
     gap_limit: float | None = 0.05
     gap_accel_sigma: float = 10.0
     gap_rate_sigma: float = 2.0
@@ -378,6 +388,9 @@ class ZuptEKF(Estimator):
                 f"detector {det.name!r} found no stance in {where}; raise its threshold (now {getattr(det, 'threshold', '?')})"
             )
 
+        integration = self.integration
+        if integration == "auto":
+            integration = "increment" if stream.sampling == "interval" else "quadratic"
         gscale = np.ones((n, 3))
         limit = self._gyro_limit(recording) if pipe is None else pipe.trust_limit_
         beyond = np.zeros((n, 3), bool)
@@ -386,9 +399,9 @@ class ZuptEKF(Estimator):
             # sample k's interval uses samples k-1 and k (trapezoid) or k (hold)
             over = np.abs(stream.gyro) > limit
             beyond = over.copy()
-            if self.integration != "hold":
+            if integration != "hold":
                 beyond[1:] |= over[:-1]
-            if self.integration == "quadratic":
+            if integration == "quadratic":
                 beyond[2:] |= over[:-2]
             gscale[beyond] = scale ** 2
         qv_add = np.zeros(n)
@@ -447,7 +460,7 @@ class ZuptEKF(Estimator):
             "q0": q0, "P0": P0, "noise": noise, "heading_ref": heading_ref, "dip_ref": dip_ref,
             "n_active": 15 if biases else 9, "period": period,
             "gscale": gscale, "qv_add": qv_add, "qa_add": qa_add, "gaps": gaps, "gap_dt": gap_dt, "moving_gaps": moving_gaps, "beyond": beyond,
-            "gyro_limit": limit, "pipe": pipe, "gate": self._gate(pipe),
+            "gyro_limit": limit, "pipe": pipe, "gate": self._gate(pipe), "integration": integration,
         }
 
     def _gate(self, pipe) -> float:
@@ -513,6 +526,7 @@ class ZuptEKF(Estimator):
         self.gate_ = inp["gate"]
         self.stance_notes_ = list(inp["pipe"].notes_) if inp["pipe"] is not None else []
         self.beyond_limit_ = int(inp["beyond"].any(axis=1).sum())
+        self.integration_ = inp["integration"]
 
     def notes(self) -> list[str]:
         out = []
@@ -606,7 +620,7 @@ class ZuptEKF(Estimator):
             inp["noise"], float(self.gravity), float(self.zupt_sigma) ** 2, bool(self.zaru), float(self.zaru_sigma) ** 2,
             inp["heading_ref"], inp["dip_ref"], float(self.mag_dip_tolerance), float(self.mag_heading_sigma) ** 2,
             inp["n_active"], bool(smooth), cut, max_seg, self.position_update == "pyshoe",
-            {"hold": 0, "trapezoid": 1, "quadratic": 2}[self.integration], inp["gscale"], inp["qv_add"], inp["qa_add"], inp["gate"],
+            INTEGRATION_ORDERS[inp["integration"]], inp["gscale"], inp["qv_add"], inp["qa_add"], inp["gate"],
             self._gate_allow(inp["zv"], inp["period"]), self._keep_after(inp["zv"], inp["dt"]),
             np.ascontiguousarray(anc_idx, np.int64), np.ascontiguousarray(anc_pos, float),
             np.ascontiguousarray(anc_var, float),

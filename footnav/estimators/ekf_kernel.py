@@ -15,7 +15,8 @@ from numba import njit
 
 from footnav.estimators.rts import apply_correction, link_step, smooth_segment
 from footnav.rotations.kernels import quat_to_matrix
-from footnav.estimators.strapdown import strapdown_step, strapdown_step_quadratic, strapdown_step_trapezoid
+from footnav.estimators.strapdown import (strapdown_step, strapdown_step_increment, strapdown_step_quadratic,
+                                         strapdown_step_trapezoid)
 
 
 @njit(cache=True)
@@ -310,6 +311,9 @@ def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sche
     elif order == 1:
         p, v, q, R, f_n = strapdown_step_trapezoid(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k - 1], gyro[k],
                                                    accel[k - 1], accel[k], bg[k - 1], ba[k - 1], dt[k], g)
+    elif order == 3:  # interval means (ImuStream.sampling == "interval")
+        p, v, q, R, f_n = strapdown_step_increment(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k - 1], gyro[k],
+                                                   accel[k - 1], accel[k], bg[k - 1], ba[k - 1], dt[k - 1], dt[k], g)
     else:
         p, v, q, R, f_n = strapdown_step(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k], accel[k],
                                          bg[k - 1], ba[k - 1], dt[k], g, pyshoe_position)

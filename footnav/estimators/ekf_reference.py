@@ -16,6 +16,8 @@ filter that resets ``x`` does not do; see :mod:`footnav.estimators.rts`).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
@@ -55,6 +57,38 @@ def strapdown_step_quadratic(p, v, q, v_prev, q_prev, gyros, accels, bg, ba, h1,
     dv = w @ f
     v_new = v + dv + np.array([0.0, 0.0, g * h])
     return p + w @ np.array([v_prev, v, v_new]), v_new, q_new, R, dv / h
+
+
+def strapdown_step_increment(p, v, q, gyro_1, gyro_0, accel_1, accel_0, bg, ba, h1, h, g):
+    """The increment step for interval means: each mean held over its own interval,
+    ``J(θ) = I + (1 - cos θ)/θ² Θ + (θ - sin θ)/θ³ Θ²`` and ``K(θ) = ½ I + (θ - sin θ)/θ³ Θ
+    + (θ²/2 - 1 + cos θ)/θ⁴ Θ²`` (``Θ = [θ×]``) for the rotation during it, plus the
+    coning and sculling terms of the slopes between the two intervals' means."""
+    w, f = gyro_0 - bg, accel_0 - ba
+    ok = h1 > 0 and 0.125 * h1 <= h <= 8.0 * h1
+    beta = (gyro_0 - gyro_1) / (0.5 * (h + h1)) if ok else np.zeros(3)
+    delta = (accel_0 - accel_1) / (0.5 * (h + h1)) if ok else np.zeros(3)
+    c = h**3 / 12.0
+    theta = w * h
+    th = np.linalg.norm(theta)
+    T = skew(theta)
+    if th > 0.2:
+        J = np.eye(3) + (1 - np.cos(th)) / th**2 * T + (th - np.sin(th)) / th**3 * T @ T
+        K = 0.5 * np.eye(3) + (th - np.sin(th)) / th**3 * T + (th**2 / 2 - 1 + np.cos(th)) / th**4 * T @ T
+    else:  # Taylor series of the matrix exponential's integrals, to θ⁶
+        J = np.eye(3) + T / 2 + T @ T / 6
+        K = 0.5 * np.eye(3) + T / 6 + T @ T / 24
+        Tn = T @ T
+        for n in range(1, 4):
+            sgn = (-th**2) ** n
+            J += sgn * (T / math.factorial(2 * n + 2) + Tn / math.factorial(2 * n + 3))
+            K += sgn * (T / math.factorial(2 * n + 3) + Tn / math.factorial(2 * n + 4))
+    R0 = quat_to_matrix(q)
+    q_new = quat_normalize(quat_multiply(q, quat_from_rotvec(theta + c * np.cross(w, beta))))
+    dv = R0 @ (J @ f * h + c * (np.cross(w, delta) - np.cross(beta, f)))
+    dp = R0 @ (K @ f * h * h - c * delta)
+    gn = np.array([0.0, 0.0, g])
+    return p + v * h + dp + 0.5 * gn * h * h, v + dv + gn * h, q_new, quat_to_matrix(q_new), dv / h
 
 
 def transition(R, f_n, dt, noise, gscale=np.ones(3), qv_add=0.0, qa_add=0.0):
@@ -142,6 +176,9 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
         elif order == 1:
             p, v, q, R, f_n = strapdown_step_trapezoid(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k - 1], gyro[k],
                                                        accel[k - 1], accel[k], bg[k - 1], ba[k - 1], dt[k], g)
+        elif order == 3:
+            p, v, q, R, f_n = strapdown_step_increment(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k - 1], gyro[k],
+                                                       accel[k - 1], accel[k], bg[k - 1], ba[k - 1], dt[k - 1], dt[k], g)
         else:
             p, v, q, R, f_n = strapdown_step(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k], accel[k],
                                              bg[k - 1], ba[k - 1], dt[k], g, pyshoe_position)

@@ -29,8 +29,8 @@ import scipy.sparse.linalg as spl
 
 from footnav.errors import ConfigError
 from footnav.estimators.ekf_kernel import filter_step
+from footnav.estimators.ekf import INTEGRATION_ORDERS
 
-_ORDER = {"hold": 0, "trapezoid": 1, "quadratic": 2}
 
 
 @dataclass
@@ -74,7 +74,7 @@ def linear_model(est, recording) -> LinearModel:
         P, Pp, Phi, d, run, since = filter_step(
             k, pos, vel, quat, ba, bg, P, inp["gyro"], inp["accel"], inp["dt"], inp["zv"], inp["mag"],
             inp["mag_sched"], inp["noise"], float(est.gravity), float(est.zupt_sigma) ** 2, False, 1.0, 0.0, 0.0,
-            1.0, 1.0, na, est.position_update == "pyshoe", _ORDER[est.integration], inp["gscale"], inp["qv_add"],
+            1.0, 1.0, na, est.position_update == "pyshoe", INTEGRATION_ORDERS[inp["integration"]], inp["gscale"], inp["qv_add"],
             inp["qa_add"], inp["gate"], allow, keep, run, since, status, False, *no_anchor)
         phi[k] = Phi[:na, :na]
         q[k] = (Pp - Phi @ prev @ Phi.T)[:na, :na]

@@ -26,6 +26,31 @@ acceleration and velocity quadratic through samples ``k-2, k-1, k`` on their own
 (irregular) stamps, third order; an interval whose length differs from the one
 before by more than 2× (a drop, a gap) falls back to the trapezoid.
 
+Increment variant (:func:`strapdown_step_increment`, for streams whose samples
+are interval means, ``ImuStream.sampling == "interval"``: ``ω̄_k = Δθ_k / h``,
+``f̄_k = Δv_k / h`` over ``(t_{k-1}, t_k]``, ``h = t_k - t_{k-1}``): each mean held
+over its own interval, with rate and specific force taken as varying linearly
+inside it at the slopes ``β = (ω̄_k - ω̄_{k-1}) / h̄``, ``δ = (f̄_k - f̄_{k-1}) / h̄``
+between the two intervals' middles (``h̄ = ½(h_{k-1} + h)``; zero on the first
+step and across a drop or gap, an interval off the one before by more than 8×).
+Integrating the first-order rotation of the body frame against those lines gives
+the two-sample coning and sculling terms of Savage's algorithm, on irregular
+intervals (at equal ones exactly ``Δθ_{k-1} × Δθ_k / 12`` and
+``(Δθ_{k-1} × Δv_k + Δv_{k-1} × Δθ_k) / 12``)::
+
+    φ   = ω̄ h + (h³/12) ω̄ × β                              (rotation vector)
+    Δv' = J(ω̄ h) f̄ h + (h³/12) (ω̄ × δ - β × f̄)            (body frame at t_{k-1})
+    Δp' = K(ω̄ h) f̄ h² - (h³/12) δ
+    q_k = q_{k-1} ⊗ exp(φ),  v_k = v_{k-1} + R_{k-1} Δv' + g h,
+    p_k = p_{k-1} + v_{k-1} h + R_{k-1} Δp' + ½ g h²
+
+with ``J(θ) = ∫₀¹ exp(sθ) ds`` (SO(3) left Jacobian, the exact rotation
+compensation for a constant rate) and ``K(θ) = ∫₀¹ (1 - s) exp(sθ) ds``. The
+neglected terms are products of slopes (third order in ``h``), so the velocity
+is exact for piecewise-linear rate and force however fast the foot turns;
+point-sample rules cannot be, at rates where the signals hold more than the
+samples carry.
+
 Quaternions are ``(w, x, y, z)`` body → NED (see :mod:`footnav.rotations`).
 """
 
@@ -160,6 +185,76 @@ def strapdown_step_quadratic(p, v, q, v_prev, q_prev, gyro_2, gyro_1, gyro_0, ac
 
 
 @njit(cache=True)
+def strapdown_step_increment(p, v, q, gyro_1, gyro_0, accel_1, accel_0, bg, ba, h1, h, g):
+    """One increment step (module docstring): ``gyro_0, accel_0`` the means over
+    ``(t_{k-1}, t_k]`` (length ``h``), ``gyro_1, accel_1`` over the interval before
+    (length ``h1``; ``h1 <= 0`` means none). Returns ``(p, v, q, R, f_n)`` with
+    ``R`` the attitude at ``t_k`` and ``f_n`` the mean navigation-frame specific
+    force over the step."""
+    w = np.empty(3)
+    f = np.empty(3)
+    beta = np.zeros(3)
+    delta = np.zeros(3)
+    slopes = h1 > 0.0 and 0.125 * h1 <= h <= 8.0 * h1
+    hbar = 0.5 * (h + h1)
+    for i in range(3):
+        w[i] = gyro_0[i] - bg[i]
+        f[i] = accel_0[i] - ba[i]
+        if slopes:
+            beta[i] = (gyro_0[i] - gyro_1[i]) / hbar
+            delta[i] = (accel_0[i] - accel_1[i]) / hbar
+    c = h * h * h / 12.0
+    rv = np.empty(3)
+    rv[0] = w[0] * h + c * (w[1] * beta[2] - w[2] * beta[1])
+    rv[1] = w[1] * h + c * (w[2] * beta[0] - w[0] * beta[2])
+    rv[2] = w[2] * h + c * (w[0] * beta[1] - w[1] * beta[0])
+    # J and K of θ = ω̄ h: I + a [θ×] + b [θ×]², with series near zero
+    tx, ty, tz = w[0] * h, w[1] * h, w[2] * h
+    th2 = tx * tx + ty * ty + tz * tz
+    if th2 > 0.04:
+        th = np.sqrt(th2)
+        s_, c_ = np.sin(th), np.cos(th)
+        ja = (1.0 - c_) / th2
+        jb = (th - s_) / (th2 * th)
+        kb = (0.5 * th2 - 1.0 + c_) / (th2 * th2)
+    else:  # below 0.2 rad the closed forms cancel; the series to θ⁶ is exact to 1e-12
+        t4 = th2 * th2
+        ja = 0.5 - th2 / 24.0 + t4 / 720.0 - t4 * th2 / 40320.0
+        jb = 1.0 / 6.0 - th2 / 120.0 + t4 / 5040.0 - t4 * th2 / 362880.0
+        kb = 1.0 / 24.0 - th2 / 720.0 + t4 / 40320.0 - t4 * th2 / 3628800.0
+    ka = jb
+    # θ × f and θ × (θ × f)
+    cx = ty * f[2] - tz * f[1]
+    cy = tz * f[0] - tx * f[2]
+    cz = tx * f[1] - ty * f[0]
+    dx = ty * cz - tz * cy
+    dy = tz * cx - tx * cz
+    dz = tx * cy - ty * cx
+    dvb = np.empty(3)
+    dpb = np.empty(3)
+    dvb[0] = (f[0] + ja * cx + jb * dx) * h + c * (w[1] * delta[2] - w[2] * delta[1] - beta[1] * f[2] + beta[2] * f[1])
+    dvb[1] = (f[1] + ja * cy + jb * dy) * h + c * (w[2] * delta[0] - w[0] * delta[2] - beta[2] * f[0] + beta[0] * f[2])
+    dvb[2] = (f[2] + ja * cz + jb * dz) * h + c * (w[0] * delta[1] - w[1] * delta[0] - beta[0] * f[1] + beta[1] * f[0])
+    dpb[0] = (0.5 * f[0] + ka * cx + kb * dx) * h * h - c * delta[0]
+    dpb[1] = (0.5 * f[1] + ka * cy + kb * dy) * h * h - c * delta[1]
+    dpb[2] = (0.5 * f[2] + ka * cz + kb * dz) * h * h - c * delta[2]
+    R0 = quat_to_matrix(q)
+    q_new = quat_normalize(quat_multiply(q, quat_from_rotvec(rv)))
+    R = quat_to_matrix(q_new)
+    f_n = np.empty(3)
+    p_new = np.empty(3)
+    v_new = np.empty(3)
+    for i in range(3):
+        dv = R0[i, 0] * dvb[0] + R0[i, 1] * dvb[1] + R0[i, 2] * dvb[2]
+        dp = R0[i, 0] * dpb[0] + R0[i, 1] * dpb[1] + R0[i, 2] * dpb[2]
+        gi = g if i == 2 else 0.0
+        f_n[i] = dv / h
+        v_new[i] = v[i] + dv + gi * h
+        p_new[i] = p[i] + v[i] * h + dp + 0.5 * gi * h * h
+    return p_new, v_new, q_new, R, f_n
+
+
+@njit(cache=True)
 def _strapdown(q0, v0, p0, gyro, accel, dt, g, bg, ba):
     n = gyro.shape[0]
     P = np.empty((n, 3))
@@ -211,4 +306,5 @@ def strapdown(
     )
 
 
-__all__ = ["strapdown", "strapdown_step", "strapdown_step_trapezoid", "strapdown_step_quadratic", "quadratic_weights"]
+__all__ = ["strapdown", "strapdown_step", "strapdown_step_trapezoid", "strapdown_step_quadratic",
+           "strapdown_step_increment", "quadratic_weights"]

@@ -231,3 +231,40 @@ def ideal_imu(motion: FootMotion, t: np.ndarray, lever_arm=(0.0, 0.0, 0.0), h: f
     g_n = np.array([0.0, 0.0, gravity])
     accel = np.einsum("nji,nj->ni", R[2], acc - g_n)
     return {"position": p[2], "quat": q[2], "gyro": gyro, "accel": accel}
+
+
+#: Gauss-Legendre nodes (on [-1, 1]) and weights of :func:`interval_imu`'s rule
+_GL_X = np.array([-math.sqrt(0.6), 0.0, math.sqrt(0.6)])
+_GL_W = np.array([5.0, 8.0, 5.0]) / 9.0
+
+
+def interval_imu(motion: FootMotion, t: np.ndarray, t_prev: np.ndarray, lever_arm=(0.0, 0.0, 0.0),
+                 step_s: float = 2e-3, gravity: float = G0) -> dict[str, np.ndarray]:
+    """Interval averages of the error-free rate and specific force: what an IMU that
+    integrates internally delivers (``Δθ / Δt``, ``Δv / Δt``) rather than point samples.
+
+    Sample ``k`` is ``(1 / (t_k - t_prev_k)) ∫ x(t) dt`` over ``(t_prev_k, t_k]``
+    for ``x`` the body rate ``ω_b`` and the specific force ``f_b`` in the rotating
+    body frame (as :func:`ideal_imu`, no rotation compensation: coning and
+    sculling are left to the mechanisation). The integral is composite 3-point
+    Gauss-Legendre on sub-intervals of at most ``step_s`` (default 2 ms: against
+    0.1 ms the mean specific force changes by less than 3e-4 m/s² on the normal
+    gait at 60 Hz, far below an accelerometer LSB). Returns ``gyro`` and ``accel``
+    (N, 3), body frame.
+    """
+    t = np.asarray(t, float)
+    h = t - np.asarray(t_prev, float)
+    if not (h > 0).all():
+        raise ConfigError("interval_imu: every interval must have positive length")
+    nsub = np.maximum(1, np.ceil(h / step_s - 1e-9).astype(np.int64))
+    first = np.concatenate([[0], np.cumsum(nsub)[:-1]])
+    owner = np.repeat(np.arange(len(t)), nsub)
+    width = (h / nsub)[owner]
+    start = np.asarray(t_prev, float)[owner] + (np.arange(len(owner)) - first[owner]) * width
+    nodes = (start[:, None] + 0.5 * width[:, None] * (1.0 + _GL_X[None, :])).ravel()
+    imu = ideal_imu(motion, nodes, lever_arm, gravity=gravity)
+    out = {}
+    for key in ("gyro", "accel"):
+        part = np.einsum("snk,n->sk", imu[key].reshape(-1, 3, 3), _GL_W) * (0.5 * width)[:, None]
+        out[key] = np.add.reduceat(part, first, axis=0) / h[:, None]
+    return out
