@@ -192,7 +192,7 @@ class Fusion(Algorithm):
         p = recording.primary
         fused = ImuStream(name="fused", t=arr.t, gyro=gyro, accel=accel, mag=mag, mag_unit=p.mag_unit,
                           placement=p.placement, mounting=IDENTITY.copy(), lever_arm=p0,
-                          nominal_rate_hz=p.nominal_rate_hz)
+                          nominal_rate_hz=p.nominal_rate_hz, sampling=p.sampling)
         meta = dict(recording.metadata)
         meta["fusion"] = {"strategy": self.name, "members": list(arr.names), "lever_arm": p0.tolist(),
                           **{f"weights_{k}": (v if v.ndim == 1 else v.mean(axis=1)).tolist()

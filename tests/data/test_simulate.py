@@ -10,7 +10,7 @@ import pytest
 
 from footnav.data.native import read_recording, write_recording
 from footnav.data.simulate import Gait, SampleTiming, UnitErrors, simulate
-from footnav.data.simulate.gait import FootMotion, ideal_imu
+from footnav.data.simulate.gait import FootMotion, bump, ideal_imu, interval_imu
 from footnav.data.simulate.scenarios import corridor, stairs, track
 from footnav.errors import ConfigError
 from footnav.rotations import quat_from_rotvec, quat_multiply, quat_normalize, quat_to_matrix
@@ -177,6 +177,67 @@ def test_native_round_trip(tmp_path):
     assert back.metadata["units"][1]["clock_offset_s"] == rec.metadata["units"][1]["clock_offset_s"]
     np.testing.assert_array_equal(back.streams[1].accel, rec.streams[1].accel)
     np.testing.assert_array_equal(back.truth.zero_velocity["truth"], rec.truth.zero_velocity["truth"])
+    assert back.streams[0].sampling == "point"
+    iv = simulate("static", 1, seed=3, duration_s=2.0, sampling="interval")
+    assert read_recording(write_recording(iv, tmp_path / "iv.h5")).primary.sampling == "interval"
+
+
+def test_interval_sampling_gives_each_samples_mean_over_its_own_interval():
+    """Cross-check of :func:`interval_imu` (Gauss-Legendre on 2 ms pieces) against
+    a plain trapezoid of the point samples on a 0.05 ms grid, over irregular
+    60-400 Hz intervals through toe-off, swing and the heel-strike ringing."""
+    motion = FootMotion(track(), Gait())
+    edges = 11.0 + np.cumsum(np.random.default_rng(2).uniform(1 / 400, 1 / 60, 120))  # about 1.3 s: a stride
+    got = interval_imu(motion, edges[1:], edges[:-1])
+    for k in range(0, 119, 5):
+        tt = np.linspace(edges[k], edges[k + 1], 401)
+        d = ideal_imu(motion, tt)
+        for key in ("gyro", "accel"):
+            ref = np.trapezoid(d[key], tt, axis=0) / (tt[-1] - tt[0])
+            # the 2 ms pieces' error, largest where the attitude bumps start (a jump of
+            # angular jerk): at most 1.5e-4 rad/s and 4e-5 m/s² measured here
+            np.testing.assert_allclose(got[key][k], ref, atol=3e-4)
+    # the foot moves fast here: the means are not the point samples at the stamps
+    point = ideal_imu(motion, edges[1:])
+    assert np.abs(got["accel"] - point["accel"]).max() > 5.0
+
+
+def test_simulated_interval_means_and_default_point_samples():
+    pt = simulate("corridor", 1, seed=4, ideal=True, timing=None, rate_hz=60.0)
+    iv = simulate("corridor", 1, seed=4, ideal=True, timing=None, rate_hz=60.0, sampling="interval")
+    assert pt.primary.sampling == "point" and iv.primary.sampling == "interval"
+    assert iv.metadata["sampling"] == "interval"
+    np.testing.assert_array_equal(pt.primary.t, iv.primary.t)
+    np.testing.assert_array_equal(pt.truth.position, iv.truth.position)
+    np.testing.assert_array_equal(pt.primary.mag, iv.primary.mag)
+    # the stream holds interval_imu's means of the same walk (the walk is the
+    # generator's first draw), in the sensor frame
+    s = iv.primary
+    unit = iv.metadata["units"][0]
+    motion = FootMotion(corridor(), Gait(), np.random.default_rng(4))
+    k = np.arange(1, s.n_samples, 97)
+    ref = interval_imu(motion, s.t[k], s.t[k - 1], unit["lever_arm"])
+    R = quat_to_matrix(np.array(unit["mounting_true"]))  # sensor → body
+    np.testing.assert_allclose(s.gyro[k] @ R.T, ref["gyro"], atol=1e-12)
+    np.testing.assert_allclose(s.accel[k] @ R.T, ref["accel"], atol=1e-10)
+    with pytest.raises(ConfigError, match="sampling"):
+        simulate("corridor", 1, sampling="average")
+
+
+def test_bump_is_c1_at_an_asymmetric_centre_and_c2_at_its_ends():
+    """What :func:`bump`'s docstring says: the second derivative jumps at the centre
+    from -6/left² to -6/right², and the bump meets zero with zero slope and curvature."""
+    e = 1e-4
+    f = lambda x: bump(np.asarray(x, float), 0.5, 0.2, 0.4)
+    d2 = lambda x0: (f([x0 + e]) - 2 * f([x0]) + f([x0 - e]))[0] / e**2
+    d1 = lambda x0: (f([x0 + e]) - f([x0 - e]))[0] / (2 * e)
+    assert d2(0.5 - 2 * e) == pytest.approx(-6 / 0.2**2, rel=1e-3)
+    assert d2(0.5 + 2 * e) == pytest.approx(-6 / 0.4**2, rel=1e-3)
+    for step in (1e-4, 1e-6):  # both one-sided slopes vanish at the centre: C¹ there
+        assert abs(f([0.5])[0] - f([0.5 - step])[0]) / step < 100 * step
+        assert abs(f([0.5 + step])[0] - f([0.5])[0]) / step < 100 * step
+    for end in (0.3, 0.9):
+        assert abs(d1(end)) < 1e-4 and abs(d2(end)) < 0.5  # against -37.5 and -150 inside
 
 
 def test_synchronous_array_shares_sample_instants():

@@ -81,3 +81,82 @@ def test_fast_update_equals_joseph_form_and_sparse_prediction_equals_dense():
     for i in range(15):
         mask[i, [c for c in _PHI_COLS[i] if c >= 0]] = True
     assert not np.any(Phi[~mask])
+
+
+def _skew(a):
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def test_increment_step_reduces_to_savages_two_sample_terms_at_equal_intervals():
+    """At equal intervals the slopes' coning and sculling terms are Savage's:
+    ``Δθ_{k-1} × Δθ_k / 12`` and ``(Δθ_{k-1} × Δv_k + Δv_{k-1} × Δθ_k) / 12``."""
+    from footnav.estimators.strapdown import strapdown_step_increment
+    from scipy.linalg import expm
+
+    h = 1 / 60
+    w1, w0 = np.array([0.4, -2.0, 1.1]), np.array([1.3, -6.5, 0.2])
+    f1, f0 = np.array([3.0, 1.0, -12.0]), np.array([-4.0, 2.5, -7.0])
+    z = np.zeros(3)
+    p, v, q, _, _ = strapdown_step_increment(z, z, np.array([1.0, 0, 0, 0]), w1, w0, f1, f0, z, z, h, h, 0.0)
+    dth1, dth, dv1, dv = w1 * h, w0 * h, f1 * h, f0 * h
+    np.testing.assert_allclose(quat_to_rotvec(q), dth + np.cross(dth1, dth) / 12, rtol=1e-12)
+    # J(θ) = ∫₀¹ exp(sΘ) ds from the block exponential, independent of the closed form
+    T = _skew(dth)
+    E = expm(np.block([[T, np.eye(3), np.zeros((3, 3))], [np.zeros((3, 3)), np.zeros((3, 3)), np.eye(3)],
+                       [np.zeros((3, 9))]]))
+    J, K = E[0:3, 3:6], E[0:3, 6:9]  # ∫₀¹ exp(sΘ) ds and ∫₀¹ (1 - s) exp(sΘ) ds
+    np.testing.assert_allclose(v, J @ dv + (np.cross(dth1, dv) + np.cross(dv1, dth)) / 12, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(p, K @ dv * h - (dv - dv1) * h / 12, rtol=1e-12, atol=1e-15)
+    # small angles take the series branch: the same arithmetic to rounding
+    s = 1e-3
+    p2, v2, q2, _, _ = strapdown_step_increment(z, z, np.array([1.0, 0, 0, 0]), w1 * s, w0 * s, f1, f0, z, z, h, h, 0.0)
+    T = _skew(dth * s)
+    E = expm(np.block([[T, np.eye(3), np.zeros((3, 3))], [np.zeros((3, 3)), np.zeros((3, 3)), np.eye(3)],
+                       [np.zeros((3, 9))]]))
+    np.testing.assert_allclose(v2, E[0:3, 3:6] @ dv + s * (np.cross(dth1, dv) + np.cross(dv1, dth)) / 12, rtol=1e-12)
+
+
+def _fine_truth(w_of, f_of, t0, t1, n=20000):
+    """Nav-frame velocity and position change over ``[t0, t1]`` of a body with rate
+    ``w_of(t)`` and specific force ``f_of(t)`` (no gravity), from identity attitude:
+    midpoint rule on ``n`` steps (test only)."""
+    from footnav.rotations import quat_from_rotvec, quat_multiply, quat_normalize, quat_to_matrix
+
+    dt = (t1 - t0) / n
+    q, v, p = np.array([1.0, 0, 0, 0]), np.zeros(3), np.zeros(3)
+    for i in range(n):
+        tm = t0 + (i + 0.5) * dt
+        qm = quat_normalize(quat_multiply(q, quat_from_rotvec(w_of(tm) * dt / 2)))
+        a = quat_to_matrix(qm) @ f_of(tm)
+        p = p + v * dt + 0.5 * a * dt * dt
+        v = v + a * dt
+        q = quat_normalize(quat_multiply(q, quat_from_rotvec(w_of(tm) * dt)))
+    return v, p, q
+
+
+def test_increment_step_on_irregular_intervals_is_exact_to_third_order():
+    """Rate and force linear in time across two unequal intervals (60 and 150 Hz):
+    the step with the slopes reproduces the finely integrated motion far better
+    than holding the mean (the coning and sculling a fast-turning foot needs)."""
+    from footnav.estimators.strapdown import strapdown_step_increment
+
+    h1, h = 1 / 60, 1 / 150
+    a, b = np.array([1.0, -5.0, 0.5]), np.array([30.0, 80.0, -40.0])  # rad/s, rad/s²
+    c, d = np.array([5.0, 0.0, -10.0]), np.array([-300.0, 150.0, 400.0])  # m/s², m/s³
+    w_of = lambda t: a + b * t
+    f_of = lambda t: c + d * t
+    mean = lambda fn, lo, hi: (fn(lo) + fn(hi)) / 2  # exact for a line
+    v_t, p_t, q_t = _fine_truth(w_of, f_of, 0.0, h)
+    z = np.zeros(3)
+    q0 = np.array([1.0, 0, 0, 0])
+    args = (mean(w_of, -h1, 0.0), mean(w_of, 0.0, h), mean(f_of, -h1, 0.0), mean(f_of, 0.0, h), z, z)
+    p, v, q, _, _ = strapdown_step_increment(z, z, q0, *args, h1, h, 0.0)
+    ph, vh, qh, _, _ = strapdown_step_increment(z, z, q0, *args, 0.0, h, 0.0)  # no interval before: held
+    err, err_hold = np.linalg.norm(v - v_t), np.linalg.norm(vh - v_t)
+    # measured: velocity 7.0e-7 against 4.2e-5 m/s, position 6.4e-8 against 1.3e-5 m,
+    # attitude 1.5e-9 against 7.1e-6 rad (the reference is good to 1e-13)
+    assert err < 1.5e-6 and err_hold > 30 * err, (err, err_hold)
+    e_p, e_ph = np.linalg.norm(p - p_t), np.linalg.norm(ph - p_t)
+    assert e_p < 1.5e-7 and e_ph > 50 * e_p, (e_p, e_ph)
+    e_q, e_qh = (np.linalg.norm(quat_to_rotvec(x) - quat_to_rotvec(q_t)) for x in (q, qh))
+    assert e_q < 5e-9 and e_qh > 1000 * e_q, (e_q, e_qh)

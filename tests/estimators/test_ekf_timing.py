@@ -27,8 +27,8 @@ GENTLE = Gait(heel_strike_peak_g=0.0, step_frequency_hz=0.8, toe_off_pitch_deg=-
 WIDE = SampleTiming(rates_hz=(60.0, 150.0, 400.0), dwell_s=5.0, drop_rates_hz=(), drops_per_min=0.0, jitter_s=5e-4)
 
 
-def _walk(timing, rate_hz=100.0, gait=GENTLE):
-    return simulate("track", ideal=True, timing=timing, rate_hz=rate_hz, seed=1, gait=gait)
+def _walk(timing, rate_hz=100.0, gait=GENTLE, sampling="point"):
+    return simulate("track", ideal=True, timing=timing, rate_hz=rate_hz, seed=1, gait=gait, sampling=sampling)
 
 
 def _drop_in_stance(rec, seconds=(0.12, 0.2)):
@@ -93,6 +93,48 @@ def test_irregular_stamps_normal_gait():
     regular = [_rms_per_100m(_walk(None, r, Gait())) for r in WIDE.rates_hz]
     # about a third of the walk at each rate: the mean of the regular-rate errors
     assert wide < 1.25 * np.mean(regular), (wide, regular)  # measured 1.41 against 1.39 cm
+
+
+def test_interval_means_irregular_60_to_400_hz_normal_gait():
+    """Issue 15's irregular-timing bound on the simulator's normal gait: error-free
+    interval means (what an IMU that integrates internally delivers, ``Δθ / Δt``
+    and ``Δv / Δt``) at 60, 150 and 400 Hz in clusters with jitter and two gaps.
+    The EKF reads ``sampling == "interval"`` from the stream and integrates each
+    mean over its own interval with the coning and sculling terms; at most 1 cm
+    per 100 m everywhere on the walk. Treating the stamps as regular, or the
+    means as point samples, is far off on the same data."""
+    rec = _drop_in_stance(_walk(WIDE, gait=Gait(), sampling="interval"))
+    assert rec.primary.sampling == "interval"
+    dt = np.diff(rec.primary.t)
+    assert dt.max() > 0.2 and (1 / dt).max() > 400 and np.any(np.abs(1 / dt - 60) < 3)
+    per_100m = 100 / rec.truth.path_length_m
+
+    def worst(**kw):
+        est = ZuptEKF(detector=make_detector("labels", label="truth"), **kw)
+        err = horizontal_errors(est.estimate(rec).position, rec.truth.position) * per_100m
+        return est, float(np.sqrt(np.mean(err**2))), float(err.max())
+
+    est, rms, largest = worst()
+    assert est.integration_ == "increment" and est.gaps_[0] == 2
+    assert largest < 0.01 and rms < 0.003, (rms, largest)  # measured 0.07 and 0.18 cm per 100 m
+    _, _, regular = worst(timing="median")
+    assert regular > 50 * largest, regular  # irregular stamps taken as regular
+    _, point_rms, _ = worst(integration="quadratic")
+    assert point_rms > 0.01, point_rms  # means integrated as point samples (1.9 cm measured)
+
+
+def test_increment_backends_agree():
+    rec = simulate("corridor", ideal=True, seed=1, sampling="interval",
+                   timing=SampleTiming(rates_hz=(60.0, 150.0), dwell_s=3.0))
+    s = rec.primary.slice(0, 1500)
+    zv = rec.truth.zero_velocity["truth"][:1500]
+    rec = dataclasses.replace(rec, streams=(dataclasses.replace(s, mag=None),), truth=None)
+    est = ZuptEKFRTS(detector=GivenStance.of(zv))
+    a = est.estimate(rec)
+    assert est.integration_ == "increment"
+    b = est.clone().set_params(backend="filterpy").estimate(rec)
+    np.testing.assert_allclose(a.position, b.position, atol=1e-8)
+    np.testing.assert_allclose(a.position_cov, b.position_cov, atol=1e-12)
 
 
 def test_trapezoid_is_second_order_where_holding_is_first():

@@ -16,9 +16,13 @@ Strides vary: each stride's duration is ``T (1 + stride_time_cv · n)``, n ~ N(0
 Stance (ground contact) is flat + heel-off + loading, about 60 % of the cycle.
 Within the moving part (normalised time τ ∈ [0, 1]) the forward travel and the
 vertical travel are minimum-jerk profiles (zero velocity and acceleration at the
-ends), pitch, roll, yaw wobble and foot clearance are asymmetric C²-bumps
-``(1 − x²)³``, so position is C² and specific force continuous except at the peaks
-of the attitude bumps (a finite jump of angular acceleration). At heel strike a
+ends), pitch, roll, yaw wobble and foot clearance are asymmetric bumps
+``(1 − u²)³`` (:func:`bump`): C² at their ends but only C¹ at their peaks, where
+the second derivative jumps from ``−6/w_left²`` to ``−6/w_right²``. So the
+position is C² except at the clearance peak (a finite jump of vertical
+acceleration, hence of specific force, there) and the attitude is C² except at
+the attitude peaks (a finite jump of angular acceleration; the rate stays
+continuous). At heel strike a
 decaying impact transient ``A t³ e^{−t/τ} sin(2π f t)`` (C² at its start) is added
 to the position along the foot's forward and down axes; its amplitude is set so the
 impact peaks at ``heel_strike_peak_g``.
@@ -88,7 +92,11 @@ def min_jerk(x: np.ndarray) -> np.ndarray:
 
 
 def bump(x: np.ndarray, centre: float, left: float, right: float) -> np.ndarray:
-    """Asymmetric C² bump: 1 at ``centre``, 0 outside [centre − left, centre + right]."""
+    """Asymmetric bump ``(1 − u²)³``, ``u = (x − centre) / w`` with ``w = left``
+    before the centre and ``right`` after: 1 at ``centre``, 0 outside
+    [centre − left, centre + right]. C² at both ends; at the centre C¹ only
+    unless ``left == right`` (the second derivative is ``−6 / w²`` on each side).
+    Kept so, because every simulated recording is built on it."""
     w = np.where(x < centre, left, right)
     u = np.clip((x - centre) / w, -1.0, 1.0)
     return (1.0 - u * u) ** 3
@@ -247,9 +255,9 @@ def interval_imu(motion: FootMotion, t: np.ndarray, t_prev: np.ndarray, lever_ar
     for ``x`` the body rate ``ω_b`` and the specific force ``f_b`` in the rotating
     body frame (as :func:`ideal_imu`, no rotation compensation: coning and
     sculling are left to the mechanisation). The integral is composite 3-point
-    Gauss-Legendre on sub-intervals of at most ``step_s`` (default 2 ms: against
-    0.1 ms the mean specific force changes by less than 3e-4 m/s² on the normal
-    gait at 60 Hz, far below an accelerometer LSB). Returns ``gyro`` and ``accel``
+    Gauss-Legendre on sub-intervals of at most ``step_s`` (default 2 ms, so a walk
+    costs a few seconds: its error, largest on pieces holding a bump's joint or
+    centre, is far below an accelerometer's or gyro's LSB). Returns ``gyro`` and ``accel``
     (N, 3), body frame.
     """
     t = np.asarray(t, float)
