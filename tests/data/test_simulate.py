@@ -12,7 +12,7 @@ from footnav.data.native import read_recording, write_recording
 from footnav.data.simulate import Gait, SampleTiming, UnitErrors, simulate
 from footnav.data.simulate.gait import FootMotion, bump, ideal_imu, interval_imu
 from footnav.data.simulate.scenarios import corridor, stairs, track
-from footnav.errors import ConfigError
+from footnav.errors import ConfigError, DataError
 from footnav.rotations import quat_from_rotvec, quat_multiply, quat_normalize, quat_to_matrix
 from footnav.sensors import DEG, G0
 
@@ -179,7 +179,14 @@ def test_native_round_trip(tmp_path):
     np.testing.assert_array_equal(back.truth.zero_velocity["truth"], rec.truth.zero_velocity["truth"])
     assert back.streams[0].sampling == "point"
     iv = simulate("static", 1, seed=3, duration_s=2.0, sampling="interval")
-    assert read_recording(write_recording(iv, tmp_path / "iv.h5")).primary.sampling == "interval"
+    path = write_recording(iv, tmp_path / "iv.h5")
+    assert read_recording(path).primary.sampling == "interval"
+    import h5py
+
+    with h5py.File(path, "r+") as f:
+        f["streams/imu0"].attrs["sampling"] = "averaged"
+    with pytest.raises(DataError, match="iv.h5.*unknown sampling 'averaged'"):
+        read_recording(path)
 
 
 def test_interval_sampling_gives_each_samples_mean_over_its_own_interval():
