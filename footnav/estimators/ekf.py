@@ -531,6 +531,9 @@ class ZuptEKF(Estimator):
 
     def notes(self) -> list[str]:
         out = []
+        if self.integration == "auto" and getattr(self, "integration_", None) == "increment":
+            out.append("the stream's samples are interval means (sampling 'interval'): each is held over its own "
+                       "interval with coning and sculling terms (integration='increment')")
         n_gaps, longest = getattr(self, "gaps_", (0, 0.0))
         if n_gaps:
             out.append(f"{n_gaps} timestamp gap(s) longer than {self.gap_limit:g} s (longest {longest:.3f} s) "

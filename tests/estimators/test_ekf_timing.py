@@ -116,6 +116,7 @@ def test_interval_means_irregular_60_to_400_hz_normal_gait():
 
     est, rms, largest = worst()
     assert est.integration_ == "increment" and est.gaps_[0] == 2
+    assert any("interval means" in n for n in est.notes())
     assert largest < 0.01 and rms < 0.003, (rms, largest)  # measured 0.07 and 0.18 cm per 100 m
     _, _, regular = worst(timing="median")
     assert regular > 50 * largest, regular  # irregular stamps taken as regular
