@@ -208,9 +208,9 @@ STAGES = (("stance detection, time base, keyframes", ("graph/prepare.py", "prepa
           ("preintegration", ("graph/problem.py", "_preintegrate_all")),
           ("graph building (build_problem, preintegration included)", ("graph/problem.py", "build_problem")),
           ("Levenberg-Marquardt (gtsam optimize)", ("~", "<built-in method gtsam.gtsam.optimize>")),
-          ("border marginals (linearise + regularise + Marginals)", ("graph/solve.py", "batch_marginals")),
+          ("border priors (past factors linearised, marginalised)", ("graph/windows.py", "border_prior")),
           ("output: per-sample states", ("graph/output.py", "trajectory_from")),
-          ("stitching the windows", ("graph/windows.py", "stitch")))
+          ("stitching the windows", ("graph/windows.py", "add")))
 
 
 def profile_stages(minutes: float) -> list[str]:

@@ -105,3 +105,57 @@ def test_lap_by_lap_is_within_5_percent_of_one_batch_on_two_laps():
     b = evaluate(est.estimate(rec, constraints=laps), rec)["ate_m"]
     assert whole.converged_ and est.converged_ and len(est.windows_.windows) == 2
     assert abs(b / a - 1.0) <= 0.05
+
+
+@pytest.fixture(scope="module")
+def solved_short_walk(one_lap):
+    """A minute of the lap as one solved problem, and a stance keyframe in its middle."""
+    from footnav.estimators.graph import GraphSmoother
+    from footnav.estimators.graph.solve import solve_batch
+
+    rec = one_lap.with_streams([one_lap.primary.slice(0, 6000)])
+    problem = GraphSmoother(compute_covariance=False, window="off").build(rec)
+    result, _, _ = solve_batch(problem.graph, problem.values, "short", 50)
+    st = np.flatnonzero(problem.keyframes.in_stance)
+    kb = int(st[len(st) // 2])
+    return problem, result, kb, int(problem.bias_of[kb])
+
+
+def test_past_factors_end_at_the_border(solved_short_walk):
+    from footnav.estimators.graph.builder import B, V, X
+
+    problem, _, kb, bk = solved_short_walk
+    past = wn.past_factors(problem.graph, kb, bk)
+    assert 0 < past.size() < problem.graph.size()
+    keys = set(past.keyVector())
+    assert X(kb) in keys and V(kb) in keys and B(0, bk) in keys and X(0) in keys
+    assert X(kb + 1) not in keys and B(0, bk + 1) not in keys
+    # the ZUPT at the border itself is left to the next window (which has it too)
+    zupt = problem.graph.at(problem.zupt_factor[kb])
+    assert not any(past.at(i).equals(zupt, 1e-12) for i in range(past.size()) if past.at(i).keys() == zupt.keys())
+
+
+def test_border_prior_is_the_joint_marginal_of_the_past(solved_short_walk):
+    """The border prior's information equals gtsam.Marginals' joint marginal
+    information of the past factors (regularised), rekeyed onto the next window."""
+    from footnav.estimators.graph.builder import B, V, X
+    from footnav.estimators.graph.solve import regularised_linearisation
+
+    problem, result, kb, bk = solved_short_walk
+    prior = wn.border_prior(problem.graph, result, kb, bk, 1, 1, "short")
+    assert sorted(prior.keys()) == sorted([X(0), V(0), B(0, 1)])
+    past = wn.past_factors(problem.graph, kb, bk)
+    ref = gtsam.Marginals(regularised_linearisation(past, result, keys=past.keyVector()), result)
+    J_ref = ref.jointMarginalInformation([X(kb), V(kb), B(0, bk)]).fullMatrix()
+    point = gtsam.Values()
+    point.insert(X(0), result.atPose3(X(kb)))
+    point.insert(V(0), result.atVector(V(kb)))
+    point.insert(B(0, 1), result.atConstantBias(B(0, bk)))
+    H = prior.linearize(point)
+    order = gtsam.Ordering()
+    for k in (X(0), V(0), B(0, 1)):
+        order.push_back(k)
+    g = gtsam.GaussianFactorGraph()
+    g.push_back(H)
+    J = g.hessian(order)[0]
+    assert np.max(np.abs(J - J_ref)) <= 1e-9 * np.max(np.abs(J_ref))

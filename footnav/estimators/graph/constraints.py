@@ -344,7 +344,7 @@ def _path_distance(result, snapped: Snapped, active) -> np.ndarray:
     return out
 
 
-def reject_outliers(problem, result, name: str, max_iterations: int, R_nb: np.ndarray):
+def reject_outliers(problem, result, name: str, max_iterations: int, R_nb: np.ndarray, lm=None):
     """Find wrong constraints: solve once more from ``result`` with every constraint
     factor under a Cauchy loss (:data:`CAUCHY_K`; a wrong one then barely pulls, so
     it does not bend the walk onto itself and mask itself), and reject each
@@ -352,9 +352,10 @@ def reject_outliers(problem, result, name: str, max_iterations: int, R_nb: np.nd
     :data:`REJECT_DRIFT` × its path distance to the nearest other constraint (for a
     revisit, at most its loop's length). The Gaussian factors are put back; the
     caller solves again without the rejected ones. ``R_nb``: the initial attitudes
-    the factors were made with. Returns ``(iterations, rejected)`` with ``rejected``
+    the factors were made with; ``lm``: how the solve steps
+    (:class:`~footnav.estimators.graph.solve.LMSettings`, None: one batch's). Returns ``(iterations, rejected)`` with ``rejected``
     a list of ``(label, miss m, limit m)``."""
-    from footnav.estimators.graph.solve import solve_batch
+    from footnav.estimators.graph.solve import BATCH_LM, solve_batch
 
     cf = problem.constraints
     sn = cf.snapped
@@ -363,7 +364,7 @@ def reject_outliers(problem, result, name: str, max_iterations: int, R_nb: np.nd
     for i, f in zip(cf.factor_index, make_factors(sn, R_nb, cauchy_k=CAUCHY_K)):
         graph.replace(i, f)
     try:
-        robust, its, _ = solve_batch(graph, result, name, max_iterations)
+        robust, its, _ = solve_batch(graph, result, name, max_iterations, BATCH_LM if lm is None else lm)
     finally:
         for i, f in zip(cf.factor_index, original):
             graph.replace(i, f)

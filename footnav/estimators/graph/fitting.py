@@ -21,12 +21,13 @@ from footnav.estimators.graph.constraints import Snapped, reject_outliers
 from footnav.estimators.graph.output import trajectory_from
 from footnav.estimators.graph.prepare import Prepared
 from footnav.estimators.graph.problem import GraphProblem, build_problem
-from footnav.estimators.graph.solve import solve_with_rejection
+from footnav.estimators.graph.solve import BATCH_LM, LMSettings, solve_with_rejection
 
 
-def solve_problem(est, problem: GraphProblem, name: str, compute_covariance: bool | None = None, rebuild=None):
+def solve_problem(est, problem: GraphProblem, name: str, compute_covariance: bool | None = None, rebuild=None,
+                  lm: LMSettings = BATCH_LM):
     """(result, marginals, problem) of one problem solved with the smoother ``est``'s
-    settings; sets its ``iterations_``, ``final_error_``, ``rejected_zupts_``,
+    settings (Levenberg-Marquardt stepping as ``lm``); sets its ``iterations_``, ``final_error_``, ``rejected_zupts_``,
     ``rejected_constraints_``, ``converged_``.
     When constraints are rejected, ``rebuild(snapped)`` makes the problem again
     without them (initial path and map fit included) and that is solved: a warm
@@ -41,13 +42,13 @@ def solve_problem(est, problem: GraphProblem, name: str, compute_covariance: boo
         est.iterations_, est.final_error_ = 0, float(problem.graph.error(result))
         est.rejected_zupts_ = np.zeros(0, dtype=np.int64)
         return result, None, problem
-    sol = solve_with_rejection(problem, name, est.max_iterations, est.stance.rejection, cov)
+    sol = solve_with_rejection(problem, name, est.max_iterations, est.stance.rejection, cov, lm)
     result, marginals = sol.result, sol.marginals
     est.iterations_, est.final_error_, est.rejected_zupts_ = sol.iterations, sol.final_error, sol.rejected
     est.converged_ = sol.converged
     if problem.constraints is not None and est.constraint_reject and not est.constraint_huber:
         its, est.rejected_constraints_ = reject_outliers(problem, result, name, est.max_iterations,
-                                                         problem.constraints.R_init)
+                                                         problem.constraints.R_init, lm)
         est.iterations_ += its
         if est.rejected_constraints_:
             gone = {r[0] for r in est.rejected_constraints_}
@@ -55,7 +56,7 @@ def solve_problem(est, problem: GraphProblem, name: str, compute_covariance: boo
             kept = Snapped(anchors=[a for a in sn.anchors if a[3] not in gone],
                            revisits=[r for r in sn.revisits if r[3] not in gone])
             problem = rebuild(kept if kept.n else None)
-            sol = solve_with_rejection(problem, name, est.max_iterations, est.stance.rejection, cov)
+            sol = solve_with_rejection(problem, name, est.max_iterations, est.stance.rejection, cov, lm)
             result, marginals = sol.result, sol.marginals
             est.iterations_ += sol.iterations
             est.final_error_, est.rejected_zupts_ = sol.final_error, sol.rejected

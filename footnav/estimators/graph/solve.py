@@ -35,15 +35,41 @@ RETRIES = 2
 MARGINAL_REGULARISER_SIGMA = 10.0
 
 
-def regularised_linearisation(graph, result) -> gtsam.GaussianFactorGraph:
+@dataclass(frozen=True)
+class LMSettings:
+    """How Levenberg-Marquardt steps: ``lambda_initial`` (initial damping),
+    ``ordering`` (GTSAM's fill-reducing ordering, ``"COLAMD"`` or ``"METIS"``) and
+    ``solver`` (GTSAM's linear solver type)."""
+
+    lambda_initial: float = LAMBDA_INITIAL
+    ordering: str = "COLAMD"
+    solver: str = "MULTIFRONTAL_CHOLESKY"
+
+
+#: one batch: GTSAM's multifrontal Cholesky on the COLAMD ordering from 1e-3
+BATCH_LM = LMSettings()
+
+#: a window of a long walk (:mod:`~footnav.estimators.graph.windows`). GTSAM's
+#: multifrontal Cholesky on the COLAMD ordering finds some windows' damped
+#: systems indeterminate below a damping of about 1e-3; their steps then stay
+#: damped at 1e-2, take 7-8 iterations and stop short of the optimum along the
+#: free walk's flat heading-drift direction. Sequential Cholesky (or the METIS
+#: ordering) factorises the same systems down to 1e-6, so a window starts
+#: nearly undamped and converges in 3-4 iterations, at the optimum a tolerance
+#: of 1e-6 reaches (benchmarks/bench_long_walks.py, docs/results/long-walks.md).
+WINDOW_LM = LMSettings(lambda_initial=1e-5, solver="SEQUENTIAL_CHOLESKY")
+
+
+def regularised_linearisation(graph, result, keys=None) -> gtsam.GaussianFactorGraph:
     """The graph linearised at ``result`` plus a zero-mean prior of σ
-    :data:`MARGINAL_REGULARISER_SIGMA` on every variable's tangent space."""
+    :data:`MARGINAL_REGULARISER_SIGMA` on the tangent space of every variable (of
+    ``keys``, default all of ``result``'s)."""
     lin = graph.linearize(result)
     model6 = gtsam.noiseModel.Isotropic.Sigma(6, MARGINAL_REGULARISER_SIGMA)
     model3 = gtsam.noiseModel.Isotropic.Sigma(3, MARGINAL_REGULARISER_SIGMA)
     I6, I3, z6, z3 = np.eye(6), np.eye(3), np.zeros(6), np.zeros(3)
     v = ord("v")
-    for key in result.keys():
+    for key in result.keys() if keys is None else keys:
         if gtsam.Symbol(key).chr() == v:
             lin.add(gtsam.JacobianFactor(key, I3, z3, model3))
         else:
@@ -51,16 +77,18 @@ def regularised_linearisation(graph, result) -> gtsam.GaussianFactorGraph:
     return lin
 
 
-def solve_batch(graph, values, name: str, max_iterations: int):
-    """Levenberg-Marquardt from ``values``; returns (result, iterations, final
-    error). gtsam failures become :class:`EstimationError`."""
+def solve_batch(graph, values, name: str, max_iterations: int, lm: LMSettings = BATCH_LM):
+    """Levenberg-Marquardt from ``values`` (steps as ``lm``); returns (result,
+    iterations, final error). gtsam failures become :class:`EstimationError`."""
     try:
         for k in range(RETRIES + 1):
             params = gtsam.LevenbergMarquardtParams()
             params.setMaxIterations(int(max_iterations))
             params.setRelativeErrorTol(RELATIVE_ERROR_TOL)
             params.setAbsoluteErrorTol(1e-6)
-            params.setlambdaInitial(LAMBDA_INITIAL * RETRY_LAMBDA_FACTOR**k)
+            params.setlambdaInitial(lm.lambda_initial * RETRY_LAMBDA_FACTOR**k)
+            params.setOrderingType(lm.ordering)
+            params.setLinearSolverType(lm.solver)
             opt = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
             result = opt.optimize()
             if opt.iterations() > 0 or graph.error(result) < graph.error(values):
@@ -102,16 +130,16 @@ class Solution:
 
 
 def solve_with_rejection(problem, name: str, max_iterations: int, rejection=None,
-                         compute_covariance: bool = True) -> Solution:
+                         compute_covariance: bool = True, lm: LMSettings = BATCH_LM) -> Solution:
     """Solve; with ``rejection`` (an object with ``rounds`` and
     ``select(normalised_speed, active, stance_id, stances) -> drop``, e.g.
     :class:`~footnav.detectors.stance_pipeline.StanceRejection`) drop the ZUPTs it
     selects from the solved speed over σ (stance flags on a moving foot: the IMU
     factors contradict them) and solve again from the previous solution, up to
-    ``rounds`` times. Then the marginals of the final solution."""
+    ``rounds`` times (each solve stepping as ``lm``). Then the marginals of the final solution."""
     graph = problem.graph
     kfs = problem.keyframes
-    result, iterations, final_error = solve_batch(graph, problem.values, name, max_iterations)
+    result, iterations, final_error = solve_batch(graph, problem.values, name, max_iterations, lm)
     converged = iterations < max_iterations
     sig = problem.stance_model.zupt_sigma
     active = dict(problem.zupt_factor)
@@ -126,7 +154,7 @@ def solve_with_rejection(problem, name: str, max_iterations: int, rejection=None
         for k in drop:
             graph.remove(active.pop(k))
         rejected += drop
-        result, its, final_error = solve_batch(graph, result, name, max_iterations)
+        result, its, final_error = solve_batch(graph, result, name, max_iterations, lm)
         iterations += its
         converged = converged and its < max_iterations
     marginals = batch_marginals(graph, result, name) if compute_covariance else None

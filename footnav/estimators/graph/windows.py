@@ -8,10 +8,11 @@ every ``window_s`` seconds. Window ``w`` covers its own stretch plus an overlap 
 about ``overlap_s`` before it, and starts at a stance keyframe the previous window
 solved (its *border*). The windows are joined by
 
-* continuity at the border: priors on the border's pose, velocity and each unit's
-  bias from the previous window's solution with their marginal covariances
-  (:class:`Border`; they replace the gauge and the turn-on bias prior), the
-  initial path moved rigidly onto the border pose;
+* continuity at the border: one joint prior on the border's pose, velocity and
+  each unit's bias, what the previous window's data before the border says about
+  them (its factors there linearised at its solution and marginalised onto the
+  border state, :func:`border_prior`; it replaces the gauge and the turn-on bias
+  prior), the initial path moved rigidly onto the border pose;
 * the constraints: those inside a window are its factors; a revisit (a lap
   boundary) whose first time lies in an earlier window becomes an anchor on the
   solved position there.
@@ -23,6 +24,7 @@ or before it (a forward pass): that is the price of bounded cost.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -31,7 +33,7 @@ import numpy as np
 
 from footnav.data.constraints import Constraints
 from footnav.data.model import Recording, Trajectory
-from footnav.errors import ConfigError
+from footnav.errors import ConfigError, EstimationError
 from footnav.estimators.graph import array
 from footnav.estimators.graph.builder import B, V, X
 from footnav.estimators.graph.constraints import Snapped
@@ -40,22 +42,27 @@ from footnav.estimators.graph.keyframes import Keyframes
 from footnav.estimators.graph.output import trajectory_from
 from footnav.estimators.graph.prepare import Prepared
 from footnav.estimators.graph.problem import bias_index, build_problem
+from footnav.estimators.graph.solve import WINDOW_LM, regularised_linearisation
 
 
 @dataclass
 class Border:
     """A window's start state from the previous window: ``pose`` (gtsam.Pose3, body →
-    map/NED), ``velocity`` (3,) m/s, ``biases`` (per unit, ``imuBias.ConstantBias``)
-    and their marginal covariances (Pose3 tangent 6×6, 3×3, 6×6 each)."""
+    map/NED), ``velocity`` (3,) m/s, ``biases`` (per unit, ``imuBias.ConstantBias``),
+    ``bias_key`` (this window's bias index there) and the prior on them: ``prior``,
+    the joint factor :func:`border_prior` makes, or else independent priors with the
+    covariances ``pose_cov`` (Pose3 tangent 6×6), ``velocity_cov`` (3×3) and
+    ``bias_covs`` (6×6 each)."""
 
     pose: gtsam.Pose3
     velocity: np.ndarray
     biases: list
-    pose_cov: np.ndarray
-    velocity_cov: np.ndarray
-    bias_covs: list
+    pose_cov: np.ndarray | None = None
+    velocity_cov: np.ndarray | None = None
+    bias_covs: list = field(default_factory=list)
     map_frame: bool = False
     bias_key: int = 0
+    prior: object = None
 
     def move_onto(self, R_nb: np.ndarray, p_b: np.ndarray, v_b: np.ndarray):
         """The window's dead-reckoned keyframe states turned about z and shifted so
@@ -68,7 +75,12 @@ class Border:
         return Rz @ R_nb, p, v_b @ Rz.T
 
     def add_priors(self, graph, bias_key: int | None = None) -> None:
+        """The border's prior: the previous window's marginal factor (``prior``, made by
+        :func:`border_prior`), else independent priors with the marginal covariances."""
         k = self.bias_key if bias_key is None else bias_key
+        if self.prior is not None and bias_key is None:
+            graph.add(self.prior)
+            return
         graph.add(gtsam.PriorFactorPose3(X(0), self.pose, gtsam.noiseModel.Gaussian.Covariance(_spd(self.pose_cov))))
         graph.add(gtsam.PriorFactorVector(V(0), np.asarray(self.velocity, float),
                                           gtsam.noiseModel.Gaussian.Covariance(_spd(self.velocity_cov))))
@@ -82,15 +94,62 @@ def _spd(C: np.ndarray, floor: float = 1e-12) -> np.ndarray:
     return (U * np.maximum(w, floor)) @ U.T
 
 
-def border_from(result, marginals, k: int, bias_key: int, n_streams: int, map_frame: bool) -> Border:
-    """The :class:`Border` at keyframe ``k`` of a solved window (bias key ``bias_key``)."""
-    pose = result.atPose3(X(k))
-    return Border(
-        pose=pose, velocity=np.asarray(result.atVector(V(k)), float),
-        biases=[result.atConstantBias(B(si, bias_key)) for si in range(n_streams)],
-        pose_cov=marginals.marginalCovariance(X(k)), velocity_cov=marginals.marginalCovariance(V(k)),
-        bias_covs=[marginals.marginalCovariance(B(si, bias_key)) for si in range(n_streams)], map_frame=map_frame,
-    )
+#: symbol characters of the keys (:mod:`~footnav.estimators.graph.builder`)
+_X, _V, _B = ord("x"), ord("v"), ord("b")
+_INDEX = (1 << 56) - 1
+
+
+def past_factors(graph, kb: int, bk: int) -> gtsam.NonlinearFactorGraph:
+    """The factors of a solved window that lie before its keyframe ``kb`` (bias key
+    ``bk``): every keyframe they touch is at or before ``kb`` and one is before it
+    (so a ZUPT or heading factor at ``kb`` itself, and the IMU factor leaving it,
+    belong to the next window, which has them too), and every bias key is at or
+    before ``bk``."""
+    out = gtsam.NonlinearFactorGraph()
+    for i in range(graph.size()):
+        f = graph.at(i)
+        if f is None:
+            continue
+        lo, hi, bias_ok = None, -1, True
+        for key in f.keys():
+            c, j = key >> 56, key & _INDEX
+            if c == _B:
+                bias_ok = bias_ok and (j & 0xFFFFFFFF) <= bk
+            else:
+                lo = j if lo is None else min(lo, j)
+                hi = max(hi, j)
+        if bias_ok and (lo is None or (lo < kb and hi <= kb)):
+            out.add(f)
+    return out
+
+
+def border_prior(graph, result, kb: int, bk: int, n_streams: int, bias_key: int, name: str):
+    """What the window's data before keyframe ``kb`` says about the state there: the
+    factors before it (:func:`past_factors`) linearised at ``result``, the rest of
+    them marginalised out onto ``X(kb)``, ``V(kb)`` and ``B(s, bk)``, wrapped as one
+    ``LinearContainerFactor`` keyed ``X(0)``, ``V(0)``, ``B(s, bias_key)`` for the
+    next window. Joint (the pose, velocity and biases are correlated) and without
+    the overlap's data, which the next window adds itself (a marginal of the
+    whole window would count it twice)."""
+    keys = [X(kb), V(kb)] + [B(si, bk) for si in range(n_streams)]
+    new = {X(kb): X(0), V(kb): V(0), **{B(si, bk): B(si, bias_key) for si in range(n_streams)}}
+    past = past_factors(graph, kb, bk)
+    lin = regularised_linearisation(past, result, keys=past.keyVector())
+    try:
+        marginal = gtsam.HessianFactor(lin.marginal(keys))
+    except RuntimeError as exc:
+        raise EstimationError(f"graph: the border of {name!r} is indeterminate ({type(exc).__name__}); "
+                              "some state is unconstrained, e.g. no stance in part of the walk") from None
+    point = gtsam.Values()
+    for k in keys:
+        if k == X(kb):
+            point.insert(k, result.atPose3(k))
+        elif k == V(kb):
+            point.insert(k, result.atVector(k))
+        else:
+            point.insert(k, result.atConstantBias(k))
+    factor = gtsam.LinearContainerFactor(marginal, point)
+    return factor.rekey([new[k] for k in factor.keys()])
 
 
 @dataclass(frozen=True)
@@ -197,21 +256,31 @@ class WindowReport:
     reason: str = ""
 
 
-def stitch(pieces: list[tuple[int, int, Trajectory]], t, stance, estimator: str, settings: dict,
-           map_frame: bool) -> Trajectory:
-    """One :class:`Trajectory` from per-window pieces ``(first sample of the window,
-    first sample kept, its trajectory)``, each kept up to the next's first kept sample."""
-    n = len(t)
-    pos, vel, att = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 4))
-    covs = None if any(p[2].position_cov is None for p in pieces) else np.empty((n, 3, 3))
-    extras: dict[str, list] = {}
-    t = np.asarray(t, float)
-    for i, (s0, keep, tr) in enumerate(pieces):
-        stop = pieces[i + 1][1] if i + 1 < len(pieces) else n
+class Stitcher:
+    """One :class:`Trajectory` over the recording's stamps ``t`` (N,) filled window by
+    window (:meth:`add`), so a window's per-sample states are dropped once copied:
+    the output is allocated once, not once more beside every window's piece."""
+
+    def __init__(self, t):
+        self.t = np.asarray(t, float)
+        n = len(self.t)
+        self.position, self.velocity, self.attitude = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 4))
+        self.position_cov = None
+        self.extras: dict[str, list] = {}
+        self._first = True
+
+    def add(self, s0: int, keep: int, stop: int, tr: Trajectory) -> None:
+        """Samples ``keep..stop-1`` of the walk from ``tr``, a window's trajectory
+        starting at sample ``s0``."""
+        n, t = len(self.t), self.t
+        if self._first and tr.position_cov is not None:
+            self.position_cov = np.empty((n, 3, 3))
+        self._first = False
         a, b = keep - s0, stop - s0
-        pos[keep:stop], vel[keep:stop], att[keep:stop] = tr.position[a:b], tr.velocity[a:b], tr.attitude[a:b]
-        if covs is not None:
-            covs[keep:stop] = tr.position_cov[a:b]
+        self.position[keep:stop], self.velocity[keep:stop] = tr.position[a:b], tr.velocity[a:b]
+        self.attitude[keep:stop] = tr.attitude[a:b]
+        if self.position_cov is not None:
+            self.position_cov[keep:stop] = tr.position_cov[a:b]
         t_hi = t[stop] if stop < n else np.inf
         for key, val in tr.extras.items():
             val = np.asarray(val)
@@ -222,13 +291,27 @@ def stitch(pieces: list[tuple[int, int, Trajectory]], t, stance, estimator: str,
                 bt = np.asarray(tr.extras.get("bias_t/" + key.split("/", 1)[1], []))
                 if len(bt) == len(val):
                     val = val[(bt >= t[keep]) & (bt < t_hi)]
-            extras.setdefault(key, []).append(val)
-    if not map_frame:
-        pos -= pos[0].copy()
-    return Trajectory(t=t, position=pos, velocity=vel, attitude=att, stance=stance, position_cov=covs,
-                      estimator=estimator, settings=settings,
-                      extras={k: np.concatenate(v) for k, v in extras.items()})
+            self.extras.setdefault(key, []).append(val)
 
+    def result(self, stance, estimator: str, settings: dict, map_frame: bool) -> Trajectory:
+        pos = self.position
+        if not map_frame:
+            pos -= pos[0].copy()
+        return Trajectory(t=self.t, position=pos, velocity=self.velocity, attitude=self.attitude, stance=stance,
+                          position_cov=self.position_cov, estimator=estimator, settings=settings,
+                          extras={k: np.concatenate(v) for k, v in self.extras.items()})
+
+
+def stitch(pieces: list[tuple[int, int, Trajectory]], t, stance, estimator: str, settings: dict,
+           map_frame: bool) -> Trajectory:
+    """One :class:`Trajectory` from per-window pieces ``(first sample of the window,
+    first sample kept, its trajectory)``, each kept up to the next's first kept sample."""
+    out = Stitcher(t)
+    if any(p[2].position_cov is None for p in pieces):
+        pieces = [(s0, keep, dataclasses.replace(tr, position_cov=None)) for s0, keep, tr in pieces]
+    for i, (s0, keep, tr) in enumerate(pieces):
+        out.add(s0, keep, pieces[i + 1][1] if i + 1 < len(pieces) else len(out.t), tr)
+    return out.result(stance, estimator, settings, map_frame)
 
 
 def progress_bar(total: int, desc: str, enabled: bool):
@@ -267,7 +350,7 @@ def estimate_windowed(est, recording: Recording, p: Prepared, cuts, reason: str)
     plan = plan_windows(kf_t, kfs.in_stance, cuts, est.window_overlap_s)
     report = WindowReport(windows=plan, reason=reason)
     solved = np.full((kfs.n, 3), np.nan)  # solved stance positions (an array: a dict of arrays slows the GC)
-    pieces, border, map_frame = [], None, False
+    out, border, map_frame = Stitcher(p.t_abs), None, False
     timing = est.timing_
     loosened, headings, its_total, rej_z = 0, 0, 0, []
     t_start = time.perf_counter()
@@ -293,8 +376,8 @@ def estimate_windowed(est, recording: Recording, p: Prepared, cuts, reason: str)
         headings += problem.heading_factors
         last = wi == len(plan) - 1
         result, marginals, problem = solve_problem(est, problem, f"{recording.name} window {wi + 1}",
-                                                   compute_covariance=est.compute_covariance or not last,
-                                                   rebuild=rebuild)
+                                                   compute_covariance=est.compute_covariance,
+                                                   rebuild=rebuild, lm=WINDOW_LM)
         its_total += est.iterations_
         rej_z += [int(k) + w.a for k in est.rejected_zupts_]
         report.iterations.append(est.iterations_)
@@ -306,12 +389,18 @@ def estimate_windowed(est, recording: Recording, p: Prepared, cuts, reason: str)
         if not last:
             nxt = plan[wi + 1]
             kb = nxt.a - w.a
-            border = border_from(result, marginals, kb, int(problem.bias_of[kb]), len(streams), map_frame)
+            bk = int(problem.bias_of[kb])
             nxt_sub, _ = sub_keyframes(kfs, nxt)
-            border.bias_key = int(bias_index(nxt_sub, est.bias_chain)[0])
+            bias_key = int(bias_index(nxt_sub, est.bias_chain)[0])
+            border = Border(pose=result.atPose3(X(kb)), velocity=np.asarray(result.atVector(V(kb)), float),
+                            biases=[result.atConstantBias(B(si, bk)) for si in range(len(streams))],
+                            map_frame=map_frame, bias_key=bias_key,
+                            prior=border_prior(problem.graph, result, kb, bk, len(streams), bias_key,
+                                               f"{recording.name} window {wi + 1}"))
         traj_w = trajectory_from(problem, result, marginals if est.compute_covariance else None, recording.name,
                                  est.name, {}, relative=False)
-        pieces.append((s0, int(kfs.index[w.keep]), traj_w))
+        out.add(s0, int(kfs.index[w.keep]), int(kfs.index[plan[wi + 1].keep]) if not last else len(p.t_abs), traj_w)
+        del traj_w, problem, result, marginals  # this window's gtsam objects and states, before the next is built
         report.seconds.append(time.perf_counter() - t0)
         bar.update(1)
     bar.close()
@@ -322,8 +411,8 @@ def estimate_windowed(est, recording: Recording, p: Prepared, cuts, reason: str)
     est.windows_ = report
     est.problem_ = None
     timing["solve"] = time.perf_counter() - t_start
-    traj = stitch(pieces, p.t_abs, p.stance, est.name, est.get_params(), map_frame)
+    traj = out.result(p.stance, est.name, est.get_params(), map_frame)
     return traj if est.array_fusion_ is None else array.unit_extras(traj, est.array_fusion_)
 
-__all__ = ["Border", "Window", "WindowReport", "border_from", "estimate_windowed", "plan_windows", "progress_bar",
-           "stitch", "sub_keyframes", "window_constraints", "window_cuts"]
+__all__ = ["Border", "Window", "WindowReport", "border_prior", "past_factors", "estimate_windowed", "plan_windows", "progress_bar",
+           "Stitcher", "stitch", "sub_keyframes", "window_constraints", "window_cuts"]
