@@ -59,7 +59,7 @@ from footnav.rotations import level_attitude, quat_to_matrix
 from footnav.sensors import DEG, G0, sensor_model as lookup_sensor_model
 
 BACKENDS = ("numba", "filterpy")
-TIMINGS = ("timestamps", "median")
+TIMINGS = ("timestamps", "median", "nominal")
 INTEGRATIONS = ("quadratic", "trapezoid", "hold")
 POSITION_UPDATES = ("exact", "pyshoe")
 
@@ -101,7 +101,7 @@ PYSHOE_PRESET = {
     "init_position_sigma": 1e-5,
     "init_velocity_sigma": 1e-5,
     "init_attitude_sigma": 0.1 * DEG,
-    "timing": "median",
+    "timing": "nominal",
     "integration": "hold",
     "position_update": "pyshoe",
     "zupt_gate": 0.0,
@@ -171,8 +171,9 @@ class ZuptEKF(Estimator):
     init_position_sigma (m), init_velocity_sigma (m/s), init_attitude_sigma (rad).
     timing: ``"timestamps"`` (default) integrates each sample over its own
         interval ``t_k - t_{k-1}``, with no nominal rate (irregular loggers, drops,
-        gaps); ``"median"`` uses the median period except across gaps longer than
-        1.5 periods (the pyshoe authors' fixed ``T``, for their preset).
+        gaps); ``"median"`` uses the median period and ``"nominal"`` the stream's
+        configured period (``1 / nominal_rate_hz``; the pyshoe authors' fixed ``T``,
+        for their preset), each except across gaps longer than 1.5 periods.
     integration: ``"trapezoid"`` (default; rate and acceleration averaged over the
         two samples bounding each interval, second order, so low or irregular rates
         stay exact) or ``"hold"`` (sample ``k`` held over its interval, the
@@ -197,7 +198,9 @@ class ZuptEKF(Estimator):
         a stance at least ``gate_protect`` s long (a long stance is real; keeps a
         filter whose velocity has drifted from locking itself out); shorter
         flagged stances may be rejected whole (a brief dip of the detector
-        statistic inside a swing).
+        statistic inside a swing); a stance rejected whole is left out of the
+        trajectory's ``stance`` (:func:`used_stances`), so it is no step and no
+        footprint.
     gyro_trust_limit: rad/s, ``"auto"`` (the sensor model's
         ``gyro_trust_limit``; without one, 0.9 × the recording's largest gyro
         reading when that exceeds 5 rad/s) or None; on every sample beyond it on a body axis,
@@ -211,16 +214,17 @@ class ZuptEKF(Estimator):
         anchor's normalised innovation; an anchor above it is not applied and is
         named in the notes; 0 disables. Default 25: a right anchor exceeds it
         with probability 4e-6 at 2 dof (:mod:`.ekf_anchors` has the model).
-    anchor_drift: m/√m; with anchors, the horizontal position variance also
+    anchor_drift: m/√m; with constraints, the horizontal position variance also
         grows by ``anchor_drift²`` per metre walked (the drift of a real walk
         that the sensor-noise model does not produce; without it the filter is
         too sure of its position to move onto an anchor). Default 0.05 (1-σ
         0.16 m over 10 m, 0.5 m over 100 m): set once by hand, not tuned.
 
     Constraints: ``estimate(recording, constraints=...)`` takes anchors as
-    position updates (:mod:`footnav.estimators.ekf_anchors`); the output is then in
-    the anchors' map frame. Revisits, the closed loop and laps are refused (they
-    need state cloning; the graph takes them).
+    position updates (:mod:`footnav.estimators.ekf_anchors`; the output is then in
+    the anchors' map frame) and revisits, the closed loop and laps as
+    measurements against cloned positions (stochastic cloning, same module; at
+    most ``MAX_CLONES`` revisited places, refused beyond).
     """
 
     name: ClassVar[str] = "ekf"
@@ -347,7 +351,12 @@ class ZuptEKF(Estimator):
         if not (diffs > 0).all():
             raise DataError("timestamps are not strictly increasing", path=where, sample=int(np.flatnonzero(diffs <= 0)[0]) + 1)
         period = float(np.median(diffs))
-        if self.timing == "median":  # nominal period, except across real gaps (> 1.5 periods)
+        if self.timing == "nominal":
+            if not stream.nominal_rate_hz:
+                raise ConfigError(f"{self.name}: timing='nominal' needs the stream's nominal_rate_hz, which "
+                                  f"{where} does not give; use timing='median' or 'timestamps'")
+            period = 1.0 / float(stream.nominal_rate_hz)
+        if self.timing in ("median", "nominal"):  # one period, except across real gaps (> 1.5 periods)
             diffs = np.where(diffs > 1.5 * period, diffs, period)
         dt = np.concatenate([[period], diffs])
         pipe = None
@@ -499,6 +508,7 @@ class ZuptEKF(Estimator):
         self.joined_gaps_ = int((gaps & (inp["gap_dt"] > JOIN_GAP_S)).sum())
         self.moving_gaps_ = int(inp["moving_gaps"].sum())
         self.zupts_rejected_ = int((status == 2).sum())
+        self.stances_rejected_ = int(len(intervals(inp["zv"])) - len(intervals(used_stances(inp["zv"], status))))
         self.zupts_applied_ = int((status == 1).sum())
         self.gyro_limit_ = inp["gyro_limit"]
         self.gate_ = inp["gate"]
@@ -518,7 +528,9 @@ class ZuptEKF(Estimator):
         out += list(getattr(self, "anchor_notes_", []))
         if getattr(self, "zupts_rejected_", 0):
             out.append(f"the chi-square gate ({self.gate_:g}) rejected {self.zupts_rejected_} of "
-                       f"{self.zupts_rejected_ + self.zupts_applied_} ZUPT samples (zupt_gate=0 turns it off)")
+                       f"{self.zupts_rejected_ + self.zupts_applied_} ZUPT samples (zupt_gate=0 turns it off)"
+                       + (f"; {self.stances_rejected_} flagged stance(s) lost every ZUPT and are not "
+                          "reported as stances" if getattr(self, "stances_rejected_", 0) else ""))
         if getattr(self, "beyond_limit_", 0):
             out.append(f"{self.beyond_limit_} sample(s) beyond the gyro trust limit {self.gyro_limit_:g} rad/s; "
                        f"process noise inflated x{self.gyro_limit_scale if self.stance is None else self.stance.trust_scale:g} on those axes (gyro_trust_limit=null turns this off)")
@@ -531,28 +543,36 @@ class ZuptEKF(Estimator):
         from footnav.estimators import ekf_anchors
 
         cons = constraints if constraints is not None and not constraints.empty else None
-        if cons is not None:
-            ekf_anchors.refuse_relative(cons, self.name)
         recording = desaturate_recording(recording, self.desaturation)
         if self.stance is not None:
             recording = self.stance.desaturate(recording)
         inp = self._inputs(recording)
         n = inp["zv"].shape[0]
         plan = None
+        rp = ekf_anchors.RevisitPlan.none(n)
+        cum = np.zeros(n)
         self.anchor_notes_, self.rejected_constraints_ = [], []
-        if cons is not None and cons.anchors:
+        if cons is not None:
             # the dead-reckoned path the map frame is fitted to: the forward filter alone
             p_dr = self._run(inp, smooth=False)[0]
-            where = recording.source.path or inp["stream"].name
-            plan = ekf_anchors.plan(cons, inp["stream"].t, inp["zv"], p_dr, str(where))
-            inp["P0"][0:2, 0:2] = np.eye(2) * plan.prior_sigma**2
-            if not plan.fit.pin_height:
-                inp["P0"][2, 2] = plan.prior_sigma**2
-            if plan.yaw_sigma is not None:
-                inp["P0"][8, 8] = plan.yaw_sigma**2
-        anc = ((plan.idx, plan.pos, plan.var, plan.cum) if plan is not None else
-               (np.full(n, -1, np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros(n)))
-        pos, vel, quat, ba, bg, pos_cov, bias_var, status, anc_status, anc_nis = self._run(inp, self._smooth, *anc)
+            where = str(recording.source.path or inp["stream"].name)
+            if cons.anchors:
+                plan = ekf_anchors.plan(cons, inp["stream"].t, inp["zv"], p_dr, where)
+                cum = plan.cum
+                inp["P0"][0:2, 0:2] = np.eye(2) * plan.prior_sigma**2
+                if not plan.fit.pin_height:
+                    inp["P0"][2, 2] = plan.prior_sigma**2
+                if plan.yaw_sigma is not None:
+                    inp["P0"][8, 8] = plan.yaw_sigma**2
+            else:
+                cum = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p_dr[:, :2], axis=0), axis=1))]
+            if cons.revisits or cons.closed_loop or cons.laps is not None:
+                rp = ekf_anchors.plan_revisits(cons, inp["stream"].t, inp["zv"], self.name, where)
+                inp["P0"] = ekf_anchors.widen_covariance(inp["P0"], rp.n_clones)
+        anc = ((plan.idx, plan.pos, plan.var, cum) if plan is not None else
+               (np.full(n, -1, np.int64), np.zeros((0, 3)), np.zeros(0), cum))
+        (pos, vel, quat, ba, bg, pos_cov, bias_var, status, anc_status, anc_nis, rev_status,
+         rev_nis) = self._run(inp, self._smooth, *anc, rp)
         self._record(inp, status)
         if not (np.isfinite(pos).all() and np.isfinite(pos_cov).all()):
             bad = int(np.flatnonzero(~np.isfinite(pos).all(axis=1))[0]) if not np.isfinite(pos).all() else 0
@@ -564,6 +584,11 @@ class ZuptEKF(Estimator):
             self.anchor_status_ = anc_status
         else:
             pos = pos - pos[0]
+        if rp.labels:
+            rn, rr = ekf_anchors.revisit_notes(rp, rev_status, rev_nis, float(self.anchor_gate))
+            self.anchor_notes_ += rn
+            self.rejected_constraints_ += rr
+            self.revisit_status_ = rev_status
         name = inp["stream"].name
         sig = np.sqrt(np.maximum(bias_var, 0.0))
         extras = {
@@ -575,23 +600,31 @@ class ZuptEKF(Estimator):
             f"gyro_bias_sigma/{name}": sig[:, 3:6],
         }
         return Trajectory(
-            t=inp["stream"].t, position=pos, velocity=vel, attitude=quat, stance=inp["zv"],
+            t=inp["stream"].t, position=pos, velocity=vel, attitude=quat, stance=used_stances(inp["zv"], status),
             position_cov=pos_cov, estimator=self.name, settings=_jsonable(self.get_params()), extras=extras,
         )
 
-    def _run(self, inp: dict, smooth: bool, anc_idx=None, anc_pos=None, anc_var=None, anc_cum=None):
+    def _run(self, inp: dict, smooth: bool, anc_idx=None, anc_pos=None, anc_var=None, anc_cum=None, revisits=None):
         """One call of the backend's ``run_filter``; returns its outputs plus the
-        anchors' status (1 applied, 2 gated) and normalised innovations."""
+        anchors' and the revisits' status (1 applied, 2 gated) and normalised
+        innovations (``revisits``: an :class:`~footnav.estimators.ekf_anchors.RevisitPlan`,
+        whose clones ``inp["P0"]`` must already carry)."""
+        from footnav.estimators import ekf_anchors
+
         n = inp["zv"].shape[0]
         if anc_idx is None:
             anc_idx, anc_pos, anc_var, anc_cum = np.full(n, -1, np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros(n)
+        rp = revisits if revisits is not None else ekf_anchors.RevisitPlan.none(n)
+        P0 = inp["P0"] if inp["P0"].shape[0] == 15 + 3 * rp.n_clones else inp["P0"][:15, :15]
         anc_status = np.zeros(len(anc_var), np.int8)
         anc_nis = np.zeros(len(anc_var))
-        from footnav.estimators import ekf_anchors
+        rev_status = np.zeros(len(rp.var), np.int8)
+        rev_nis = np.zeros(len(rp.var))
+        act = np.r_[np.arange(inp["n_active"]), np.arange(15, P0.shape[0])].astype(np.int64)
 
         cut, max_seg = self._segment_params(inp["period"])
         args = (
-            inp["gyro"], inp["accel"], inp["dt"], inp["zv"], inp["mag"], inp["mag_sched"], inp["q0"], inp["P0"],
+            inp["gyro"], inp["accel"], inp["dt"], inp["zv"], inp["mag"], inp["mag_sched"], inp["q0"], np.ascontiguousarray(P0),
             inp["noise"], float(self.gravity), float(self.zupt_sigma) ** 2, bool(self.zaru), float(self.zaru_sigma) ** 2,
             inp["heading_ref"], inp["dip_ref"], float(self.mag_dip_tolerance), float(self.mag_heading_sigma) ** 2,
             inp["n_active"], bool(smooth), cut, max_seg, self.position_update == "pyshoe",
@@ -600,14 +633,16 @@ class ZuptEKF(Estimator):
             np.ascontiguousarray(anc_idx, np.int64), np.ascontiguousarray(anc_pos, float),
             np.ascontiguousarray(anc_var, float),
             np.array([float(self.anchor_gate), ekf_anchors.GATE_SLACK_FLOOR_M, ekf_anchors.GATE_SLACK_PER_M, 0.0, 0.0,
-                      float(self.anchor_drift) if len(anc_var) else 0.0]),
+                      float(self.anchor_drift) if len(anc_var) or len(rp.var) else 0.0]),
             np.ascontiguousarray(anc_cum, float), anc_status, anc_nis,
+            np.ascontiguousarray(rp.at, np.int64), np.ascontiguousarray(rp.rows, np.int64),
+            np.ascontiguousarray(rp.var, float), ekf_anchors.CLONE_TIE_SIGMA_M**2, rev_status, rev_nis, act,
         )
         if self.backend == "numba":
             from footnav.estimators.ekf_kernel import run_filter
         else:
             from footnav.estimators.ekf_reference import run_filter
-        return (*run_filter(*args), anc_status, anc_nis)
+        return (*run_filter(*args), anc_status, anc_nis, rev_status, rev_nis)
 
 
 @dataclass
@@ -644,6 +679,21 @@ class ZuptEKFRTS(ZuptEKF):
         return max(1, int(round(self.segment_stance / period))), max(2, int(round(self.max_segment / period)))
 
 
+def used_stances(zv: np.ndarray, status: np.ndarray) -> np.ndarray:
+    """The stance flags an EKF reports: ``zv`` without the flagged stances whose
+    every ZUPT the gate rejected (``status`` 2; sample 0 has no update). Those
+    are dips of the detector statistic on a moving foot, the filter's
+    counterpart of the graph's rejected stances: the filter did not treat them
+    as stance, so they are neither steps nor footprints."""
+    out = np.asarray(zv, bool).copy()
+    applied = np.asarray(status) == 1
+    applied[0] = bool(out[0])  # the initial rest: no update at sample 0, still a stance
+    for a, b in intervals(out):
+        if not applied[a:b].any():
+            out[a:b] = False
+    return out
+
+
 def _number(x) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
@@ -660,4 +710,4 @@ def _jsonable(params: dict) -> dict:
     return out
 
 
-__all__ = ["ZuptEKF", "ZuptEKFRTS", "PYSHOE_PRESET", "PYSHOE_SHOE_THRESHOLD"]
+__all__ = ["ZuptEKF", "ZuptEKFRTS", "PYSHOE_PRESET", "PYSHOE_SHOE_THRESHOLD", "used_stances"]
