@@ -5,6 +5,7 @@ smoother (windowed automatically above ``window_above_s``) against the EKF.
     python benchmarks/bench_long_walks.py --batch-minutes 5 10 20   # one batch, LM iterations
     python benchmarks/bench_long_walks.py --compare-minutes 15 20   # windowed against one batch
     python benchmarks/bench_long_walks.py --profile-minutes 30 120   # where the time goes
+    python benchmarks/bench_long_walks.py --converge-minutes 30 120  # default LM tolerance against 1e-6
 
 Inputs: the simulator's ``track`` scenario (the thesis's 404.6 m lap, about 4.9 min
 per lap) walked ``N`` laps at 200 Hz, 3DM-GX5-25 error model, seed 0; a walk of M
@@ -203,6 +204,36 @@ def windowed_vs_batch(minutes: float) -> list[str]:
     return out
 
 
+def converge_check(minutes: float, tight: float = 1e-6) -> list[str]:
+    """The windowed smoother on the walk of about ``minutes`` at footnav's
+    Levenberg-Marquardt tolerance and at ``tight``: if the default stops at the
+    optimum, the tight run barely moves the result."""
+    import footnav.estimators.graph.solve as sv
+    from footnav.estimators.graph import GraphSmoother
+    from footnav.eval.metrics import evaluate
+
+    rec = walk(minutes)
+    default = sv.RELATIVE_ERROR_TOL
+    rows = ["", f"Convergence, {rec.primary.duration_s / 60:.0f} min: the windowed smoother at the default relative "
+                f"error tolerance and at {tight:g}:", "",
+            "| tolerance | LM iterations (max per window) | ATE m (aligned) | loop error m | s |", "|---|---|---|---|---|"]
+    try:
+        for tol in (default, tight):
+            sv.RELATIVE_ERROR_TOL = tol
+            est = GraphSmoother(compute_covariance=False, progress=False)
+            t0 = time.perf_counter()
+            tr = est.estimate(rec)
+            dt = time.perf_counter() - t0
+            p = tr.position
+            its = est.windows_.iterations if est.windows_ is not None else [est.iterations_]
+            rows.append(f"| {tol:g} | {sum(its)} ({max(its)}) | {evaluate(tr, rec)['ate_m']:.2f} | "
+                        f"{np.linalg.norm(p[-1, :2] - p[0, :2]):.2f} | {dt:.1f} |")
+            print(rows[-1], flush=True)
+    finally:
+        sv.RELATIVE_ERROR_TOL = default
+    return rows
+
+
 #: profile rows: (stage, (file suffix, function name)); cumulative seconds under cProfile
 STAGES = (("stance detection, time base, keyframes", ("graph/prepare.py", "prepare")),
           ("preintegration", ("graph/problem.py", "_preintegrate_all")),
@@ -261,6 +292,8 @@ def main() -> None:
                     help="also windowed against one batch at these lengths (free and with lap times)")
     ap.add_argument("--profile-minutes", type=float, nargs="*", default=[],
                     help="also profile the windowed smoother (stage by stage) at these lengths")
+    ap.add_argument("--converge-minutes", type=float, nargs="*", default=[],
+                    help="also the windowed smoother at a tight LM tolerance at these lengths")
     ap.add_argument("--child", nargs=3, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
@@ -315,6 +348,8 @@ def main() -> None:
                              f"{b['converged']} | {b['loop_error_m']:.2f} |")
     for m in args.profile_minutes:
         lines += profile_stages(m)
+    for m in args.converge_minutes:
+        lines += converge_check(m)
     for m in args.compare_minutes:
         lines += windowed_vs_batch(m)
     if args.lm_minutes:
