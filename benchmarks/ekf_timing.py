@@ -20,40 +20,22 @@ the simulator's normal gait (``Gait()``) and the test's gentle one.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import datetime as dt
 from pathlib import Path
 
 import numpy as np
+from _stamp import commit, write
 
-from footnav.data.model import intervals
 from footnav.data.simulate import Gait, simulate
+from footnav.data.simulate.gaps import gaps_in_stance
 from footnav.data.simulate.sensors import SampleTiming
 from footnav.detectors import make_detector
 from footnav.estimators.ekf import ZuptEKF
 from footnav.eval.metrics import horizontal_errors
 
-from _stamp import commit, write
-
 GENTLE = Gait(heel_strike_peak_g=0.0, step_frequency_hz=0.8, toe_off_pitch_deg=-15.0,
               heel_strike_pitch_deg=8.0, stride_length_m=1.0)
 GAITS = {"normal": Gait(), "gentle": GENTLE}
-
-
-def drop_in_stance(rec, seconds=(0.12, 0.2)):
-    """Two gaps cut into long true stances (as the test does)."""
-    zv = rec.truth.zero_velocity["truth"]
-    t = rec.primary.t
-    keep = np.ones(len(t), bool)
-    long = [a for a, b in intervals(zv)[1:-1] if t[b - 1] - t[a] > max(seconds) + 0.2]
-    for a, dur in zip((long[len(long) // 3], long[2 * len(long) // 3]), seconds):
-        keep &= ~((t > t[a] + 0.1) & (t < t[a] + 0.1 + dur))
-    s = rec.primary
-    stream = dataclasses.replace(s, t=s.t[keep], gyro=s.gyro[keep], accel=s.accel[keep],
-                                 mag=None if s.mag is None else s.mag[keep])
-    truth = dataclasses.replace(rec.truth, position=rec.truth.position[keep], position_t=rec.truth.position_t[keep],
-                                zero_velocity={"truth": zv[keep]}, step_events=None)
-    return dataclasses.replace(rec, streams=(stream,), truth=truth)
 
 
 def errors(rec) -> tuple[float, float]:
@@ -77,7 +59,7 @@ def main() -> None:
                 rows.append((label, gname, f"regular {rate:g} Hz", *errors(rec)))
             for rates in ((150.0, 400.0), (60.0, 150.0, 400.0)):
                 timing = SampleTiming(rates_hz=rates, dwell_s=5.0, drop_rates_hz=(), drops_per_min=0.0, jitter_s=5e-4)
-                rec = drop_in_stance(simulate("track", ideal=True, timing=timing, seed=1, gait=gait, sampling=sampling))
+                rec = gaps_in_stance(simulate("track", ideal=True, timing=timing, seed=1, gait=gait, sampling=sampling))
                 rows.append((label, gname, "irregular " + "/".join(f"{r:g}" for r in rates) + " Hz, jitter, 2 gaps",
                              *errors(rec)))
     when = dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")

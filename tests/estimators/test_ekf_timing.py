@@ -10,6 +10,7 @@ import pytest
 
 from footnav.data.model import intervals
 from footnav.data.simulate import Gait, simulate
+from footnav.data.simulate.gaps import gaps_in_stance
 from footnav.data.simulate.sensors import SampleTiming
 from footnav.detectors import make_detector
 from footnav.detectors.labels import GivenStance
@@ -31,27 +32,8 @@ def _walk(timing, rate_hz=100.0, gait=GENTLE, sampling="point"):
     return simulate("track", ideal=True, timing=timing, rate_hz=rate_hz, seed=1, gait=gait, sampling=sampling)
 
 
-def _drop_in_stance(rec, seconds=(0.12, 0.2)):
-    """Remove samples inside two long true stances (gaps longer than the EKF's
-    limit, where the foot is still so the bridged interval is exactly known)."""
-    zv = rec.truth.zero_velocity["truth"]
-    t = rec.primary.t
-    keep = np.ones(len(t), bool)
-    # walking stances (not the rest at either end) long enough to hold the gap
-    long = [a for a, b in intervals(zv)[1:-1] if t[b - 1] - t[a] > max(seconds) + 0.2]
-    assert len(long) >= 2, "the simulated walk has no stance long enough for a gap"
-    for a, dur in zip((long[len(long) // 3], long[2 * len(long) // 3]), seconds):
-        keep &= ~((t > t[a] + 0.1) & (t < t[a] + 0.1 + dur))
-    s = rec.primary
-    stream = dataclasses.replace(s, t=s.t[keep], gyro=s.gyro[keep], accel=s.accel[keep],
-                                 mag=None if s.mag is None else s.mag[keep])
-    truth = dataclasses.replace(rec.truth, position=rec.truth.position[keep], position_t=rec.truth.position_t[keep],
-                                zero_velocity={"truth": zv[keep]}, step_events=None)
-    return dataclasses.replace(rec, streams=(stream,), truth=truth)
-
-
 def test_irregular_stamps_error_free_walk():
-    rec = _drop_in_stance(_walk(WIDE))
+    rec = gaps_in_stance(_walk(WIDE))
     dt = np.diff(rec.primary.t)
     rate = 1 / dt
     assert dt.max() > 0.2 and rate.max() > 400 and np.any(np.abs(rate - 60) < 3)  # gaps, 60-400 Hz, jitter
@@ -86,10 +68,10 @@ def test_irregular_stamps_normal_gait():
     there) hold more than 60 Hz samples carry; a cubic rule through four samples
     integrates a stride's acceleration no better than the quadratic."""
     fast = SampleTiming(rates_hz=(150.0, 400.0), dwell_s=5.0, drop_rates_hz=(), drops_per_min=0.0, jitter_s=5e-4)
-    rec = _drop_in_stance(_walk(fast, gait=Gait()))
+    rec = gaps_in_stance(_walk(fast, gait=Gait()))
     assert np.diff(rec.primary.t).max() > 0.2
     assert _rms_per_100m(rec) < 0.01  # measured 0.47 cm
-    wide = _rms_per_100m(_drop_in_stance(_walk(WIDE, gait=Gait())))
+    wide = _rms_per_100m(gaps_in_stance(_walk(WIDE, gait=Gait())))
     regular = [_rms_per_100m(_walk(None, r, Gait())) for r in WIDE.rates_hz]
     # about a third of the walk at each rate: the mean of the regular-rate errors
     assert wide < 1.25 * np.mean(regular), (wide, regular)  # measured 1.41 against 1.39 cm
@@ -103,7 +85,7 @@ def test_interval_means_irregular_60_to_400_hz_normal_gait():
     mean over its own interval with the coning and sculling terms; at most 1 cm
     per 100 m everywhere on the walk. Treating the stamps as regular, or the
     means as point samples, is far off on the same data."""
-    rec = _drop_in_stance(_walk(WIDE, gait=Gait(), sampling="interval"))
+    rec = gaps_in_stance(_walk(WIDE, gait=Gait(), sampling="interval"))
     assert rec.primary.sampling == "interval"
     dt = np.diff(rec.primary.t)
     assert dt.max() > 0.2 and (1 / dt).max() > 400 and np.any(np.abs(1 / dt - 60) < 3)
@@ -233,7 +215,7 @@ def test_trust_limit_inflates_the_rotation_noise_of_that_body_axis():
 
 
 def test_defaults_backends_agree_with_gate_limit_and_gap():
-    rec = _drop_in_stance(_walk(SampleTiming(), 100.0, Gait()))
+    rec = gaps_in_stance(_walk(SampleTiming(), 100.0, Gait()))
     s = rec.primary
     n = min(s.n_samples, 3000)
     s = dataclasses.replace(s, t=s.t[:n], gyro=s.gyro[:n], accel=s.accel[:n], mag=None)
