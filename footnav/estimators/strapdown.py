@@ -65,23 +65,11 @@ from footnav.rotations.kernels import quat_from_rotvec, quat_multiply, quat_norm
 @njit(cache=True)
 def strapdown_step(p, v, q, gyro_k, accel_k, bg, ba, dt, g, pyshoe_position=False):
     """One mechanisation step (module docstring). Returns ``(p, v, q, R, f_n)``:
-    the new state, the rotation used and the navigation-frame specific force.
-    Written with scalars (no temporaries) because it runs once per sample."""
-    wx = (gyro_k[0] - bg[0]) * dt
-    wy = (gyro_k[1] - bg[1]) * dt
-    wz = (gyro_k[2] - bg[2]) * dt
-    angle = np.sqrt(wx * wx + wy * wy + wz * wz)
-    c = np.cos(0.5 * angle)
-    k = np.sin(0.5 * angle) / angle if angle > 1e-12 else 0.5 - angle * angle / 48.0
-    dw, dx, dy, dz = c, wx * k, wy * k, wz * k
-    q_new = np.empty(4)
-    q_new[0] = q[0] * dw - q[1] * dx - q[2] * dy - q[3] * dz
-    q_new[1] = q[0] * dx + q[1] * dw + q[2] * dz - q[3] * dy
-    q_new[2] = q[0] * dy - q[1] * dz + q[2] * dw + q[3] * dx
-    q_new[3] = q[0] * dz + q[1] * dy - q[2] * dx + q[3] * dw
-    nrm = np.sqrt(q_new[0] ** 2 + q_new[1] ** 2 + q_new[2] ** 2 + q_new[3] ** 2)
-    for i in range(4):
-        q_new[i] /= nrm
+    the new state, the rotation used and the navigation-frame specific force."""
+    rv = np.empty(3)
+    for i in range(3):
+        rv[i] = (gyro_k[i] - bg[i]) * dt
+    q_new = quat_normalize(quat_multiply(q, quat_from_rotvec(rv)))
     R = quat_to_matrix(q_new)
     fx = accel_k[0] - ba[0]
     fy = accel_k[1] - ba[1]
@@ -105,21 +93,11 @@ def strapdown_step_trapezoid(p, v, q, gyro_prev, gyro_k, accel_prev, accel_k, bg
     ax, ay, az = gyro_prev[0] - bg[0], gyro_prev[1] - bg[1], gyro_prev[2] - bg[2]
     bx, by, bz = gyro_k[0] - bg[0], gyro_k[1] - bg[1], gyro_k[2] - bg[2]
     c12 = dt * dt / 12.0  # rotation vector of a linearly varying rate: mean + coning term
-    wx = 0.5 * (ax + bx) * dt + c12 * (ay * bz - az * by)
-    wy = 0.5 * (ay + by) * dt + c12 * (az * bx - ax * bz)
-    wz = 0.5 * (az + bz) * dt + c12 * (ax * by - ay * bx)
-    angle = np.sqrt(wx * wx + wy * wy + wz * wz)
-    c = np.cos(0.5 * angle)
-    k = np.sin(0.5 * angle) / angle if angle > 1e-12 else 0.5 - angle * angle / 48.0
-    dw, dx, dy, dz = c, wx * k, wy * k, wz * k
-    q_new = np.empty(4)
-    q_new[0] = q[0] * dw - q[1] * dx - q[2] * dy - q[3] * dz
-    q_new[1] = q[0] * dx + q[1] * dw + q[2] * dz - q[3] * dy
-    q_new[2] = q[0] * dy - q[1] * dz + q[2] * dw + q[3] * dx
-    q_new[3] = q[0] * dz + q[1] * dy - q[2] * dx + q[3] * dw
-    nrm = np.sqrt(q_new[0] ** 2 + q_new[1] ** 2 + q_new[2] ** 2 + q_new[3] ** 2)
-    for i in range(4):
-        q_new[i] /= nrm
+    rv = np.empty(3)
+    rv[0] = 0.5 * (ax + bx) * dt + c12 * (ay * bz - az * by)
+    rv[1] = 0.5 * (ay + by) * dt + c12 * (az * bx - ax * bz)
+    rv[2] = 0.5 * (az + bz) * dt + c12 * (ax * by - ay * bx)
+    q_new = quat_normalize(quat_multiply(q, quat_from_rotvec(rv)))
     R0 = quat_to_matrix(q)
     R = quat_to_matrix(q_new)
     f_n = np.empty(3)
