@@ -256,6 +256,18 @@ def zupt_nis(P, v, zupt_var):
 
 
 @njit(cache=True)
+def gated_update(P, dx, y, H, Rm, nu, S, gate):
+    """The update ``y = H δx + ν`` (``R = Rm``) unless its chi-square statistic
+    ``nis = νᵀ S⁻¹ ν`` (``ν`` the innovation, ``S`` its covariance with any slack)
+    exceeds ``gate > 0``. Returns ``(applied, nis, P, dx)``."""
+    nis = nu @ np.linalg.solve(S, nu)
+    if gate > 0.0 and nis > gate:
+        return False, nis, P, dx
+    P, dx = fast_update(P, dx, y, H, Rm)
+    return True, nis, P, dx
+
+
+@njit(cache=True)
 def anchor_update(P, dx, p_nom, a_pos, a_var, gate, slack):
     """Anchor (known position in the filter's frame) update. ``a_pos`` (3,) with a
     NaN height for a horizontal anchor (then 2 rows): ``y = a - p̂ = δp + ν``,
@@ -277,11 +289,7 @@ def anchor_update(P, dx, p_nom, a_pos, a_var, gate, slack):
         for j in range(m):
             S[i, j] = P[i, j]
         S[i, i] += a_var + slack * slack
-    nis = nu @ np.linalg.solve(S, nu)
-    if gate > 0.0 and nis > gate:
-        return False, nis, P, dx
-    P, dx = fast_update(P, dx, y, H, Rm)
-    return True, nis, P, dx
+    return gated_update(P, dx, y, H, Rm, nu, S, gate)
 
 
 @njit(cache=True)
@@ -320,11 +328,7 @@ def clone_update(P, dx, p_nom, c_nom, slot, var, gate, slack):
         for j in range(3):
             S[i, j] = P[i, j] - P[i, o + j] - P[o + i, j] + P[o + i, o + j]
         S[i, i] += var + slack * slack
-    nis = nu @ np.linalg.solve(S, nu)
-    if gate > 0.0 and nis > gate:
-        return False, nis, P, dx
-    P, dx = fast_update(P, dx, y, H, Rm)
-    return True, nis, P, dx
+    return gated_update(P, dx, y, H, Rm, nu, S, gate)
 
 
 @njit(cache=True)
