@@ -142,6 +142,18 @@ def apply_correction(p, v, q, ba, bg, e, n_active):
         bg += e[12:15]
 
 
+def _passes_gate(anc_gate, nis, cum_k) -> bool:
+    """The anchors' and revisits' shared gate: ``anc_gate`` = [gate, slack, drift per
+    metre, distance at the last applied update, 1 after a rejection]. Rejected when
+    ``nis > gate`` (gate > 0), but never two rejections in a row; updates the state."""
+    if anc_gate[0] > 0 and anc_gate[4] == 0 and nis > anc_gate[0]:
+        anc_gate[4] = 1.0
+        return False
+    anc_gate[3] = cum_k
+    anc_gate[4] = 0.0
+    return True
+
+
 def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, zaru, zaru_var,
                heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg, pyshoe_position,
                order, gscale, qv_add, qa_add, gate, gate_allow, keep_after, anc_idx, anc_pos, anc_var, anc_gate,
@@ -239,13 +251,8 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
             slack = anc_gate[1] + anc_gate[2] * (anc_cum[k] - anc_gate[3])  # unmodelled drift, m
             nis = float(nu @ np.linalg.solve(H @ kf.P @ H.T + Rm + slack**2 * np.eye(dims), nu))
             anc_nis[a] = nis
-            if anc_gate[0] > 0 and anc_gate[4] == 0 and nis > anc_gate[0]:  # never two rejections in a row
-                anc_status[a] = 2
-                anc_gate[4] = 1.0
-            else:
-                anc_status[a] = 1
-                anc_gate[3] = anc_cum[k]
-                anc_gate[4] = 0.0
+            anc_status[a] = 1 if _passes_gate(anc_gate, nis, anc_cum[k]) else 2
+            if anc_status[a] == 1:
                 kf.dim_z = dims
                 kf.update(y, R=Rm, H=H)
         r = int(rev_at[k, 1]) if D > 15 else -1
@@ -258,13 +265,8 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
             slack = anc_gate[1] + anc_gate[2] * min(loop, anc_cum[k] - anc_gate[3])
             nis = float(nu @ np.linalg.solve(H @ kf.P @ H.T + (rev_var[r] + slack**2) * np.eye(3), nu))
             rev_nis[r] = nis
-            if anc_gate[0] > 0 and anc_gate[4] == 0 and nis > anc_gate[0]:
-                rev_status[r] = 2
-                anc_gate[4] = 1.0
-            else:
-                rev_status[r] = 1
-                anc_gate[3] = anc_cum[k]
-                anc_gate[4] = 0.0
+            rev_status[r] = 1 if _passes_gate(anc_gate, nis, anc_cum[k]) else 2
+            if rev_status[r] == 1:
                 kf.dim_z = 3
                 kf.update(y, R=rev_var[r] * np.eye(3), H=H)
             r = int(rev_rows[r, 2])
