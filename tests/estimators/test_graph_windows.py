@@ -124,7 +124,10 @@ def test_stitch_reports_a_stance_at_a_cut_when_either_window_kept_it():
     first[5:9] = False  # the first window dropped the stance at 5..8 and kept the one at the cut
     second = stance[15:40].copy()
     second[18 - 15:24 - 15] = False  # the second window dropped the stance at the cut (keep = 20)
-    traj = wn.stitch([(0, 0, piece(0, first)), (15, 20, piece(15, second))], t, stance, "graph", {}, False)
+    out = wn.Stitcher(t)
+    out.add(0, 0, 20, piece(0, first))
+    out.add(15, 20, n, piece(15, second))
+    traj = out.result(stance, "graph", {}, False)
     assert not traj.stance[5:9].any()
     assert traj.stance[18:24].all()  # whole, though the second window's share of it was dropped
     assert traj.stance[30:34].all() and traj.stance.sum() == 10

@@ -24,7 +24,6 @@ or before it (a forward pass): that is the price of bounded cost.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -309,18 +308,6 @@ class Stitcher:
                           extras={k: np.concatenate(v) for k, v in self.extras.items()})
 
 
-def stitch(pieces: list[tuple[int, int, Trajectory]], t, stance, estimator: str, settings: dict,
-           map_frame: bool) -> Trajectory:
-    """One :class:`Trajectory` from per-window pieces ``(first sample of the window,
-    first sample kept, its trajectory)``, each kept up to the next's first kept sample."""
-    out = Stitcher(t)
-    if any(p[2].position_cov is None for p in pieces):
-        pieces = [(s0, keep, dataclasses.replace(tr, position_cov=None)) for s0, keep, tr in pieces]
-    for i, (s0, keep, tr) in enumerate(pieces):
-        out.add(s0, keep, pieces[i + 1][1] if i + 1 < len(pieces) else len(out.t), tr)
-    return out.result(stance, estimator, settings, map_frame)
-
-
 def progress_bar(total: int, desc: str, enabled: bool):
     """A tqdm bar on stderr (shown on a terminal, for runs of several windows)."""
     from tqdm import tqdm
@@ -423,4 +410,4 @@ def estimate_windowed(est, recording: Recording, p: Prepared, cuts, reason: str)
     return traj if est.array_fusion_ is None else array.unit_extras(traj, est.array_fusion_)
 
 __all__ = ["Border", "Window", "WindowReport", "border_prior", "past_factors", "estimate_windowed", "plan_windows", "progress_bar",
-           "Stitcher", "stitch", "sub_keyframes", "window_constraints", "window_cuts"]
+           "Stitcher", "sub_keyframes", "window_constraints", "window_cuts"]
