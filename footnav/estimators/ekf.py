@@ -512,16 +512,17 @@ class ZuptEKF(Estimator):
         swings = [s for s in swings if s >= self.gate_protect]
         return float(self.gate_keep_ratio * np.median(swings)) if swings else 0.0
 
-    def _record(self, inp: dict, status: np.ndarray) -> None:
+    def _record(self, inp: dict, status: np.ndarray, stance: np.ndarray) -> None:
         """Results of the last run: ``gaps_`` (bridged intervals: count, longest s),
         ``zupts_rejected_`` (gated ZUPT samples), ``gyro_limit_`` and
-        ``beyond_limit_`` (samples with an axis past the trust limit)."""
+        ``beyond_limit_`` (samples with an axis past the trust limit); ``stance`` the
+        reported flags (:func:`used_stances`)."""
         gaps = inp["gaps"]
         self.gaps_ = (int(gaps.sum()), float(inp["gap_dt"][gaps].max()) if gaps.any() else 0.0)
         self.joined_gaps_ = int((gaps & (inp["gap_dt"] > JOIN_GAP_S)).sum())
         self.moving_gaps_ = int(inp["moving_gaps"].sum())
         self.zupts_rejected_ = int((status == 2).sum())
-        self.stances_rejected_ = int(len(intervals(inp["zv"])) - len(intervals(used_stances(inp["zv"], status))))
+        self.stances_rejected_ = int(len(intervals(inp["zv"])) - len(intervals(stance)))
         self.zupts_applied_ = int((status == 1).sum())
         self.gyro_limit_ = inp["gyro_limit"]
         self.gate_ = inp["gate"]
@@ -590,7 +591,8 @@ class ZuptEKF(Estimator):
                (np.full(n, -1, np.int64), np.zeros((0, 3)), np.zeros(0), cum))
         (pos, vel, quat, ba, bg, pos_cov, bias_var, status, anc_status, anc_nis, rev_status,
          rev_nis) = self._run(inp, self._smooth, *anc, rp)
-        self._record(inp, status)
+        stance = used_stances(inp["zv"], status)
+        self._record(inp, status, stance)
         if not (np.isfinite(pos).all() and np.isfinite(pos_cov).all()):
             bad = int(np.flatnonzero(~np.isfinite(pos).all(axis=1))[0]) if not np.isfinite(pos).all() else 0
             raise EstimationError(f"{self.name} diverged (non-finite state from sample {bad}); check units and noise settings")
@@ -617,7 +619,7 @@ class ZuptEKF(Estimator):
             f"gyro_bias_sigma/{name}": sig[:, 3:6],
         }
         return Trajectory(
-            t=inp["stream"].t, position=pos, velocity=vel, attitude=quat, stance=used_stances(inp["zv"], status),
+            t=inp["stream"].t, position=pos, velocity=vel, attitude=quat, stance=stance,
             position_cov=pos_cov, estimator=self.name, settings=_jsonable(self.get_params()), extras=extras,
         )
 
