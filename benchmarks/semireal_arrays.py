@@ -34,6 +34,7 @@ import argparse
 import json
 import subprocess
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -75,6 +76,15 @@ def error_of(traj, rec) -> float:
     return float("nan") if e is None else float(e)
 
 
+def case_seed(stem: str, seed: int) -> int:
+    """The generator's seed of case (recording ``stem``, ``seed``): distinct per
+    recording. ``semireal_array`` draws unit 0's gyro errors (scale, misalignment,
+    turn-on bias) before anything that depends on the recording's length, so one
+    seed for every recording gave the *same* unit 0 gyro in all 40 trials of a seed
+    (the 80 cases held two draws of it; benchmarks/semireal_arrays_losers.py)."""
+    return zlib.crc32(f"{stem}/{seed}".encode())
+
+
 def run_case(path: Path, seed: int, n_units: int = 4) -> dict:
     """One case: every estimate's error (m), the alignment result and timings."""
     from footnav.arrays.align import TimeAligner
@@ -83,10 +93,10 @@ def run_case(path: Path, seed: int, n_units: int = 4) -> dict:
     from footnav.data.simulate.semireal import semireal_array
     from footnav.estimators import make_estimator
 
-    row: dict = {"trial": path.stem, "seed": seed}
+    row: dict = {"trial": path.stem, "seed": seed, "array_seed": case_seed(path.stem, seed)}
     t0 = time.perf_counter()
     rec = load_recording(path)
-    arr = semireal_array(rec, n_units, seed=seed)
+    arr = semireal_array(rec, n_units, seed=row["array_seed"])
     try:
         al = TimeAligner().fit_transform(arr)
     except Exception as exc:  # the failure is the result
@@ -139,7 +149,7 @@ def report(rows: list[dict], dataset: str, seeds: int) -> str:
         f"Written by `benchmarks/semireal_arrays.py` at commit `{commit_stamp()}`; dataset `{dataset}` "
         f"({len({r['trial'] for r in rows})} recordings × {seeds} seeds = {len(rows)} cases). Every estimator at "
         "its defaults (no tuning on these cases). Each case: 4 units from one real recording, unit 4 five "
-        "times worse; error = horizontal ATE against the motion capture (footprint RMSE for llio-own), m.",
+        "times worse, the generator seeded per recording and seed (`case_seed`); error = horizontal ATE against the motion capture (footprint RMSE for llio-own), m.",
         "",
         f"Alignment: {len(rows) - len(failed)} of {len(rows)} cases aligned."
         + "".join(f"\n- {r['trial']} seed {r['seed']}: {r['align_error']}" for r in failed),
@@ -301,7 +311,7 @@ def main(argv=None) -> int:
     ap.add_argument("--dataset", default="pyshoe-vicon", choices=("pyshoe-vicon", "llio-own"))
     ap.add_argument("--trials", default="all", help="comma-separated indices into the sorted recordings, or all")
     ap.add_argument("--seeds", type=int, default=2)
-    ap.add_argument("--cache", default="/tmp/footnav-semireal-arrays.jsonl")
+    ap.add_argument("--cache", default="/tmp/footnav-semireal-arrays-v2.jsonl")
     ap.add_argument("--out", default=None, help="write the Markdown report here (docs/results/semireal-arrays.md)")
     ap.add_argument("--force", action="store_true", help="replace an existing --out file")
     ap.add_argument("--report-only", action="store_true")
