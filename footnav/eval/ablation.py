@@ -5,8 +5,10 @@ robustness steps (:data:`STEPS`, those of
 :mod:`footnav.detectors.stance_pipeline` and their filter equivalents) it has, by
 looking its parameters up (``get_params(deep=True)``): the graph's steps sit in its
 nested ``stance`` pipeline (``stance__gap_fill`` ...), the EKF's rejection is its
-ZUPT innovation gate (``zupt_gate``) and its trust-limit step is the process-noise
-inflation over ``gyro_trust_limit``. Each step an estimator has and runs by default
+ZUPT innovation gate (``zupt_gate``), its trust-limit step is the process-noise
+inflation over ``gyro_trust_limit`` and its counterpart of the graph's no-motion
+factor (``still_gyro``) is the zero-angular-rate update (``zaru``, off by default:
+it needs the gyro bias states, which lose on short walks, docs/results/ekf-bias-states.md). Each step an estimator has and runs by default
 gives one variant: the default spec with that one setting switched off, named
 ``graph[-rejection]``. A step the estimator has but leaves off by default is
 reported ``"off by default"``; a step it lacks is reported ``"n/a"`` (never
@@ -58,6 +60,8 @@ STEPS: tuple[Step, ...] = (
          (("stance__trust_limit", None), ("gyro_trust_limit", None))),
     Step("rejection", "drop ZUPTs the estimate contradicts (graph: solved speed; filter: innovation gate)",
          (("stance__rejection", None), ("zupt_gate", 0.0))),
+    Step("no-motion", "hold the attitude over still stance samples (graph: no-motion factor; filter: ZARU)",
+         (("still_gyro", 0.0), ("zaru", False))),
 )
 
 #: errors an ablation table reports (those a group has values of)

@@ -47,6 +47,7 @@ def test_each_variant_differs_from_the_default_in_exactly_its_step():
     plan = plan_ablation([RunSpec("graph"), RunSpec("ekf-rts")])
     defaults = {v.base: flat_params(v.spec.build().get_params(deep=True)) for v in plan.variants if v.step is None}
     assert {v.name for v in plan.ablated} >= {"graph[-rejection]", "graph[-gap-fill]", "graph[-trust-limit]",
+                                               "graph[-no-motion]",
                                                "ekf-rts[-rejection]", "ekf-rts[-trust-limit]"}
     for v in plan.ablated:
         params = flat_params(v.spec.build().get_params(deep=True))
@@ -67,6 +68,8 @@ def test_steps_an_estimator_lacks_are_reported_not_skipped():
     assert set(ekf) == set(pns) == {s.name for s in STEPS}
     # the filter's rejection is its innovation gate, its trust limit the noise inflation
     assert ekf["rejection"] == "on (zupt_gate)" and ekf["trust-limit"] == "on (gyro_trust_limit)"
+    # the graph's no-motion factor has the filter's ZARU as counterpart, off by default
+    assert ekf["no-motion"] == OFF_BY_DEFAULT and pns["no-motion"] == NA
     assert pns["rejection"] == NA and pns["gap-fill"] == NA and pns["desaturation"] == OFF_BY_DEFAULT
     assert not [v for v in plan.ablated if v.base == "pns"]
 

@@ -1,0 +1,131 @@
+"""Long free walks over several seeds: is one seed's verdict a property of the
+estimator or of that seed's sensor errors?
+
+    python benchmarks/long_walks_seeds.py [--seeds 10] [--laps 4] [--lengths 1 6 12]
+        [--length-seeds 5] [--out docs/results/long-walks-seeds.md]
+
+``bench_long_walks.py`` measures every length on seed 0 only. On a free walk the
+heading is unobservable (zero-velocity updates only), so the loop-closure error is
+a random walk of the heading error that each seed's turn-on biases and noise
+drive; one seed can make either estimator look better. Here:
+
+1. a walk of ``--laps`` laps (the simulator's ``track``, 404.6 m per lap, about
+   4.9 min per lap, 200 Hz, 3DM-GX5-25 errors) per seed: the graph smoother in one
+   batch (``window="off"``) against windows of 300 s (``window="fixed"``), and the
+   EKF beside them: ATE (yaw + translation aligned, the truth's positions) and
+   loop-closure error (first against last sample);
+2. walks of ``--lengths`` laps for ``--length-seeds`` seeds: the graph at its
+   defaults (windowed automatically above ``window_above_s``) against the EKF,
+   loop-closure error, and on how many seeds the graph's is no larger.
+
+No constraints; defaults of both estimators, compute_covariance off.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from _stamp import commit, write
+
+
+def simulate_walk(laps: int, seed: int):
+    from footnav.data.simulate import simulate
+
+    return simulate("track", laps=laps, rate_hz=200.0, timing=None, synchronous=True, sensor="3dm-gx5-25", seed=seed)
+
+
+def run(rec, name: str, **settings) -> tuple[float, float, float]:
+    """(ATE m, loop-closure error m, seconds) of estimator ``name`` on ``rec``."""
+    from footnav.estimators import make_estimator
+    from footnav.eval.metrics import evaluate
+
+    est = make_estimator(name)
+    if name == "graph":
+        est.set_params(compute_covariance=False, progress=False, **settings)
+    t0 = time.perf_counter()
+    tr = est.estimate(rec)
+    dt = time.perf_counter() - t0
+    p = tr.position
+    return float(evaluate(tr, rec)["ate_m"]), float(np.linalg.norm(p[-1, :2] - p[0, :2])), dt
+
+
+def windowed_section(laps: int, seeds: int) -> list[str]:
+    rows = []
+    for seed in range(seeds):
+        rec = simulate_walk(laps, seed)
+        batch, win, ekf = run(rec, "graph", window="off"), run(rec, "graph", window="fixed"), run(rec, "ekf")
+        rows.append((seed, batch, win, ekf))
+        print("windowed", seed, batch, win, ekf, flush=True)
+    minutes = rec.primary.duration_s / 60
+    out = [f"## One batch against windows of 300 s, {laps} laps ({minutes:.1f} min), seeds 0-{seeds - 1}", "",
+           "| seed | graph batch ATE m | graph windowed ATE m | windowed / batch | graph batch loop m | "
+           "graph windowed loop m | EKF ATE m | EKF loop m |", "|---|---|---|---|---|---|---|---|"]
+    for seed, b, w, e in rows:
+        out.append(f"| {seed} | {b[0]:.2f} | {w[0]:.2f} | {w[0] / b[0]:.2f} | {b[1]:.2f} | {w[1]:.2f} | "
+                   f"{e[0]:.2f} | {e[1]:.2f} |")
+    b = np.array([r[1][0] for r in rows])
+    w = np.array([r[2][0] for r in rows])
+    e = np.array([r[3][0] for r in rows])
+    out += [f"| **median** | {np.median(b):.2f} | {np.median(w):.2f} | {np.median(w / b):.2f} | "
+            f"{np.median([r[1][1] for r in rows]):.2f} | {np.median([r[2][1] for r in rows]):.2f} | "
+            f"{np.median(e):.2f} | {np.median([r[3][1] for r in rows]):.2f} |", "",
+            f"Windows lower the ATE on {int(np.sum(w < b))} of {len(rows)} seeds; windowed / batch ATE per seed "
+            f"ranges {np.min(w / b):.2f}-{np.max(w / b):.2f}. The graph's ATE (windowed) is no larger than the EKF's "
+            f"on {int(np.sum(w <= e))} of {len(rows)} seeds.", ""]
+    return out
+
+
+def lengths_section(lengths: list[int], seeds: int) -> list[str]:
+    out = [f"## Loop-closure error at defaults, seeds 0-{seeds - 1}", "",
+           "| laps | min | seed | graph loop m | EKF loop m | graph windows | graph s | EKF s |",
+           "|---|---|---|---|---|---|---|---|"]
+    summary = []
+    for laps in lengths:
+        wins = 0
+        for seed in range(seeds):
+            rec = simulate_walk(laps, seed)
+            from footnav.estimators.graph import GraphSmoother
+
+            est = GraphSmoother(compute_covariance=False, progress=False)
+            t0 = time.perf_counter()
+            tr = est.estimate(rec)
+            gs = time.perf_counter() - t0
+            p = tr.position
+            g_loop = float(np.linalg.norm(p[-1, :2] - p[0, :2]))
+            _, e_loop, es = run(rec, "ekf")
+            nw = 0 if est.windows_ is None else len(est.windows_.windows)
+            wins += g_loop <= e_loop
+            out.append(f"| {laps} | {rec.primary.duration_s / 60:.1f} | {seed} | {g_loop:.2f} | {e_loop:.2f} | {nw} | "
+                       f"{gs:.1f} | {es:.1f} |")
+            print("length", laps, seed, g_loop, e_loop, flush=True)
+        summary.append(f"{laps} laps: graph no larger on {wins} of {seeds} seeds")
+    out += ["", "Graph's loop-closure error no larger than the EKF's: " + "; ".join(summary) + ".", ""]
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--laps", type=int, default=4)
+    ap.add_argument("--lengths", type=int, nargs="*", default=[1, 6, 12])
+    ap.add_argument("--length-seeds", type=int, default=5)
+    ap.add_argument("--out", default="docs/results/long-walks-seeds.md")
+    args = ap.parse_args()
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    lines = ["# Long free walks over several seeds", "",
+             f"Written by `benchmarks/long_walks_seeds.py` at commit {commit()}, {stamp}. Dataset: simulated `track` "
+             "laps (404.6 m each), 200 Hz, 3DM-GX5-25 error model, one simulation per seed; no constraints; both "
+             "estimators at their defaults. Loop-closure error: first against last sample (the track ends where it "
+             "starts). `bench_long_walks.py` uses seed 0 alone.", ""]
+    lines += windowed_section(args.laps, args.seeds)
+    if args.lengths:
+        lines += lengths_section(args.lengths, args.length_seeds)
+    write(args.out, "\n".join(lines))
+    print("wrote", args.out)
+
+
+if __name__ == "__main__":
+    main()
