@@ -1,5 +1,6 @@
 """Leave-one-dataset-out choice of the EKF's default detector threshold, ZUPT
-gate and gyro trust-limit treatment; writes docs/results/ekf-defaults.md.
+gate, gyro trust-limit treatment and bias states (off, or on with the graph
+smoother's turn-on prior); writes docs/results/ekf-defaults.md.
 
 Run: /work/bin/heavy python benchmarks/ekf_defaults_cv.py [--workers 2] [--out docs/results/ekf-defaults.md]
 
@@ -43,6 +44,10 @@ DETECTORS = (("shoe", 1e8, ()), ("shoe", 3e8, ()), ("shoe-adaptive", 1e8, ()), (
              ("shoe-adaptive", 3e8, ("3dm-gx5-25",)))
 GATES = (0.0, 16.3, 100.0)  # 16.3: chi-square 3 dof at 99.9 %
 LIMITS = ("auto", None)
+#: bias states: off (the 9-state filter) or on with the graph smoother's prior (turn-on
+#: sigmas × 0.1, its ``bias_prior_scale``), so the filter is offered the smoother's
+#: bias treatment; last, so a tie goes to the filter without them
+BIAS_PRIOR_SCALE = 0.1
 
 
 def recordings() -> dict[str, list[Path]]:
@@ -60,8 +65,10 @@ def recordings() -> dict[str, list[Path]]:
 
 
 def candidates() -> list[dict]:
-    return [{"detector": det, "threshold": th, "fixed": fixed, "zupt_gate": gate, "gyro_trust_limit": lim}
-            for (det, th, fixed), gate, lim in itertools.product(DETECTORS, GATES, LIMITS)]
+    plain = [{"detector": det, "threshold": th, "fixed": fixed, "zupt_gate": gate, "gyro_trust_limit": lim,
+              "biases": False} for (det, th, fixed), gate, lim in itertools.product(DETECTORS, GATES, LIMITS)]
+    # bias states only with the trust limit on (off never won a dataset without them)
+    return plain + [{**c, "biases": True} for c in plain if c["gyro_trust_limit"] == "auto"]
 
 
 #: the EKF defaults before issue 15 (for the before/after table)
@@ -74,7 +81,9 @@ def estimator(name: str, cand: dict | None):
     det = make_detector(cand["detector"], threshold=cand["threshold"])
     if cand["fixed"]:
         det.set_params(fixed_sensors=cand["fixed"])
-    return make_estimator(name, detector=det, zupt_gate=cand["zupt_gate"], gyro_trust_limit=cand["gyro_trust_limit"])
+    biases = {"estimate_biases": True, "bias_prior_scale": BIAS_PRIOR_SCALE} if cand.get("biases") else {}
+    return make_estimator(name, detector=det, zupt_gate=cand["zupt_gate"], gyro_trust_limit=cand["gyro_trust_limit"],
+                          **biases)
 
 
 def _errors(task) -> list[float]:
@@ -109,7 +118,8 @@ def score(errs: dict[str, np.ndarray], datasets) -> np.ndarray:
 def label(c: dict) -> str:
     lim = "auto" if c["gyro_trust_limit"] == "auto" else "off"
     fixed = f" (fixed on {', '.join(c['fixed'])})" if c["fixed"] else ""
-    return f"{c['detector']} {c['threshold']:.0e}{fixed}, gate {c['zupt_gate']:g}, trust limit {lim}"
+    biases = f", bias states (turn-on σ × {BIAS_PRIOR_SCALE:g})" if c.get("biases") else ""
+    return f"{c['detector']} {c['threshold']:.0e}{fixed}, gate {c['zupt_gate']:g}, trust limit {lim}{biases}"
 
 
 def main() -> None:

@@ -158,6 +158,11 @@ class ZuptEKF(Estimator):
     gyro_noise_density: rad/s/√Hz (pyshoe: 0.5 °/s per sample at 200 Hz = 6.2e-4).
     accel_bias_rw, gyro_bias_rw: bias random walk, m/s²/√s and rad/s/√s.
     accel_bias_sigma, gyro_bias_sigma: turn-on bias prior 1-σ, m/s² and rad/s.
+    bias_prior_scale: multiplies the turn-on sigmas taken from the sensor model (or
+        ``generic-mems``), not those given explicitly: the graph smoother's setting of
+        the same name (0.1 there, as a real unit's bias is far below its datasheet's),
+        so the filter's bias states can have the smoother's prior; 1 (default)
+        leaves the model's sigmas (docs/results/ekf-defaults.md compares both).
     estimate_biases: True estimates accelerometer and gyro biases (the full
         15-state filter); False (default) freezes them at zero, a 9-state filter.
         Off by default because on short walks the bias states do not pay: the
@@ -251,6 +256,7 @@ class ZuptEKF(Estimator):
     gyro_bias_rw: float | None = None
     accel_bias_sigma: float | None = None
     gyro_bias_sigma: float | None = None
+    bias_prior_scale: float = 1.0
     estimate_biases: bool = False
     zupt_sigma: float = 0.01
     zaru: bool = False
@@ -314,7 +320,7 @@ class ZuptEKF(Estimator):
             lookup_sensor_model(self.sensor_model)  # raises ConfigError if unknown
         if not isinstance(self.detector, ZeroVelocityDetector):
             raise ConfigError(f"{self.name}: detector must be a zero-velocity detector object")
-        positive = ("zupt_sigma", "zaru_sigma", "mag_heading_sigma", "gravity", "init_attitude_sigma",
+        positive = ("zupt_sigma", "zaru_sigma", "mag_heading_sigma", "gravity", "init_attitude_sigma", "bias_prior_scale",
                     "init_position_sigma", "init_velocity_sigma", "mag_update_interval")
         for key in positive:
             if not (isinstance(getattr(self, key), (int, float)) and getattr(self, key) > 0):
@@ -337,13 +343,16 @@ class ZuptEKF(Estimator):
                 return float(value)
             return float(getattr(model, attr)) if model is not None else float(fallback)
 
+        def scaled(value, attr, fallback):
+            return pick(value, attr, fallback) * (1.0 if value is not None else float(self.bias_prior_scale))
+
         return {
             "accel_noise_density": pick(self.accel_noise_density, "accel_vrw", PYSHOE_ACCEL_DENSITY),
             "gyro_noise_density": pick(self.gyro_noise_density, "gyro_arw", PYSHOE_GYRO_DENSITY),
             "accel_bias_rw": pick(self.accel_bias_rw, "accel_bias_rw", generic.accel_bias_rw),
             "gyro_bias_rw": pick(self.gyro_bias_rw, "gyro_bias_rw", generic.gyro_bias_rw),
-            "accel_bias_sigma": pick(self.accel_bias_sigma, "accel_bias_sigma", generic.accel_bias_sigma),
-            "gyro_bias_sigma": pick(self.gyro_bias_sigma, "gyro_bias_sigma", generic.gyro_bias_sigma),
+            "accel_bias_sigma": scaled(self.accel_bias_sigma, "accel_bias_sigma", generic.accel_bias_sigma),
+            "gyro_bias_sigma": scaled(self.gyro_bias_sigma, "gyro_bias_sigma", generic.gyro_bias_sigma),
         }
 
     def _inputs(self, recording: Recording) -> dict:

@@ -198,6 +198,12 @@ def test_sensor_model_supplies_noise_terms():
     assert terms["gyro_noise_density"] == m.gyro_arw and terms["accel_bias_sigma"] == m.accel_bias_sigma
     terms = ZuptEKF(sensor_model="3dm-gx3-25", accel_noise_density=0.1).noise_terms()
     assert terms["accel_noise_density"] == 0.1
+    # bias_prior_scale scales the model's turn-on sigmas, never one given explicitly
+    terms = ZuptEKF(sensor_model="3dm-gx3-25", bias_prior_scale=0.1, gyro_bias_sigma=0.002).noise_terms()
+    assert terms["accel_bias_sigma"] == pytest.approx(0.1 * m.accel_bias_sigma) and terms["gyro_bias_sigma"] == 0.002
+    assert terms["gyro_bias_rw"] == m.gyro_bias_rw
+    with pytest.raises(ConfigError, match="bias_prior_scale"):
+        ZuptEKF(bias_prior_scale=0.0)
     pre = ZuptEKF.from_preset("pyshoe")
     assert pre.estimate_biases is False and pre.detector.mode == "block" and pre.gravity == 9.8029
     assert pre.position_update == "pyshoe" and ZuptEKF().position_update == "exact"
