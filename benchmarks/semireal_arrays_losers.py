@@ -312,11 +312,13 @@ def report(rows: list[dict], dataset: str, shared: bool = False) -> str:
               "| trial | seed | single aligned | single exact | fused al. | fused ex. | no floor | oracle | "
               "gyro scale % units → K̄ / fused | accel scale % units → K̄ / fused |",
               "|---|---|---|---|---|---|---|---|---|---|"]
+    def f3(xs):
+        return "/".join(f"{x:.3f}" for x in xs)
+
     for i in lose:
         r = rows[i]
-        f3 = lambda xs: "/".join(f"{x:.3f}" for x in xs)  # noqa: E731
 
-        def sc(kind):
+        def sc(kind, r=r):
             if f"{kind}_scale_units" not in r:
                 return ""
             u = np.array(r[f"{kind}_scale_units"]) * 100

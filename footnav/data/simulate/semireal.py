@@ -113,7 +113,9 @@ def semireal_array(recording: Recording, n_units: int = 4, seed: int = 0, errors
                    degraded_factor: float = 5.0) -> Recording:
     """An ``n_units`` co-located array made from ``recording``'s primary stream (module
     docstring). ``degraded``: index of the poor unit (negative from the end, None:
-    none). Same arguments, same array."""
+    none). Same arguments, same array; unit 0's gyro errors are drawn before
+    anything that depends on the recording's length, so one ``seed`` gives the same
+    unit-0 gyro on every recording: seed per recording for independent cases."""
     errors = errors or SemiRealErrors()
     if n_units < 1:
         raise ConfigError(f"semi-real array: n_units must be >= 1, got {n_units}")
