@@ -198,24 +198,10 @@ def _ratio(rows, num, den="single_exact"):
     return np.array(out)
 
 
-def report(rows: list[dict], dataset: str, shared: bool = False) -> str:
+def summary(rows: list[dict]) -> tuple[list[str], dict]:
+    """The ratio table and the lines on chance, noise, bias and seeds: (lines, ratios)."""
     med = lambda xs: float(np.nanmedian(xs))  # noqa: E731
-    lines = [
-        "# Semi-real arrays: the cases where 3 good units lose to the median single unit",
-        "",
-        f"Written by `benchmarks/semireal_arrays_losers.py` at commit `{commit_stamp()}`; dataset `{dataset}` "
-        f"({len(rows)} cases, the arrays of `benchmarks/semireal_arrays.py`, "
-        + ("the generator seeded with the seed alone for every recording, as the benchmark was before `case_seed`"
-           if shared else "the generator seeded per recording and seed (`case_seed`)")
-        + "). Graph smoother at its defaults. "
-        "`exact` units are the good units rebuilt from the generator's truth (its `K_i`, true biases, fresh white "
-        "noise at the same level, same clipping) on unit 0's stamps: no clock error, no resampling. `oracle` = the "
-        "plain average of the three exact units run as one unit (`K̄ x + b̄ + w̄`), what a perfect fusion can at best "
-        "give. Ratios are per case against the median of the 3 single good units (`single_exact` unless said).",
-        "",
-        "| ratio per case | median | max | cases > 1 | cases |",
-        "|---|---|---|---|---|",
-    ]
+    lines = ["| ratio per case | median | max | cases > 1 | cases |", "|---|---|---|---|---|"]
     q = {
         "fused aligned (benchmark graph_3) / single aligned": _ratio(rows, "fused_aligned", "single_aligned"),
         "fused exact / single exact": _ratio(rows, "fused_exact"),
@@ -242,10 +228,6 @@ def report(rows: list[dict], dataset: str, shared: bool = False) -> str:
                   (("oracle average", "oracle average / single exact"),
                    ("fused exact", "fused exact / single exact"),
                    ("benchmark", "fused aligned (benchmark graph_3) / single aligned"))) + "."]
-    lines.append("Toy model of perfect averaging (no common error): ATE ∝ ‖e‖ of d independent error components, "
-                 "each unit's e ~ N(0, I), 3 units, the average's ‖ē‖ against the median unit's ‖e_i‖ (200 000 draws): "
-                 + "; ".join(f"d = {d}: P(average loses) {p:.3f}, median ratio {m:.3f}, P(no loss in {n}) {(1 - p) ** n:.2g}"
-                             for d, p, m in toy_average(n)) + ".")
     sx = np.array([a / b for r in rows for a, b in zip(r["single_aligned"], r["single_exact"])])
     sx = sx[np.isfinite(sx)]
     lines.append(f"Same unit, other white-noise draw and no resampling (single aligned / single exact): "
@@ -280,7 +262,34 @@ def report(rows: list[dict], dataset: str, shared: bool = False) -> str:
     both = (q["oracle average / single exact"] > 1) & (q["fused exact / single exact"] > 1)
     lines += ["", f"Cases where the fused exact array loses: {int(np.nansum(q['fused exact / single exact'] > 1))}; "
               f"of those the oracle average loses too: {int(np.sum(both))}.", ""]
-    # calibration and fusion
+    return lines, q
+
+
+def toy_lines(n: int) -> list[str]:
+    return ["Toy model of perfect averaging (no common error): ATE ∝ ‖e‖ of d independent error components, "
+            "each unit's e ~ N(0, I), 3 units, the average's ‖ē‖ against the median unit's ‖e_i‖ (200 000 draws): "
+            + "; ".join(f"d = {d}: P(average loses) {p:.3f}, median ratio {m:.3f}, P(no loss in {n}) {(1 - p) ** n:.2g}"
+                        for d, p, m in toy_average(n)) + "."]
+
+
+def report(rows: list[dict], dataset: str, shared: bool = False, also: list[dict] | None = None) -> str:
+    med = lambda xs: float(np.nanmedian(xs))  # noqa: E731
+    lines = [
+        "# Semi-real arrays: the cases where 3 good units lose to the median single unit",
+        "",
+        f"Written by `benchmarks/semireal_arrays_losers.py` at commit `{commit_stamp()}`; dataset `{dataset}` "
+        f"({len(rows)} cases, the arrays of `benchmarks/semireal_arrays.py`, "
+        + ("the generator seeded with the seed alone for every recording, as the benchmark was before `case_seed`"
+           if shared else "the generator seeded per recording and seed (`case_seed`)")
+        + "). Graph smoother at its defaults. "
+        "`exact` units are the good units rebuilt from the generator's truth (its `K_i`, true biases, fresh white "
+        "noise at the same level, same clipping) on unit 0's stamps: no clock error, no resampling. `oracle` = the "
+        "plain average of the three exact units run as one unit (`K̄ x + b̄ + w̄`), what a perfect fusion can at best "
+        "give. Ratios are per case against the median of the 3 single good units (`single_exact` unless said).",
+        "",
+    ]
+    table, q = summary(rows)
+    lines += table + toy_lines(len(rows)) + [""]
     cal = [r for r in rows if "gyro_cal_resid" in r]
     if cal:
         lines += ["Calibration (exact units, fused path; Frobenius norms, medians over cases and units):", ""]
@@ -312,6 +321,7 @@ def report(rows: list[dict], dataset: str, shared: bool = False) -> str:
               "| trial | seed | single aligned | single exact | fused al. | fused ex. | no floor | oracle | "
               "gyro scale % units → K̄ / fused | accel scale % units → K̄ / fused |",
               "|---|---|---|---|---|---|---|---|---|---|"]
+
     def f3(xs):
         return "/".join(f"{x:.3f}" for x in xs)
 
@@ -329,11 +339,16 @@ def report(rows: list[dict], dataset: str, shared: bool = False) -> str:
         lines.append(f"| {r['trial']} | {r['seed']} | {f3(r['single_aligned'])} | {f3(r['single_exact'])} | "
                      f"{r['fused_aligned']:.3f} | {r['fused_exact']:.3f} | {r['fused_exact_nofloor']:.3f} | "
                      f"{r['oracle']:.3f} | {sc('gyro')} | {sc('accel')} |")
-    lines += ["", "## Diagnosis", ""] + diagnosis(rows, q, shared)
+    q2 = None
+    if also:
+        table2, q2 = summary(also)
+        lines += ["", f"## The same on independent draws ({len(also)} cases, the generator seeded per recording and "
+                  "seed, `case_seed`, as the benchmark is now)", ""] + table2
+    lines += ["", "## Diagnosis", ""] + diagnosis(rows, q, shared, q2)
     return "\n".join(lines) + "\n"
 
 
-def diagnosis(rows: list[dict], q: dict, shared: bool) -> list[str]:
+def diagnosis(rows: list[dict], q: dict, shared: bool, q2: dict | None = None) -> list[str]:
     """The diagnosis in words, with the figures of this run."""
     cal = [r for r in rows if "gyro_cal_resid" in r]
     med = lambda xs: float(np.nanmedian(xs))  # noqa: E731
@@ -390,6 +405,16 @@ def diagnosis(rows: list[dict], q: dict, shared: bool) -> list[str]:
             + ". The benchmark's losers are all in the seed whose unit 0 is the good one, where it is often the best single "
             "unit (per-seed line above): the 80 cases hold two draws of unit 0's gyro, and the losers share one. "
             "`benchmarks/semireal_arrays.py` now seeds each case by recording and seed (`case_seed`).")
+    if q2 is not None:
+        c2 = lambda k: int(np.nansum(q2[k] > 1))  # noqa: E731
+        n2 = len(q2[bench])
+        out.append(
+            f"8. **On independent draws** (`case_seed`, {n2} cases) the benchmark loses on {c2(bench)} cases (median "
+            f"{float(np.nanmedian(q2[bench])):.3f}, max {float(np.nanmax(q2[bench])):.3f}), the oracle average on "
+            f"{c2(orc)} (median {float(np.nanmedian(q2[orc])):.3f}), the fused exact array on {c2(ex)}; without the "
+            f"floor {c2(nof)}, gyro floor only {c2(gf)}, accelerometer floor only {c2(af)}. The seed-shared sample "
+            "was a lucky one for the array; the picture is the same: no defect in the fusion, the floor trades "
+            f"cases, and perfect averaging itself loses on {c2(orc)} of {n2}.")
     n = len(rows)
     out.append(
         f"\n**Conclusion.** Nothing in the fused path is defective: calibration, weights, alignment and stance "
@@ -407,6 +432,8 @@ def main(argv=None) -> int:
     ap.add_argument("--cache", default="/tmp/footnav-semireal-losers.jsonl")
     ap.add_argument("--out", default=None)
     ap.add_argument("--force", action="store_true")
+    ap.add_argument("--also-cache", default=None,
+                    help="rows of a second run (per-recording seeds) to summarise beside a --shared-seed run")
     ap.add_argument("--shared-seed", action="store_true",
                     help="seed the generator with the seed alone for every recording (the benchmark before case_seed)")
     args = ap.parse_args(argv)
@@ -434,7 +461,11 @@ def main(argv=None) -> int:
                   flush=True)
     stems = {p.stem for p in paths}
     rows = [r for r in rows if r["trial"] in stems and r["seed"] < args.seeds]
-    text = report(rows, args.dataset, shared=args.shared_seed)
+    also = None
+    if args.also_cache:
+        also = [json.loads(x) for x in Path(args.also_cache).read_text().splitlines() if x.strip()]
+        also = [r for r in also if r["trial"] in stems and r["seed"] < args.seeds]
+    text = report(rows, args.dataset, shared=args.shared_seed, also=also)
     print(text)
     if args.out:
         from footnav.outputs import atomic_output
