@@ -24,6 +24,7 @@ No constraints; defaults of both estimators, compute_covariance off.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -115,11 +116,13 @@ def main() -> None:
     ap.add_argument("--out", default="docs/results/long-walks-seeds.md")
     args = ap.parse_args()
     stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    load = os.getloadavg()[0]
     lines = ["# Long free walks over several seeds", "",
              f"Written by `benchmarks/long_walks_seeds.py` at commit {commit()}, {stamp}. Dataset: simulated `track` "
              "laps (404.6 m each), 200 Hz, 3DM-GX5-25 error model, one simulation per seed; no constraints; both "
              "estimators at their defaults. Loop-closure error: first against last sample (the track ends where it "
-             "starts). `bench_long_walks.py` uses seed 0 alone.", ""]
+             f"starts). `bench_long_walks.py` uses seed 0 alone. Load average {load:.1f} at the start (the seconds "
+             "columns move with other work on the machine; `bench_long_walks.py` is the timing benchmark).", ""]
     lines += windowed_section(args.laps, args.seeds)
     if args.lengths:
         lines += lengths_section(args.lengths, args.length_seeds)
