@@ -39,6 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
+from _stamp import commit
+
 ROOT = Path(__file__).resolve().parents[1]
 STRATEGIES = ("average", "weighted", "robust", "graph")
 
@@ -131,6 +133,26 @@ def table(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def seed_counts(rows: list[dict]) -> str:
+    """Seed-by-seed comparisons the findings rest on (seeds where both were run)."""
+    err = {(r["seed"], r["strategy"], r["n"]): r["error_m"] for r in rows}
+    seeds = sorted({r["seed"] for r in rows})
+
+    def count(a, b, op, tol=0.0):
+        both = [s for s in seeds if (s, *a) in err and (s, *b) in err]
+        hits = sum(op(err[(s, *a)], err[(s, *b)] + tol) for s in both)
+        return f"{hits} of {len(both)}"
+
+    lt, gt, le = (lambda x, y: x < y), (lambda x, y: x > y), (lambda x, y: x <= y)
+    return "\n".join([
+        "Seed by seed:",
+        f"- 4 units averaged worse than 3 averaged (the thesis's pattern): {count(('average', 4), ('average', 3), gt)} seeds;",
+        f"- EKF weighted fusion of 4 better than their plain average: {count(('weighted', 4), ('average', 4), lt)} seeds;",
+        f"- graph with 4 units no worse than with 3 (within 1 µm): {count(('graph', 4), ('graph', 3), le, 1e-6)} seeds;",
+        f"- graph with 4 units better than EKF weighted fusion of 4: {count(('graph', 4), ('weighted', 4), lt)} seeds.",
+    ])
+
+
 def plot(summary: dict, path: Path, force: bool = False) -> None:
     import matplotlib
 
@@ -199,8 +221,10 @@ def main(argv=None) -> int:
             fh.write("# Co-located IMU arrays: Monte Carlo on the simulated track lap\n\n")
             variant = " --no-turn-on-bias" if args.no_turn_on_bias else ""
             fh.write(f"Produced by `python benchmarks/montecarlo_arrays.py --seeds {args.seeds}{variant}` "
-                     "(see its docstring for the setup).\n\n")
-            fh.write(text + "\n")
+                     f"at commit {commit()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} (see its docstring "
+                     "for the setup; the rows come from the cache, computed at that commit unless the cache is older). "
+                     "Data: simulated track laps (footnav.data.simulate), one per seed.\n\n")
+            fh.write(text + "\n\n" + seed_counts(load(cache)) + "\n")
         print(f"wrote {args.table}")
     if args.plot:
         plot(summary, Path(args.plot), force=args.force)
