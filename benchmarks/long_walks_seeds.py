@@ -3,6 +3,7 @@ estimator or of that seed's sensor errors?
 
     python benchmarks/long_walks_seeds.py [--seeds 10] [--laps 4] [--lengths 1 6 12]
         [--length-seeds 5] [--out docs/results/long-walks-seeds.md]
+    python benchmarks/long_walks_seeds.py --bias-cases 1:1 12:1 --out docs/results/long-walks-seeds-biases.md
 
 ``bench_long_walks.py`` measures every length on seed 0 only. On a free walk the
 heading is unobservable (zero-velocity updates only), so the loop-closure error is
@@ -107,6 +108,38 @@ def lengths_section(lengths: list[int], seeds: int) -> list[str]:
     return out
 
 
+def without_biases(rec):
+    """``rec`` with the simulator's true turn-on and drifting biases taken out of its
+    primary stream (the truth's ``true_gyro_bias`` / ``true_accel_bias``)."""
+    import dataclasses
+
+    s = rec.primary
+    bg = np.asarray(rec.truth.extras[f"true_gyro_bias/{s.name}"])
+    ba = np.asarray(rec.truth.extras[f"true_accel_bias/{s.name}"])
+    s2 = dataclasses.replace(s, gyro=s.gyro - bg, accel=s.accel - ba)
+    return dataclasses.replace(rec, streams=(s2,) + tuple(rec.streams[1:]))
+
+
+def bias_section(cases: list[tuple[int, int]]) -> list[str]:
+    """Loop-closure error of both estimators on ``(laps, seed)`` walks as simulated
+    and with the true biases removed: is a filter's win the filter, or a bias that
+    happened to cancel the other sensor errors?"""
+    out = ["## Where the EKF wins: the same walks with the true biases removed", "",
+           "| laps | seed | graph loop m | EKF loop m | graph, biases removed | EKF, biases removed |",
+           "|---|---|---|---|---|---|"]
+    for laps, seed in cases:
+        rec = simulate_walk(laps, seed)
+        clean = without_biases(rec)
+        g, e = run(rec, "graph")[1], run(rec, "ekf")[1]
+        gc, ec = run(clean, "graph")[1], run(clean, "ekf")[1]
+        out.append(f"| {laps} | {seed} | {g:.2f} | {e:.2f} | {gc:.2f} | {ec:.2f} |")
+        print("bias", laps, seed, g, e, gc, ec, flush=True)
+    out += ["", "The EKF (no bias states) integrates the biases; where it wins, taking them out makes it worse: "
+                "its small loop error came from a bias that cancelled the other sensor errors (scale factor, "
+                "misalignment, noise), which the graph, estimating the bias, does not get.", ""]
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=10)
@@ -114,6 +147,8 @@ def main() -> None:
     ap.add_argument("--lengths", type=int, nargs="*", default=[1, 6, 12])
     ap.add_argument("--length-seeds", type=int, default=5)
     ap.add_argument("--out", default="docs/results/long-walks-seeds.md")
+    ap.add_argument("--bias-cases", nargs="*", default=None, metavar="LAPS:SEED",
+                    help="only the biases-removed check on these walks (written to --out)")
     args = ap.parse_args()
     stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     load = os.getloadavg()[0]
@@ -123,6 +158,11 @@ def main() -> None:
              "estimators at their defaults. Loop-closure error: first against last sample (the track ends where it "
              f"starts). `bench_long_walks.py` uses seed 0 alone. Load average {load:.1f} at the start (the seconds "
              "columns move with other work on the machine; `bench_long_walks.py` is the timing benchmark).", ""]
+    if args.bias_cases is not None:
+        lines += bias_section([tuple(int(x) for x in c.split(":")) for c in args.bias_cases])
+        write(args.out, "\n".join(lines))
+        print("wrote", args.out)
+        return
     lines += windowed_section(args.laps, args.seeds)
     if args.lengths:
         lines += lengths_section(args.lengths, args.length_seeds)
