@@ -127,16 +127,24 @@ def bias_section(cases: list[tuple[int, int]]) -> list[str]:
     out = ["## Where the EKF wins: the same walks with the true biases removed", "",
            "| laps | seed | graph loop m | EKF loop m | graph, biases removed | EKF, biases removed |",
            "|---|---|---|---|---|---|"]
+    rows = []
     for laps, seed in cases:
         rec = simulate_walk(laps, seed)
         clean = without_biases(rec)
         g, e = run(rec, "graph")[1], run(rec, "ekf")[1]
         gc, ec = run(clean, "graph")[1], run(clean, "ekf")[1]
+        rows.append((g, e, gc, ec))
         out.append(f"| {laps} | {seed} | {g:.2f} | {e:.2f} | {gc:.2f} | {ec:.2f} |")
         print("bias", laps, seed, g, e, gc, ec, flush=True)
-    out += ["", "The EKF (no bias states) integrates the biases; where it wins, taking them out makes it worse: "
-                "its small loop error came from a bias that cancelled the other sensor errors (scale factor, "
-                "misalignment, noise), which the graph, estimating the bias, does not get.", ""]
+    r = np.array(rows).reshape(-1, 4)
+    worse = int(np.sum(r[:, 3] > r[:, 1]))
+    flips = int(np.sum((r[:, 1] < r[:, 0]) & (r[:, 2] <= r[:, 3])))
+    wins = int(np.sum(r[:, 1] < r[:, 0]))
+    out += ["", f"The EKF (no bias states) integrates the biases. With them taken out its loop error grows on "
+                f"{worse} of {len(r)} walks, and of the {wins} where it beat the graph, the graph is no worse on "
+                f"{flips}: there the filter's small loop error came from a bias that cancelled the other sensor "
+                "errors (scale factor, misalignment, noise), which the graph, estimating the bias, does not get. "
+                "The graph's own error barely moves: it was not the biases.", ""]
     return out
 
 
