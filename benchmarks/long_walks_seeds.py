@@ -140,11 +140,12 @@ def bias_section(cases: list[tuple[int, int]]) -> list[str]:
     worse = int(np.sum(r[:, 3] > r[:, 1]))
     flips = int(np.sum((r[:, 1] < r[:, 0]) & (r[:, 2] <= r[:, 3])))
     wins = int(np.sum(r[:, 1] < r[:, 0]))
+    rel = 100.0 * (r[:, 2] - r[:, 0]) / r[:, 0]
     out += ["", f"The EKF (no bias states) integrates the biases. With them taken out its loop error grows on "
                 f"{worse} of {len(r)} walks, and of the {wins} where it beat the graph, the graph is no worse on "
                 f"{flips}: there the filter's small loop error came from a bias that cancelled the other sensor "
                 "errors (scale factor, misalignment, noise), which the graph, estimating the bias, does not get. "
-                "The graph's own error barely moves: it was not the biases.", ""]
+                f"The graph's own loop error changes by {np.min(rel):+.0f} to {np.max(rel):+.0f} %.", ""]
     return out
 
 
