@@ -1,6 +1,8 @@
 """Leave-one-dataset-out choice of the EKF's default detector threshold, ZUPT
 gate, gyro trust-limit treatment and bias states (off, or on with the graph
-smoother's turn-on prior); writes docs/results/ekf-defaults.md.
+smoother's turn-on prior, alone or with a zero-angular-rate update on still stance
+samples, the counterpart of the graph's no-motion factor); writes
+docs/results/ekf-defaults.md.
 
 Run: /work/bin/heavy python benchmarks/ekf_defaults_cv.py [--workers 2] [--out docs/results/ekf-defaults.md]
 
@@ -67,8 +69,11 @@ def recordings() -> dict[str, list[Path]]:
 def candidates() -> list[dict]:
     plain = [{"detector": det, "threshold": th, "fixed": fixed, "zupt_gate": gate, "gyro_trust_limit": lim,
               "biases": False} for (det, th, fixed), gate, lim in itertools.product(DETECTORS, GATES, LIMITS)]
-    # bias states only with the trust limit on (off never won a dataset without them)
-    return plain + [{**c, "biases": True} for c in plain if c["gyro_trust_limit"] == "auto"]
+    # bias states only with the trust limit on (off never won a dataset without them);
+    # then with the filter's counterpart of the graph's no-motion factor as well, a
+    # zero-angular-rate update on the still stance samples
+    auto = [c for c in plain if c["gyro_trust_limit"] == "auto"]
+    return plain + [{**c, "biases": True} for c in auto] + [{**c, "biases": "zaru"} for c in auto]
 
 
 #: the EKF defaults before issue 15 (for the before/after table)
@@ -82,6 +87,8 @@ def estimator(name: str, cand: dict | None):
     if cand["fixed"]:
         det.set_params(fixed_sensors=cand["fixed"])
     biases = {"estimate_biases": True, "bias_prior_scale": BIAS_PRIOR_SCALE} if cand.get("biases") else {}
+    if cand.get("biases") == "zaru":
+        biases.update(zaru=True, zaru_samples="still")
     return make_estimator(name, detector=det, zupt_gate=cand["zupt_gate"], gyro_trust_limit=cand["gyro_trust_limit"],
                           **biases)
 
@@ -119,6 +126,7 @@ def label(c: dict) -> str:
     lim = "auto" if c["gyro_trust_limit"] == "auto" else "off"
     fixed = f" (fixed on {', '.join(c['fixed'])})" if c["fixed"] else ""
     biases = f", bias states (turn-on σ × {BIAS_PRIOR_SCALE:g})" if c.get("biases") else ""
+    biases += " + ZARU on still samples" if c.get("biases") == "zaru" else ""
     return f"{c['detector']} {c['threshold']:.0e}{fixed}, gate {c['zupt_gate']:g}, trust limit {lim}{biases}"
 
 

@@ -24,7 +24,10 @@ Math (NED, flat Earth; details of the mechanisation in
   gated: not applied when ``vᵀ (P_vv + σ_zupt² I)⁻¹ v > zupt_gate`` (chi-square,
   3 dof), within a per-stance budget;
 * optional zero-angular-rate update in stance (``zaru``): ``y = ω_meas - b̂_g =
-  δb_g + ν``;
+  δb_g + ν``, on every ZUPT sample or (``zaru_samples="still"``) only where the
+  foot is still by the graph smoother's no-motion test (mean ``|ω|`` over ±25 ms
+  below ``still_gyro``, specific-force norm within ``still_accel`` of its stance
+  median): the filter's counterpart of the smoother's no-motion factor;
 * optional magnetometer heading update in stance (``mag_heading``): the horizontal
   direction of the field in NED must stay what it was during the initial rest;
   samples whose field norm or dip angle departs from the initial rest's by more
@@ -52,7 +55,7 @@ import numpy as np
 from footnav.data.model import ImuStream, Recording, Trajectory, intervals
 from footnav.detectors.base import ZeroVelocityDetector
 from footnav.detectors.inertial import PYSHOE_ACCEL_SIGMA, PYSHOE_GRAVITY, PYSHOE_GYRO_SIGMA, SHOE
-from footnav.detectors.stance_pipeline import as_stance_pipeline, supported_stances
+from footnav.detectors.stance_pipeline import as_stance_pipeline, moving_mean, supported_stances
 from footnav.errors import ConfigError, DataError, EstimationError
 from footnav.estimators.base import Estimator
 from footnav.estimators.ekf_anchors import ANCHOR_DRIFT, ANCHOR_GATE
@@ -71,6 +74,9 @@ POSITION_UPDATES = ("exact", "pyshoe")
 #: foot-mounted IMU dead-reckons a second of unseen motion usefully, and a longer
 #: step would turn the residual acceleration into an invented displacement
 JOIN_GAP_S = 1.0
+#: half-width of the no-motion test's mean (``zaru_samples="still"``), s: the graph
+#: smoother's ±½ stance keyframe spacing
+STILL_HALF_WINDOW_S = 0.025
 
 #: pyshoe's process noise, 0.5 m/s² and 0.5 °/s per sample at 200 Hz, as densities.
 PYSHOE_ACCEL_DENSITY = 0.5 * math.sqrt(1.0 / 200.0)  # m/s²/√Hz
@@ -172,6 +178,11 @@ class ZuptEKF(Estimator):
     zupt_sigma: ZUPT measurement noise, m/s.
     zaru: also apply a zero-angular-rate update in stance (acts on the gyro bias
         states, so only with ``estimate_biases``). zaru_sigma: rad/s.
+    zaru_samples: ``"stance"`` (every sample with a ZUPT) or ``"still"`` (only the
+        samples that pass the no-motion test, module docstring: a rolling foot in
+        stance turns, and a ZARU there pulls the gyro bias onto the turn).
+    still_gyro, still_accel: rad/s and m/s², that test's limits; the graph
+        smoother's values (its leave-one-dataset-out check kept them).
     mag_heading: apply a magnetometer heading update in stance.
     mag_heading_sigma: rad (default 2°). mag_norm_tolerance: relative departure of
         the field norm from the initial rest's that rejects a sample (0.05 = 5 %).
@@ -261,6 +272,9 @@ class ZuptEKF(Estimator):
     zupt_sigma: float = 0.01
     zaru: bool = False
     zaru_sigma: float = 0.01
+    zaru_samples: str = "stance"
+    still_gyro: float = 0.1
+    still_accel: float = 1.0
     mag_heading: bool = False
     mag_heading_sigma: float = 2.0 * DEG
     mag_norm_tolerance: float = 0.05
@@ -320,7 +334,10 @@ class ZuptEKF(Estimator):
             lookup_sensor_model(self.sensor_model)  # raises ConfigError if unknown
         if not isinstance(self.detector, ZeroVelocityDetector):
             raise ConfigError(f"{self.name}: detector must be a zero-velocity detector object")
+        if self.zaru_samples not in ("stance", "still"):
+            raise ConfigError(f"{self.name}: zaru_samples must be 'stance' or 'still', got {self.zaru_samples!r}")
         positive = ("zupt_sigma", "zaru_sigma", "mag_heading_sigma", "gravity", "init_attitude_sigma", "bias_prior_scale",
+                    "still_gyro", "still_accel",
                     "init_position_sigma", "init_velocity_sigma", "mag_update_interval")
         for key in positive:
             if not (isinstance(getattr(self, key), (int, float)) and getattr(self, key) > 0):
@@ -354,6 +371,19 @@ class ZuptEKF(Estimator):
             "accel_bias_sigma": scaled(self.accel_bias_sigma, "accel_bias_sigma", generic.accel_bias_sigma),
             "gyro_bias_sigma": scaled(self.gyro_bias_sigma, "gyro_bias_sigma", generic.gyro_bias_sigma),
         }
+
+    def _zaru_mask(self, stream: ImuStream, zv: np.ndarray, period: float) -> np.ndarray:
+        """(N,) bool: the samples whose ZUPT also carries the ZARU rows (class docstring)."""
+        if not self.zaru:
+            return np.zeros(len(zv), bool)
+        if self.zaru_samples == "stance":
+            return np.asarray(zv, bool).copy()
+        half = max(1, int(round(STILL_HALF_WINDOW_S / period)))
+        f = np.linalg.norm(stream.accel, axis=1)
+        g = float(np.median(f[zv])) if zv.any() else float(self.gravity)
+        wn = moving_mean(np.linalg.norm(stream.gyro, axis=1), half)
+        an = moving_mean(np.abs(f - g), half)
+        return np.asarray(zv, bool) & (wn < self.still_gyro) & (an < self.still_accel)
 
     def _inputs(self, recording: Recording) -> dict:
         """Everything both backends need, checked (bad input → DataError/EstimationError)."""
@@ -466,7 +496,7 @@ class ZuptEKF(Estimator):
             mag_sched = zv & norm_ok & (np.arange(n) % every == 0)
         return {
             "stream": stream, "gyro": np.ascontiguousarray(stream.gyro), "accel": np.ascontiguousarray(stream.accel),
-            "dt": dt, "zv": zv, "metric": metric, "mag": np.ascontiguousarray(mag), "mag_sched": mag_sched,
+            "dt": dt, "zv": zv, "zaru": self._zaru_mask(stream, zv, period), "metric": metric, "mag": np.ascontiguousarray(mag), "mag_sched": mag_sched,
             "q0": q0, "P0": P0, "noise": noise, "heading_ref": heading_ref, "dip_ref": dip_ref,
             "n_active": 15 if biases else 9, "period": period,
             "gscale": gscale, "qv_add": qv_add, "qa_add": qa_add, "gaps": gaps, "gap_dt": gap_dt, "moving_gaps": moving_gaps, "beyond": beyond,
@@ -653,7 +683,7 @@ class ZuptEKF(Estimator):
         cut, max_seg = self._segment_params(inp["period"])
         args = (
             inp["gyro"], inp["accel"], inp["dt"], inp["zv"], inp["mag"], inp["mag_sched"], inp["q0"], np.ascontiguousarray(P0),
-            inp["noise"], float(self.gravity), float(self.zupt_sigma) ** 2, bool(self.zaru), float(self.zaru_sigma) ** 2,
+            inp["noise"], float(self.gravity), float(self.zupt_sigma) ** 2, inp["zaru"], float(self.zaru_sigma) ** 2,
             inp["heading_ref"], inp["dip_ref"], float(self.mag_dip_tolerance), float(self.mag_heading_sigma) ** 2,
             inp["n_active"], bool(smooth), cut, max_seg, self.position_update == "pyshoe",
             INTEGRATION_ORDERS[inp["integration"]], inp["gscale"], inp["qv_add"], inp["qa_add"], inp["gate"],

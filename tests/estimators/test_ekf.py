@@ -123,6 +123,40 @@ def test_magnetometer_heading_update_and_gating():
         ZuptEKF(mag_heading=True).estimate(rest_and_turn(np.zeros(3), np.zeros(3))[0])
 
 
+def _all_stance(rec):
+    """``rec`` with a label calling every sample stance: right for the ZUPT (the
+    IMU turns about its own origin, velocity zero throughout), wrong for a ZARU
+    during the turns, like a foot rolling in a detected stance."""
+    import dataclasses
+
+    n = rec.primary.n_samples
+    return dataclasses.replace(rec, truth=GroundTruth(zero_velocity={"truth": np.ones(n, bool),
+                                                                      "holds": rec.truth.zero_velocity["truth"]}))
+
+
+def test_zaru_on_still_samples_only_keeps_the_turns_out_of_the_gyro_bias():
+    b_g = np.array([0.4, -0.3, 0.5]) * DEG
+    rec, _ = rest_and_turn(np.zeros(3), b_g)
+    rec = _all_stance(rec)
+    every = ZuptEKF(**_filter(zaru=True))
+    still = ZuptEKF(**_filter(zaru=True, zaru_samples="still"))
+    mask = still._zaru_mask(rec.primary, np.ones(rec.primary.n_samples, bool), 1.0 / FS)
+    holds = rec.truth.zero_velocity["holds"]
+    # the no-motion test finds the holds (less the ±25 ms next to a turn) and no turn sample
+    assert not np.any(mask & ~holds) and mask.sum() > 0.9 * holds.sum()
+    assert np.array_equal(every._zaru_mask(rec.primary, holds, 1.0 / FS), holds)
+    err_every = np.abs(every.estimate(rec).extras["gyro_bias/imu0"][-1] - b_g)
+    err_still = np.abs(still.estimate(rec).extras["gyro_bias/imu0"][-1] - b_g)
+    assert np.all(err_still < 0.02 * DEG), err_still / DEG
+    assert np.max(err_every) > 10 * np.max(err_still), (err_every / DEG, err_still / DEG)
+    # the same mask reaches both backends
+    a = still.estimate(rec)
+    b = still.clone().set_params(backend="filterpy").estimate(rec)
+    np.testing.assert_allclose(a.extras["gyro_bias/imu0"], b.extras["gyro_bias/imu0"], atol=1e-10)
+    with pytest.raises(ConfigError, match="zaru_samples"):
+        ZuptEKF(zaru_samples="swing")
+
+
 @pytest.mark.parametrize("name", ["ekf", "ekf-rts"])
 def test_backends_agree_on_synthetic(name):
     rec, _ = rest_and_turn(np.array([0.05, 0.0, -0.04]), np.array([0.2, 0.1, -0.3]) * DEG, n_poses=4,
