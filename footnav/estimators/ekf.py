@@ -27,7 +27,9 @@ Math (NED, flat Earth; details of the mechanisation in
   δb_g + ν``, on every ZUPT sample or (``zaru_samples="still"``) only where the
   foot is still by the graph smoother's no-motion test (mean ``|ω|`` over ±25 ms
   below ``still_gyro``, specific-force norm within ``still_accel`` of its stance
-  median): the filter's counterpart of the smoother's no-motion factor;
+  median), each still run weighing what the smoother's one no-motion factor over
+  it says (the attitude unchanged to ``still_sigma_rot``): the filter's
+  counterpart of that factor;
 * optional magnetometer heading update in stance (``mag_heading``): the horizontal
   direction of the field in NED must stay what it was during the initial rest;
   samples whose field norm or dip angle departs from the initial rest's by more
@@ -181,7 +183,8 @@ class ZuptEKF(Estimator):
     zaru_samples: ``"stance"`` (every sample with a ZUPT) or ``"still"`` (only the
         samples that pass the no-motion test, module docstring: a rolling foot in
         stance turns, and a ZARU there pulls the gyro bias onto the turn).
-    still_gyro, still_accel: rad/s and m/s², that test's limits; the graph
+    still_gyro, still_accel: rad/s and m/s², that test's limits; still_sigma_rot:
+        rad, how well a still run holds the attitude (module docstring); the graph
         smoother's values (its leave-one-dataset-out check kept them).
     mag_heading: apply a magnetometer heading update in stance.
     mag_heading_sigma: rad (default 2°). mag_norm_tolerance: relative departure of
@@ -275,6 +278,7 @@ class ZuptEKF(Estimator):
     zaru_samples: str = "stance"
     still_gyro: float = 0.1
     still_accel: float = 1.0
+    still_sigma_rot: float = 0.002
     mag_heading: bool = False
     mag_heading_sigma: float = 2.0 * DEG
     mag_norm_tolerance: float = 0.05
@@ -337,7 +341,7 @@ class ZuptEKF(Estimator):
         if self.zaru_samples not in ("stance", "still"):
             raise ConfigError(f"{self.name}: zaru_samples must be 'stance' or 'still', got {self.zaru_samples!r}")
         positive = ("zupt_sigma", "zaru_sigma", "mag_heading_sigma", "gravity", "init_attitude_sigma", "bias_prior_scale",
-                    "still_gyro", "still_accel",
+                    "still_gyro", "still_accel", "still_sigma_rot",
                     "init_position_sigma", "init_velocity_sigma", "mag_update_interval")
         for key in positive:
             if not (isinstance(getattr(self, key), (int, float)) and getattr(self, key) > 0):
@@ -384,6 +388,20 @@ class ZuptEKF(Estimator):
         wn = moving_mean(np.linalg.norm(stream.gyro, axis=1), half)
         an = moving_mean(np.abs(f - g), half)
         return np.asarray(zv, bool) & (wn < self.still_gyro) & (an < self.still_accel)
+
+    def _zaru_variance(self, mask: np.ndarray, period: float) -> np.ndarray:
+        """(N,) variance of each sample's ZARU rows, rad²/s². ``"stance"``:
+        ``zaru_sigma²`` per sample. ``"still"``: a still run of ``n`` samples (``T = n
+        Δt``) carries what the graph's one no-motion factor over it says, the
+        attitude unchanged to ``still_sigma_rot``: a mean rate of σ = σ_rot / T, so
+        each of its samples gets ``σ² n = σ_rot² / (n Δt²)``. Per-sample updates at a
+        fixed σ would instead count the foot's slow micro-rotation, which is not
+        white, once per sample."""
+        var = np.full(len(mask), float(self.zaru_sigma) ** 2)
+        if self.zaru_samples == "still":
+            for a, b in intervals(mask):
+                var[a:b] = float(self.still_sigma_rot) ** 2 / ((b - a) * period**2)
+        return var
 
     def _inputs(self, recording: Recording) -> dict:
         """Everything both backends need, checked (bad input → DataError/EstimationError)."""
@@ -494,9 +512,10 @@ class ZuptEKF(Estimator):
             every = max(1, int(round(self.mag_update_interval / period)))
             norm_ok = np.abs(norms / ref_norm - 1.0) <= self.mag_norm_tolerance
             mag_sched = zv & norm_ok & (np.arange(n) % every == 0)
+        zaru = self._zaru_mask(stream, zv, period)
         return {
             "stream": stream, "gyro": np.ascontiguousarray(stream.gyro), "accel": np.ascontiguousarray(stream.accel),
-            "dt": dt, "zv": zv, "zaru": self._zaru_mask(stream, zv, period), "metric": metric, "mag": np.ascontiguousarray(mag), "mag_sched": mag_sched,
+            "dt": dt, "zv": zv, "zaru": zaru, "zaru_var": self._zaru_variance(zaru, period), "metric": metric, "mag": np.ascontiguousarray(mag), "mag_sched": mag_sched,
             "q0": q0, "P0": P0, "noise": noise, "heading_ref": heading_ref, "dip_ref": dip_ref,
             "n_active": 15 if biases else 9, "period": period,
             "gscale": gscale, "qv_add": qv_add, "qa_add": qa_add, "gaps": gaps, "gap_dt": gap_dt, "moving_gaps": moving_gaps, "beyond": beyond,
@@ -683,7 +702,7 @@ class ZuptEKF(Estimator):
         cut, max_seg = self._segment_params(inp["period"])
         args = (
             inp["gyro"], inp["accel"], inp["dt"], inp["zv"], inp["mag"], inp["mag_sched"], inp["q0"], np.ascontiguousarray(P0),
-            inp["noise"], float(self.gravity), float(self.zupt_sigma) ** 2, inp["zaru"], float(self.zaru_sigma) ** 2,
+            inp["noise"], float(self.gravity), float(self.zupt_sigma) ** 2, inp["zaru"], inp["zaru_var"],
             inp["heading_ref"], inp["dip_ref"], float(self.mag_dip_tolerance), float(self.mag_heading_sigma) ** 2,
             inp["n_active"], bool(smooth), cut, max_seg, self.position_update == "pyshoe",
             INTEGRATION_ORDERS[inp["integration"]], inp["gscale"], inp["qv_add"], inp["qa_add"], inp["gate"],

@@ -407,7 +407,7 @@ def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sche
                 rejected_run += 1
         if apply:
             since = 0.0
-            y, H, Rm = zupt_measurement(v, gyro[k], b_g, zupt_var, zaru[k], zaru_var, D)
+            y, H, Rm = zupt_measurement(v, gyro[k], b_g, zupt_var, zaru[k], zaru_var[k], D)
             P, dx = fast_update(P, dx, y, H, Rm)
     else:
         rejected_run = 0
@@ -492,7 +492,8 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
                order, gscale, qv_add, qa_add, gate, gate_allow, keep_after, anc_idx, anc_pos, anc_var, anc_gate,
                anc_cum, anc_status, anc_nis, rev_at, rev_rows, rev_var, tie_var, rev_status, rev_nis, act):
     """Forward filter over all samples (``zaru`` (N,) bool: the samples whose ZUPT
-    also carries the zero-angular-rate rows); with ``smooth``, a full-walk RTS pass
+    also carries the zero-angular-rate rows, ``zaru_var`` (N,) their variance); with
+    ``smooth``, a full-walk RTS pass
     (:mod:`footnav.estimators.rts`: segments of at most ``max_seg`` samples, each
     re-filtered from a stored checkpoint and linked to the next, so memory holds
     one segment's matrices plus one 15×15 checkpoint per segment). Returns the

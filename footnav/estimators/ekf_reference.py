@@ -231,7 +231,7 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
             else:
                 status[k] = 1
                 since = 0.0
-                y, H, Rm = zupt_measurement(v, gyro[k], b_g, zupt_var, zaru[k], zaru_var)
+                y, H, Rm = zupt_measurement(v, gyro[k], b_g, zupt_var, zaru[k], zaru_var[k])
                 kf.dim_z = y.shape[0]
                 kf.update(y, R=Rm, H=wide(H))
         else:

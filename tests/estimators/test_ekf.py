@@ -145,6 +145,13 @@ def test_zaru_on_still_samples_only_keeps_the_turns_out_of_the_gyro_bias():
     # the no-motion test finds the holds (less the ±25 ms next to a turn) and no turn sample
     assert not np.any(mask & ~holds) and mask.sum() > 0.9 * holds.sum()
     assert np.array_equal(every._zaru_mask(rec.primary, holds, 1.0 / FS), holds)
+    # a still run of n samples weighs as one no-motion factor: σ_rot² / (n Δt²) per sample
+    from footnav.data.model import intervals
+
+    a, b = intervals(mask)[0]
+    var = still._zaru_variance(mask, 1.0 / FS)
+    assert var[a] == pytest.approx(0.002**2 / ((b - a) / FS**2)) and np.all(var[a:b] == var[a])
+    assert np.all(every._zaru_variance(holds, 1.0 / FS) == 0.01**2)
     err_every = np.abs(every.estimate(rec).extras["gyro_bias/imu0"][-1] - b_g)
     err_still = np.abs(still.estimate(rec).extras["gyro_bias/imu0"][-1] - b_g)
     assert np.all(err_still < 0.02 * DEG), err_still / DEG
