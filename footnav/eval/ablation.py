@@ -61,7 +61,7 @@ STEPS: tuple[Step, ...] = (
     Step("rejection", "drop ZUPTs the estimate contradicts (graph: solved speed; filter: innovation gate)",
          (("stance__rejection", None), ("zupt_gate", 0.0))),
     Step("no-motion", "hold the attitude over still stance samples (graph: no-motion factor; filter: ZARU)",
-         (("still_gyro", 0.0), ("zaru", False))),
+         (("zaru", False), ("still_gyro", 0.0))),
 )
 
 #: errors an ablation table reports (those a group has values of)
