@@ -46,7 +46,8 @@ def run(rec, name: str, **settings) -> tuple[float, float, float]:
 
     est = make_estimator(name)
     if name == "graph":
-        est.set_params(compute_covariance=False, progress=False, **settings)
+        est.set_params(compute_covariance=False, progress=False)
+    est.set_params(**settings)
     t0 = time.perf_counter()
     tr = est.estimate(rec)
     dt = time.perf_counter() - t0
@@ -80,13 +81,22 @@ def windowed_section(laps: int, seeds: int) -> list[str]:
     return out
 
 
+#: the filter with the smoother's bias treatment: bias states with its turn-on prior
+#: (σ × 0.1) and a zero-angular-rate update on still stance samples weighted as its
+#: no-motion factor. Not the EKF's default (leave-one-dataset-out on the real, short
+#: walks keeps the 9-state filter, docs/results/ekf-defaults.md).
+EKF_BIASES = {"estimate_biases": True, "bias_prior_scale": 0.1, "zaru": True, "zaru_samples": "still"}
+
+
 def lengths_section(lengths: list[int], seeds: int) -> list[str]:
     out = [f"## Loop-closure error at defaults, seeds 0-{seeds - 1}", "",
-           "| laps | min | seed | graph loop m | EKF loop m | graph windows | graph s | EKF s |",
-           "|---|---|---|---|---|---|---|---|"]
+           "`EKF+b`: the EKF with bias states, the graph's turn-on prior and a ZARU on still samples "
+           f"(`{EKF_BIASES}`), the filter given the smoother's bias treatment.", "",
+           "| laps | min | seed | graph loop m | EKF loop m | EKF+b loop m | graph windows | graph s | EKF s |",
+           "|---|---|---|---|---|---|---|---|---|"]
     summary = []
     for laps in lengths:
-        wins = 0
+        wins = wins_b = 0
         for seed in range(seeds):
             rec = simulate_walk(laps, seed)
             from footnav.estimators.graph import GraphSmoother
@@ -98,13 +108,15 @@ def lengths_section(lengths: list[int], seeds: int) -> list[str]:
             p = tr.position
             g_loop = float(np.linalg.norm(p[-1, :2] - p[0, :2]))
             _, e_loop, es = run(rec, "ekf")
+            _, b_loop, _ = run(rec, "ekf", **EKF_BIASES)
             nw = 0 if est.windows_ is None else len(est.windows_.windows)
             wins += g_loop <= e_loop
-            out.append(f"| {laps} | {rec.primary.duration_s / 60:.1f} | {seed} | {g_loop:.2f} | {e_loop:.2f} | {nw} | "
-                       f"{gs:.1f} | {es:.1f} |")
-            print("length", laps, seed, g_loop, e_loop, flush=True)
-        summary.append(f"{laps} laps: graph no larger on {wins} of {seeds} seeds")
-    out += ["", "Graph's loop-closure error no larger than the EKF's: " + "; ".join(summary) + ".", ""]
+            wins_b += g_loop <= b_loop
+            out.append(f"| {laps} | {rec.primary.duration_s / 60:.1f} | {seed} | {g_loop:.2f} | {e_loop:.2f} | "
+                       f"{b_loop:.2f} | {nw} | {gs:.1f} | {es:.1f} |")
+            print("length", laps, seed, g_loop, e_loop, b_loop, flush=True)
+        summary.append(f"{laps} laps: graph no larger on {wins} of {seeds} seeds against the EKF, {wins_b} against EKF+b")
+    out += ["", "Graph's loop-closure error no larger than the filter's: " + "; ".join(summary) + ".", ""]
     return out
 
 
