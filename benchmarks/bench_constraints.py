@@ -136,6 +136,8 @@ def laps_section() -> list[str]:
     laps = Constraints(laps=Laps(tuple(rec.truth.lap_times)))
     rows = []
     biases = {"estimate_biases": True, "sensor_model": "3dm-gx5-25"}
+    # bias states with the graph's turn-on prior and a ZARU on still samples weighted as its no-motion factor
+    graph_like = {"estimate_biases": True, "bias_prior_scale": 0.1, "zaru": True, "zaru_samples": "still"}
     for label, make, cons in (
             ("graph, free, windowed (auto)", lambda: graph(), None),
             ("graph, laps, one batch", lambda: graph(window="off"), laps),
@@ -143,7 +145,9 @@ def laps_section() -> list[str]:
             ("ekf-rts, free", lambda: make_estimator("ekf-rts"), None),
             ("ekf-rts, laps (one clone of the first stance)", lambda: make_estimator("ekf-rts"), laps),
             ("ekf-rts with bias states, free", lambda: make_estimator("ekf-rts", **biases), None),
-            ("ekf-rts with bias states, laps", lambda: make_estimator("ekf-rts", **biases), laps)):
+            ("ekf-rts with bias states, laps", lambda: make_estimator("ekf-rts", **biases), laps),
+            ("ekf-rts with the graph's bias treatment, free", lambda: make_estimator("ekf-rts", **graph_like), None),
+            ("ekf-rts with the graph's bias treatment, laps", lambda: make_estimator("ekf-rts", **graph_like), laps)):
         est = make()
         t0 = time.perf_counter()
         tr = est.estimate(rec, constraints=cons)
@@ -161,7 +165,9 @@ def laps_section() -> list[str]:
               "EKF-RTS with laps: each lap boundary is a measurement of the position against a clone of the "
               "first boundary's (`footnav.estimators.ekf_anchors`), gated like an anchor, with the same "
               "`anchor_drift` position random walk; the default EKF has no bias states (9 states), the bias-state "
-              "rows use the 3DM-GX5-25 sensor model the walk was simulated with.", ""]
+              "rows use the 3DM-GX5-25 sensor model the walk was simulated with; the graph's bias treatment is bias "
+              "states with its turn-on prior (generic σ × 0.1) and a zero-angular-rate update on still stance samples "
+              "weighted as its no-motion factor.", ""]
     return lines
 
 
