@@ -311,7 +311,7 @@ def main() -> None:
         b = run_child(m, "graph", {"window": "off"})
         batch.append(b)
         print(json.dumps(b), flush=True)
-    lines = [f"# Long walks: graph smoother (windowed) vs EKF", "",
+    lines = ["# Long walks: graph smoother (windowed) vs EKF", "",
              f"Commit {commit()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load average "
              f"{os.getloadavg()[0]:.1f} (2 cores shared), `python benchmarks/bench_long_walks.py`.",
              "Dataset: simulated `track` laps (404.6 m each), 200 Hz, 3DM-GX5-25 error model, seed 0; "

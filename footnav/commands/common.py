@@ -8,7 +8,7 @@ from typing import Any
 
 from footnav.data.model import Recording, SourceInfo
 from footnav.data.readers import load_recording
-from footnav.errors import ConfigError, DataError
+from footnav.errors import ConfigError
 
 
 def add_input_args(p, many: bool = False) -> None:

@@ -29,7 +29,6 @@ import io
 import json
 import math
 import socket
-import time
 import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path

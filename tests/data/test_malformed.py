@@ -73,12 +73,11 @@ import re
 import errno
 import os
 import signal
-import time
 
 import numpy as np
 
 from footnav.data import native
-from footnav.data.model import GroundTruth, Recording
+from footnav.data.model import Recording
 from footnav.data.readers import load_recording
 from footnav.data.validation import find_gaps, recording_gaps, truth_glitches, validate_recording
 from footnav.errors import DataError

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from footnav.detectors.stance_pipeline import StancePipeline
 from footnav.estimators.graph import GraphSmoother

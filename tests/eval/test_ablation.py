@@ -7,7 +7,6 @@ import json
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-import numpy as np
 import pytest
 
 from footnav.cli import main
@@ -16,7 +15,7 @@ from footnav.estimators import REGISTRY
 from footnav.eval.ablation import (NA, OFF_BY_DEFAULT, STEPS, ablation_table, flat_params, plan_ablation,
                                    step_switches)
 from footnav.pipeline import RunSpec
-from tests.eval.fakes import FakeEKF, FakeGraph, walking_recording
+from tests.eval.fakes import FakeGraph, walking_recording
 
 
 @dataclass

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from footnav.cli import main
-from footnav.eval.batch import BenchTask, plan_tasks, results_csv_text, spread, summary_markdown, task_key
+from footnav.eval.batch import plan_tasks, results_csv_text, spread, summary_markdown, task_key
 from tests.conftest import require_dataset
 
 # Short trials of the default run; pns and ekf are the fast estimators.

@@ -7,7 +7,7 @@ import pytest
 
 from footnav.cli import main
 from footnav.data import native
-from footnav.errors import ConfigError, EstimationError, EstimatorUnavailable
+from footnav.errors import ConfigError, EstimatorUnavailable
 from footnav.estimators import REGISTRY
 from footnav.eval.compare import compare, pairwise, verdict
 from tests.eval.fakes import FailingEstimator, FakeEKF, FakeGraph, walking_recording

@@ -13,7 +13,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from footnav.eval.metrics import footprint_rmse
