@@ -39,10 +39,10 @@ def simulate_walk(laps: int, seed: int):
     return simulate("track", laps=laps, rate_hz=200.0, timing=None, synchronous=True, sensor="3dm-gx5-25", seed=seed)
 
 
-def run(rec, name: str, **settings) -> tuple[float, float, float]:
-    """(ATE m, loop-closure error m, seconds) of estimator ``name`` on ``rec``."""
+def estimate(rec, name: str, **settings):
+    """(trajectory, estimator, seconds) of estimator ``name`` at its defaults plus
+    ``settings`` on ``rec`` (the graph without covariances or a progress bar)."""
     from footnav.estimators import make_estimator
-    from footnav.eval.metrics import evaluate
 
     est = make_estimator(name)
     if name == "graph":
@@ -50,9 +50,21 @@ def run(rec, name: str, **settings) -> tuple[float, float, float]:
     est.set_params(**settings)
     t0 = time.perf_counter()
     tr = est.estimate(rec)
-    dt = time.perf_counter() - t0
-    p = tr.position
-    return float(evaluate(tr, rec)["ate_m"]), float(np.linalg.norm(p[-1, :2] - p[0, :2])), dt
+    return tr, est, time.perf_counter() - t0
+
+
+def loop_error(traj) -> float:
+    """Horizontal distance between the first and last sample, m (the track is closed)."""
+    p = traj.position
+    return float(np.linalg.norm(p[-1, :2] - p[0, :2]))
+
+
+def run(rec, name: str, **settings) -> tuple[float, float, float]:
+    """(ATE m, loop-closure error m, seconds) of estimator ``name`` on ``rec``."""
+    from footnav.eval.metrics import evaluate
+
+    tr, _, dt = estimate(rec, name, **settings)
+    return float(evaluate(tr, rec)["ate_m"]), loop_error(tr), dt
 
 
 def windowed_section(laps: int, seeds: int) -> list[str]:
@@ -99,16 +111,10 @@ def lengths_section(lengths: list[int], seeds: int) -> list[str]:
         wins = wins_b = 0
         for seed in range(seeds):
             rec = simulate_walk(laps, seed)
-            from footnav.estimators.graph import GraphSmoother
-
-            est = GraphSmoother(compute_covariance=False, progress=False)
-            t0 = time.perf_counter()
-            tr = est.estimate(rec)
-            gs = time.perf_counter() - t0
-            p = tr.position
-            g_loop = float(np.linalg.norm(p[-1, :2] - p[0, :2]))
-            _, e_loop, es = run(rec, "ekf")
-            _, b_loop, _ = run(rec, "ekf", **EKF_BIASES)
+            g_tr, est, gs = estimate(rec, "graph")
+            e_tr, _, es = estimate(rec, "ekf")
+            g_loop, e_loop = loop_error(g_tr), loop_error(e_tr)
+            b_loop = loop_error(estimate(rec, "ekf", **EKF_BIASES)[0])
             nw = 0 if est.windows_ is None else len(est.windows_.windows)
             wins += g_loop <= e_loop
             wins_b += g_loop <= b_loop
@@ -143,8 +149,8 @@ def bias_section(cases: list[tuple[int, int]]) -> list[str]:
     for laps, seed in cases:
         rec = simulate_walk(laps, seed)
         clean = without_biases(rec)
-        g, e = run(rec, "graph")[1], run(rec, "ekf")[1]
-        gc, ec = run(clean, "graph")[1], run(clean, "ekf")[1]
+        g, e = (loop_error(estimate(rec, name)[0]) for name in ("graph", "ekf"))
+        gc, ec = (loop_error(estimate(clean, name)[0]) for name in ("graph", "ekf"))
         rows.append((g, e, gc, ec))
         out.append(f"| {laps} | {seed} | {g:.2f} | {e:.2f} | {gc:.2f} | {ec:.2f} |")
         print("bias", laps, seed, g, e, gc, ec, flush=True)
