@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from footnav.data import load_recording
-from footnav.data.datasets import dataset_dir
+from footnav.data.datasets import dataset_dir, llio_walks
 from footnav.detectors import make_detector
 from footnav.estimators import make_estimator
 from footnav.pipeline import RunSpec, run_one
@@ -59,7 +59,7 @@ def recordings() -> dict[str, list[Path]]:
         out["pyshoe-vicon"] = sorted(root.glob("*.mat"))
     root = dataset_dir("llio-own")
     if root is not None:
-        out["llio-own"] = sorted(p for p in root.glob("SensorConnectData_*.csv") if "stride" not in p.name)
+        out["llio-own"] = llio_walks()
     root = dataset_dir("xio-gait-tracking")
     if root is not None:
         out["xio-gait-tracking"] = sorted(root.glob("*.csv"))

@@ -27,7 +27,7 @@ import numpy as np
 import scipy.io as sio
 
 from footnav.data import load_recording
-from footnav.data.datasets import dataset_dir
+from footnav.data.datasets import dataset_dir, llio_walks
 from footnav.data.model import intervals
 from footnav.detectors.stance_pipeline import StancePipeline
 from footnav.estimators import make_estimator
@@ -66,7 +66,7 @@ def main() -> None:
     root = dataset_dir("llio-own")
     if root is None:
         raise SystemExit("needs llio-own under FOOTNAV_DATASETS")
-    paths = sorted(p for p in root.glob("SensorConnectData_*.csv") if "stride" not in p.name)
+    paths = llio_walks()
     rows = [walk_row(p) for p in paths]
     when = dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     ekf, rts = np.array([r["ekf"] for r in rows]), np.array([r["rts"] for r in rows])

@@ -27,7 +27,7 @@ import numpy as np
 import scipy.io as sio
 
 from footnav.data import load_recording
-from footnav.data.datasets import dataset_dir
+from footnav.data.datasets import dataset_dir, llio_walks
 from footnav.data.model import intervals
 from footnav.estimators import make_estimator
 from footnav.eval.metrics import footprint_rmse
@@ -67,7 +67,7 @@ def main() -> None:
     root = dataset_dir("llio-own")
     if root is None:
         raise SystemExit("needs llio-own under FOOTNAV_DATASETS")
-    paths = sorted(p for p in root.glob("SensorConnectData_*.csv") if "stride" not in p.name)
+    paths = llio_walks()
     if args.walks:
         want = {int(x) for x in args.walks.split(",") if x}
         paths = [p for p in paths if int(p.stem.split("_")[1]) in want]

@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from footnav.data import load_recording
-from footnav.data.datasets import dataset_dir
+from footnav.data.datasets import dataset_dir, llio_walks
 from footnav.detectors import make_detector
 from footnav.estimators import make_estimator
 from footnav.eval.metrics import footprint_rmse, stance_positions_at
@@ -51,7 +51,7 @@ def main() -> None:
     root = dataset_dir("llio-own")
     if root is None:
         raise SystemExit("llio-own not found (set FOOTNAV_DATASETS)")
-    paths = sorted(p for p in root.glob("SensorConnectData_*.csv") if "stride" not in p.name)
+    paths = llio_walks()
     head = ["| walk | EKF RMSE m | EKF s | graph RMSE m | graph s | "
             + " | ".join(f"SHOE {th:.0e}: RMSE m / s / stance" for th in THRESHOLDS) + " |",
             "|---|---|---|---|---|" + "---|" * len(THRESHOLDS)]

@@ -54,7 +54,7 @@ def commit_stamp() -> str:
 
 
 def recordings(dataset: str):
-    from footnav.data.datasets import dataset_dir
+    from footnav.data.datasets import dataset_dir, llio_walks
 
     root = dataset_dir(dataset)
     if root is None:
@@ -62,7 +62,7 @@ def recordings(dataset: str):
     if dataset == "pyshoe-vicon":
         return sorted(root.glob("*.mat"))
     if dataset == "llio-own":
-        return sorted(p for p in root.glob("SensorConnectData_*.csv") if "strideIndex" not in p.name)
+        return llio_walks()
     raise SystemExit(f"unsupported dataset {dataset!r}")
 
 

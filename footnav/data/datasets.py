@@ -36,3 +36,12 @@ def dataset_dir(name: str) -> Path | None:
         return None
     p = root / name
     return p if p.is_dir() else None
+
+
+def llio_walks() -> list[Path]:
+    """llio-own's recordings, ``SensorConnectData_<n>.csv``, sorted by name, without
+    the ``*_strideIndex_*`` footprint files beside them; ``[]`` without the folder."""
+    root = dataset_dir("llio-own")
+    if root is None:
+        return []
+    return sorted(p for p in root.glob("SensorConnectData_*.csv") if "strideIndex" not in p.name)

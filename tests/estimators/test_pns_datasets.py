@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from footnav.data.datasets import llio_walks
 from footnav.estimators.pns import PNS
 from footnav.eval import metrics as M
 from tests.conftest import require_dataset
@@ -85,8 +86,8 @@ def test_pyshoe_all_trials(preset, bound):
 @pytest.mark.slow
 @pytest.mark.parametrize("preset, bound", [("foot-gx1", 2.7), ("foot-tuned-200hz", 1.7)])
 def test_llio_all_walks(preset, bound):
-    d = require_dataset("llio-own")
-    files = sorted(f for f in d.glob("SensorConnectData_*.csv") if "strideIndex" not in f.name)
+    require_dataset("llio-own")
+    files = llio_walks()
     assert len(files) == 11
     rmse = []
     for f in files:
