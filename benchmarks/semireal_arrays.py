@@ -306,6 +306,17 @@ def checks_report(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def publish(text: str, out: str | None, force: bool) -> None:
+    """Print a report and, with ``out``, write it there atomically (an existing file
+    only with ``force``)."""
+    print(text)
+    if out:
+        from footnav.outputs import atomic_output
+
+        with atomic_output(out, force=force) as fh:
+            fh.write(text)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dataset", default="pyshoe-vicon", choices=("pyshoe-vicon", "llio-own"))
@@ -327,12 +338,7 @@ def main(argv=None) -> int:
             rows.append(run_checks(p))
             print(json.dumps(rows[-1]), flush=True)
         text = checks_report(rows)
-        print(text)
-        if args.out:
-            from footnav.outputs import atomic_output
-
-            with atomic_output(args.out, force=args.force) as fh:
-                fh.write(text)
+        publish(text, args.out, args.force)
         return 0
     cache = Path(args.cache)
     rows = [json.loads(x) for x in cache.read_text().splitlines() if x.strip()] if cache.exists() else []
@@ -355,12 +361,7 @@ def main(argv=None) -> int:
     stems = {p.stem for p in paths}
     rows = [r for r in rows if r["trial"] in stems and r["seed"] < args.seeds]
     text = report(rows, args.dataset, args.seeds)
-    print(text)
-    if args.out:
-        from footnav.outputs import atomic_output
-
-        with atomic_output(args.out, force=args.force) as fh:
-            fh.write(text)
+    publish(text, args.out, args.force)
     return 0
 
 

@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from semireal_arrays import case_seed, commit_stamp, error_of, recordings  # noqa: E402
+from semireal_arrays import case_seed, commit_stamp, error_of, publish, recordings  # noqa: E402
 
 NOISE_SEED = 7919  # the exact units' white noise (the generator's own realisation is not stored)
 
@@ -466,12 +466,7 @@ def main(argv=None) -> int:
         also = [json.loads(x) for x in Path(args.also_cache).read_text().splitlines() if x.strip()]
         also = [r for r in also if r["trial"] in stems and r["seed"] < args.seeds]
     text = report(rows, args.dataset, shared=args.shared_seed, also=also)
-    print(text)
-    if args.out:
-        from footnav.outputs import atomic_output
-
-        with atomic_output(args.out, force=args.force) as fh:
-            fh.write(text)
+    publish(text, args.out, args.force)
     return 0
 
 

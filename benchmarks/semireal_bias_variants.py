@@ -183,12 +183,7 @@ def main(argv=None) -> int:
         print(key, {v: round(row[v] / singles[key], 3) for v in VARIANTS}, flush=True)
     rows = [r for r in rows if (r["trial"], r["seed"]) in singles]
     text = report(rows, singles, args.dataset)
-    print(text)
-    if args.out:
-        from footnav.outputs import atomic_output
-
-        with atomic_output(args.out, force=args.force) as fh:
-            fh.write(text)
+    S.publish(text, args.out, args.force)
     return 0
 
 
