@@ -73,6 +73,17 @@ def moving_mean(x: np.ndarray, half: int) -> np.ndarray:
     return (c[hi] - c[lo]) / (hi - lo)
 
 
+def still_samples(gyro: np.ndarray, accel: np.ndarray, gravity: float, still_gyro: float, still_accel: float,
+                  half: int) -> np.ndarray:
+    """(N,) bool: the samples where the foot is still, by the mean over ±``half``
+    samples of the gyro norm (below ``still_gyro``, rad/s) and of the specific-force
+    norm's departure from ``gravity`` (below ``still_accel``, m/s²). The graph
+    smoother's no-motion test and the filter's still-sample ZARU share it."""
+    wn = moving_mean(np.linalg.norm(gyro, axis=1), half)
+    an = moving_mean(np.abs(np.linalg.norm(accel, axis=1) - gravity), half)
+    return (wn < still_gyro) & (an < still_accel)
+
+
 def inner_swings(stance: np.ndarray) -> np.ndarray:
     """(G, 2) sample intervals of the swings between two stances (not the
     samples before the first stance or after the last)."""

@@ -57,7 +57,7 @@ import numpy as np
 from footnav.data.model import ImuStream, Recording, Trajectory, intervals
 from footnav.detectors.base import ZeroVelocityDetector
 from footnav.detectors.inertial import PYSHOE_ACCEL_SIGMA, PYSHOE_GRAVITY, PYSHOE_GYRO_SIGMA, SHOE
-from footnav.detectors.stance_pipeline import as_stance_pipeline, moving_mean, supported_stances
+from footnav.detectors.stance_pipeline import as_stance_pipeline, still_samples, supported_stances
 from footnav.errors import ConfigError, DataError, EstimationError
 from footnav.estimators.base import Estimator
 from footnav.estimators.ekf_anchors import ANCHOR_DRIFT, ANCHOR_GATE
@@ -385,9 +385,8 @@ class ZuptEKF(Estimator):
         half = max(1, int(round(STILL_HALF_WINDOW_S / period)))
         f = np.linalg.norm(stream.accel, axis=1)
         g = float(np.median(f[zv])) if zv.any() else float(self.gravity)
-        wn = moving_mean(np.linalg.norm(stream.gyro, axis=1), half)
-        an = moving_mean(np.abs(f - g), half)
-        return np.asarray(zv, bool) & (wn < self.still_gyro) & (an < self.still_accel)
+        still = still_samples(stream.gyro, stream.accel, g, self.still_gyro, self.still_accel, half)
+        return np.asarray(zv, bool) & still
 
     def _zaru_variance(self, mask: np.ndarray, period: float) -> np.ndarray:
         """(N,) variance of each sample's ZARU rows, rad²/s². ``"stance"``:

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from footnav.detectors.stance_pipeline import moving_mean
+from footnav.detectors.stance_pipeline import moving_mean, still_samples
 from footnav.estimators.graph.keyframes import Keyframes
 
 
@@ -45,13 +45,15 @@ def stance_model(
     still_accel: float,
     half_window: int,
 ) -> StanceModel:
-    wn = moving_mean(np.linalg.norm(gyro, axis=1), half_window)
-    an = moving_mean(np.abs(np.linalg.norm(accel, axis=1) - gravity), half_window)
     idx = kfs.index
     sig = np.full(kfs.n, np.nan)
     ins = kfs.in_stance
-    sig[ins] = np.sqrt(sigma0**2 + (lever * wn[idx[ins]]) ** 2)
-    still = ins & (wn[idx] < still_gyro) & (an[idx] < still_accel)
+    if lever:
+        wn = moving_mean(np.linalg.norm(gyro, axis=1), half_window)
+        sig[ins] = np.sqrt(sigma0**2 + (lever * wn[idx[ins]]) ** 2)
+    else:
+        sig[ins] = sigma0
+    still = ins & still_samples(gyro, accel, gravity, still_gyro, still_accel, half_window)[idx]
     pairs = []
     for sid in range(len(kfs.stances)):
         pos = np.flatnonzero(kfs.stance_id == sid)
