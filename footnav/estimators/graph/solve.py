@@ -8,7 +8,6 @@ import gtsam
 import numpy as np
 
 from footnav.errors import EstimationError
-from footnav.estimators.graph.builder import V
 
 #: relative error decrease at which Levenberg-Marquardt stops (the solution then
 #: moves by far less than its uncertainty)
@@ -70,7 +69,7 @@ def regularised_linearisation(graph, result, keys=None) -> gtsam.GaussianFactorG
     I6, I3, z6, z3 = np.eye(6), np.eye(3), np.zeros(6), np.zeros(3)
     v = ord("v")
     for key in result.keys() if keys is None else keys:
-        if gtsam.Symbol(key).chr() == v:
+        if key >> 56 == v:  # a gtsam.Symbol's character sits in the key's top byte
             lin.add(gtsam.JacobianFactor(key, I3, z3, model3))
         else:
             lin.add(gtsam.JacobianFactor(key, I6, z6, model6))
@@ -145,7 +144,8 @@ def solve_with_rejection(problem, name: str, max_iterations: int, rejection=None
     active = dict(problem.zupt_factor)
     rejected: list[int] = []
     for _ in range(rejection.rounds if rejection is not None else 0):
-        z = {k: np.linalg.norm(result.atVector(V(k))) / sig[k] for k in active}
+        speed = np.linalg.norm(gtsam.utilities.extractVectors(result, "v"), axis=1)  # rows: v0 … v(K-1)
+        z = {k: speed[k] / sig[k] for k in active}
         drop = rejection.select(z, active, kfs.stance_id, kfs.stances)
         if not drop:
             break
