@@ -21,7 +21,9 @@ drive; one seed can make either estimator look better. Here:
    defaults (windowed automatically above ``window_above_s``) against the EKF,
    loop-closure error, and on how many seeds the graph's is no larger;
 3. with ``--lap-seeds``: the ``--laps`` walk with its true lap times as constraints,
-   one batch against lap-by-lap windows (``window="laps"``), ATE per seed.
+   one batch (``window="off"``, which starts from the lap windows' solution, and the
+   same batch from dead reckoning) against lap-by-lap windows (``window="laps"``),
+   ATE per seed and the batches' final cost.
 
 No constraints; defaults of both estimators, compute_covariance off.
 ``--no-scale-errors`` simulates the same walks without the sensors' scale-factor,
@@ -110,11 +112,29 @@ def windowed_section(laps: int, seeds: int, errors: dict | None = None) -> list[
     return out
 
 
+def cold_batch(rec, constraints):
+    """(trajectory, estimator, seconds) of one batch started from dead reckoning: the
+    smoother's batch solve called directly (``window="off"`` over lap times starts from
+    the lap windows' solution instead)."""
+    from footnav.estimators import make_estimator
+    from footnav.estimators.graph.fitting import estimate_batch
+    from footnav.estimators.graph.prepare import prepare
+
+    est = make_estimator("graph")
+    est.set_params(compute_covariance=False, progress=False, window="off")
+    est.timing_ = {}
+    t0 = time.perf_counter()
+    tr = estimate_batch(est, rec, prepare(est, rec, constraints))
+    return tr, est, time.perf_counter() - t0
+
+
 def laps_section(laps: int, seeds: int, errors: dict | None = None) -> list[str]:
     from footnav.data.constraints import Constraints, Laps
     from footnav.eval.metrics import evaluate
 
-    runs = (("one batch", {"window": "off"}), ("lap by lap, no look-ahead", {"window": "laps", "window_lookahead": "off"}),
+    runs = (("one batch (window=off: from the lap windows)", {"window": "off"}),
+            ("one batch from dead reckoning", None),
+            ("lap by lap, no look-ahead", {"window": "laps", "window_lookahead": "off"}),
             ("lap by lap (default: one lap ahead)", {"window": "laps"}))
     rows = []
     for seed in range(seeds):
@@ -122,24 +142,32 @@ def laps_section(laps: int, seeds: int, errors: dict | None = None) -> list[str]
         cons = Constraints(laps=Laps(tuple(rec.truth.lap_times)))
         res = []
         for _, settings in runs:
-            tr, _, dt = estimate(rec, "graph", constraints=cons, **settings)
-            res.append((float(evaluate(tr, rec)["ate_m"]), dt))
+            tr, est, dt = cold_batch(rec, cons) if settings is None else estimate(rec, "graph", constraints=cons, **settings)
+            res.append((float(evaluate(tr, rec)["ate_m"]), dt, float(est.final_error_)))
         rows.append((seed, res))
         print("laps", seed, res, flush=True)
     minutes = rec.primary.duration_s / 60
     ate = np.array([[r[0] for r in res] for _, res in rows])
     secs = np.array([[r[1] for r in res] for _, res in rows])
+    cost = np.array([[r[2] for r in res[:2]] for _, res in rows])
     ratio = ate[:, 1:] / ate[:, :1]
     out = [f"## With the true lap times: one batch against lap by lap, {laps} laps ({minutes:.1f} min), "
            f"seeds 0-{seeds - 1}", "",
-           "ATE m (yaw + translation aligned, the truth's positions); in brackets the ratio to one batch.", "",
-           "| seed | " + " | ".join(name for name, _ in runs) + " |", "|---|" + "---|" * len(runs)]
-    for (seed, _), a, q in zip(rows, ate, ratio):
-        out.append(f"| {seed} | {a[0]:.3f} | " + " | ".join(f"{x:.3f} ({r:.3f})" for x, r in zip(a[1:], q)) + " |")
+           "ATE m (yaw + translation aligned, the truth's positions); in brackets the ratio to the first column's "
+           "batch. Cost: the batch's final ½ Σ whitened residual² (lower is a better optimum of the same problem, "
+           "up to the ZUPTs each rejection dropped).", "",
+           "| seed | " + " | ".join(name for name, _ in runs) + " | cost, from the windows | cost, from dead reckoning |",
+           "|---|" + "---|" * (len(runs) + 2)]
+    for (seed, _), a, q, c in zip(rows, ate, ratio, cost):
+        out.append(f"| {seed} | {a[0]:.3f} | " + " | ".join(f"{x:.3f} ({r:.3f})" for x, r in zip(a[1:], q))
+                   + f" | {c[0]:.1f} | {c[1]:.1f} |")
     med = np.median(ate, axis=0)
     out += ["| **median** | " + f"{med[0]:.3f} | " + " | ".join(f"{x:.3f} ({r:.3f})" for x, r in
-                                                               zip(med[1:], np.median(ratio, axis=0))) + " |",
-            "| median s | " + " | ".join(f"{x:.1f}" for x in np.median(secs, axis=0)) + " |", ""]
+                                                               zip(med[1:], np.median(ratio, axis=0))) + " | | |",
+            "| median s | " + " | ".join(f"{x:.1f}" for x in np.median(secs, axis=0)) + " | | |", "",
+            f"The batch from the lap windows has the lower cost on {int(np.sum(cost[:, 0] < cost[:, 1] - 1e-6))} of "
+            f"{len(rows)} seeds and the higher on {int(np.sum(cost[:, 0] > cost[:, 1] + 1e-6))} (its seconds include "
+            "the windows it starts from).", ""]
     for j, (name, _) in enumerate(runs[1:]):
         out.append(f"{name}: within 5 % of one batch (ratio at most 1.05) on {int(np.sum(ratio[:, j] <= 1.05))} of "
                    f"{len(rows)} seeds; ratio per seed {np.min(ratio[:, j]):.3f}-{np.max(ratio[:, j]):.3f}.")

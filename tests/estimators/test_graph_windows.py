@@ -115,9 +115,36 @@ def test_lap_by_lap_is_within_5_percent_of_one_batch_on_two_laps():
     b = evaluate(est.estimate(rec, constraints=laps), rec)["ate_m"]
     assert whole.converged_ and est.converged_ and len(est.windows_.windows) == 2
     assert abs(b / a - 1.0) <= 0.05
-    # the one batch over laps says it may stop in a poorer minimum; the windows do not
-    assert any("poorer minimum" in n for n in whole.notes())
-    assert not any("poorer minimum" in n for n in est.notes())
+
+
+def test_one_batch_over_laps_starts_from_the_lap_windows_and_is_their_optimum():
+    """window="off" over lap times starts its batch from the lap windows' solution and
+    says so (2 laps, 100 Hz, the true lap times). On this seed a batch from dead
+    reckoning stops in a poorer minimum (found by trying seeds 0-7: the one of eight
+    where it does at 2 laps); from the windows it lands lower. Here the windows
+    themselves are 10 % above the batch: the 5 % of issue 14 holds on seed 2 (above),
+    not on every walk (docs/results/long-walks-seeds-laps.md counts the seeds)."""
+    from footnav.data.simulate import simulate
+    from footnav.estimators.graph import GraphSmoother
+    from footnav.estimators.graph.fitting import estimate_batch
+    from footnav.estimators.graph.prepare import prepare
+    from footnav.eval.metrics import evaluate
+
+    rec = simulate("track", laps=2, rate_hz=100.0, timing=None, synchronous=True, sensor="3dm-gx5-25", seed=6)
+    laps = Constraints(laps=Laps(tuple(rec.truth.lap_times)))
+    whole = GraphSmoother(compute_covariance=False, window="off", progress=False)
+    a = evaluate(whole.estimate(rec, constraints=laps), rec)["ate_m"]
+    est = GraphSmoother(compute_covariance=False, window="laps", progress=False)
+    b = evaluate(est.estimate(rec, constraints=laps), rec)["ate_m"]
+    assert whole.converged_ and whole.windows_ is None and len(whole.batch_start_.windows) == 2
+    assert any("started from the windows' solution" in n for n in whole.notes())
+    assert not any("started from" in n for n in est.notes())
+    assert a <= 1.05 * b
+    # the same batch from dead reckoning (window="off"'s start before)
+    cold = GraphSmoother(compute_covariance=False, window="off", progress=False)
+    cold.timing_ = {}
+    c = evaluate(estimate_batch(cold, rec, prepare(cold, rec, laps)), rec)["ate_m"]
+    assert whole.final_error_ < cold.final_error_ and a < 0.8 * c
 
 
 def test_stitch_reports_a_stance_at_a_cut_when_either_window_kept_it():

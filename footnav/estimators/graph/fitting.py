@@ -22,6 +22,7 @@ from footnav.estimators.graph.output import record_unreported, trajectory_from
 from footnav.estimators.graph.prepare import Prepared
 from footnav.estimators.graph.problem import GraphProblem, build_problem
 from footnav.estimators.graph.solve import BATCH_LM, LMSettings, solve_with_rejection
+from footnav.rotations import quat_to_matrix
 
 
 def solve_problem(est, problem: GraphProblem, name: str, compute_covariance: bool | None = None, rebuild=None,
@@ -64,12 +65,21 @@ def solve_problem(est, problem: GraphProblem, name: str, compute_covariance: boo
     return result, marginals, problem
 
 
-def estimate_batch(est, recording, p: Prepared) -> Trajectory:
+def keyframe_states(traj: Trajectory, index: np.ndarray):
+    """``(R_nb, p_b, v_b)`` of trajectory ``traj`` (body attitude, the body reference
+    point's position and velocity) at samples ``index``: a solved path as a start."""
+    return quat_to_matrix(traj.attitude[index]), traj.position[index], traj.velocity[index]
+
+
+def estimate_batch(est, recording, p: Prepared, start: Trajectory | None = None) -> Trajectory:
     """The whole walk in one batch with the smoother ``est``: build, solve
     (:func:`solve_problem`), read out; sets its ``problem_``, ``timing_`` and
-    the results :func:`solve_problem` sets."""
+    the results :func:`solve_problem` sets. ``start``: a solved trajectory of the
+    same walk (on ``p``'s samples) to start Levenberg-Marquardt from instead of
+    dead reckoning."""
+    initial = None if start is None else keyframe_states(start, p.kfs.index)
     problem = build_problem(est, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, est.timing_, p.masks,
-                            est.stance.trust_scale, snapped=p.snapped, calibration=p.calibration)
+                            est.stance.trust_scale, snapped=p.snapped, calibration=p.calibration, initial=initial)
     est.loosened_intervals_ = problem.loosened_intervals
     est.heading_factors_ = problem.heading_factors
     est.problem_ = problem
@@ -78,7 +88,7 @@ def estimate_batch(est, recording, p: Prepared) -> Trajectory:
 
     def rebuild(snapped):
         return build_problem(est, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, {}, p.masks,
-                             est.stance.trust_scale, snapped=snapped, calibration=p.calibration)
+                             est.stance.trust_scale, snapped=snapped, calibration=p.calibration, initial=initial)
 
     result, marginals, problem = solve_problem(est, problem, recording.name, rebuild=rebuild)
     est.problem_ = problem
@@ -93,4 +103,4 @@ def estimate_batch(est, recording, p: Prepared) -> Trajectory:
     return traj
 
 
-__all__ = ["estimate_batch", "solve_problem"]
+__all__ = ["estimate_batch", "keyframe_states", "solve_problem"]

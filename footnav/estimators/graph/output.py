@@ -198,10 +198,12 @@ def smoother_notes(est) -> list[str]:
                        "before converging")
     elif getattr(est, "converged_", True) is False:
         out.append(f"solver: Levenberg-Marquardt stopped at max_iterations={est.max_iterations} before converging")
-    snapped = getattr(est, "snapped_", None)
-    if rep is None and snapped is not None and snapped.revisits and est.window == "off":
-        out.append("solver: one batch over revisits or laps can stop in a poorer minimum than lap-by-lap windows "
-                   "(docs/results/long-walks-seeds-laps.md); window='auto' with lap times solves lap by lap")
+    start = getattr(est, "batch_start_", None)
+    if start is not None:
+        out.append(f"solver: one batch (window='off') started from the windows' solution ({start.reason}: "
+                   f"{len(start.windows)} windows, {sum(start.iterations)} LM iterations, {sum(start.seconds):.1f} s); "
+                   "from dead reckoning a batch over many laps can stop in a poorer minimum "
+                   "(docs/results/long-walks-seeds-laps.md)")
     for label, miss, limit in getattr(est, "rejected_constraints_", []):
         out.append(f"constraints: rejected {label} as an outlier (the robust walk misses it by {miss:.2f} m, "
                    f"more than the {limit:.2f} m dead reckoning could drift); solved without it")

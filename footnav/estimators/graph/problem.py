@@ -151,7 +151,7 @@ class ConstraintFactors:
 
 def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuNoise, timing: dict,
                   trust_masks=None, trust_scale: float = 50.0, snapped: Snapped | None = None,
-                  border=None, calibration: ArrayCalibration | None = None) -> GraphProblem:
+                  border=None, calibration: ArrayCalibration | None = None, initial=None) -> GraphProblem:
     """The factor graph of one walk. ``cfg`` carries the model settings (a
     :class:`~footnav.estimators.graph.GraphSmoother`); ``trust_masks``: per stream
     an (N, 3) bool mask of gyro samples beyond the trust limit (or None), whose
@@ -167,7 +167,9 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
     the anchors and the gauge frees what they fix. ``border``: a window's start
     (:class:`~footnav.estimators.graph.windows.Border`): the initial path is moved
     onto the previous window's solved state there, and priors from that state
-    replace the gauge and the first bias prior."""
+    replace the gauge and the first bias prior. ``initial``: keyframe body states
+    ``(R_nb (K, 3, 3), p_b (K, 3) m, v_b (K, 3) m/s)`` to start from in place of
+    the dead-reckoned path (a solved walk, e.g. the lap-by-lap windows')."""
     t0 = time.perf_counter()
     R_bs = [quat_to_matrix(s.mounting) for s in streams]
     idx = kfs.index
@@ -180,7 +182,10 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
     units = unit_models(streams, stance, g, noise, cfg.per_unit_noise, cfg.bias_init,
                         array_noise=getattr(cfg, "array_noise", "stance"), calibration=calibration)
     prim_c = dataclasses.replace(prim, gyro=prim.gyro - units[0].bias[3:], accel=prim.accel - units[0].bias[:3])
-    R_nb, p_b, v_b = initial_states(prim_c, t, stance, g, R_bs[0], cfg.initial_yaw, idx)
+    if initial is None:
+        R_nb, p_b, v_b = initial_states(prim_c, t, stance, g, R_bs[0], cfg.initial_yaw, idx)
+    else:
+        R_nb, p_b, v_b = (np.array(a, float) for a in initial)
     headings = None
     if cfg.use_magnetometer:
         piece = piece_samples(cfg.mag_piece_s, float(np.median(np.diff(t))))

@@ -133,7 +133,10 @@ class GraphSmoother(Estimator):
     window: ``"auto"`` (default: lap by lap when lap times are given, else windows of
         ``window_s`` when the walk is longer than ``window_above_s``, since a single
         batch's iterations and stack depth grow with the walk, ``benchmarks/bench_long_walks.py``,
-        :mod:`~footnav.estimators.graph.windows`); ``"off"``: one batch; ``"laps"``, ``"fixed"``.
+        :mod:`~footnav.estimators.graph.windows`); ``"off"``: one batch (over revisits
+        or laps that ``"auto"`` would window, started from the windows' solution: from
+        dead reckoning such a batch can stop in a poorer minimum, ``benchmarks/long_walks_seeds.py``);
+        ``"laps"``, ``"fixed"``.
     window_s, window_overlap_s, window_above_s: window length, the overlap each
         window re-solves before its cut, and the auto-switch length, s.
     window_lookahead: ``"laps"`` (default): a lap window also solves the next lap, so
@@ -154,7 +157,8 @@ class GraphSmoother(Estimator):
     (rad/s or None), ``loosened_intervals_``, ``converged_``; with constraints
     ``constraints_`` (:meth:`~footnav.data.constraints.Constraints.describe`) and
     ``rejected_constraints_`` (label, miss m, limit m); in windows ``windows_``
-    (:class:`~footnav.estimators.graph.windows.WindowReport`).
+    (:class:`~footnav.estimators.graph.windows.WindowReport`); ``batch_start_``: the
+    windows' report when ``window="off"`` started its batch from their solution.
     """
 
     name: ClassVar[str] = "graph"
@@ -247,12 +251,22 @@ class GraphSmoother(Estimator):
                 raise ConfigError("graph: stance_selection does not take constraints yet; run without one of them")
             return self.stance_selection.estimate_for(self, recording)
         self.snapped_, self.windows_, self.map_fit_, self.rejected_constraints_ = None, None, None, []
+        self.batch_start_ = None
         self.constraints_ = None if constraints is None or constraints.empty else constraints.describe()
         p = prepare(self, recording, constraints)
         cuts, reason, lookahead = window_cuts(self, p, constraints)
         if cuts is not None:
             return estimate_windowed(self, recording, p, cuts, reason, lookahead)
-        return estimate_batch(self, recording, p)
+        start = None
+        if p.snapped is not None and p.snapped.revisits:
+            # window="off" over revisits that "auto" would solve in windows: from dead
+            # reckoning, one batch over many laps stops in a poorer minimum (a higher
+            # cost) than the windows reach, so it starts from their solution
+            cuts, reason, lookahead = window_cuts(self, p, constraints, window="auto")
+            if cuts is not None:
+                start = estimate_windowed(self, recording, p, cuts, reason, lookahead)
+                self.batch_start_, self.windows_ = self.windows_, None
+        return estimate_batch(self, recording, p, start=start)
 
     def notes(self) -> list[str]:
         return smoother_notes(self)

@@ -324,24 +324,25 @@ def progress_bar(total: int, desc: str, enabled: bool):
                 leave=False, mininterval=1.0)
 
 
-def window_cuts(est, p: Prepared, constraints: Constraints | None):
+def window_cuts(est, p: Prepared, constraints: Constraints | None, window: str | None = None):
     """(cut times in the recording's seconds, reason, look ahead?) or (None, "",
-    False) for one batch, from the smoother ``est``'s ``window`` and
-    ``window_lookahead`` settings and the lap times."""
-    if est.window == "off" or est.mode == "incremental":
+    False) for one batch, from the smoother ``est``'s ``window`` (or ``window``
+    in its place) and ``window_lookahead`` settings and the lap times."""
+    window = est.window if window is None else window
+    if window == "off" or est.mode == "incremental":
         return None, "", False
     laps = constraints.laps if constraints is not None else None
     duration = float(p.t[-1])
-    if laps is not None and len(laps.times) >= 2 and est.window in ("auto", "laps"):
+    if laps is not None and len(laps.times) >= 2 and window in ("auto", "laps"):
         ahead = est.window_lookahead in ("laps", "all")
         return (list(laps.times), f"{len(laps.times)} lap times given: smoothed lap by lap"
                 + (", each window looking one lap ahead" if ahead else ""), ahead)
-    if est.window == "laps":
+    if window == "laps":
         raise ConfigError("graph: window='laps' needs lap times (--laps)")
-    if est.window == "fixed" or duration > est.window_above_s:
+    if window == "fixed" or duration > est.window_above_s:
         n = max(1, int(round(duration / est.window_s)))
         step = duration / n
-        why = (f"the walk is {duration / 60:.0f} min, over window_above_s={est.window_above_s:g} s" if est.window == "auto"
+        why = (f"the walk is {duration / 60:.0f} min, over window_above_s={est.window_above_s:g} s" if window == "auto"
                else "window='fixed'")
         ahead = est.window_lookahead == "all"
         return ([float(p.t_abs[0]) + step * i for i in range(1, n)],
