@@ -14,8 +14,9 @@
    table): change of the others' RMSE and whether the outlier test (the graph's)
    or the chi-square gate (the EKF-RTS's) rejected it.
 4. A simulated 9-lap ``track`` walk (200 Hz, 3DM-GX5-25, seed 0) with its true lap
-   times: end and ATE errors without laps, with laps in one batch (window="off") and
-   with laps lap by lap (the default); beside them the EKF-RTS free and with the lap
+   times: end and ATE errors without laps, with laps in one batch (window="off",
+   started from the lap windows; and from dead reckoning) and with laps lap by lap
+   (the default); beside them the EKF-RTS free and with the lap
    constraints (stochastic cloning), also with bias states.
 
 Item 1 also gives the EKF-RTS the closed loop (a clone of the first stance measured
@@ -45,6 +46,7 @@ from footnav.eval.constrained import others_rmse
 from footnav.eval.metrics import evaluate, footprint_rmse
 
 from _stamp import commit, write
+from long_walks_seeds import cold_batch
 
 WALKS = (31, 32, 33, 34, 35, 36, 38, 42, 43, 44)
 
@@ -140,7 +142,8 @@ def laps_section() -> list[str]:
     graph_like = {"estimate_biases": True, "bias_prior_scale": 0.1, "zaru": True, "zaru_samples": "still"}
     for label, make, cons in (
             ("graph, free, windowed (auto)", lambda: graph(), None),
-            ("graph, laps, one batch", lambda: graph(window="off"), laps),
+            ("graph, laps, one batch (window=off: from the lap windows)", lambda: graph(window="off"), laps),
+            ("graph, laps, one batch from dead reckoning", "cold", laps),
             ("graph, laps, lap by lap (default)", lambda: graph(), laps),
             ("ekf-rts, free", lambda: make_estimator("ekf-rts"), None),
             ("ekf-rts, laps (one clone of the first stance)", lambda: make_estimator("ekf-rts"), laps),
@@ -148,10 +151,13 @@ def laps_section() -> list[str]:
             ("ekf-rts with bias states, laps", lambda: make_estimator("ekf-rts", **biases), laps),
             ("ekf-rts with the graph's bias treatment, free", lambda: make_estimator("ekf-rts", **graph_like), None),
             ("ekf-rts with the graph's bias treatment, laps", lambda: make_estimator("ekf-rts", **graph_like), laps)):
-        est = make()
-        t0 = time.perf_counter()
-        tr = est.estimate(rec, constraints=cons)
-        dt = time.perf_counter() - t0
+        if make == "cold":
+            tr, est, dt = cold_batch(rec, cons)
+        else:
+            est = make()
+            t0 = time.perf_counter()
+            tr = est.estimate(rec, constraints=cons)
+            dt = time.perf_counter() - t0
         m = evaluate(tr, rec)
         p = tr.position
         its = getattr(est, "iterations_", None)
@@ -160,8 +166,9 @@ def laps_section() -> list[str]:
     lines = [f"## Simulated 9-lap track ({rec.primary.duration_s / 60:.0f} min) with its true lap times", "",
              "| run | end error m | ATE m (aligned, truth positions) | s | LM iterations |", "|---|---|---|---|---|"]
     lines += [f"| {a} | {b:.2f} | {c:.2f} | {d:.1f} | {e} |" for a, b, c, d, e in rows]
-    whole, windowed = rows[1][2], rows[2][2]
-    lines += ["", f"Windowed ATE / one-batch ATE (graph): {windowed / whole:.3f}.", "",
+    whole, cold, windowed = rows[1][2], rows[2][2], rows[3][2]
+    lines += ["", f"Windowed ATE / one-batch ATE (graph): {windowed / whole:.3f} (against the batch from dead "
+                  f"reckoning: {windowed / cold:.3f}). The one batch's seconds include the lap windows it starts from.", "",
               "EKF-RTS with laps: each lap boundary is a measurement of the position against a clone of the "
               "first boundary's (`footnav.estimators.ekf_anchors`), gated like an anchor, with the same "
               "`anchor_drift` position random walk; the default EKF has no bias states (9 states), the bias-state "
