@@ -172,9 +172,10 @@ def lm_variants(minutes: float) -> list[str]:
 def windowed_vs_batch(minutes: float) -> list[str]:
     """The walk of about ``minutes`` solved in windows (forced on) and in one batch,
     free (``window="fixed"``, ``window_s`` s windows) and with its true lap times
-    (lap by lap against one batch with the same lap constraints): ATE against the
-    truth positions (yaw + translation aligned) and end error. Short enough that
-    the one batch converges (its iteration count is in the table)."""
+    (lap by lap against one batch with the same lap constraints, which starts from
+    the lap windows' solution): ATE against the truth positions (yaw + translation
+    aligned) and end error. Short enough that the one batch converges (its
+    iteration count is in the table)."""
     from footnav.data.constraints import Constraints, Laps
     from footnav.estimators.graph import GraphSmoother
     from footnav.eval.metrics import evaluate
@@ -184,7 +185,7 @@ def windowed_vs_batch(minutes: float) -> list[str]:
     rows = []
     for label, kw, cons in (("free, one batch", {"window": "off"}, None),
                             ("free, windows of 300 s", {"window": "fixed"}, None),
-                            ("laps, one batch", {"window": "off"}, laps),
+                            ("laps, one batch (from the lap windows)", {"window": "off"}, laps),
                             ("laps, lap by lap", {"window": "laps"}, laps)):
         est = GraphSmoother(compute_covariance=False, progress=False, **kw)
         t0 = time.perf_counter()
@@ -201,7 +202,9 @@ def windowed_vs_batch(minutes: float) -> list[str]:
            "|---|---|---|---|---|---|---|"]
     out += [f"| {a} | {g} | {b:.2f} | {c:.2f} | {d:.1f} | {e} | {f} |" for a, b, c, d, e, f, g in rows]
     out += ["", f"Windowed ATE / one-batch ATE: free {rows[1][1] / rows[0][1]:.3f}, laps {rows[3][1] / rows[2][1]:.3f} "
-                "(the issue asks for at most 1.05)."]
+                "(the issue asks for at most 1.05). Over laps, `window=\"off\"` starts its batch from the lap "
+                "windows' solution (its seconds include them; its LM iterations are the batch's own); "
+                "`benchmarks/long_walks_seeds.py --lap-seeds` also runs it from dead reckoning."]
     return out
 
 
