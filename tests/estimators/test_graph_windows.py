@@ -100,19 +100,27 @@ def test_windowed_solve_matches_one_batch_and_covers_every_sample(one_lap):
     assert end(closed) < 0.3 < end(whole)
 
 
-def test_lap_by_lap_is_within_5_percent_of_one_batch_on_two_laps():
-    """Issue 14's "windowed within 5 % of a whole-walk solve", on a walk short enough
-    for the one batch to converge (2 laps, 100 Hz, its true lap times)."""
+def two_laps_batch_and_windows(seed: int):
+    """A 2-lap walk (100 Hz, its true lap times) of ``seed`` solved in one batch
+    (``window="off"``) and lap by lap: (recording, laps, batch smoother, batch ATE m,
+    lap smoother, lap ATE m)."""
     from footnav.data.simulate import simulate
     from footnav.estimators.graph import GraphSmoother
     from footnav.eval.metrics import evaluate
 
-    rec = simulate("track", laps=2, rate_hz=100.0, timing=None, synchronous=True, sensor="3dm-gx5-25", seed=2)
+    rec = simulate("track", laps=2, rate_hz=100.0, timing=None, synchronous=True, sensor="3dm-gx5-25", seed=seed)
     laps = Constraints(laps=Laps(tuple(rec.truth.lap_times)))
     whole = GraphSmoother(compute_covariance=False, window="off", progress=False)
     a = evaluate(whole.estimate(rec, constraints=laps), rec)["ate_m"]
     est = GraphSmoother(compute_covariance=False, window="laps", progress=False)
     b = evaluate(est.estimate(rec, constraints=laps), rec)["ate_m"]
+    return rec, laps, whole, a, est, b
+
+
+def test_lap_by_lap_is_within_5_percent_of_one_batch_on_two_laps():
+    """Issue 14's "windowed within 5 % of a whole-walk solve", on a walk short enough
+    for the one batch to converge (2 laps, 100 Hz, its true lap times)."""
+    _, _, whole, a, est, b = two_laps_batch_and_windows(seed=2)
     assert whole.converged_ and est.converged_ and len(est.windows_.windows) == 2
     assert abs(b / a - 1.0) <= 0.05
 
@@ -124,18 +132,12 @@ def test_one_batch_over_laps_starts_from_the_lap_windows_and_is_their_optimum():
     where it does at 2 laps); from the windows it lands lower. Here the windows
     themselves are 10 % above the batch: the 5 % of issue 14 holds on seed 2 (above),
     not on every walk (docs/results/long-walks-seeds-laps.md counts the seeds)."""
-    from footnav.data.simulate import simulate
     from footnav.estimators.graph import GraphSmoother
     from footnav.estimators.graph.fitting import estimate_batch
     from footnav.estimators.graph.prepare import prepare
     from footnav.eval.metrics import evaluate
 
-    rec = simulate("track", laps=2, rate_hz=100.0, timing=None, synchronous=True, sensor="3dm-gx5-25", seed=6)
-    laps = Constraints(laps=Laps(tuple(rec.truth.lap_times)))
-    whole = GraphSmoother(compute_covariance=False, window="off", progress=False)
-    a = evaluate(whole.estimate(rec, constraints=laps), rec)["ate_m"]
-    est = GraphSmoother(compute_covariance=False, window="laps", progress=False)
-    b = evaluate(est.estimate(rec, constraints=laps), rec)["ate_m"]
+    rec, laps, whole, a, est, b = two_laps_batch_and_windows(seed=6)
     assert whole.converged_ and whole.windows_ is None and len(whole.batch_start_.windows) == 2
     assert any("started from the windows' solution" in n for n in whole.notes())
     assert not any("started from" in n for n in est.notes())
