@@ -22,9 +22,8 @@
 Item 1 also gives the EKF-RTS the closed loop (a clone of the first stance measured
 at the last).
 
-Run with ``ulimit -s unlimited``: item 4's one-batch solve of 45 minutes with lap
-constraints overflows GTSAM's recursion at the default 8 MB stack (the windowed
-default does not).
+Item 4's one-batch solves of 45 minutes run on the smoother's deep-stack thread
+(:mod:`footnav.estimators.graph.deep_stack`), so no ``ulimit -s`` is needed.
 
 Selection note: ``constrained_bias_prior_scale`` = 1.0 was chosen on item 2's walks
 (31-44, in-sample there) from {0.3, 1, 3} and the unchanged 0.1; exp 15 (item 1)

@@ -114,9 +114,11 @@ def windowed_section(laps: int, seeds: int, errors: dict | None = None) -> list[
 
 def cold_batch(rec, constraints):
     """(trajectory, estimator, seconds) of one batch started from dead reckoning: the
-    smoother's batch solve called directly (``window="off"`` over lap times starts from
-    the lap windows' solution instead)."""
+    smoother's batch solve called directly, on its deep-stack thread as the smoother
+    runs it (``window="off"`` over lap times starts from the lap windows' solution
+    instead)."""
     from footnav.estimators import make_estimator
+    from footnav.estimators.graph.deep_stack import call_with_deep_stack
     from footnav.estimators.graph.fitting import estimate_batch
     from footnav.estimators.graph.prepare import prepare
 
@@ -124,7 +126,7 @@ def cold_batch(rec, constraints):
     est.set_params(compute_covariance=False, progress=False, window="off")
     est.timing_ = {}
     t0 = time.perf_counter()
-    tr = estimate_batch(est, rec, prepare(est, rec, constraints))
+    tr = call_with_deep_stack(estimate_batch, est, rec, prepare(est, rec, constraints))
     return tr, est, time.perf_counter() - t0
 
 

@@ -41,6 +41,7 @@ from footnav.detectors.stance_pipeline import DEFAULT_SHOE_THRESHOLD, StancePipe
 from footnav.errors import ConfigError
 from footnav.estimators.base import Estimator
 from footnav.estimators.graph import builder
+from footnav.estimators.graph.deep_stack import call_with_deep_stack
 from footnav.estimators.graph.fitting import estimate_batch
 from footnav.estimators.graph.output import smoother_notes
 from footnav.estimators.graph.prepare import prepare
@@ -266,7 +267,7 @@ class GraphSmoother(Estimator):
             if cuts is not None:
                 start = estimate_windowed(self, recording, p, cuts, reason, lookahead)
                 self.batch_start_, self.windows_ = self.windows_, None
-        return estimate_batch(self, recording, p, start=start)
+        return call_with_deep_stack(estimate_batch, self, recording, p, start=start)
 
     def notes(self) -> list[str]:
         return smoother_notes(self)
