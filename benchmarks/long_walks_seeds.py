@@ -267,12 +267,14 @@ def main() -> None:
     errors = NO_SCALE if args.no_scale_errors else None
     stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     load = os.getloadavg()[0]
-    lines = ["# Long free walks over several seeds", "",
+    lines = ["# Long walks over several seeds" if args.lap_seeds else "# Long free walks over several seeds", "",
              f"Written by `benchmarks/long_walks_seeds.py` at commit {commit()}, {stamp}. Dataset: simulated `track` "
              "laps (404.6 m each), 200 Hz, 3DM-GX5-25 error model"
              + (" **without scale-factor, non-linearity and misalignment errors** (`--no-scale-errors`: biases and "
                 "noise only)" if args.no_scale_errors else "")
-             + ", one simulation per seed; no constraints; both "
+             + ", one simulation per seed; "
+             + ("no constraints but in the lap section (the true lap times)" if args.lap_seeds else "no constraints")
+             + "; both "
              "estimators at their defaults. Loop-closure error: first against last sample (the track ends where it "
              f"starts). `bench_long_walks.py` uses seed 0 alone. Load average {load:.1f} at the start (the seconds "
              "columns move with other work on the machine; `bench_long_walks.py` is the timing benchmark).", ""]
