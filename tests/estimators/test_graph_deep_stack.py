@@ -10,7 +10,10 @@ from footnav.estimators.graph.deep_stack import call_with_deep_stack
 
 
 def test_returns_the_value_and_reraises_the_error_of_the_call():
+    import threading
+
     assert call_with_deep_stack(lambda a, b=0: a + b, 2, b=3) == 5
+    assert call_with_deep_stack(threading.current_thread).name == "footnav-graph-batch"
 
     def fail():
         raise ValueError("bad walk")
@@ -54,3 +57,13 @@ def test_a_chain_that_overflows_the_main_stack_solves_on_the_deep_stack_thread()
     deep = run("thread")
     assert deep.returncode == 0, deep.stderr[-300:]
     assert deep.stdout.split()[-1] == "100001"
+
+
+def test_runs_on_the_callers_stack_where_no_such_thread_can_be_made(monkeypatch):
+    import threading
+
+    def refuse(size=None):
+        raise ValueError("size not valid")
+
+    monkeypatch.setattr(threading, "stack_size", refuse)
+    assert call_with_deep_stack(threading.current_thread) is threading.main_thread()

@@ -21,7 +21,8 @@ SOLVE_STACK_BYTES = 1 << 30
 
 def call_with_deep_stack(fn, *args, stack_bytes: int = SOLVE_STACK_BYTES, **kwargs):
     """``fn(*args, **kwargs)`` on a new thread whose stack is ``stack_bytes``; its
-    return value, or the exception it raised, re-raised here."""
+    return value, or the exception it raised, re-raised here. Where the platform
+    cannot make such a thread, ``fn`` runs on the caller's own stack."""
     out: dict = {}
 
     def target():
@@ -30,10 +31,15 @@ def call_with_deep_stack(fn, *args, stack_bytes: int = SOLVE_STACK_BYTES, **kwar
         except BaseException as exc:  # re-raised in the caller's thread
             out["error"] = exc
 
-    previous = threading.stack_size(int(stack_bytes))
+    try:
+        previous = threading.stack_size(int(stack_bytes))
+    except (ValueError, RuntimeError):  # a platform that cannot set it: the caller's stack
+        return fn(*args, **kwargs)
     try:
         worker = threading.Thread(target=target, name="footnav-graph-batch", daemon=True)
         worker.start()
+    except RuntimeError:  # no thread of that size (e.g. a 32-bit address space)
+        return fn(*args, **kwargs)
     finally:
         threading.stack_size(previous)
     worker.join()
