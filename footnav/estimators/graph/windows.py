@@ -1,8 +1,10 @@
 """Windowed smoothing of long walks: the walk solved window after window.
 
-A single batch over a long walk costs more than linear time (Levenberg-Marquardt
-needs more iterations as the walk grows, and GTSAM's elimination recurses deeply
-enough on hours of keyframes to overflow the default stack). Here the walk is cut
+A single batch over a long walk costs more than linear time and memory
+(Levenberg-Marquardt needs more iterations as the walk grows, and GTSAM's
+elimination recurses deeply enough on hours of keyframes to overflow the default
+stack, which the batch escapes only on :mod:`~footnav.estimators.graph.deep_stack`'s
+thread). Here the walk is cut
 into windows at stance keyframes: per lap when lap times are given, otherwise
 every ``window_s`` seconds. Window ``w`` covers its own stretch plus an overlap of
 about ``overlap_s`` before it, and starts at a stance keyframe the previous window
