@@ -124,7 +124,6 @@ def cold_batch(rec, constraints):
 
     est = make_estimator("graph")
     est.set_params(compute_covariance=False, progress=False, window="off")
-    est.timing_ = {}
     t0 = time.perf_counter()
     tr = call_with_deep_stack(estimate_batch, est, rec, prepare(est, rec, constraints))
     return tr, est, time.perf_counter() - t0

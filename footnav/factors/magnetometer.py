@@ -45,8 +45,7 @@ import numpy as np
 
 from footnav.base import Algorithm
 from footnav.errors import ConfigError, DataError
-from footnav.rotations import wrap_angle
-from footnav.rotations import quat_to_matrix
+from footnav.rotations import quat_to_matrix, wrap_angle
 
 DEG = math.pi / 180.0
 

@@ -144,7 +144,6 @@ def test_one_batch_over_laps_starts_from_the_lap_windows_and_is_their_optimum():
     assert a <= 1.05 * b
     # the same batch from dead reckoning (window="off"'s start before)
     cold = GraphSmoother(compute_covariance=False, window="off", progress=False)
-    cold.timing_ = {}
     c = evaluate(estimate_batch(cold, rec, prepare(cold, rec, laps)), rec)["ate_m"]
     assert whole.final_error_ < cold.final_error_ and a < 0.8 * c
 

@@ -33,11 +33,11 @@ from footnav.estimators.graph.constraints import MapFit, Snapped, apply_fit, gau
 from footnav.estimators.graph.constraints import add_factors as add_constraint_factors
 from footnav.estimators.graph.gyro_limit import loosen_flagged
 from footnav.estimators.graph.heading import add_heading_factors, magnetic_headings, rotate_about_vertical
-from footnav.factors.magnetometer import piece_samples
 from footnav.estimators.graph.initialise import initial_states
 from footnav.estimators.graph.keyframes import Keyframes
 from footnav.estimators.graph.stance import StanceModel, stance_model
 from footnav.estimators.graph.unit_noise import ArrayCalibration, UnitModel, at_primary_point, calibrate_units, unit_models
+from footnav.factors.magnetometer import piece_samples
 from footnav.factors.yaw import yaw_free_pose_prior_noise
 from footnav.rotations import quat_to_matrix
 from footnav.sensors import SENSOR_MODELS, ImuNoiseModel, sensor_model
