@@ -193,10 +193,13 @@ def add_spec_args(p, multi: bool = False) -> None:
 
 def parse_specs(estimators: Sequence[str | Estimator], sets: Sequence[str] | None = None,
                 presets: Sequence[str] | str | None = None, detector: str | None = None,
-                threshold: float | None = None, fusion: str | None = None) -> list[RunSpec]:
+                threshold: float | None = None, fusion: str | None = None,
+                notes: list[str] | None = None) -> list[RunSpec]:
     """One :class:`RunSpec` per estimator from the command-line syntax (module
     docstring). Every ``--set`` and ``--preset`` must reach at least one estimator;
-    ``--detector``/``--threshold`` go to those that take a detector."""
+    ``--detector``/``--threshold`` go to those that take a detector. A bare
+    ``--set``/``--preset`` that reaches only some of several estimators appends a
+    line naming the others to ``notes`` (a setting is not silently dropped)."""
     specs = [RunSpec(e, fusion=fusion) for e in estimators]
     by_name = {s.name: s for s in specs}
     if len(by_name) != len(specs):
@@ -213,6 +216,7 @@ def parse_specs(estimators: Sequence[str | Estimator], sets: Sequence[str] | Non
             chosen = [s for s in chosen if protos[s.name] is None or name in type(protos[s.name]).presets]
             if not chosen:
                 raise ConfigError(f"--preset {name}: no estimator of {', '.join(by_name)} has that preset")
+            _note_skipped(notes, f"--preset {item}", by_name, chosen, "has no such preset")
         for s in chosen:
             s.preset = name.strip()
     for item in sets or []:
@@ -222,15 +226,25 @@ def parse_specs(estimators: Sequence[str | Estimator], sets: Sequence[str] | Non
             chosen = [s for s in chosen if protos[s.name] is None or _current(protos[s.name], key)[0]]
             if not chosen:
                 raise ConfigError(f"--set {item}: no estimator of {', '.join(by_name)} has a setting {key!r}")
+            _note_skipped(notes, f"--set {item}", by_name, chosen, f"has no setting {key!r}")
         for s in chosen:
             s.settings[key] = raw
     if detector is not None or threshold is not None:
         takers = [s for s in specs if protos[s.name] is None or protos[s.name].current_detector() is not None]
         if not takers:
             raise ConfigError(f"none of {', '.join(by_name)} takes --detector/--threshold")
+        _note_skipped(notes, "--detector/--threshold", by_name, takers, "takes no detector")
         for s in takers:
             s.detector, s.threshold = detector, threshold
     return specs
+
+
+def _note_skipped(notes: list[str] | None, what: str, by_name: dict[str, RunSpec], chosen: list[RunSpec],
+                  why: str) -> None:
+    skipped = [n for n in by_name if all(s.name != n for s in chosen)]
+    if notes is not None and skipped:
+        notes.append(f"{what} applies to {', '.join(s.name for s in chosen)} only: "
+                     f"{', '.join(skipped)} {why}")
 
 
 def _prototype(spec: RunSpec) -> Estimator | None:
@@ -255,11 +269,11 @@ def _targets(by_name: dict[str, RunSpec], target: str | None, what: str) -> list
     return [by_name[target]]
 
 
-def specs_from_args(args, estimators: Sequence[str]) -> list[RunSpec]:
+def specs_from_args(args, estimators: Sequence[str], notes: list[str] | None = None) -> list[RunSpec]:
     """:func:`parse_specs` from the options of :func:`add_spec_args`."""
     return parse_specs(estimators, getattr(args, "set", None), getattr(args, "preset", None),
                        getattr(args, "detector", None), getattr(args, "threshold", None),
-                       getattr(args, "fusion", None))
+                       getattr(args, "fusion", None), notes=notes)
 
 
 # ------------------------------------------------------------------ running

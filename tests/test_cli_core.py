@@ -68,3 +68,21 @@ def test_outputs_get_the_usual_file_mode(tmp_path):
     mask = os.umask(0)
     os.umask(mask)
     assert (target.stat().st_mode & 0o777) == (0o666 & ~mask)
+
+
+def test_a_closed_pipe_on_stdout_ends_quietly(tmp_path, static_recording):
+    import os
+    import subprocess
+    import sys
+
+    from footnav.data import native
+
+    p = native.write_recording(static_recording, tmp_path / "r.h5")
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the reader is gone before the first line (`footnav info r.h5 | head -0`)
+    try:
+        done = subprocess.run([sys.executable, "-m", "footnav", "info", str(p)], stdout=write_end,
+                              stderr=subprocess.PIPE, text=True, timeout=120)
+    finally:
+        os.close(write_end)
+    assert done.returncode == 141 and done.stderr == ""

@@ -95,6 +95,9 @@ def test_specs_target_one_estimator_or_every_one_that_has_the_setting():
         parse_specs(["pns", "ekf"], ["no_such=1"])
     with pytest.raises(ConfigError, match="'graph' is not one of the estimators \\(pns, ekf\\)"):
         parse_specs(["pns", "ekf"], ["graph:k=1"])
+    notes = []
+    parse_specs(["pns", "ekf"], ["zupt_sigma=0.02", "ekf:gate_protect=0.2"], notes=notes)
+    assert notes == ["--set zupt_sigma=0.02 applies to ekf only: pns has no setting 'zupt_sigma'"]
     (single,) = parse_specs(["ekf"], ["no_such=1"])  # one estimator: its build names the setting
     with pytest.raises(ConfigError, match="has no setting 'no_such'"):
         single.build()

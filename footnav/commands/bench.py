@@ -55,9 +55,11 @@ def run(args) -> int:
     names = [n.strip() for n in args.estimators.split(",") if n.strip()]
     if not names:
         raise ConfigError("--estimators is empty")
-    specs = specs_from_args(args, names)
+    spec_notes: list[str] = []
+    specs = specs_from_args(args, names, notes=spec_notes)
     check_out_dir(args.out, args.force)
     paths, notes = find_recordings(args.dir, args.pattern, args.format)
+    notes = spec_notes + notes
     ablation = None
     if args.ablation:
         from footnav.eval.ablation import plan_ablation

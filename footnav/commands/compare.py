@@ -94,7 +94,8 @@ def run(args) -> int:
     from footnav.pipeline import specs_from_args
 
     names = parse_estimators(args.estimators)
-    specs = specs_from_args(args, names)
+    spec_notes: list[str] = []
+    specs = specs_from_args(args, names, notes=spec_notes)
     window = parse_window(args.gait_window)
     out = Path(args.out)
     check_folder(out, OUTPUT_FILES, args.force)  # before the work
@@ -107,6 +108,7 @@ def run(args) -> int:
         print(line, file=sys.stderr, flush=True)
 
     comp = compare(recordings, specs, progress=progress, anchor_every=args.anchor_every)
+    comp.notes[:0] = spec_notes
     if args.ablation:
         from footnav.eval.ablation import ablate_comparison, plan_ablation
 

@@ -43,7 +43,7 @@ Backends: ``"numba"`` (default) runs the loop compiled
 (:mod:`.ekf_kernel`); ``"filterpy"`` is the readable reference, one
 ``filterpy.kalman.KalmanFilter`` predict/update per sample with that step's
 ``F, Q, H, R`` (:mod:`.ekf_reference`, which writes the mechanisation and the
-models again in numpy). The two agree to rounding (tests: 1e-8 m on a real trial).
+models again in numpy). The two agree to rounding (``tests/estimators/test_ekf*.py`` compare them on a real trial).
 """
 
 from __future__ import annotations

@@ -219,7 +219,8 @@ def fit_noise_terms(taus, adev, n_samples: int | None = None, fs: float | None =
         points by non-negative least squares on relative residuals; N is then the
         slope −½ line at τ = 1 s, 0.664 B the flat level and K the slope +½ line at
         τ = 3 s of the fitted curve. Averaging over the whole curve makes B far less
-        noisy than a single minimum (≈ ±2 % against ±20 % on 1.5 h of flicker noise).
+        noisy than a single minimum (``tests/eval/test_allan.py`` holds it within 10 % on
+        synthetic flicker noise).
         ``"slope"``: the graphical reading described in the module docstring.
     tau_range: only use cluster times within (lo, hi) s, e.g. to skip the
         anti-aliasing filter's region at the shortest τ.

@@ -35,14 +35,12 @@ yaw is undefined; ``h²`` is floored at :data:`MIN_HORIZONTAL_SQ` so the factor
 stays finite there (it then carries almost no information).
 
 Speed: the error function is a Python callback (``gtsam.CustomFactor``). Alone it
-costs ~10 µs per linearisation, but inside an optimiser the callback's cost grows
-linearly with the number of variables in the graph (consistent with the binding
-copying the optimiser's ``Values`` for every call): in
-``benchmarks/bench_factors.py`` 300 such factors on an 11 000-pose graph (the size
-of a 5-minute walk's) made one Levenberg-Marquardt iteration 3.2 s instead of
-0.18 s, i.e. a few ms per factor evaluation. For large graphs use
-:func:`make_yaw_prior`, the same measurement as a built-in ``PriorFactorPose3``
-(0.28 s per iteration there).
+is cheap, but inside an optimiser the callback's cost grows linearly with the
+number of variables in the graph (consistent with the binding copying the
+optimiser's ``Values`` for every call), so a few hundred such factors on a
+5-minute walk's graph multiply the cost of a Levenberg-Marquardt iteration
+(``benchmarks/bench_factors.py`` measures it). For large graphs use
+:func:`make_yaw_prior`, the same measurement as a built-in ``PriorFactorPose3``.
 
 Built-in equivalent (:func:`make_yaw_prior`)
 --------------------------------------------
@@ -52,8 +50,8 @@ along the yaw gradient ``a = [0, R_m[2,1], R_m[2,2]]/h²`` of the *rotation* par
 ``Λ = a aᵀ/σ²`` (+ 1e-8/σ² on the other directions to keep it positive definite).
 Its whitened residual is ``a · Log(R_mᵀ R)/σ``, equal to ``(ψ(R) − ψ_meas)/σ`` to
 first order in every direction, so it is exact at the reference tilt and the
-error grows with tilt mismatch × yaw residual: measured worst case 0.4° for a 1°
-tilt mismatch and 60° yaw residual, 1.8° for 5°/60°. Take ``R_ref`` from the
+error grows with tilt mismatch × yaw residual (``tests/factors/test_yaw.py`` holds
+it to the exact factor within 1° of the reference tilt). Take ``R_ref`` from the
 stance's accelerometer tilt or the initial estimate (tilt in stance is known to a
 fraction of a degree).
 """

@@ -25,7 +25,7 @@ each side of the run (least squares, sample index as abscissa), capped at
 ``max_gain`` × the level. The default curve is a Gaussian pulse (a parabola in
 the log of the rate, the classic peak interpolation), which fits the bell-shaped
 rate peaks of a swing; a parabola in the rate itself under-restores them (its
-flanks curve less than the peak), by 40 % on a synthetic Gaussian pulse. It does
+flanks curve less than the peak). It does
 not know the true peak, so it restores most, not all, of the lost angle.
 
 Units: rad/s throughout; the stream's other channels pass through unchanged.

@@ -163,7 +163,7 @@ def _stance_ends(t: np.ndarray, gyro: np.ndarray, threshold: float = 1.0) -> np.
     ``threshold`` rad/s, gaps under 0.15 s bridged, stances shorter than 80 ms
     dropped. On the walks that have a stride CSV it finds the same number of
     strides whenever the walk is slow enough for stance to stay below 1 rad/s
-    (exps 31-33, 36, 42; median 10-30 ms from the CSV's stride times)."""
+    (its tests compare it with the stride CSVs)."""
     fs = 1.0 / float(np.median(np.diff(t)))
     w = max(1, int(0.03 * fs))
     g = np.convolve(np.linalg.norm(gyro, axis=1), np.ones(w) / w, mode="same")

@@ -4,9 +4,9 @@ Each stance whose tilt-compensated field passes the disturbance gate
 (:func:`footnav.factors.magnetometer.stream_headings`, true north: magnetic
 heading + declination) gives one Huber-robust yaw measurement on its middle
 keyframe, as the built-in rank-one ``PriorFactorPose3`` of
-:func:`footnav.factors.yaw.make_yaw_prior` (a Python ``CustomFactor`` costs ~10×
-per Levenberg-Marquardt iteration on a long walk, its callback copying the
-values). The headings are in true north, so the dead-reckoned initial path is
+:func:`footnav.factors.yaw.make_yaw_prior` (a Python ``CustomFactor`` makes each
+Levenberg-Marquardt iteration of a long walk many times dearer, its callback
+copying the values: :mod:`footnav.factors.yaw`). The headings are in true north, so the dead-reckoned initial path is
 first turned about the vertical onto them
 (:func:`footnav.factors.magnetometer.heading_offset`) and the smoother's gauge
 prior then leaves the first yaw free: otherwise a fixed first yaw and the
