@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import importlib
+import math
 from typing import Any
 
 import numpy as np
@@ -37,6 +38,44 @@ def parse_bool(value: Any, setting: str) -> bool:
         if low in _FALSE:
             return False
     raise ConfigError(f"setting {setting!r} is a boolean (true/false, yes/no, on/off, 1/0), got {value!r}")
+
+
+#: the largest magnitude a numeric setting may take: no footnav setting comes near
+#: it in its SI unit, and squares of larger values overflow in the filters
+MAX_SETTING_MAGNITUDE = 1e15
+
+
+def _annotation_parts(annotation: Any) -> set[str]:
+    if isinstance(annotation, type):
+        return {annotation.__name__}
+    return {p.strip().removeprefix("typing.") for p in str(annotation).split("|")}
+
+
+def checked_number(owner: str, setting: str, annotation: Any, value: Any) -> Any:
+    """``value`` for a setting annotated as a plain number (``float``, ``int``,
+    optionally ``| None`` / ``| bool``), checked: a finite real of magnitude at
+    most :data:`MAX_SETTING_MAGNITUDE`, an integral one for an ``int`` (returned as
+    int). Anything else is a :class:`ConfigError` naming ``owner`` and ``setting``.
+    Settings of other types (and text for a setting that also takes ``str``) pass
+    unchanged, for the algorithm's own checks."""
+    parts = _annotation_parts(annotation)
+    if not parts & {"float", "int"} or parts - {"float", "int", "None", "bool", "str"}:
+        return value
+    if value is None and "None" in parts or isinstance(value, bool) and "bool" in parts:
+        return value
+    if isinstance(value, str) and "str" in parts:
+        return value
+    kind = "an integer" if "float" not in parts else "a number"
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{owner}: {setting} must be {kind}, got {value!r}")
+    if not math.isfinite(value) or abs(value) > MAX_SETTING_MAGNITUDE:
+        raise ConfigError(f"{owner}: {setting} must be {kind} of magnitude at most {MAX_SETTING_MAGNITUDE:g}, "
+                          f"got {value!r}")
+    if "float" not in parts:
+        if int(value) != value:
+            raise ConfigError(f"{owner}: {setting} must be an integer, got {value!r}")
+        return int(value)
+    return value
 
 
 class Algorithm:
@@ -73,6 +112,8 @@ class Algorithm:
             else:
                 if isinstance(value, str) and fields[head].type in (bool, "bool"):
                     value = parse_bool(value, f"{type(self).__name__}.{head}")  # "False" must not mean True
+                value = checked_number(getattr(self, "name", None) or type(self).__name__, head,
+                                       fields[head].type, value)
                 setattr(self, head, value)
         validate = getattr(self, "__post_init__", None)
         if validate is not None:

@@ -3,8 +3,10 @@
 Each sub-command lives in its own module under :mod:`footnav.commands` with a
 ``register(subparsers)`` function that adds its parser and sets ``func``. Errors a
 user can cause (:class:`~footnav.errors.FootnavError`, bad arguments) print one
-line ``footnav: error: ...`` on stderr and exit with status 2; ``--debug`` shows the
-traceback instead.
+line ``footnav: error: ...`` on stderr and exit with status 2. Anything else (an
+input no check caught, or a defect) prints one ``footnav: error: unexpected ...``
+line and exits with status 1; ``--debug`` shows the traceback instead. A closed
+stdout pipe ends quietly with status 141, as a shell tool killed by SIGPIPE.
 """
 
 from __future__ import annotations
@@ -52,11 +54,23 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("footnav: error: interrupted\n")
         return 130
+    except MemoryError:
+        if debug:
+            raise
+        sys.stderr.write("footnav: error: out of memory (is the input or a size option far larger than meant?)\n")
+        return 1
     except BrokenPipeError:  # the reader went away (`footnav info FILE | head`): stop quietly
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush
         return 141
+    except Exception as exc:  # an input no check caught, or a defect: one line, not a traceback
+        if debug:
+            raise
+        first = (str(exc).strip().splitlines() or [""])[0]
+        sys.stderr.write(f"footnav: error: unexpected {type(exc).__name__}: {first} "
+                         "(rerun with --debug for the traceback; please report it)\n")
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

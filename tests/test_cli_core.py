@@ -86,3 +86,20 @@ def test_a_closed_pipe_on_stdout_ends_quietly(tmp_path, static_recording):
     finally:
         os.close(write_end)
     assert done.returncode == 141 and done.stderr == ""
+
+
+def test_an_unexpected_failure_is_one_line_and_debug_shows_it(capsys, monkeypatch, tmp_path, static_recording):
+    from footnav.commands import info
+    from footnav.data import native
+
+    p = native.write_recording(static_recording, tmp_path / "r.h5")
+
+    def broken(args):
+        raise ValueError("first line\nsecond line")
+
+    monkeypatch.setattr(info, "_run", broken)
+    assert main(["info", str(p)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("footnav: error: unexpected ValueError: first line") and err.count("\n") == 1
+    with pytest.raises(ValueError):
+        main(["--debug", "info", str(p)])

@@ -37,13 +37,14 @@ samples, ``windows`` used / total.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from footnav.base import Algorithm
 from footnav.data.model import GroundTruth, ImuStream, Recording, step_events_from_flags
-from footnav.errors import DataError
+from footnav.errors import ConfigError, DataError
 
 #: shortest correlation window, s (about two strides of walking)
 MIN_WINDOW_S = 2.0
@@ -117,6 +118,19 @@ class TimeAligner(Algorithm):
     segment_s: float | None = None
     min_correlation: float = 0.6
     min_motion: float = 0.2
+
+    def __post_init__(self) -> None:
+        for key in ("grid_hz", "max_offset_s", "window_s", "step_s", "search_s", "segment_s"):
+            v = getattr(self, key)
+            if v is None and key in ("grid_hz", "segment_s"):
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"time alignment: {key} must be a positive number of "
+                                  f"{'Hz' if key == 'grid_hz' else 's'}, got {v!r}")
+        for key in ("min_correlation", "min_motion"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0):
+                raise ConfigError(f"time alignment: {key} must be a number >= 0, got {v!r}")
 
     def fit(self, streams: list[ImuStream] | tuple[ImuStream, ...], paths=None) -> "TimeAligner":
         """Estimate one :class:`ClockModel` per stream (the first is the reference).

@@ -66,7 +66,7 @@ class AdaptiveSHOE(SHOE):
             raise ConfigError(f"shoe-adaptive: snap must be in (0, 1], got {self.snap!r}")
         if not 0 < self.floor <= self.threshold:
             raise ConfigError(f"shoe-adaptive: floor must be in (0, threshold], got {self.floor!r}")
-        if isinstance(self.fixed_sensors, str) or not all(isinstance(x, str) for x in self.fixed_sensors):
+        if not isinstance(self.fixed_sensors, (list, tuple)) or not all(isinstance(x, str) for x in self.fixed_sensors):
             raise ConfigError(f"shoe-adaptive: fixed_sensors must be a list of sensor model names, got {self.fixed_sensors!r}")
         self.fixed_sensors = tuple(self.fixed_sensors)
 

@@ -364,6 +364,14 @@ class ZuptEKF(Estimator):
         for key in positive:
             if not (isinstance(getattr(self, key), (int, float)) and getattr(self, key) > 0):
                 raise ConfigError(f"{self.name}: {key} must be a positive number, got {getattr(self, key)!r}")
+        for key in ("accel_noise_density", "gyro_noise_density", "accel_bias_rw", "gyro_bias_rw", "accel_bias_sigma",
+                    "gyro_bias_sigma"):  # None: the sensor model's
+            v = getattr(self, key)
+            if v is not None and not (isinstance(v, (int, float)) and v > 0):
+                raise ConfigError(f"{self.name}: {key} must be a positive number or null, got {v!r}")
+        for key in ("mag_norm_tolerance", "mag_dip_tolerance"):
+            if not (_number(getattr(self, key)) and getattr(self, key) >= 0):
+                raise ConfigError(f"{self.name}: {key} must be a number >= 0, got {getattr(self, key)!r}")
         if not (_number(self.anchor_drift) and self.anchor_drift >= 0):
             raise ConfigError(f"{self.name}: anchor_drift must be a number >= 0 (m/√m), got {self.anchor_drift!r}")
         if not (_number(self.anchor_gate) and self.anchor_gate >= 0):

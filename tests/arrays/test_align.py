@@ -154,3 +154,12 @@ def test_alignment_errors_name_the_file(tmp_path):
     tiny = dataclasses.replace(b, streams=(b.primary.slice(0, 20),))
     with pytest.raises(DataError, match=r"^/data/right.csv: stream 'b' lasts .* at least 4 s"):
         align_recordings([a, tiny])
+
+
+@pytest.mark.parametrize("key, value", [("segment_s", float("nan")), ("segment_s", -5.0), ("max_offset_s", -1.0),
+                                        ("window_s", 0.0), ("grid_hz", float("inf")), ("min_correlation", -0.1)])
+def test_settings_out_of_their_range_are_refused(key, value):
+    from footnav.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=f"time alignment: {key} must be"):
+        TimeAligner(**{key: value})

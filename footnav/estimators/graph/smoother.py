@@ -57,7 +57,10 @@ _CHOICES = {"window": ("auto", "off", "laps", "fixed"), "window_lookahead": ("la
             "bias_init": BIAS_INITS, "mode": ("batch", "incremental"), "array_noise": ARRAY_NOISE_MODELS,
             "array_mode": ("fused", "units")}
 _POSITIVE = ("stance_dt", "swing_dt", "accel_noise", "gyro_noise", "integration_sigma", "zupt_sigma",
-             "still_sigma_rot", "still_sigma_pos")
+             "still_sigma_rot", "still_sigma_pos", "bias_prior_scale", "bias_rw_scale", "mag_sigma", "max_iterations")
+#: settings that are >= 0 (0: off; still_gyro=0 finds no still samples, the ablation's no-motion step off)
+_NON_NEGATIVE = ("zupt_lever", "zupt_huber", "constraint_huber", "still_gyro", "still_accel")
+_OPTIONAL_POSITIVE = ("gravity", "constrained_bias_prior_scale")
 
 
 @dataclass
@@ -230,6 +233,12 @@ class GraphSmoother(Estimator):
         for key in _POSITIVE:
             if not getattr(self, key) > 0:
                 raise ConfigError(f"graph: {key} must be > 0, got {getattr(self, key)!r}")
+        for key in _NON_NEGATIVE:
+            if not getattr(self, key) >= 0:
+                raise ConfigError(f"graph: {key} must be >= 0 (0: off), got {getattr(self, key)!r}")
+        for key in _OPTIONAL_POSITIVE:
+            if getattr(self, key) is not None and not getattr(self, key) > 0:
+                raise ConfigError(f"graph: {key} must be > 0 or null, got {getattr(self, key)!r}")
 
     def build(self, recording: Recording, constraints: Constraints | None = None) -> GraphProblem:
         """The walk's :class:`~footnav.estimators.graph.problem.GraphProblem`: the

@@ -143,6 +143,9 @@ class PNS(Estimator):
             raise ConfigError(f"pns gains must be ≥ 0, got k_s={self.k_s}, k_d={self.k_d}")
         if self.scale == 0:
             raise ConfigError("pns scale must be non-zero")
+        for name in ("cf_threshold", "gravity"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"pns setting {name} must be positive, got {getattr(self, name)!r}")
         if isinstance(self.samples_to_save, bool) or int(self.samples_to_save) != self.samples_to_save or self.samples_to_save < 0:
             raise ConfigError(f"pns samples_to_save must be an integer ≥ 0, got {self.samples_to_save!r}")
         self.samples_to_save = int(self.samples_to_save)
@@ -255,6 +258,9 @@ class PNS(Estimator):
         return Trajectory(t=t, position=pos, velocity=vel, attitude=q, stance=stance,
                           estimator=self.name, settings=settings, extras={"metric": metric})
 
+    def plot_names(self, recording_name: str) -> list[str]:
+        return [f"{recording_name}_pns_steps.png", f"{recording_name}_pns_gait.png"]
+
     def plots(self, recording: Recording, trajectory: Trajectory, outdir, force: bool = False) -> list[Path]:
         """Step-plot (thesis Figs. 24-31) and gait-phase plot (Figs. 17-18) as PNG
         files ``<recording>_pns_steps.png`` and ``<recording>_pns_gait.png``."""
@@ -262,14 +268,15 @@ class PNS(Estimator):
 
         outdir = Path(outdir)
         stem = recording.name
+        steps_name, gait_name = self.plot_names(stem)
         det = self.detector
         thr = getattr(det, "threshold", None)
         metric = trajectory.extras.get("metric")
-        paths = [step_plot(trajectory, outdir / f"{stem}_pns_steps.png", title=f"PNS step-plot: {stem}",
+        paths = [step_plot(trajectory, outdir / steps_name, title=f"PNS step-plot: {stem}",
                            closed_loop=bool(recording.truth and recording.truth.closed_loop), force=force)]
         if metric is not None:
             paths.append(gait_phase_plot(trajectory.t, metric, trajectory.stance, thr,
-                                         outdir / f"{stem}_pns_gait.png",
+                                         outdir / gait_name,
                                          title=f"Gait phase: {stem} ({getattr(det, 'name', '')})",
                                          ylabel=_metric_label(det), force=force))
         return paths
