@@ -67,3 +67,23 @@ def test_truth_validation():
         GroundTruth(footprint_indices=np.arange(3), footprints=np.zeros((4, 2)))
     gt = GroundTruth(footprint_indices=np.arange(3), footprints=np.zeros((3, 2)), closed_loop=True)
     assert gt.kinds == ["footprints", "closed_loop"]
+
+
+@pytest.mark.parametrize("kw, needle", [
+    ({"mounting": [2.0, 0, 0, 0]}, "is not a unit quaternion"),
+    ({"mounting": [0.0, 0, 0, 0]}, "is not a unit quaternion"),
+    ({"mounting": [np.nan, 0, 0, 0]}, "is not a unit quaternion"),
+    ({"lever_arm": [np.nan, 0, 0]}, "is not a finite offset within ±5 m"),
+    ({"lever_arm": [1e308, 0, 0]}, "is not a finite offset within ±5 m"),
+])
+def test_stream_refuses_a_mounting_or_lever_arm_no_unit_can_have(kw, needle):
+    """Before: a zero mounting surfaced as a non-finite gyro, a NaN lever arm as an SVD failure."""
+    with pytest.raises(DataError, match=needle):
+        ImuStream("a", np.arange(5.0), np.zeros((5, 3)), np.zeros((5, 3)), **kw)
+
+
+def test_stream_makes_a_rounded_mounting_exactly_unit():
+    q = np.array([0.70710, 0.0, 0.70710, 0.0])  # five digits in a file
+    s = ImuStream("a", np.arange(5.0), np.zeros((5, 3)), np.zeros((5, 3)), mounting=q)
+    assert np.linalg.norm(s.mounting) == pytest.approx(1.0, abs=1e-15)
+    np.testing.assert_allclose(s.mounting, q / np.linalg.norm(q))

@@ -53,6 +53,19 @@ def _finite(name: str, v, where: str) -> float:
     return float(v)
 
 
+#: m: the largest anchor coordinate; a local-level map frame spans a site, not a
+#: continent (geodetic or projected coordinates must be made local first)
+MAX_MAP_COORDINATE = 1e6
+
+
+def _coordinate(name: str, v, where: str) -> float:
+    v = _finite(name, v, where)
+    if abs(v) > MAX_MAP_COORDINATE:
+        raise ConfigError(f"{where}{name} = {v:g} m is beyond ±{MAX_MAP_COORDINATE:g} m: the map frame is local "
+                          "(subtract a local origin from projected coordinates first)")
+    return v
+
+
 @dataclass(frozen=True)
 class Anchor:
     """A known foot position (map frame, m) at time ``t`` (s). ``z`` None: horizontal
@@ -67,10 +80,11 @@ class Anchor:
 
     def __post_init__(self) -> None:
         where = f"{self.source}: " if self.source else "anchor: "
-        for name in ("t", "x", "y"):
-            object.__setattr__(self, name, _finite(name, getattr(self, name), where))
+        object.__setattr__(self, "t", _finite("t", self.t, where))
+        for name in ("x", "y"):
+            object.__setattr__(self, name, _coordinate(name, getattr(self, name), where))
         if self.z is not None:
-            object.__setattr__(self, "z", _finite("z", self.z, where))
+            object.__setattr__(self, "z", _coordinate("z", self.z, where))
         object.__setattr__(self, "sigma_m", _positive("sigma_m", self.sigma_m, where))
 
     @property
@@ -114,8 +128,9 @@ class Laps:
     def __post_init__(self) -> None:
         where = f"{self.source}: " if self.source else "laps: "
         times = tuple(_finite("lap time", float(v) if isinstance(v, (int, np.integer)) else v, where) for v in self.times)
-        if len(times) < 1:
-            raise ConfigError(f"{where}no lap times")
+        if len(times) < 2:
+            raise ConfigError(f"{where}{'no lap times' if not times else f'one lap time ({times[0]:g} s)'}; "
+                              "laps need at least two boundaries (the start and one return)")
         d = np.diff(times)
         if np.any(d == 0):
             raise ConfigError(f"{where}duplicate lap time {times[int(np.flatnonzero(d == 0)[0])]:g} s")
@@ -217,7 +232,8 @@ def _rows(path: str | Path, required: Sequence[str], optional: Sequence[str]):
     missing = [c for c in required if c not in header]
     if missing:
         raise DataError(f"header {header_text.strip()!r} lacks column(s) {', '.join(missing)} "
-                        f"(expected {','.join(required)}[,{','.join(optional)}])", path=path, line=hline)
+                        f"(expected {','.join(required)}{'[,' + ','.join(optional) + ']' if optional else ''})",
+                        path=path, line=hline)
     extra = [c for c in header if c not in allowed]
     if extra or len(set(header)) != len(header):
         what = f"unknown column(s) {', '.join(extra)}" if extra else "repeated column names"
@@ -300,11 +316,16 @@ def read_laps(path: str | Path, sigma_m: float = DEFAULT_SIGMA_M) -> Laps:
 
 def parse_laps(text: str, sigma_m: float = DEFAULT_SIGMA_M) -> Laps:
     """``--laps`` value: a CSV file name, or a comma-separated list of times in s."""
+    if not text.strip():
+        raise ConfigError("--laps is empty; give a CSV file with a t column or times in s, e.g. 10.2,300.9")
     p = Path(text)
     if p.suffix.lower() == ".csv" or p.exists():
         return read_laps(p, sigma_m)
+    fields = text.split(",")
+    if any(not v.strip() for v in fields):
+        raise ConfigError(f"--laps {text!r}: an empty time in the list")
     try:
-        times = tuple(float(v) for v in text.split(",") if v.strip())
+        times = tuple(float(v) for v in fields)
     except ValueError:
         raise ConfigError(f"--laps {text!r}: neither a CSV file nor a comma-separated list of times in s") from None
     try:

@@ -39,6 +39,10 @@ PLACEMENTS = (
 )
 
 MAG_UNITS = ("gauss", "tesla", "microtesla", "milligauss", "normalized", "counts")
+#: how far a stored mounting quaternion's norm may be from 1 (rounding in a file)
+MOUNTING_NORM_TOLERANCE = 1e-3
+#: m: the largest lever arm of a unit from the primary (units worn on one body)
+MAX_LEVER_ARM_M = 5.0
 
 #: what a gyro/accelerometer sample is: ``"point"`` the value at its stamp (most
 #: loggers' rate and acceleration outputs), ``"interval"`` the mean over the
@@ -78,7 +82,7 @@ def _optional_array(value: Any, dtype: Any = float) -> np.ndarray | None:
 def _check_shape(name: str, arr: np.ndarray, shape: tuple[int | None, ...], where: str) -> None:
     if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
         want = "×".join("N" if s is None else str(s) for s in shape)
-        raise DataError(f"{name} has shape {arr.shape}, expected {want}", path=where or None)
+        raise DataError(f"{where + ': ' if where else ''}{name} has shape {arr.shape}, expected {want}")
 
 
 @dataclass(frozen=True)
@@ -149,6 +153,14 @@ class ImuStream:
             _check_shape("mag", self.mag, (n, 3), where)
         _check_shape("mounting", self.mounting, (4,), where)
         _check_shape("lever_arm", self.lever_arm, (3,), where)
+        norm = float(np.linalg.norm(self.mounting)) if np.all(np.isfinite(self.mounting)) else float("nan")
+        if not abs(norm - 1.0) <= MOUNTING_NORM_TOLERANCE:
+            raise DataError(f"{where}: mounting {self.mounting.tolist()} is not a unit quaternion (w, x, y, z)")
+        if norm != 1.0:  # rounding in a file: make it exactly unit
+            set_(self, "mounting", _frozen_array(self.mounting / norm))
+        if not (np.all(np.isfinite(self.lever_arm)) and np.all(np.abs(self.lever_arm) <= MAX_LEVER_ARM_M)):
+            raise DataError(f"{where}: lever_arm {self.lever_arm.tolist()} m is not a finite offset within "
+                            f"±{MAX_LEVER_ARM_M:g} m of the primary unit")
         if self.mag_unit not in MAG_UNITS:
             raise DataError(f"{where}: unknown magnetometer unit {self.mag_unit!r}; use one of {MAG_UNITS}")
         if self.placement not in PLACEMENTS:

@@ -79,3 +79,21 @@ def test_bad_options_are_data_errors(tmp_path):
                           ({"nonsense": 1}, "unknown option"), ({"columns": "gx=#9,gy=gy,gz=gz,ax=ax,ay=ay,az=az"}, "out of range")):
         with pytest.raises(DataError, match=match):
             load_recording(p, "generic-csv", **kwargs)
+
+
+@pytest.mark.parametrize("fmt, needle", [
+    ("generic-csv?columns=t=time,ax=acc_x,ay=acc_x,az=acc_x,gx=gyro_x,gy=gyro_y,gz=gyro_z",
+     "columns: ax and ay both read column 'acc_x'"),
+    ("generic-csv?columns=t=time,ax=acc_x,ay=acc_y,az=acc_z,gx=gyro_x,gy=gyro_y,gz=gyro_z,mx=acc_x",
+     "the magnetometer needs mx, my and mz, got only mx"),
+    ("generic-csv?rate_hz=abc", "rate_hz is for files without a time column"),
+])
+def test_mappings_that_would_be_silently_wrong_are_refused(tmp_path, fmt, needle):
+    """Before: one column for three axes passed, a lone mx and a rate_hz beside a
+    time column were ignored."""
+    t, gyro, acc = _walk()
+    p = tmp_path / "named.csv"
+    np.savetxt(p, np.column_stack([t, acc, gyro]), delimiter=",", fmt="%.10g",
+               header="time,acc_x,acc_y,acc_z,gyro_x,gyro_y,gyro_z", comments="")
+    with pytest.raises(DataError, match=needle):
+        load_recording(p, fmt)

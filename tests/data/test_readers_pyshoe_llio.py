@@ -120,3 +120,21 @@ def test_llio_stance_detector_reproduces_the_stride_csv(exp):
     st = np.loadtxt(d / f"SensorConnectData_{exp}_strideIndex_timestamp_gcpX_gcpY.csv", delimiter=",", skiprows=1)
     assert len(ends) == len(st)
     assert np.median(np.abs(rec.primary.t[ends] - st[:, 1])) < 0.05
+
+
+def test_llio_stride_csv_with_a_repeated_or_swapped_row_is_refused(tmp_path):
+    """Before: a repeated row shifted every later footprint by one stride (RMSE 0.38 → 1.36 m, exit 0)."""
+    import shutil
+
+    d = require_dataset("llio-own")
+    stem = "SensorConnectData_31"
+    side = f"{stem}_strideIndex_timestamp_gcpX_gcpY.csv"
+    for name in (f"{stem}.csv", f"{stem}.mat"):
+        shutil.copy(d / name, tmp_path / name)
+    rows = (d / side).read_text().splitlines()
+    for label, edited in (("repeated", rows[:5] + rows[4:]), ("swapped", rows[:4] + [rows[5], rows[4]] + rows[6:])):
+        (tmp_path / side).write_text("\n".join(edited) + "\n")
+        with pytest.raises(DataError, match=r"stride timestamp .* of data row 5 does not follow row 4's .*"
+                                             r"\(repeated or out of order\)") as exc:
+            load_recording(tmp_path / f"{stem}.csv")
+        assert side in str(exc.value), label

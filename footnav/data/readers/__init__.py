@@ -107,13 +107,13 @@ def load_recording(path: str | Path, format: str | None = None, **options) -> Re
     if format is not None and "?" in format:
         format, extra = split_format(format)
         options = {**extra, **options}
+    problem = input_problem(path)  # first: sniffing a pipe would block
+    if problem:
+        raise DataError(problem, path=path)
     if format is None:
         format = detect_format(path)
     if format not in READERS:
         raise DataError(f"unknown format {format!r}; known: {', '.join(sorted(READERS))}", path=path)
-    problem = input_problem(path)
-    if problem:
-        raise DataError(problem, path=path)
     return READERS[format].read(path, **options)
 
 

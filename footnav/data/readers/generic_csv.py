@@ -143,6 +143,18 @@ def read(path: Path, **options) -> Recording:
                 f"no column for {q!r}; pass columns=t=...,ax=...,...,gz=... (header: {names})",
                 path=path, line=skip + 1,
             )
+    given_mag = [q for q in ("mx", "my", "mz") if q in cols]
+    if given_mag and len(given_mag) != 3:
+        raise DataError(f"columns: the magnetometer needs mx, my and mz, got only {', '.join(given_mag)}", path=path)
+    seen: dict[str, str] = {}
+    for q, name in cols.items():
+        if name in seen:
+            raise DataError(f"columns: {seen[name]} and {q} both read column {name!r}; each quantity needs its own",
+                            path=path)
+        seen[name] = q
+    if "t" in cols and options.get("rate_hz") not in (None, ""):
+        raise DataError("rate_hz is for files without a time column, but columns maps t; give one of them",
+                        path=path)
 
     def col(q):
         name = cols[q]

@@ -184,7 +184,17 @@ def _truth(path: Path, t: np.ndarray, gyro: np.ndarray, files: list[str], meta: 
     files.append(str(mat_path))
     m = load_mat(mat_path)
     gcp = mat_array(m, "GCP_meters", mat_path, (None, 2))
-    strides = mat_array(m, "GCP_stride_numbers", mat_path).ravel().astype(np.int64)
+    if not np.all(np.isfinite(gcp)):
+        k = int(np.flatnonzero(~np.all(np.isfinite(gcp), axis=1))[0])
+        raise DataError(f"GCP_meters row {k + 1} is not finite ({gcp[k].tolist()})", path=mat_path)
+    raw = np.asarray(mat_array(m, "GCP_stride_numbers", mat_path), float).ravel()
+    if not np.all(np.isfinite(raw)) or np.any(raw != np.round(raw)):
+        raise DataError("GCP_stride_numbers must be whole stride numbers", path=mat_path)
+    strides = raw.astype(np.int64)
+    if len(strides) > 1 and np.any(np.diff(strides) <= 0):
+        k = int(np.flatnonzero(np.diff(strides) <= 0)[0]) + 1
+        raise DataError(f"GCP_stride_numbers entry {k + 1} ({strides[k]}) does not follow entry {k} ({strides[k - 1]}): "
+                        "the footprints' strides must increase", path=mat_path)
     if len(strides) != len(gcp):
         raise DataError(f"GCP_stride_numbers has {len(strides)} entries, GCP_meters {len(gcp)}", path=mat_path)
     gcp = gcp * np.array([1.0, -1.0])  # tile grid is z-up (y left) → z-down
@@ -200,6 +210,10 @@ def _truth(path: Path, t: np.ndarray, gyro: np.ndarray, files: list[str], meta: 
         files.append(str(side))
         names, vals = read_simple_csv(side, ["strideIndex", "timestamp"])
         st = vals[:, names.index("timestamp")]
+        if len(st) > 1 and np.any(np.diff(st) <= 0):
+            r = int(np.flatnonzero(np.diff(st) <= 0)[0]) + 1
+            raise DataError(f"stride timestamp {st[r]:g} s of data row {r + 1} does not follow row {r}'s {st[r - 1]:g} s "
+                            "(repeated or out of order)", path=side, column="timestamp")
         if strides.min() < 0 or strides.max() >= len(st):
             raise DataError(
                 f"GCP_stride_numbers reach stride {int(strides.max())} but the stride CSV has {len(st)} rows",

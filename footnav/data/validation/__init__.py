@@ -16,6 +16,8 @@ combines them.
 
 from __future__ import annotations
 
+import numpy as np
+
 from footnav.data.model import ImuStream, Recording
 from footnav.data.validation.motion import (
     GRAVITY,
@@ -32,7 +34,10 @@ from footnav.data.validation.motion import (
 )
 from footnav.data.validation.timing import (
     Gap,
+    MAX_ACCEL,
+    MAX_GYRO,
     check_finite,
+    check_range,
     check_rate,
     check_resample_rate,
     find_gaps,
@@ -51,7 +56,8 @@ from footnav.errors import DataError
 def validate_stream(stream: ImuStream, path=None, check_unit: bool = True) -> list[str]:
     """All checks for one stream; raises on hard problems, returns warnings.
 
-    Hard: timestamps (finite, increasing, a plausible IMU rate), finite values,
+    Hard: timestamps (finite, increasing, a plausible IMU rate), finite values
+    within any sensor's range,
     units (accelerometer magnitude at rest, gyro range, a gyro that is dead,
     too large at rest or too small in motion)."""
     check_timestamps(stream.t, path)
@@ -61,9 +67,12 @@ def validate_stream(stream: ImuStream, path=None, check_unit: bool = True) -> li
     if stream.mag is not None:
         check_finite(stream.mag, f"stream {stream.name!r} mag", path, ["mag_x", "mag_y", "mag_z"])
     rest = rest_gravity(stream) if check_unit else None
-    if check_unit:
+    if check_unit:  # first: a wrong unit is the likelier cause of out-of-range values
         check_units(stream, path, rest)
         check_gyro(stream, path)
+    check_range(stream.gyro, MAX_GYRO, f"stream {stream.name!r} gyro", "rad/s", path, ["gyro_x", "gyro_y", "gyro_z"])
+    check_range(stream.accel, MAX_ACCEL, f"stream {stream.name!r} accel", "m/s²", path,
+                ["accel_x", "accel_y", "accel_z"])
     return (timing_warnings(stream) + saturation_warnings(stream) + (unit_warnings(stream, rest) if check_unit else [])
             + gyro_warnings(stream) + frame_warnings(stream))
 
@@ -89,6 +98,10 @@ def validate_recording(rec: Recording, check_unit: bool = True, path=None) -> li
             idx = getattr(tr, key)
             if idx is not None and len(idx) and (idx.min() < 0 or idx.max() >= n):
                 raise DataError(f"truth {key} index {int(idx.max())} outside the {n} samples", path=path)
+        if tr.footprints is not None and not np.all(np.isfinite(tr.footprints)):
+            k = int(np.flatnonzero(~np.all(np.isfinite(tr.footprints), axis=1))[0])
+            raise DataError(f"truth footprint {k + 1} of {len(tr.footprints)} is not finite "
+                            f"({tr.footprints[k].tolist()})", path=path)
         for label, flags in tr.zero_velocity.items():
             if len(flags) != n:
                 raise DataError(f"zero-velocity label {label!r} has {len(flags)} samples, stream has {n}", path=path)
@@ -101,7 +114,10 @@ def validate_recording(rec: Recording, check_unit: bool = True, path=None) -> li
 __all__ = [
     "GRAVITY",
     "Gap",
+    "MAX_ACCEL",
+    "MAX_GYRO",
     "check_gyro",
+    "check_range",
     "gyro_warnings",
     "check_rate",
     "check_resample_rate",

@@ -33,6 +33,28 @@ def check_finite(values: np.ndarray, what: str, path=None, columns: list[str] | 
 
 
 
+#: m/s²: beyond any accelerometer a foot wears (the widest MEMS ranges are ±400 g);
+#: a larger reading is a corrupt sample, which would otherwise throw the walk away
+MAX_ACCEL = 4000.0
+#: rad/s: beyond any gyro's range (the widest MEMS gyros read ±6000 °/s ≈ 105 rad/s)
+MAX_GYRO = 150.0
+
+
+def check_range(values: np.ndarray, limit: float, what: str, unit: str, path=None,
+                columns: list[str] | None = None) -> None:
+    """Raise :class:`DataError` at the first component of ``values`` (N, k) beyond
+    ±``limit``: a value no sensor of the kind can read (a corrupt sample)."""
+    values = np.asarray(values)
+    bad = np.abs(values) > limit
+    if bad.any():
+        rows = np.flatnonzero(bad.any(axis=1))
+        i = int(rows[0])
+        j = int(np.flatnonzero(bad[i])[0])
+        col = columns[j] if columns is not None and j < len(columns) else f"{what}[{j}]"
+        raise DataError(f"{what} is {values[i, j]:.6g} {unit}, beyond any such sensor's range (±{limit:g} {unit}): "
+                        f"a corrupt sample? ({len(rows)} such samples in all)", path=path, sample=i, column=col)
+
+
 def check_timestamps(t: np.ndarray, path=None, first_line: int | None = None) -> None:
     """Timestamps must be finite and strictly increasing; :class:`DataError` names
     the first offending sample (and its text line when ``first_line`` is given:
