@@ -157,9 +157,24 @@ def _remove_pending() -> None:
             os.unlink(tmp)
 
 
+#: the last SIGTERM/SIGHUP the handler saw (0: none), for :func:`exit_if_signalled`
+_SIGNALLED = 0
+
+
 def _on_signal(signum, frame):  # noqa: ARG001 - signal API
+    global _SIGNALLED
+    _SIGNALLED = signum
     _remove_pending()
     raise _Terminated(128 + signum)
+
+
+def exit_if_signalled() -> None:
+    """Raise ``SystemExit(128 + signal)`` if SIGTERM/SIGHUP arrived. A handler's
+    exception raised while compiled code runs a Python callback (numba's) can be
+    swallowed there; a long loop of short runs (tuning) calls this between runs so
+    the signal still ends it."""
+    if _SIGNALLED:
+        raise _Terminated(128 + _SIGNALLED)
 
 
 def exit_cleanly_on_signals() -> None:
@@ -296,6 +311,7 @@ __all__ = [
     "check_free_space",
     "check_writable",
     "exit_cleanly_on_signals",
+    "exit_if_signalled",
     "os_error_message",
     "write_trajectory_csv",
 ]

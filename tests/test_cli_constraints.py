@@ -65,3 +65,29 @@ def test_compare_anchor_every_scores_the_others_and_records_constraints(tmp_path
     # the EKF takes the same anchors as position updates and is scored the same way
     assert runs["ekf"]["constraints"]["anchors"] == 7 and runs["ekf"]["anchored_rmse_frame"] == "map"
     assert runs["graph"]["anchored_rmse_m"] < 0.25
+
+
+def test_a_revisit_within_one_stance_and_a_closed_loop_without_a_walk_are_refused_alike(tmp_path, capsys,
+                                                                                       static_recording):
+    """Before: the EKF-RTS took a revisit inside one stance, and --closed-loop on a
+    recording of one stance ran silently."""
+    from footnav.data import native
+
+    rev = tmp_path / "r.csv"
+    rev.write_text("t1,t2\n2.0,2.02\n")
+    rest = native.write_recording(static_recording, tmp_path / "rest.h5")
+    for est in ("graph", "ekf-rts"):
+        assert main(["run", str(rest), "--estimator", est, "--revisits", str(rev), "--out", str(tmp_path / "o.csv")]) == 2
+        assert "snap to the same stance" in capsys.readouterr().err
+        assert main(["run", str(rest), "--estimator", est, "--closed-loop", "--out", str(tmp_path / "o.csv")]) == 2
+        assert "--closed-loop needs a walk, but the recording holds a single stance" in capsys.readouterr().err
+    assert not (tmp_path / "o.csv").exists()
+
+
+def test_anchor_every_zero_is_refused_before_the_work(tmp_path, capsys, static_recording):
+    from footnav.data import native
+
+    rest = native.write_recording(static_recording, tmp_path / "rest.h5")
+    assert main(["compare", str(rest), "--estimators", "ekf", "--anchor-every", "0", "--out", str(tmp_path / "c")]) == 2
+    assert "--anchor-every must be a whole number >= 2" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()

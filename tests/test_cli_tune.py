@@ -45,7 +45,10 @@ def test_tune_refuses_bad_spaces_and_settings_in_one_line(walk_file, capsys):
     for extra, msg in ((["--space", "k=1"], "--space expects KEY=LOW:HIGH"),
                        (["--space", "zupt_sigma=a:b"], "LOW and HIGH must be numbers"),
                        (["--space", "zupt_sigma=0.1:0.01"], "must satisfy 0 < low < high"),
-                       (["--space", "zupt_sigma=0.01:0.1", "--set", "zaru=maybe"], "'zaru' is a boolean")):
+                       (["--space", "zupt_sigma=0.01:0.1", "--set", "zaru=maybe"], "'zaru' is a boolean"),
+                       (["--space", "zupt_sigma=0.01:0.1", "--space", "zupt_sigma=0.02:0.2"], "is given twice"),
+                       (["--space", "zupt_sigma=0.01:0.1", "--set", "detector.threshold=abc"],
+                        "threshold must be a number, got 'abc'")):
         assert main(["tune", str(walk_file), "--estimator", "ekf", *extra]) == 2
         err = capsys.readouterr().err
         assert msg in err and err.count("\n") == 1, err

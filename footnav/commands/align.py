@@ -37,6 +37,10 @@ def run(args) -> int:
     from footnav.outputs import check_writable
 
     out = Path(args.out)
+    if out.suffix.lower() not in (".h5", ".hdf5"):
+        from footnav.errors import ConfigError
+
+        raise ConfigError(f"--out {out}: align writes footnav's native HDF5 format, use a .h5 file name")
     check_writable(out, args.force)
     recs = [load_recording(Path(p), format=args.format) for p in args.paths]
     aligner = TimeAligner(segment_s=args.segment, max_offset_s=args.max_offset)

@@ -55,6 +55,10 @@ def run(args) -> int:
     names = [n.strip() for n in args.estimators.split(",") if n.strip()]
     if not names:
         raise ConfigError("--estimators is empty")
+    if args.anchor_every is not None:
+        from footnav.eval.constrained import check_anchor_every
+
+        check_anchor_every(args.anchor_every)  # before the work (0 is not "off")
     spec_notes: list[str] = []
     specs = specs_from_args(args, names, notes=spec_notes)
     check_out_dir(args.out, args.force)

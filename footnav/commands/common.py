@@ -79,6 +79,6 @@ def constraints_from_args(args):
 
     anchors = read_anchors(args.anchors) if getattr(args, "anchors", None) else ()
     revisits = read_revisits(args.revisits) if getattr(args, "revisits", None) else ()
-    laps = parse_laps(args.laps) if getattr(args, "laps", None) else None
+    laps = parse_laps(args.laps) if getattr(args, "laps", None) is not None else None
     cons = Constraints(anchors=anchors, revisits=revisits, closed_loop=bool(getattr(args, "closed_loop", False)), laps=laps)
     return None if cons.empty else cons

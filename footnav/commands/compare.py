@@ -94,6 +94,10 @@ def run(args) -> int:
     from footnav.pipeline import specs_from_args
 
     names = parse_estimators(args.estimators)
+    if args.anchor_every is not None:
+        from footnav.eval.constrained import check_anchor_every
+
+        check_anchor_every(args.anchor_every)  # before the work (0 is not "off")
     spec_notes: list[str] = []
     specs = specs_from_args(args, names, notes=spec_notes)
     window = parse_window(args.gait_window)
@@ -103,6 +107,10 @@ def run(args) -> int:
         recordings = [load_recording(Path(p), format=args.format) for p in args.paths]
     else:
         recordings = [load_default_recording()]
+    for rec in recordings if window is not None else []:
+        length = float(rec.primary.t[-1] - rec.primary.t[0])
+        if window[0] >= length:
+            raise ConfigError(f"--gait-window {args.gait_window}: {rec.name} lasts only {length:.1f} s")
 
     def progress(line: str) -> None:
         print(line, file=sys.stderr, flush=True)

@@ -61,6 +61,8 @@ def run(args) -> int:
     from footnav.pipeline import run_one, specs_from_args
 
     out = Path(args.out)
+    if out.suffix.lower() not in (".csv", ".h5", ".hdf5"):
+        raise ConfigError(f"--out {out}: give a .csv (text) or .h5 (footnav's HDF5) file name")
     plot_dir = Path(args.plot) if args.plot else None
     check_distinct(out, plot_dir)
     check_writable(out, args.force)
@@ -70,8 +72,10 @@ def run(args) -> int:
     est0 = spec.build()  # bad settings (and constraint files) fail before the recording is read
     spec.constraints = constraints_from_args(args)
     if spec.constraints is not None and not est0.supports_constraints:
-        raise ConfigError(f"estimator {args.estimator!r} takes no --anchors/--revisits/--closed-loop/--laps; use graph")
+        raise ConfigError(f"estimator {args.estimator!r} takes no --anchors/--revisits/--closed-loop/--laps; use graph, ekf or ekf-rts")
     rec = load_inputs(args.paths, args.format, as_array=args.imus_are_array)
+    if plot_dir is not None:  # the figures' own names, now that the recording's is known
+        check_folder(plot_dir, est0.plot_names(rec.name), args.force)
     _warn_gaps(rec)
     result = run_one(spec, rec, default_fusion=None)
     traj, est = result.trajectory, result.estimator

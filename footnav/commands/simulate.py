@@ -10,6 +10,11 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+#: most laps one command simulates: 100 laps of the track is over 8 h, a long shift
+MAX_LAPS = 100
+#: longest static recording, s: Allan deviations rarely need more than a day
+MAX_DURATION_S = 86400.0
+
 
 def register(sub) -> None:
     p = sub.add_parser("simulate", help="simulate a foot-mounted IMU (array) recording with truth")
@@ -42,12 +47,16 @@ def run(args) -> int:
     check_writable(out, args.force)
     if args.rate is not None and not (math.isfinite(args.rate) and MIN_RATE_HZ <= args.rate <= MAX_RATE_HZ):
         raise ConfigError(f"--rate must be a sample rate between {MIN_RATE_HZ:g} and {MAX_RATE_HZ:g} Hz, got {args.rate}")
+    if args.seed < 0:
+        raise ConfigError(f"--seed must be a whole number >= 0, got {args.seed}")
+    if not 1 <= args.laps <= MAX_LAPS:
+        raise ConfigError(f"--laps must be between 1 and {MAX_LAPS} (a lap of the track takes about 5 min), got {args.laps}")
     if args.duration is not None:
         if args.scenario != "static":
             raise ConfigError(f"--duration is used by the static scenario only; the {args.scenario} scenario lasts "
                               "as long as its path takes to walk")
-        if not (math.isfinite(args.duration) and args.duration >= 1.0):
-            raise ConfigError(f"--duration must be at least 1 s, got {args.duration}")
+        if not (math.isfinite(args.duration) and 1.0 <= args.duration <= MAX_DURATION_S):
+            raise ConfigError(f"--duration must be between 1 s and {MAX_DURATION_S:g} s (one day), got {args.duration}")
     kwargs = {}
     if args.rate is not None:
         kwargs.update(timing=None, rate_hz=args.rate)

@@ -57,7 +57,10 @@ def parse_space(items: list[str]) -> dict[str, tuple]:
             raise ConfigError(f"--space {item}: LOW and HIGH must be numbers") from None
         if not (math.isfinite(low) and math.isfinite(high)):
             raise ConfigError(f"--space {item}: LOW and HIGH must be finite")
-        space[key.strip().replace(".", "__")] = (low, high, *parts[2:])
+        name = key.strip().replace(".", "__")
+        if name in space:
+            raise ConfigError(f"--space {item}: {key.strip()} is given twice")
+        space[name] = (low, high, *parts[2:])
     return space
 
 

@@ -71,6 +71,11 @@ class Estimator(Algorithm):
             est.set_params(**overrides)
         return est
 
+    def plot_names(self, recording_name: str) -> list[str]:
+        """The file names :meth:`plots` may write for a recording of this name, so a
+        command can check them before the work; none by default."""
+        return []
+
     def plots(self, recording: Recording, trajectory: Trajectory, outdir, force: bool = False) -> list:
         """Write estimator-specific figures into ``outdir`` (atomically; existing
         files only with ``force``); returns their paths. Estimators without figures

@@ -423,9 +423,13 @@ class BenchReport:
 def _check_reachable(address: str) -> None:
     """Fail fast (instead of Dask's connect timeout) when nothing listens at a
     ``tcp://host:port`` scheduler address."""
+    if "://" not in address:  # Dask reads a bare host:port as tcp
+        address = "tcp://" + address
     if not address.startswith("tcp://"):
         return
     host, _, port = address[len("tcp://"):].rpartition(":")
+    if not host or not port.isdigit():
+        raise ConfigError(f"--scheduler {address!r}: expected a Dask scheduler address such as tcp://host:8786")
     try:
         with socket.create_connection((host.strip("[]"), int(port)), timeout=5):
             pass

@@ -23,15 +23,20 @@ from footnav.eval.alignment import align_yaw_translation
 from footnav.eval.metrics import stance_positions_at
 
 
+def check_anchor_every(every) -> None:
+    """:class:`ConfigError` unless ``every`` (``--anchor-every``) is a whole number >= 2."""
+    if isinstance(every, bool) or not (isinstance(every, int) and every >= 2):
+        raise ConfigError(f"--anchor-every must be a whole number >= 2 (some footprints must be left to score), got {every!r}")
+
+
 def anchored_spec(spec, recording: Recording, every: int):
     """``(spec with the anchors, used mask, note)`` for ``recording``: every
     ``every``-th footprint as an anchor (``used`` marks them). A recording without
     footprints, or an estimator without constraints, keeps ``spec`` (note says why)."""
-    if not (isinstance(every, int) and every >= 2):
-        raise ConfigError(f"--anchor-every must be a whole number >= 2 (some footprints must be left to score), got {every!r}")
+    check_anchor_every(every)
     truth = recording.truth
     if truth is None or truth.footprints is None or len(truth.footprints) < 2 * every:
-        return spec, None, f"{recording.name}: too few measured footprints to anchor every {every}th"
+        return spec, None, f"{recording.name}: too few measured footprints to anchor one in {every}"
     cons, used = constraints_from_truth(recording, anchor_every=every)
     est = spec.build()
     if not getattr(est, "supports_constraints", False):
@@ -64,4 +69,4 @@ def anchored_metrics(traj: Trajectory, recording: Recording, used, spec) -> dict
     return out
 
 
-__all__ = ["anchored_metrics", "anchored_spec", "others_rmse"]
+__all__ = ["anchored_metrics", "anchored_spec", "check_anchor_every", "others_rmse"]

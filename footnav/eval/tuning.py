@@ -129,15 +129,22 @@ class Evaluator:
         return (tuple(sorted((k, float(f"{v:.10g}")) for k, v in settings.items())), index)
 
     def error(self, settings: Mapping[str, float], index: int) -> float:
-        """Metric of recording ``index`` with ``settings`` (cached; failures → penalty)."""
+        """Metric of recording ``index`` with ``settings`` (cached; failures → penalty;
+        a metric the recording cannot give, e.g. no truth, is a :class:`ConfigError`)."""
         key = self._key(settings, index)
         if key not in self.cache:
+            from footnav.outputs import exit_if_signalled
             from footnav.pipeline import run_one
+
+            exit_if_signalled()  # a SIGTERM lost inside compiled code still ends the search
 
             spec = dataclasses.replace(self.spec, settings=dict(settings))
             try:
                 run = run_one(spec, self.recordings[index])
                 value = self.metric(run.trajectory, run.input)
+                if value is None:  # the recording's truth lacks what the metric needs, whatever the settings
+                    raise ConfigError(f"{self.recordings[index].name}: metric {self.metric_name!r} is not available "
+                                      "on this recording (its truth lacks what the metric needs)")
             except ConfigError:
                 raise
             except FootnavError as exc:

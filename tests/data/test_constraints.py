@@ -66,6 +66,21 @@ def test_laps_file_and_list(tmp_path):
         read_laps(_write(tmp_path, "l3.csv", "t\n10\n5\n"))
     with pytest.raises(ConfigError, match="neither a CSV file"):
         parse_laps("10,abc")
+    # before: one time was accepted and silently did nothing, empty fields were skipped
+    with pytest.raises(ConfigError, match=r"one lap time \(99 s\); laps need at least two boundaries"):
+        parse_laps("99")
+    with pytest.raises(ConfigError, match="an empty time in the list"):
+        parse_laps("2.6,,8.9")
+    with pytest.raises(ConfigError, match="--laps is empty"):
+        parse_laps(" ")
+
+
+def test_anchor_coordinates_must_be_local():
+    """Before: x = 1e20 m went into the EKF as a position and the sane anchor was rejected."""
+    assert Anchor(1.0, -1e6, 1e6, -20.0).x == -1e6
+    for kw in ({"x": 1e20}, {"y": -2e6}, {"z": 5e6}):
+        with pytest.raises(ConfigError, match=r"beyond ±1e\+06 m: the map frame is local"):
+            Anchor(**{"t": 1.0, "x": 0.0, "y": 0.0, **kw})
 
 
 def test_times_outside_the_recording_are_refused():

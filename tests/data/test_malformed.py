@@ -312,6 +312,40 @@ def test_plot_naming_a_file_and_colliding_outputs(tmp_path, walk, capsys):
     assert not (tmp_path / "t.csv").exists() and not (tmp_path / "p").exists()
 
 
+def test_existing_figure_fails_before_the_trajectory_is_written(tmp_path, walk, capsys):
+    src = native.write_recording(walk, tmp_path / "src.h5")
+    figs = tmp_path / "figs"
+    figs.mkdir()
+    (figs / "src_pns_steps.png").write_text("a figure the user had")
+    line = _err(capsys, ["run", str(src), "--estimator", "pns", "--out", str(tmp_path / "t.csv"), "--plot", str(figs)])
+    assert line == f"footnav: error: {figs / 'src_pns_steps.png'}: exists; pass --force to overwrite it"
+    assert not (tmp_path / "t.csv").exists() and (figs / "src_pns_steps.png").read_text() == "a figure the user had"
+
+
+@pytest.mark.parametrize("channel, column, value, unit", [(5, "accel_y", 9.8e6, "m/s²"), (1, "gyro_x", 1e6, "rad/s")])
+def test_one_corrupt_sample_beyond_any_sensor_range_is_refused(tmp_path, walk, capsys, channel, column, value, unit):
+    """Before: one 1e6 g sample ran with exit 0 and threw the walk ~7 km away."""
+    p = _csv(tmp_path / "ok.csv", walk)
+    lines = p.read_text().splitlines()
+    fields = lines[1001].split(",")
+    fields[channel] = f"{value:g}"
+    lines[1001] = ",".join(fields)
+    p.write_text("\n".join(lines) + "\n")
+    for cmd in (["info", str(p)], ["run", str(p), "--estimator", "ekf", "--out", str(tmp_path / "x.csv")]):
+        line = _err(capsys, cmd)
+        assert f"{p}, column '{column}', sample 1000: stream 'imu0'" in line
+        assert "beyond any such sensor's range" in line and unit in line
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_gait_window_after_the_recording_is_refused_before_the_work(tmp_path, walk, capsys):
+    src = native.write_recording(walk, tmp_path / "src.h5")
+    line = _err(capsys, ["compare", str(src), "--estimators", "pns", "--gait-window", "1000:2000",
+                         "--out", str(tmp_path / "c")])
+    assert line.startswith("footnav: error: --gait-window 1000:2000: src lasts only ")
+    assert not (tmp_path / "c").exists()
+
+
 def test_compare_report_folder_and_staging(tmp_path, walk, capsys, monkeypatch):
     """report.html being a folder is refused before the work, the folder untouched;
     the staging folder is made inside the destination, not in its parent."""
@@ -400,14 +434,19 @@ def test_corrupt_hdf5_is_one_data_error_naming_the_file(tmp_path, walk, capsys):
 
 # --- simulate / convert arguments ---------------------------------------------------------
 @pytest.mark.parametrize("args,expect", [
-    (["--scenario", "static", "--duration", "-5"], "--duration must be at least 1 s, got -5.0"),
-    (["--scenario", "static", "--duration", "nan"], "--duration must be at least 1 s, got nan"),
+    (["--scenario", "static", "--duration", "-5"], "--duration must be between 1 s and 86400 s (one day), got -5.0"),
+    (["--scenario", "static", "--duration", "nan"], "--duration must be between 1 s and 86400 s (one day), got nan"),
+    (["--scenario", "static", "--duration", "1e308"], "--duration must be between 1 s and 86400 s"),
+    (["--laps", "0"], "--laps must be between 1 and 100"),
+    (["--laps", "1000000000"], "--laps must be between 1 and 100"),
+    (["--seed", "-1"], "--seed must be a whole number >= 0, got -1"),
     (["--rate", "0"], "--rate must be a sample rate between 5 and 50000 Hz, got 0.0"),
     (["--rate", "nan"], "--rate must be a sample rate between 5 and 50000 Hz, got nan"),
     (["--scenario", "track", "--duration", "60"], "--duration is used by the static scenario only"),
 ])
 def test_simulate_arguments(tmp_path, capsys, args, expect):
-    line = _err(capsys, ["simulate", "--seed", "0", *args, "--out", str(tmp_path / "s.h5")])
+    seed = [] if "--seed" in args else ["--seed", "0"]
+    line = _err(capsys, ["simulate", *seed, *args, "--out", str(tmp_path / "s.h5")])
     assert expect in line
     assert list(tmp_path.iterdir()) == []
 
@@ -592,3 +631,12 @@ def test_reader_rate_option_is_one_number_parser(tmp_path, walk, capsys, value):
     line = _err(capsys, ["info", str(p), "--format", f"generic-csv?rate_hz={value}"])
     want = "must be a number" if value == "abc" else "must be an IMU sample rate between 5 and 50000 Hz"
     assert line.startswith(f"footnav: error: {p}: rate_hz ") and want in line
+
+
+def test_a_pipe_is_refused_instead_of_blocking(tmp_path, capsys):
+    import os
+
+    fifo = tmp_path / "walk.csv"
+    os.mkfifo(fifo)  # before: info hung on it until killed
+    line = _err(capsys, ["info", str(fifo)])
+    assert line == f"footnav: error: {fifo}: is not a regular file (a pipe or a device); give a recording file"

@@ -373,3 +373,12 @@ def test_bench_set_reaches_every_estimator_that_has_the_setting(tmp_path, capsys
                  "--set", "estimate_biases=maybe"]) == 2
     assert "'estimate_biases' is a boolean" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("address", ["nonsense", "tcp://host-without-port", "tcp://:8786"])
+def test_a_malformed_scheduler_address_is_one_config_error(address):
+    from footnav.errors import ConfigError
+    from footnav.eval.batch import _check_reachable
+
+    with pytest.raises(ConfigError, match="expected a Dask scheduler address such as tcp://host:8786"):
+        _check_reachable(address)

@@ -138,3 +138,24 @@ def test_tuning_pns_gait_threshold_on_pyshoe_trials():
         assert f.self_error <= f.cross_error + 1e-12
         assert f.self_error > 0
     assert cv.n_runs <= 5 * len(recs) + len(recs)
+
+
+def test_a_metric_the_recording_cannot_give_is_an_error_not_a_penalty():
+    """Before: with no truth every candidate scored the penalty (100) and `tune`
+    reported a 'best' setting."""
+    ev = Evaluator(_Offset(), [_rec(1.0, "walk")], metric="ate_m")
+    with pytest.raises(ConfigError, match="walk: metric 'ate_m' is not available on this recording"):
+        ev.error({"gain": 1.0}, 0)
+
+
+def test_a_signal_swallowed_inside_compiled_code_still_ends_the_search(monkeypatch):
+    """SIGTERM's handler raised inside numba's callbacks could be lost and `tune`
+    ran on; the evaluator checks the handler's record before every run."""
+    import footnav.outputs as outputs
+
+    ev = Evaluator(_Offset(), [_rec(1.0, "a")], metric=_err)
+    assert ev.error({"gain": 1.0}, 0) == pytest.approx(0.0)
+    monkeypatch.setattr(outputs, "_SIGNALLED", 15)
+    with pytest.raises(SystemExit) as exc:
+        ev.error({"gain": 2.0}, 0)
+    assert exc.value.code == 128 + 15

@@ -126,6 +126,8 @@ def snap(constraints: Constraints, kf_t: np.ndarray, in_stance: np.ndarray, reco
             raise DataError(f"{r.label()}: {r.t1:g} s and {r.t2:g} s snap to the same stance keyframe")
         out.revisits.append((k1, k2, r.sigma_m, r.label(), max(abs(kf_t[k1] - r.t1), abs(kf_t[k2] - r.t2))))
     if constraints.closed_loop:
+        if np.all(np.asarray(in_stance, bool)[int(pos[0]):int(pos[-1]) + 1]):
+            raise DataError(f"{recording}: --closed-loop needs a walk, but the recording holds a single stance")
         out.revisits.append((int(pos[0]), int(pos[-1]), constraints.closed_loop_sigma_m, "closed loop", 0.0))
     return out
 

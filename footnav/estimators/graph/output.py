@@ -183,7 +183,11 @@ def smoother_notes(est) -> list[str]:
     if getattr(est, "snapped_", None) is not None:
         out += snap_note(est.snapped_)
         fit = getattr(est, "map_fit_", None)
-        if fit is not None and fit.in_map_frame:
+        anchors = {a[3] for a in est.snapped_.anchors}
+        if anchors and anchors <= {r[0] for r in getattr(est, "rejected_constraints_", [])}:
+            out.append("constraints: every anchor was rejected, so nothing ties the output to the map frame "
+                       "(only the initial fit to those anchors placed it)")
+        elif fit is not None and fit.in_map_frame:
             out.append("constraints: the output is in the anchors' map frame (yaw and translation solved)"
                        if fit.free_yaw else
                        "constraints: the output is translated into the anchors' map frame (one place: yaw kept)")
