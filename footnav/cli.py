@@ -43,9 +43,15 @@ def main(argv: list[str] | None = None) -> int:
     from footnav.outputs import exit_cleanly_on_signals
 
     exit_cleanly_on_signals()  # SIGTERM/SIGHUP unwind like Ctrl-C: temporary outputs are removed
+    import numpy as np
+
+    # numpy's overflow/invalid warnings would precede the one-line error that the
+    # finiteness and range checks give for the same input (--debug keeps them)
+    quiet = {} if debug else {"over": "ignore", "invalid": "ignore", "divide": "ignore"}
     try:
         args = build_parser().parse_args(argv)
-        return int(args.func(args) or 0)
+        with np.errstate(**quiet):
+            return int(args.func(args) or 0)
     except FootnavError as exc:
         if debug:
             raise

@@ -78,7 +78,7 @@ def split_setting(text: str) -> tuple[str | None, str, str]:
     return (target.strip() if target is not None else None), name.replace(".", "__"), raw
 
 
-def _current(obj: Any, key: str) -> tuple[bool, Any, Any]:
+def setting_info(obj: Any, key: str) -> tuple[bool, Any, Any]:
     """(has it, current value, annotation) of a ``set_params`` key on ``obj``."""
     head, _, rest = key.partition("__")
     if not isinstance(obj, Algorithm):
@@ -88,7 +88,7 @@ def _current(obj: Any, key: str) -> tuple[bool, Any, Any]:
         return False, None, None
     value = getattr(obj, head, None)
     if rest:
-        return _current(value, rest) if isinstance(value, Algorithm) else (False, None, None)
+        return setting_info(value, rest) if isinstance(value, Algorithm) else (False, None, None)
     return True, value, fields[head].type
 
 
@@ -100,7 +100,7 @@ def coerce_settings(est: Estimator, raw: Mapping[str, str]) -> dict[str, Any]:
         if not isinstance(text, str):
             out[key] = text
             continue
-        _, current, annotation = _current(est, key)
+        _, current, annotation = setting_info(est, key)
         out[key] = parse_value(key, text, current, annotation)
     return out
 
@@ -223,7 +223,7 @@ def parse_specs(estimators: Sequence[str | Estimator], sets: Sequence[str] | Non
         target, key, raw = split_setting(item)
         chosen = _targets(by_name, target, f"--set {item}")
         if target is None and len(specs) > 1:
-            chosen = [s for s in chosen if protos[s.name] is None or _current(protos[s.name], key)[0]]
+            chosen = [s for s in chosen if protos[s.name] is None or setting_info(protos[s.name], key)[0]]
             if not chosen:
                 raise ConfigError(f"--set {item}: no estimator of {', '.join(by_name)} has a setting {key!r}")
             _note_skipped(notes, f"--set {item}", by_name, chosen, f"has no setting {key!r}")
@@ -363,4 +363,5 @@ def run_one(spec: RunSpec, recording: Recording, default_fusion: str | None = DE
 
 
 __all__ = ["DEFAULT_FUSION", "Run", "RunSpec", "add_spec_args", "coerce_settings", "parse_specs", "parse_value",
+           "setting_info",
            "prepare", "require_single_stream", "run_one", "specs_from_args", "split_setting"]

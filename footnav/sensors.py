@@ -28,6 +28,16 @@ from footnav.errors import ConfigError
 
 DEG = math.pi / 180.0
 G0 = 9.80665
+#: m/s²: the gravity a setting may give; Earth's surface gravity is 9.78-9.83 (a value
+#: outside is a unit or typing slip, and it would drive the vertical channel away)
+GRAVITY_RANGE = (9.7, 9.9)
+
+
+def check_gravity(owner: str, value, setting: str = "gravity") -> None:
+    """:class:`ConfigError` unless ``value`` (m/s²) lies in :data:`GRAVITY_RANGE`."""
+    lo, hi = GRAVITY_RANGE
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= value <= hi:
+        raise ConfigError(f"{owner}: {setting} must be Earth's gravity in m/s², between {lo:g} and {hi:g}, got {value!r}")
 
 
 @dataclass(frozen=True)

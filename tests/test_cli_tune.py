@@ -48,7 +48,10 @@ def test_tune_refuses_bad_spaces_and_settings_in_one_line(walk_file, capsys):
                        (["--space", "zupt_sigma=0.01:0.1", "--set", "zaru=maybe"], "'zaru' is a boolean"),
                        (["--space", "zupt_sigma=0.01:0.1", "--space", "zupt_sigma=0.02:0.2"], "is given twice"),
                        (["--space", "zupt_sigma=0.01:0.1", "--set", "detector.threshold=abc"],
-                        "threshold must be a number, got 'abc'")):
+                        "threshold must be a number, got 'abc'"),
+                       (["--space", "init_samples=1:100"], "a whole-number setting; tune searches continuous ones"),
+                       (["--space", "zupt_sigma=0.01:0.1", "--max-evals", "0"], "--max-evals and --grid must be at least 1"),
+                       (["--space", "zupt_sigma=0.01:0.1", "--metric", "truth_kind"], "unknown metric 'truth_kind'")):
         assert main(["tune", str(walk_file), "--estimator", "ekf", *extra]) == 2
         err = capsys.readouterr().err
         assert msg in err and err.count("\n") == 1, err

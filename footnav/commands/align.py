@@ -42,6 +42,9 @@ def run(args) -> int:
 
         raise ConfigError(f"--out {out}: align writes footnav's native HDF5 format, use a .h5 file name")
     check_writable(out, args.force)
+    from footnav.commands.common import check_distinct_inputs
+
+    check_distinct_inputs(args.paths)
     recs = [load_recording(Path(p), format=args.format) for p in args.paths]
     aligner = TimeAligner(segment_s=args.segment, max_offset_s=args.max_offset)
     rec = align_recordings(recs, aligner)

@@ -49,7 +49,7 @@ def run(args) -> int:
     import sys
 
     from footnav.errors import ConfigError
-    from footnav.eval.batch import check_out_dir, find_recordings, plan_tasks, run_bench
+    from footnav.eval.batch import check_out_dir, check_workers, find_recordings, plan_tasks, run_bench
     from footnav.pipeline import specs_from_args
 
     names = [n.strip() for n in args.estimators.split(",") if n.strip()]
@@ -61,6 +61,8 @@ def run(args) -> int:
         check_anchor_every(args.anchor_every)  # before the work (0 is not "off")
     spec_notes: list[str] = []
     specs = specs_from_args(args, names, notes=spec_notes)
+    if args.scheduler is None:
+        check_workers(args.workers)  # before the work
     check_out_dir(args.out, args.force)
     paths, notes = find_recordings(args.dir, args.pattern, args.format)
     notes = spec_notes + notes

@@ -29,10 +29,22 @@ def parse_setting(text: str) -> tuple[str, Any]:
     return key, parse_value(key, raw)
 
 
+def check_distinct_inputs(paths) -> None:
+    """:class:`ConfigError` when one file is given twice (it would count twice in a
+    comparison, or make a fake array of identical units)."""
+    seen: dict[Path, str] = {}
+    for p in paths:
+        key = Path(p).resolve()
+        if key in seen:
+            raise ConfigError(f"{p}: given twice (also as {seen[key]})")
+        seen[key] = str(p)
+
+
 def load_inputs(paths: list[str], fmt: str | None, as_array: bool = False) -> Recording:
     """Load one recording, or several merged into one multi-stream recording
     (``as_array``: co-located IMUs of the same motion; streams renamed ``imuK`` when
     names collide). Without ``as_array`` only one path is accepted."""
+    check_distinct_inputs(paths)
     recs = [load_recording(Path(p), format=fmt) for p in paths]
     if len(recs) == 1:
         return recs[0]

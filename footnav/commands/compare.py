@@ -104,6 +104,9 @@ def run(args) -> int:
     out = Path(args.out)
     check_folder(out, OUTPUT_FILES, args.force)  # before the work
     if args.paths:
+        from footnav.commands.common import check_distinct_inputs
+
+        check_distinct_inputs(args.paths)
         recordings = [load_recording(Path(p), format=args.format) for p in args.paths]
     else:
         recordings = [load_default_recording()]

@@ -119,7 +119,7 @@ def _text(d: dict) -> str:
     for k, v in d["truth"].items():
         lines.append(f"  {k}: {v}")
     sp = d["static_periods"]
-    first = ", ".join(f"{a:.2f}-{b:.2f} s" for a, b in sp["first"][:5])
+    first = ", ".join(f"{max(a, 0.0) + 0.0:.2f}-{b:.2f} s" for a, b in sp["first"][:5])  # no "-0.00"
     lines.append(f"static:    {sp['count']} period(s), {sp['total_s']:.2f} s in all" + (f" (first: {first})" if first else ""))
     lines.append("warnings:" + ("  none" if not d["warnings"] else ""))
     lines += [f"  - {w}" for w in d["warnings"]]

@@ -16,6 +16,7 @@ printed as notes.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from footnav.errors import ConfigError
@@ -41,8 +42,6 @@ def register(sub) -> None:
 def _warn_gaps(rec) -> None:
     """One line on stderr for timestamp gaps too long to integrate across (the
     estimators bridge them and say how in their notes)."""
-    import sys
-
     from footnav.data.validation import recording_gaps
     from footnav.data.validation.timing import LONG_GAP_S
 
@@ -84,9 +83,12 @@ def run(args) -> int:
     else:
         write_trajectory_csv(traj, out, force=args.force)
     written = [str(out)]
-    if plot_dir is not None:
+    if plot_dir is not None and est.plot_names(rec.name):
         plot_dir.mkdir(exist_ok=True)
         written += [str(p) for p in est.plots(result.input, traj, plot_dir, force=args.force)]
+    elif plot_dir is not None:
+        print(f"{est.name}: --plot: this estimator draws no figures of its own (`footnav compare` draws every "
+              f"estimator's); nothing written to {plot_dir}", file=sys.stderr)
     print(f"{est.name}: {traj.n_samples} samples in {result.runtime_s:.3f} s -> {', '.join(written)}")
     for note in result.notes + result.estimator_notes:
         print(f"{est.name}: {note}")

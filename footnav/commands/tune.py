@@ -66,13 +66,22 @@ def parse_space(items: list[str]) -> dict[str, tuple]:
 
 def run(args) -> int:
     from footnav.commands.common import load_inputs
+    from footnav.errors import ConfigError
     from footnav.eval.tuning import Evaluator, cross_validate, parse_space as check_space, tune
-    from footnav.pipeline import specs_from_args
+    from footnav.pipeline import setting_info, specs_from_args
 
     (spec,) = specs_from_args(args, [args.estimator])
     space = parse_space(args.space)
     check_space(space)
-    spec.build()  # bad base settings fail before any recording is read
+    est = spec.build()  # bad base settings fail before any recording is read
+    for key in space:  # the search moves on a continuous scale
+        has, _, annotation = setting_info(est, key)
+        if not has:
+            raise ConfigError(f"--space {key.replace('__', '.')}: {est.name} has no such setting")
+        if "int" in str(annotation) and "float" not in str(annotation):
+            raise ConfigError(f"--space {key.replace('__', '.')}: a whole-number setting; tune searches continuous ones")
+    if args.max_evals < 1 or args.grid < 1:
+        raise ConfigError(f"--max-evals and --grid must be at least 1, got {args.max_evals} and {args.grid}")
     recs = [load_inputs([p], args.format) for p in args.paths]
     names = [r.name for r in recs]
     if args.cv:

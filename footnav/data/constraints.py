@@ -216,7 +216,12 @@ class Constraints:
 # ---------------------------------------------------------------- CSV readers
 def _rows(path: str | Path, required: Sequence[str], optional: Sequence[str]):
     """(line number, {column: float or None}) for each data row of a constraint CSV."""
+    from footnav.data.readers._files import input_problem
+
     path = Path(path)
+    problem = input_problem(path)  # a missing file, a folder, a pipe (reading one blocks)
+    if problem:
+        raise DataError(problem, path=path)
     try:
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:

@@ -55,14 +55,20 @@ def _h5py():
 
 def is_native(path: str | Path) -> bool:
     """True if ``path`` is an HDF5 file written by footnav."""
+    return native_kind(path) in (RECORDING_FORMAT, TRAJECTORY_FORMAT)
+
+
+def native_kind(path: str | Path) -> str | None:
+    """The ``format`` attribute of an HDF5 file (``"footnav-recording"``,
+    ``"footnav-trajectory"``, another writer's text); None for other or corrupt files."""
     h5py = _h5py()
     try:
         if not h5py.is_hdf5(str(path)):
-            return False
+            return None
         with h5py.File(path, "r") as f:
-            return _text(f.attrs.get("format", "")) in (RECORDING_FORMAT, TRAJECTORY_FORMAT)
+            return _text(f.attrs.get("format", ""))
     except Exception:  # noqa: BLE001 - a corrupt file is simply not recognised here
-        return False
+        return None
 
 
 def is_hdf5(path: str | Path) -> bool:

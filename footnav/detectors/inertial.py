@@ -36,6 +36,7 @@ import numpy as np
 from footnav.data.model import ImuStream
 from footnav.detectors.base import ZeroVelocityDetector
 from footnav.errors import ConfigError, DataError
+from footnav.sensors import check_gravity
 
 WINDOW_MODES = ("sliding", "block")
 
@@ -124,9 +125,10 @@ class SHOE(_WindowDetector):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for key in ("accel_sigma", "gyro_sigma", "gravity"):
+        for key in ("accel_sigma", "gyro_sigma"):
             if not getattr(self, key) > 0:
                 raise ConfigError(f"shoe: {key} must be positive, got {getattr(self, key)!r}")
+        check_gravity("shoe", self.gravity)
 
     def statistic(self, stream: ImuStream) -> np.ndarray:
         _check_stream(stream, self.window)

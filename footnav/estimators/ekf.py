@@ -65,7 +65,7 @@ from footnav.estimators.ekf_anchors import ANCHOR_DRIFT, ANCHOR_GATE
 from footnav.estimators.ekf_headings import INITIAL_YAW_SIGMA, stance_heading_inputs
 from footnav.preprocessing.saturation import GyroDesaturation, as_desaturation, desaturate_recording
 from footnav.rotations import level_attitude, quat_to_matrix
-from footnav.sensors import DEG, G0, sensor_model as lookup_sensor_model
+from footnav.sensors import DEG, G0, check_gravity, sensor_model as lookup_sensor_model
 
 BACKENDS = ("numba", "filterpy")
 TIMINGS = ("timestamps", "median", "nominal")
@@ -357,7 +357,8 @@ class ZuptEKF(Estimator):
         check_heading_settings(self.name, self.mag_gate, self.mag_piece_s)
         if self.mag_heading not in (False, True, "stance"):
             raise ConfigError(f"{self.name}: mag_heading must be true, false or 'stance', got {self.mag_heading!r}")
-        positive = ("zupt_sigma", "zaru_sigma", "mag_heading_sigma", "mag_stance_sigma", "gravity", "init_attitude_sigma",
+        check_gravity(self.name, self.gravity)
+        positive = ("zupt_sigma", "zaru_sigma", "mag_heading_sigma", "mag_stance_sigma", "init_attitude_sigma",
                     "bias_prior_scale",
                     "still_gyro", "still_accel", "still_sigma_rot",
                     "init_position_sigma", "init_velocity_sigma", "mag_update_interval")

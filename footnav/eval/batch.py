@@ -28,6 +28,7 @@ import hashlib
 import io
 import json
 import math
+import os
 import socket
 import traceback
 from dataclasses import asdict, dataclass, field
@@ -115,6 +116,7 @@ def task_key(path: str | Path, estimator: str, params: Mapping[str, Any], *, sou
 def find_recordings(folder: str | Path, pattern: str = "*", fmt: str | None = None) -> tuple[list[Path], list[str]]:
     """Recording files in ``folder`` matching ``pattern`` (a glob; ``**`` recurses),
     sorted; files no reader recognises are skipped with a note."""
+    from footnav.data.native import TRAJECTORY_FORMAT, native_kind
     from footnav.data.readers import detect_format
 
     folder = Path(folder)
@@ -123,6 +125,9 @@ def find_recordings(folder: str | Path, pattern: str = "*", fmt: str | None = No
     found, skipped = [], []
     for p in sorted(folder.glob(pattern)):
         if not p.is_file() or p.name.startswith("."):
+            continue
+        if p.suffix.lower() in (".h5", ".hdf5") and native_kind(p) == TRAJECTORY_FORMAT:
+            skipped.append(p.name)  # an estimate footnav wrote, not a recording
             continue
         if fmt is None:
             try:
@@ -136,7 +141,7 @@ def find_recordings(folder: str | Path, pattern: str = "*", fmt: str | None = No
     notes = []
     if skipped:
         shown = ", ".join(skipped[:3]) + (", ..." if len(skipped) > 3 else "")
-        notes.append(f"skipped {len(skipped)} file(s) no reader recognises ({shown})")
+        notes.append(f"skipped {len(skipped)} file(s) that are no recording a reader recognises ({shown})")
     return found, notes
 
 
@@ -437,6 +442,18 @@ def _check_reachable(address: str) -> None:
         raise FootnavError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
 
 
+#: local worker processes per core at most: each holds a recording and a solver, and
+#: more than a few per core only thrash memory
+MAX_WORKERS_PER_CORE = 4
+
+
+def check_workers(workers: int) -> None:
+    """:class:`ConfigError` unless 1 <= ``workers`` <= :data:`MAX_WORKERS_PER_CORE` × cores."""
+    most = MAX_WORKERS_PER_CORE * (os.cpu_count() or 1)
+    if not 1 <= workers <= most:
+        raise ConfigError(f"--workers must be between 1 and {most} ({MAX_WORKERS_PER_CORE} per core here), got {workers}")
+
+
 @contextlib.contextmanager
 def dask_client(workers: int = 2, scheduler: str | None = None):
     """A Dask client: to ``scheduler`` when given, else to a fresh LocalCluster of
@@ -449,13 +466,14 @@ def dask_client(workers: int = 2, scheduler: str | None = None):
             client = Client(scheduler, timeout="15s")
         except (OSError, TimeoutError) as exc:
             raise FootnavError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+        except ValueError as exc:  # Dask's own address parsing: an unknown scheme
+            raise ConfigError(f"--scheduler {scheduler!r}: {exc}") from None
         try:
             yield client
         finally:
             client.close()
         return
-    if workers < 1:
-        raise ConfigError(f"--workers must be at least 1, got {workers}")
+    check_workers(workers)
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster, Client(cluster) as client:
         yield client

@@ -35,7 +35,9 @@ def anchored_spec(spec, recording: Recording, every: int):
     footprints, or an estimator without constraints, keeps ``spec`` (note says why)."""
     check_anchor_every(every)
     truth = recording.truth
-    if truth is None or truth.footprints is None or len(truth.footprints) < 2 * every:
+    if truth is None or truth.footprints is None:
+        return spec, None, f"{recording.name}: no measured footprints to anchor"
+    if len(truth.footprints) < 2 * every:
         return spec, None, f"{recording.name}: too few measured footprints to anchor one in {every}"
     cons, used = constraints_from_truth(recording, anchor_every=every)
     est = spec.build()

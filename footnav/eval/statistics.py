@@ -87,12 +87,16 @@ def lower_first(a: str, va, b: str, vb) -> dict | None:
     """:func:`paired_gain` of two named estimators, ordered so that ``"a"`` is the
     one with the lower errors (its median gain ``median_gain_pct`` = median over
     recordings of ``100 (b - a) / b`` is >= 0): every gain then reads one way,
-    :func:`gain_text`. Adds ``"a"`` and ``"b"``; None without a usable pair."""
+    :func:`gain_text`. Adds ``"a"`` and ``"b"`` (and ``"undecided"`` when the median
+    is negative both ways); None without a usable pair."""
     p = paired_gain(va, vb)
     if p is not None and p["median_gain_pct"] < 0:
         q = paired_gain(vb, va)
         if q is not None and q["median_gain_pct"] >= 0:
             return {"a": b, "b": a, **q}
+        # (B - A)/B has a negative median both ways (errors that swap order between
+        # recordings): neither is lower, and gain_text says so
+        return {"a": a, "b": b, **p, "undecided": True}
     return None if p is None else {"a": a, "b": b, **p}
 
 
@@ -100,6 +104,8 @@ def gain_text(p: dict) -> str:
     """``"A is X % lower than B"`` for a :func:`lower_first` result (X = the median
     over recordings of (B - A)/B, in %). The one wording of a gain in the verdict,
     the report's pair table and the bench summary."""
+    if p.get("undecided"):
+        return f"neither {p['a']} nor {p['b']} is lower (the median of (B - A)/B is negative both ways)"
     return f"{p['a']} is {p['median_gain_pct']:.1f} % lower than {p['b']}"
 
 

@@ -89,8 +89,9 @@ def metric_function(metric: str | Callable[[Trajectory, Recording], float | None
 
     def by_key(traj: Trajectory, rec: Recording):
         values = evaluate(traj, rec)
-        if metric not in values:
-            raise ConfigError(f"unknown metric {metric!r}; evaluate() gives {', '.join(sorted(values))}")
+        numeric = sorted(k for k, v in values.items() if v is None or isinstance(v, (int, float)) and not isinstance(v, bool))
+        if metric not in numeric:
+            raise ConfigError(f"unknown metric {metric!r}; the numeric metrics evaluate() gives are {', '.join(numeric)}")
         return values[metric]
 
     return by_key

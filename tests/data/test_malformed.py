@@ -639,4 +639,45 @@ def test_a_pipe_is_refused_instead_of_blocking(tmp_path, capsys):
     fifo = tmp_path / "walk.csv"
     os.mkfifo(fifo)  # before: info hung on it until killed
     line = _err(capsys, ["info", str(fifo)])
-    assert line == f"footnav: error: {fifo}: is not a regular file (a pipe or a device); give a recording file"
+    assert line == f"footnav: error: {fifo}: is not a regular file (a pipe or a device); give a file"
+
+
+def test_a_corrupt_magnetometer_block_is_refused(tmp_path, capsys):
+    """Before: mag x × 1e6 on 500 samples passed `info` and moved the PNS's heading."""
+    from footnav.data.simulate import simulate
+
+    rec = simulate("corridor", 1, seed=0, timing=None, rate_hz=100.0)
+    s = rec.primary
+    mag = s.mag.copy()
+    mag[600:1100, 0] *= 1e6
+    p = tmp_path / "mag.csv"
+    np.savetxt(p, np.column_stack([s.t, s.gyro, s.accel, mag]), delimiter=",", fmt="%.9g",
+               header="t,gx,gy,gz,ax,ay,az,mx,my,mz", comments="")
+    line = _err(capsys, ["info", str(p)])
+    assert f"{p}, sample 600: stream 'imu0' mag magnitude" in line and "× the stream's median" in line
+
+
+def test_one_file_given_twice_is_refused(tmp_path, walk, capsys):
+    """Before: compare scored it twice and align built a fake two-unit array from it."""
+    src = native.write_recording(walk, tmp_path / "src.h5")
+    again = tmp_path / "." / "src.h5"
+    for cmd in (["compare", str(src), str(again), "--estimators", "pns", "--out", str(tmp_path / "c")],
+                ["align", str(src), str(again), "--out", str(tmp_path / "a.h5")],
+                ["run", str(src), str(again), "--imus-are-array", "--estimator", "pns", "--out", str(tmp_path / "r.csv")]):
+        assert _err(capsys, cmd) == f"footnav: error: {again}: given twice (also as {src})"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["src.h5"]
+
+
+def test_the_graph_names_a_gap_it_cannot_bridge(tmp_path, walk, capsys):
+    """Before: a 1-hour gap ended in 'diverged ... check the detector threshold and the sensor units'."""
+    import dataclasses
+
+    s = walk.primary
+    t = np.where(np.arange(s.n_samples) >= 3000, s.t + 3600.0, s.t)
+    gap = dataclasses.replace(walk, streams=(dataclasses.replace(s, t=t),), truth=None)
+    src = native.write_recording(gap, tmp_path / "gap.h5")
+    assert main(["run", str(src), "--estimator", "graph", "--out", str(tmp_path / "g.csv")]) == 2
+    warning, error = capsys.readouterr().err.splitlines()  # run's gap warning, then the graph's refusal
+    assert warning.startswith(f"footnav: warning: {src}: 1 timestamp gap(s)")
+    assert f"{src}, sample 3000: graph: a 3.6e+03 s gap after t = 29.990 s" in error and "cannot bridge" in error
+    assert not (tmp_path / "g.csv").exists()

@@ -125,6 +125,10 @@ def test_resample_uniform_and_truth_indices():
     assert rr.truth.zero_velocity["x"].sum() == pytest.approx(150, abs=1)
     with pytest.raises(DataError):
         resample_uniform(s, 0)
+    # before: a 5 s gap was filled with 5 s of interpolated motion, silently
+    gap = dataclasses.replace(s, t=np.where(np.arange(s.n_samples) >= 600, s.t + 5.0, s.t))
+    with pytest.raises(DataError, match=r"has a 5.\d+ s gap after t = 5.9\d+ s; resampling would invent the motion"):
+        resample_uniform(gap, 50.0)
 
 
 def test_gyro_accel_agreement_detects_a_mirrored_gyro():

@@ -110,6 +110,30 @@ def test_bad_settings_are_config_errors():
     assert make_estimator("graph").supports_arrays
 
 
+@pytest.mark.parametrize("kw, needle", [
+    ({"window_s": 1e-300}, "window_s must be at least 10 s"),  # before: windows of 0 s until memory ran out
+    ({"window_s": 20.0, "window_overlap_s": 100.0}, "window_overlap_s must be >= 0 s and under half of window_s"),
+    ({"gravity": 1e10}, "gravity must be Earth's gravity in m/s², between 9.7 and 9.9"),
+    ({"gravity": 0.5}, "gravity must be Earth's gravity"),
+    ({"zupt_lever": -0.05}, "zupt_lever must be >= 0"),
+    ({"mag_sigma": -1.0}, "mag_sigma must be > 0"),
+    ({"max_iterations": 0}, "max_iterations must be > 0"),
+])
+def test_settings_their_model_cannot_take_are_refused(kw, needle):
+    with pytest.raises(ConfigError, match=needle):
+        make_estimator("graph").set_params(**kw)
+
+
+@pytest.mark.parametrize("name", ["ekf", "pns"])
+def test_the_filters_refuse_an_unearthly_gravity_too(name):
+    """Before: ekf gravity=1e10 ended 3.5e9 m away with exit 0."""
+    for g in (1e10, 0.5, 1e-300):
+        with pytest.raises(ConfigError, match="must be Earth's gravity in m/s²"):
+            make_estimator(name).set_params(gravity=g)
+    with pytest.raises(ConfigError, match="shoe: gravity must be Earth's gravity"):
+        make_estimator("ekf").set_params(detector__gravity=1e4)
+
+
 def test_galilean_backend_runs(walk):
     rec, _ = walk
     traj = _smoother(backend="galilean", compute_covariance=False).estimate(rec)

@@ -65,7 +65,7 @@ def test_default_is_the_gx1_table_and_params_roundtrip():
 
 @pytest.mark.parametrize("params", [
     {"blend": "average"}, {"rate_product": "middle"}, {"fqa_order": "zyx"}, {"cf_metric": "z"},
-    {"k_d": -1.0}, {"k_s": "big"}, {"samples_to_save": -1}, {"samples_to_save": 2.5}, {"scale": 0.0},
+    {"k_d": -1.0}, {"k_s": "big"}, {"samples_to_save": -1}, {"samples_to_save": 2.5}, {"scale": 0.0}, {"scale": -1.0}, {"scale": 1e-300}, {"cf_threshold": -1.0}, {"gravity": 0.0},
     {"use_magnetometer": "yes"}, {"declination": "north"}, {"cf_n_consecutive": 0}, {"detector": 3},
 ])
 def test_bad_settings_raise_config_error(params):
@@ -169,3 +169,23 @@ def test_cli_run_with_preset_set_and_plot(short_walk, tmp_path, capsys):
     # a bad setting is one line on stderr, exit status 2
     code = main(["run", str(src), "--estimator", "pns", "--set", "blend=avg", "--out", str(tmp_path / "b.csv")])
     assert code == 2 and "blend" in capsys.readouterr().err
+
+
+def test_a_recording_that_starts_in_motion_starts_at_its_first_stance_and_says_so(short_walk):
+    """Before: the first stance's attitude was applied at a mid-swing first sample,
+    with no word of it."""
+    rec, _ = short_walk
+    s = rec.primary
+    swing = np.flatnonzero(np.linalg.norm(s.gyro, axis=1) > 3.0)[0]  # the first brisk swing sample
+    cut = rec.with_streams([dataclasses.replace(s, t=s.t[swing:], gyro=s.gyro[swing:], accel=s.accel[swing:],
+                                                mag=None if s.mag is None else s.mag[swing:])])
+    cut = dataclasses.replace(cut, truth=None)
+    est = PNS()
+    traj = est.estimate(cut)
+    a = int(np.flatnonzero(traj.stance)[0])
+    assert a > 0 and np.all(traj.position[: a + 1] == 0.0) and np.all(traj.velocity[:a] == 0.0)
+    assert np.all(traj.attitude[:a] == traj.attitude[a])
+    assert any("starts in motion" in n and f"({traj.t[a] - traj.t[0]:.2f} s)" in n for n in est.notes())
+    whole = PNS()
+    whole.estimate(rec)
+    assert not any("starts in motion" in n for n in whole.notes())

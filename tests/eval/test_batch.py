@@ -239,7 +239,7 @@ def test_find_recordings_skips_unrecognised_files():
     folder = require_dataset("pyshoe-vicon")
     paths, notes = find_recordings(folder, "2017-11-22-11-2*")
     assert [p.name for p in paths] == ["2017-11-22-11-22-03.mat", "2017-11-22-11-27-30.mat", "2017-11-22-11-28-39.mat"]
-    assert len(notes) == 1 and notes[0].startswith("skipped 3 file(s) no reader recognises (2017-11-22-11-22-03_stride")
+    assert len(notes) == 1 and notes[0].startswith("skipped 3 file(s) that are no recording a reader recognises (2017-11-22-11-22-03_stride")
 
 
 def test_unavailable_estimator_is_skipped_with_a_note(monkeypatch, tmp_path):
@@ -382,3 +382,12 @@ def test_a_malformed_scheduler_address_is_one_config_error(address):
 
     with pytest.raises(ConfigError, match="expected a Dask scheduler address such as tcp://host:8786"):
         _check_reachable(address)
+
+
+def test_far_more_local_workers_than_cores_is_refused_before_the_work(tmp_path, capsys):
+    """Before: --workers 1000 started hundreds of Dask processes on 2 cores."""
+    (tmp_path / "in").mkdir()
+    n = 4 * (os.cpu_count() or 1) + 1
+    assert main(["bench", str(tmp_path / "in"), "--workers", str(n), "--out", str(tmp_path / "b")]) == 2
+    assert f"--workers must be between 1 and {n - 1}" in capsys.readouterr().err
+    assert not (tmp_path / "b").exists()

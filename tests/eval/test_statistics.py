@@ -74,3 +74,14 @@ def test_lower_first_puts_the_lower_errors_first_and_divides_by_the_worse():
     assert p["median_gain_pct"] == pytest.approx(50.0)  # (2-1)/2, (4-2)/4, (3-1)/3 → median 50
     assert gain_text(p) == "ekf is 50.0 % lower than graph"
     assert lower_first("a", [None], "b", [1.0]) is None
+
+
+def test_errors_that_swap_order_are_written_as_neither_lower():
+    """Before: "pns is -10.0 % lower than ekf". (B - A)/B over 0.27 and 1.93: +73 and
+    -93 % (median -10 %); the other way, -270 and +48 % (median -111 %)."""
+    from footnav.eval.statistics import gain_text, lower_first
+
+    p = lower_first("pns", [0.27, 1.93], "ekf", [1.0, 1.0])
+    assert p["undecided"] and p["median_gain_pct"] < 0
+    assert gain_text(p) == "neither pns nor ekf is lower (the median of (B - A)/B is negative both ways)"
+    assert "undecided" not in lower_first("pns", [0.5, 0.9], "ekf", [1.0, 1.0])

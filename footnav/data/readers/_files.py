@@ -28,7 +28,7 @@ def input_problem(path: str | Path) -> str | None:
     if path.is_dir():
         return "is a folder, not a recording file"
     if not path.is_file():  # reading a pipe blocks and a device never ends
-        return "is not a regular file (a pipe or a device); give a recording file"
+        return "is not a regular file (a pipe or a device); give a file"
     try:
         with open(path, "rb"):
             pass

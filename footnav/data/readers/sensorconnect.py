@@ -220,8 +220,11 @@ def _truth(path: Path, t: np.ndarray, gyro: np.ndarray, files: list[str], meta: 
                 path=side,
             )
         ts = st[strides]
-        if ts.min() < t[0] - 0.05 or ts.max() > t[-1] + 0.05:
-            raise DataError("stride timestamps fall outside the recording", path=side, column="timestamp")
+        outside = np.flatnonzero((ts < t[0] - 0.05) | (ts > t[-1] + 0.05))
+        if len(outside):
+            r = int(strides[outside[0]]) + 1
+            raise DataError(f"stride timestamp {st[r - 1]:g} s of data row {r} falls outside the recording "
+                            f"({t[0]:g}-{t[-1]:g} s)", path=side, column="timestamp")
         i = np.clip(np.searchsorted(t, ts), 1, len(t) - 1)
         fp_idx = np.where(np.abs(t[i - 1] - ts) <= np.abs(t[i] - ts), i - 1, i).astype(np.int64)
         fp = gcp

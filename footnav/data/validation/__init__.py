@@ -37,6 +37,7 @@ from footnav.data.validation.timing import (
     MAX_ACCEL,
     MAX_GYRO,
     check_finite,
+    check_mag_range,
     check_range,
     check_rate,
     check_resample_rate,
@@ -73,6 +74,8 @@ def validate_stream(stream: ImuStream, path=None, check_unit: bool = True) -> li
     check_range(stream.gyro, MAX_GYRO, f"stream {stream.name!r} gyro", "rad/s", path, ["gyro_x", "gyro_y", "gyro_z"])
     check_range(stream.accel, MAX_ACCEL, f"stream {stream.name!r} accel", "m/s²", path,
                 ["accel_x", "accel_y", "accel_z"])
+    if stream.mag is not None:
+        check_mag_range(stream.mag, f"stream {stream.name!r} mag", path)
     return (timing_warnings(stream) + saturation_warnings(stream) + (unit_warnings(stream, rest) if check_unit else [])
             + gyro_warnings(stream) + frame_warnings(stream))
 
@@ -117,6 +120,7 @@ __all__ = [
     "MAX_ACCEL",
     "MAX_GYRO",
     "check_gyro",
+    "check_mag_range",
     "check_range",
     "gyro_warnings",
     "check_rate",

@@ -55,6 +55,26 @@ def check_range(values: np.ndarray, limit: float, what: str, unit: str, path=Non
                         f"a corrupt sample? ({len(rows)} such samples in all)", path=path, sample=i, column=col)
 
 
+#: a magnetometer sample this many times the stream's median field is corrupt: indoor
+#: disturbances reach a few times Earth's field, not a thousand (unit-free, as the
+#: magnetometer's unit varies)
+MAX_MAG_RATIO = 1000.0
+
+
+def check_mag_range(mag: np.ndarray, what: str, path=None) -> None:
+    """Raise :class:`DataError` at the first sample whose field magnitude exceeds
+    :data:`MAX_MAG_RATIO` × the median magnitude (a corrupt sample)."""
+    norm = np.linalg.norm(np.asarray(mag, float), axis=1)
+    med = float(np.median(norm)) if len(norm) else 0.0
+    if med <= 0:
+        return
+    bad = np.flatnonzero(norm > MAX_MAG_RATIO * med)
+    if len(bad):
+        i = int(bad[0])
+        raise DataError(f"{what} magnitude {norm[i]:.6g} is {norm[i] / med:.3g}× the stream's median "
+                        f"{med:.3g}: a corrupt sample? ({len(bad)} such samples in all)", path=path, sample=i)
+
+
 def check_timestamps(t: np.ndarray, path=None, first_line: int | None = None) -> None:
     """Timestamps must be finite and strictly increasing; :class:`DataError` names
     the first offending sample (and its text line when ``first_line`` is given:
@@ -235,7 +255,7 @@ def check_resample_rate(stream: ImuStream, rate_hz, path=None) -> None:
     """:class:`DataError` unless resampling ``stream`` at ``rate_hz`` gives a usable
     stream: a finite rate within [:data:`MIN_RATE_HZ`, :data:`MAX_RATE_HZ`], at
     least 10 samples and at most :data:`MAX_RESAMPLED_SAMPLES` (checked before any
-    memory is allocated)."""
+    memory is allocated), and no gap over :data:`LONG_GAP_S` to interpolate across."""
     try:
         rate = float(rate_hz)
     except (TypeError, ValueError):
@@ -252,6 +272,12 @@ def check_resample_rate(stream: ImuStream, rate_hz, path=None) -> None:
     if n > MAX_RESAMPLED_SAMPLES:
         raise DataError(f"resampling {stream.duration_s:.3g} s at {rate:g} Hz gives {n:.3g} samples "
                         f"(more than {MAX_RESAMPLED_SAMPLES:.0e}); choose a lower rate", path=path)
+    dt = np.diff(stream.t)
+    if len(dt) and dt.max() > LONG_GAP_S:
+        i = int(np.argmax(dt))
+        raise DataError(f"stream {stream.name!r} has a {dt[i]:.3g} s gap after t = {stream.t[i]:.3f} s; resampling "
+                        f"would invent the motion across it (gaps over {LONG_GAP_S:g} s are left to the estimators, "
+                        "which bridge them)", path=path, sample=i + 1)
 
 
 def resample_uniform(stream: ImuStream, rate_hz: float) -> ImuStream:

@@ -37,6 +37,11 @@ class Prepared:
     calibration: object = None  # an array's relative calibration, applied to streams
 
 
+#: s: the longest timestamp gap the smoother integrates across (its preintegration
+#: holds the last sample; the shared recordings' longest is about a tenth of this)
+MAX_GAP_S = 1.0
+
+
 def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepared:
     """Everything before the factors for the smoother ``est`` (its settings; sets
     its ``timing_``, ``ignored_streams_``, ``array_fusion_``, ``snapped_``,
@@ -52,6 +57,12 @@ def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepa
     prim = streams[0]
     if prim.n_samples < 10:
         raise DataError(f"stream {prim.name!r} has only {prim.n_samples} samples", path=recording.source.path or None)
+    dt = np.diff(prim.t)
+    if dt.max() > MAX_GAP_S:
+        i = int(np.argmax(dt))
+        raise DataError(f"graph: a {dt[i]:.3g} s gap after t = {prim.t[i] - prim.t[0]:.3f} s; the smoother integrates "
+                        f"the IMU across gaps and cannot bridge one over {MAX_GAP_S:g} s (ekf and pns bridge them; or "
+                        "split the recording there)", path=recording.source.path or None, sample=i + 1)
     pipe = est.stance.prepare(recording, est.sensor).run(prim)
     stance = pipe.stance_
     if not stance.any():

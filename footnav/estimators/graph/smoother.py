@@ -50,7 +50,7 @@ from footnav.estimators.graph.unit_noise import ARRAY_NOISE_MODELS, BIAS_INITS
 from footnav.estimators.graph.windows import estimate_windowed, window_cuts
 from footnav.estimators.stance_selection import HeldOutStanceSelection, as_stance_selection
 from footnav.factors.magnetometer import MagneticGate, check_heading_settings
-from footnav.sensors import SENSOR_MODELS
+from footnav.sensors import SENSOR_MODELS, check_gravity
 
 #: settings that take one of a few names
 _CHOICES = {"window": ("auto", "off", "laps", "fixed"), "window_lookahead": ("laps", "all", "off"), "backend": builder.BACKENDS, "accel_rotation": ("start", "midpoint"), "bias_chain": ("keyframe", "stance"),
@@ -60,7 +60,9 @@ _POSITIVE = ("stance_dt", "swing_dt", "accel_noise", "gyro_noise", "integration_
              "still_sigma_rot", "still_sigma_pos", "bias_prior_scale", "bias_rw_scale", "mag_sigma", "max_iterations")
 #: settings that are >= 0 (0: off; still_gyro=0 finds no still samples, the ablation's no-motion step off)
 _NON_NEGATIVE = ("zupt_lever", "zupt_huber", "constraint_huber", "still_gyro", "still_accel")
-_OPTIONAL_POSITIVE = ("gravity", "constrained_bias_prior_scale")
+_OPTIONAL_POSITIVE = ("constrained_bias_prior_scale",)
+#: s: the shortest smoothing window (a few strides) and at most this share of it overlapping
+MIN_WINDOW_S = 10.0
 
 
 @dataclass
@@ -228,8 +230,13 @@ class GraphSmoother(Estimator):
         for name in ("window_s", "window_above_s"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"graph: {name} must be > 0 s, got {getattr(self, name)!r}")
-        if not self.window_overlap_s >= 0:
-            raise ConfigError(f"graph: window_overlap_s must be >= 0 s, got {self.window_overlap_s!r}")
+        if not self.window_s >= MIN_WINDOW_S:
+            raise ConfigError(f"graph: window_s must be at least {MIN_WINDOW_S:g} s (a few strides), got {self.window_s!r}")
+        if not 0 <= self.window_overlap_s < 0.5 * self.window_s:
+            raise ConfigError(f"graph: window_overlap_s must be >= 0 s and under half of window_s "
+                              f"({0.5 * self.window_s:g} s), got {self.window_overlap_s!r}")
+        if self.gravity is not None:
+            check_gravity("graph", self.gravity)
         for key in _POSITIVE:
             if not getattr(self, key) > 0:
                 raise ConfigError(f"graph: {key} must be > 0, got {getattr(self, key)!r}")

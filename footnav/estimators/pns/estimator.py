@@ -24,6 +24,7 @@ from footnav.estimators.pns.complementary import BLENDS, RATE_PRODUCTS, attitude
 from footnav.estimators.pns.fqa import ORDERS, fqa, level_field_direction
 from footnav.estimators.pns.presets import PRESETS
 from footnav.estimators.pns.zupt import integrate_position, nav_acceleration, zupt_velocity
+from footnav.sensors import check_gravity
 
 CF_METRICS = ("xy", "xyz", "detector")
 
@@ -141,11 +142,11 @@ class PNS(Estimator):
             setattr(self, name, float(val))
         if self.k_s < 0 or self.k_d < 0:
             raise ConfigError(f"pns gains must be ≥ 0, got k_s={self.k_s}, k_d={self.k_d}")
-        if self.scale == 0:
-            raise ConfigError("pns scale must be non-zero")
-        for name in ("cf_threshold", "gravity"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"pns setting {name} must be positive, got {getattr(self, name)!r}")
+        if not 1e-3 <= self.scale <= 1e3:  # a path-length factor: a sign would mirror the walk
+            raise ConfigError(f"pns scale must be a path-length factor between 0.001 and 1000, got {self.scale!r}")
+        if self.cf_threshold <= 0:
+            raise ConfigError(f"pns setting cf_threshold must be positive, got {self.cf_threshold!r}")
+        check_gravity("pns", self.gravity)
         if isinstance(self.samples_to_save, bool) or int(self.samples_to_save) != self.samples_to_save or self.samples_to_save < 0:
             raise ConfigError(f"pns samples_to_save must be an integer ≥ 0, got {self.samples_to_save!r}")
         self.samples_to_save = int(self.samples_to_save)
@@ -209,6 +210,7 @@ class PNS(Estimator):
         mag = np.ascontiguousarray(s.mag, dtype=float) if use_mag else accel
 
         first = intervals(stance)[0]
+        self.first_stance_s_ = float(t_out[first[0]] - t_out[0])
         f0 = accel[first[0]:first[1]].mean(axis=0)
         if use_mag:
             m0 = mag[first[0]:first[1]].mean(axis=0)
@@ -223,11 +225,18 @@ class PNS(Estimator):
 
         n_cf = self.cf_n_consecutive or int(getattr(det, "n_consecutive", 1))
         cf_stance = hysteresis(self._cf_metric(gyro, metric) < self.cf_threshold, n_cf)
-        q = attitude_loop(t, gyro, accel, mag, use_mag, nx, ny, cf_stance, self.k_s, self.k_d, q0,
-                          BLENDS[self.blend], RATE_PRODUCTS[self.rate_product], ORDERS[self.fqa_order])
-        acc_n = nav_acceleration(q, accel, self.gravity)
-        vel = zupt_velocity(t, acc_n, stance, self.samples_to_save)
-        pos = integrate_position(t, vel)
+        # the method starts at rest: from the first stance, whose attitude q0 is; a
+        # recording that starts in motion holds its samples before it at the start
+        a = int(first[0])
+        q = attitude_loop(t[a:], gyro[a:], accel[a:], mag[a:], use_mag, nx, ny, cf_stance[a:], self.k_s, self.k_d,
+                          q0, BLENDS[self.blend], RATE_PRODUCTS[self.rate_product], ORDERS[self.fqa_order])
+        acc_n = nav_acceleration(q, accel[a:], self.gravity)
+        vel = zupt_velocity(t[a:], acc_n, stance[a:], self.samples_to_save)
+        pos = integrate_position(t[a:], vel)
+        if a:
+            q = np.concatenate([np.tile(q[:1], (a, 1)), q])
+            vel = np.concatenate([np.zeros((a, 3)), vel])
+            pos = np.concatenate([np.zeros((a, 3)), pos])
         scale = self.scale
         t = t_out  # the trajectory keeps the recording's own timestamps
         traj = self._trajectory(t, pos, vel, q, stance, metric, scale)
@@ -242,11 +251,17 @@ class PNS(Estimator):
         return traj
 
     def notes(self) -> list[str]:
+        out = []
+        late = getattr(self, "first_stance_s_", 0.0)
+        if late > 0:
+            out.append(f"the recording starts in motion: the path starts at the first stance ({late:.2f} s), where "
+                       "the initial attitude is taken, and the samples before it are held there (the method "
+                       "starts at rest)")
         gaps = getattr(self, "gaps_", [])
         if not gaps:
-            return []
+            return out
         worst = max(gaps, key=lambda g: g.dt)
-        return [f"bridged {len(gaps)} timestamp gap(s) longer than {BRIDGE_GAP_S:g} s (longest {worst.dt:.3g} s "
+        return out + [f"bridged {len(gaps)} timestamp gap(s) longer than {BRIDGE_GAP_S:g} s (longest {worst.dt:.3g} s "
                 f"before sample {worst.sample}, t={worst.t:.3f} s): the motion in a gap is unknown, the trajectory "
                 "joins its two ends instead of integrating across it"]
 
