@@ -157,3 +157,12 @@ def test_run_one_returns_trajectory_timing_settings_and_refuses_nan_paths():
     assert run.runtime_s >= 0 and run.notes == [] and run.input is rec
     with pytest.raises(EstimationError, match="^non-finite position from sample 7$"):
         run_one(RunSpec(_NaNEstimator()), rec)
+
+
+def test_a_setting_that_takes_a_word_or_a_number_keeps_both():
+    """zupt_gate is a chi-square threshold or "pipeline": the numeric check of --set
+    values must leave the word alone (its annotation says float | str)."""
+    assert RunSpec("ekf", settings={"zupt_gate": "pipeline"}).build().zupt_gate == "pipeline"
+    assert RunSpec("ekf", settings={"zupt_gate": "16.3"}).build().zupt_gate == 16.3
+    with pytest.raises(ConfigError, match="zupt_gate must be a chi-square threshold"):
+        RunSpec("ekf", settings={"zupt_gate": "sometimes"}).build()

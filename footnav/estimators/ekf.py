@@ -308,7 +308,7 @@ class ZuptEKF(Estimator):
     gap_limit: float | None = 0.05
     gap_accel_sigma: float = 10.0
     gap_rate_sigma: float = 2.0
-    zupt_gate: float = 100.0
+    zupt_gate: float | str = 100.0
     gate_max_rejected: float = 0.1
     gate_stance_fraction: float = 0.5
     gate_protect: float = 0.1
