@@ -24,7 +24,7 @@ def test_bad_constraint_file_is_one_line_naming_file_and_row(tmp_path, capsys):
     late = tmp_path / "a.csv"
     late.write_text("t,x,y\n1e6,0,0\n")
     rc = main(["run", str(_exp(15)), "--estimator", "graph", "--anchors", str(late), "--out", str(tmp_path / "o.csv")])
-    assert rc == 2 and "a.csv line 2: time 1e+06 s is outside" in capsys.readouterr().err
+    assert rc == 2 and "a.csv line 2: time 1000000 s is outside" in capsys.readouterr().err
 
 
 def test_an_estimator_without_constraints_refuses_them(tmp_path, capsys):

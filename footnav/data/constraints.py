@@ -197,7 +197,7 @@ class Constraints:
         """One-line error for the first constraint time outside ``[t0, t1]`` s."""
         for t, lab in self.times():
             if not (t0 <= t <= t1):
-                raise DataError(f"{lab}: time {t:g} s is outside {recording} ({t0:g}-{t1:g} s)")
+                raise DataError(f"{lab}: time {t:.10g} s is outside {recording} ({t0:.10g}-{t1:.10g} s)")
 
     def describe(self) -> dict:
         """JSON-ready summary: counts and the times of laps."""

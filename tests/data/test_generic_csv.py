@@ -97,3 +97,9 @@ def test_mappings_that_would_be_silently_wrong_are_refused(tmp_path, fmt, needle
                header="time,acc_x,acc_y,acc_z,gyro_x,gyro_y,gyro_z", comments="")
     with pytest.raises(DataError, match=needle):
         load_recording(p, fmt)
+
+
+def test_a_reader_option_given_twice_is_refused():
+    """Before: units=accel=g&units=accel=m/s^2 took the last one, silently."""
+    with pytest.raises(DataError, match="format option 'units' is given twice"):
+        split_format("generic-csv?units=accel=g&units=accel=m/s^2")

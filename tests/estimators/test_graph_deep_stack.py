@@ -22,6 +22,18 @@ def test_returns_the_value_and_reraises_the_error_of_the_call():
         call_with_deep_stack(fail)
 
 
+def test_the_thread_keeps_the_callers_numpy_error_state():
+    """The CLI quiets numpy's overflow warnings with np.errstate, a context variable
+    a bare thread would not inherit."""
+    import numpy as np
+
+    with np.errstate(over="raise"):
+        with pytest.raises(FloatingPointError):
+            call_with_deep_stack(lambda: np.float64(1e308) * 10)
+    with np.errstate(over="ignore"):
+        assert np.isinf(call_with_deep_stack(lambda: np.float64(1e308) * 10))
+
+
 #: a Levenberg-Marquardt solve of a Pose2 chain of N poses: GTSAM's elimination and
 #: Bayes tree recurse along the chain (100 000 poses overflow an 8 MB stack)
 CHAIN = textwrap.dedent("""

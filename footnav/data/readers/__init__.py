@@ -92,6 +92,8 @@ def split_format(format: str) -> tuple[str, dict[str, str]]:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
             raise DataError(f"format option {item!r} must be key=value (in --format {format!r})")
+        if key.strip() in options:
+            raise DataError(f"format option {key.strip()!r} is given twice (in --format {format!r})")
         options[key.strip()] = value.strip()
     return name.strip(), options
 

@@ -11,6 +11,7 @@ the calling thread waits; GTSAM holds the GIL, so nothing runs beside it.
 
 from __future__ import annotations
 
+import contextvars
 import threading
 
 #: stack of the solving thread, bytes: address space reserved by the kernel and
@@ -22,12 +23,14 @@ SOLVE_STACK_BYTES = 1 << 30
 def call_with_deep_stack(fn, *args, stack_bytes: int = SOLVE_STACK_BYTES, **kwargs):
     """``fn(*args, **kwargs)`` on a new thread whose stack is ``stack_bytes``; its
     return value, or the exception it raised, re-raised here. Where the platform
-    cannot make such a thread, ``fn`` runs on the caller's own stack."""
+    cannot make such a thread, ``fn`` runs on the caller's own stack. The thread
+    runs in a copy of the caller's context variables (numpy's error state is one)."""
     out: dict = {}
+    context = contextvars.copy_context()  # the caller's context (numpy's error state) on the thread too
 
     def target():
         try:
-            out["value"] = fn(*args, **kwargs)
+            out["value"] = context.run(fn, *args, **kwargs)
         except BaseException as exc:  # re-raised in the caller's thread
             out["error"] = exc
 
