@@ -45,7 +45,8 @@ def parse_bool(value: Any, setting: str) -> bool:
 MAX_SETTING_MAGNITUDE = 1e15
 
 
-def _annotation_parts(annotation: Any) -> set[str]:
+def annotation_parts(annotation: Any) -> set[str]:
+    """The type names of a setting's annotation: ``"float | None"`` → {"float", "None"}."""
     if isinstance(annotation, type):
         return {annotation.__name__}
     return {p.strip().removeprefix("typing.") for p in str(annotation).split("|")}
@@ -58,7 +59,7 @@ def checked_number(owner: str, setting: str, annotation: Any, value: Any) -> Any
     int). Anything else is a :class:`ConfigError` naming ``owner`` and ``setting``.
     Settings of other types (and text for a setting that also takes ``str``) pass
     unchanged, for the algorithm's own checks."""
-    parts = _annotation_parts(annotation)
+    parts = annotation_parts(annotation)
     if not parts & {"float", "int"} or parts - {"float", "int", "None", "bool", "str"}:
         return value
     if value is None and "None" in parts or isinstance(value, bool) and "bool" in parts:

@@ -65,6 +65,7 @@ def parse_space(items: list[str]) -> dict[str, tuple]:
 
 
 def run(args) -> int:
+    from footnav.base import annotation_parts
     from footnav.commands.common import load_inputs
     from footnav.errors import ConfigError
     from footnav.eval.tuning import Evaluator, cross_validate, parse_space as check_space, tune
@@ -78,7 +79,7 @@ def run(args) -> int:
         has, _, annotation = setting_info(est, key)
         if not has:
             raise ConfigError(f"--space {key.replace('__', '.')}: {est.name} has no such setting")
-        if "int" in str(annotation) and "float" not in str(annotation):
+        if "int" in annotation_parts(annotation) and "float" not in annotation_parts(annotation):
             raise ConfigError(f"--space {key.replace('__', '.')}: a whole-number setting; tune searches continuous ones")
     if args.max_evals < 1 or args.grid < 1:
         raise ConfigError(f"--max-evals and --grid must be at least 1, got {args.max_evals} and {args.grid}")

@@ -338,7 +338,8 @@ class ZuptEKF(Estimator):
             self.stance = as_stance_pipeline(self.stance, self.name)
         if self.zupt_gate != "pipeline" and not (_number(self.zupt_gate) and self.zupt_gate >= 0):
             raise ConfigError(f"{self.name}: zupt_gate must be a chi-square threshold >= 0 (0 disables), got {self.zupt_gate!r}")
-        for key in ("gate_max_rejected", "gate_protect", "gate_keep_ratio", "gap_accel_sigma", "gap_rate_sigma"):
+        for key in ("gate_max_rejected", "gate_protect", "gate_keep_ratio", "gap_accel_sigma", "gap_rate_sigma",
+                    "mag_norm_tolerance", "mag_dip_tolerance"):
             if not (_number(getattr(self, key)) and getattr(self, key) >= 0):
                 raise ConfigError(f"{self.name}: {key} must be a number >= 0, got {getattr(self, key)!r}")
         if not (_number(self.gate_stance_fraction) and 0 <= self.gate_stance_fraction <= 1):
@@ -370,9 +371,6 @@ class ZuptEKF(Estimator):
             v = getattr(self, key)
             if v is not None and not (isinstance(v, (int, float)) and v > 0):
                 raise ConfigError(f"{self.name}: {key} must be a positive number or null, got {v!r}")
-        for key in ("mag_norm_tolerance", "mag_dip_tolerance"):
-            if not (_number(getattr(self, key)) and getattr(self, key) >= 0):
-                raise ConfigError(f"{self.name}: {key} must be a number >= 0, got {getattr(self, key)!r}")
         if not (_number(self.anchor_drift) and self.anchor_drift >= 0):
             raise ConfigError(f"{self.name}: anchor_drift must be a number >= 0 (m/√m), got {self.anchor_drift!r}")
         if not (_number(self.anchor_gate) and self.anchor_gate >= 0):

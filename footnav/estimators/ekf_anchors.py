@@ -65,7 +65,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from footnav.data.constraints import Constraints
-from footnav.errors import ConfigError, DataError
+from footnav.errors import ConfigError
 
 #: m; floor of the initial horizontal position σ after the map fit: no walk's
 #: dead reckoning fits its anchors better than this over tens of metres
@@ -158,11 +158,6 @@ def plan_revisits(constraints: Constraints, t: np.ndarray, zv: np.ndarray, name:
                       closed_loop_sigma_m=constraints.closed_loop_sigma_m, laps=constraints.laps)
     sn = snap(rel, t, zv, recording)
     n = len(t)
-    zvb = np.asarray(zv, bool)
-    stance_id = np.cumsum(np.r_[zvb[0], zvb[1:] & ~zvb[:-1]])  # which stance a sample is in (with zv)
-    for k1, k2, _, lab, _ in sn.revisits:
-        if zvb[k1] and zvb[k2] and stance_id[k1] == stance_id[k2]:
-            raise DataError(f"{lab}: {t[k1]:g} s and {t[k2]:g} s snap to the same stance; a revisit needs two visits")
     at = np.full((n, 2), -1, np.int64)
     slots: dict[int, int] = {}
     rows, var, labels = [], [], []

@@ -192,3 +192,22 @@ def test_llio_exp38_anchor_on_a_missed_stance_is_tied_to_its_time_and_a_wrong_on
     est = GraphSmoother(compute_covariance=False)
     worse = _others_rmse(est.estimate(rec, constraints=Constraints(anchors=bad)), rec, used)
     assert [r[0] for r in est.rejected_constraints_] == ["wrong"] and abs(worse - good) < 0.1
+
+
+def test_snap_knows_stances_apart_where_no_swing_keyframe_lies_between_them():
+    """Two stances joined by a swing too short for a keyframe: every keyframe is a
+    stance keyframe, and only the stance ids tell the stances apart."""
+    kf_t = np.array([0.0, 0.05, 0.1, 0.15, 0.3, 0.35, 0.4, 0.45])
+    in_stance = np.ones(8, bool)
+    stance_id = np.array([0, 0, 0, 0, 1, 1, 1, 1])
+    loop = gc.snap(Constraints(closed_loop=True), kf_t, in_stance, "walk", stance_id=stance_id)
+    assert [(k1, k2) for k1, k2, *_ in loop.revisits] == [(0, 7)]
+    with pytest.raises(DataError, match="revisit 0/0.1 s: 0 s and 0.1 s snap to the same stance; a revisit needs two"):
+        gc.snap(Constraints(revisits=(Revisit(0.0, 0.1),)), kf_t, in_stance, "walk", stance_id=stance_id)
+    ok = gc.snap(Constraints(revisits=(Revisit(0.0, 0.4),)), kf_t, in_stance, "walk", stance_id=stance_id)
+    assert [(k1, k2) for k1, k2, *_ in ok.revisits] == [(0, 6)]
+    # per-sample flags: the runs of in_stance are the stances
+    zv = np.array([1, 1, 1, 0, 1, 1, 1, 1], bool)
+    assert len(gc.snap(Constraints(closed_loop=True), kf_t, zv, "walk").revisits) == 1
+    with pytest.raises(DataError, match="--closed-loop needs a walk, but the recording holds a single stance"):
+        gc.snap(Constraints(closed_loop=True), kf_t, np.ones(8, bool), "walk")

@@ -95,13 +95,25 @@ def _nearest(times: np.ndarray, t: float) -> int:
     return j if times[j] - t < t - times[j - 1] else j - 1
 
 
-def snap(constraints: Constraints, kf_t: np.ndarray, in_stance: np.ndarray, recording: str = "the recording") -> Snapped:
+def _stance_ids(in_stance: np.ndarray) -> np.ndarray:
+    """(K,) the run of ``True`` each element lies in (0, 1, ...), -1 outside: the
+    stance of each sample when ``in_stance`` holds per-sample flags."""
+    f = np.asarray(in_stance, bool)
+    return np.where(f, np.cumsum(f & ~np.r_[False, f[:-1]]) - 1, -1)
+
+
+def snap(constraints: Constraints, kf_t: np.ndarray, in_stance: np.ndarray, recording: str = "the recording",
+         stance_id: np.ndarray | None = None) -> Snapped:
     """Tie every constraint to its nearest stance keyframe, or, when none is within
     :data:`SNAP_STANCE_MAX_S`, to the nearest keyframe (a stance the detector
     missed). ``kf_t``: (K,) keyframe times in the recording's seconds; ``in_stance``:
-    (K,) bool. The closed loop ties the first and last stance keyframes. Times
-    outside the recording are refused (one line naming the constraint)."""
+    (K,) bool; ``stance_id``: (K,) the stance each lies in (-1: swing; None: the runs
+    of ``in_stance``, right for per-sample flags, not for keyframes, whose short
+    swings may hold none). The closed loop ties the first and last stance keyframes.
+    Refused in one line naming the constraint: times outside the recording, a
+    revisit whose two ends fall in one stance, a closed loop over a single stance."""
     kf_t = np.asarray(kf_t, float)
+    sid = _stance_ids(in_stance) if stance_id is None else np.asarray(stance_id)
     constraints.check_times(float(kf_t[0]), float(kf_t[-1]), recording)
     pos, times = stance_keyframes(kf_t, in_stance)
     out = Snapped()
@@ -124,9 +136,11 @@ def snap(constraints: Constraints, kf_t: np.ndarray, in_stance: np.ndarray, reco
         k1, k2 = tie(r.t1, r.label()), tie(r.t2, r.label())
         if k1 == k2:
             raise DataError(f"{r.label()}: {r.t1:g} s and {r.t2:g} s snap to the same stance keyframe")
+        if sid[k1] >= 0 and sid[k1] == sid[k2]:
+            raise DataError(f"{r.label()}: {r.t1:g} s and {r.t2:g} s snap to the same stance; a revisit needs two visits")
         out.revisits.append((k1, k2, r.sigma_m, r.label(), max(abs(kf_t[k1] - r.t1), abs(kf_t[k2] - r.t2))))
     if constraints.closed_loop:
-        if np.all(np.asarray(in_stance, bool)[int(pos[0]):int(pos[-1]) + 1]):
+        if sid[pos[0]] == sid[pos[-1]]:
             raise DataError(f"{recording}: --closed-loop needs a walk, but the recording holds a single stance")
         out.revisits.append((int(pos[0]), int(pos[-1]), constraints.closed_loop_sigma_m, "closed loop", 0.0))
     return out

@@ -13,6 +13,7 @@ import numpy as np
 from footnav.arrays.resample import on_primary_time_base
 from footnav.data.constraints import Constraints
 from footnav.data.model import Recording
+from footnav.data.validation.timing import find_gaps
 from footnav.errors import DataError, EstimationError
 from footnav.estimators.graph import array, builder
 from footnav.estimators.graph.constraints import snap
@@ -57,12 +58,12 @@ def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepa
     prim = streams[0]
     if prim.n_samples < 10:
         raise DataError(f"stream {prim.name!r} has only {prim.n_samples} samples", path=recording.source.path or None)
-    dt = np.diff(prim.t)
-    if dt.max() > MAX_GAP_S:
-        i = int(np.argmax(dt))
-        raise DataError(f"graph: a {dt[i]:.3g} s gap after t = {prim.t[i] - prim.t[0]:.3f} s; the smoother integrates "
-                        f"the IMU across gaps and cannot bridge one over {MAX_GAP_S:g} s (ekf and pns bridge them; or "
-                        "split the recording there)", path=recording.source.path or None, sample=i + 1)
+    gaps = find_gaps(prim.t, min_dt=MAX_GAP_S)
+    if gaps:
+        g = max(gaps, key=lambda gap: gap.dt)
+        raise DataError(f"graph: a {g.dt:.3g} s gap after t = {prim.t[g.sample - 1] - prim.t[0]:.3f} s; the smoother "
+                        f"integrates the IMU across gaps and cannot bridge one over {MAX_GAP_S:g} s (ekf and pns bridge "
+                        "them; or split the recording there)", path=recording.source.path or None, sample=g.sample)
     pipe = est.stance.prepare(recording, est.sensor).run(prim)
     stance = pipe.stance_
     if not stance.any():
@@ -89,7 +90,7 @@ def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepa
     noise = imu_noise(est, resolve_sensor_model(est.sensor, recording))
     snapped = None
     if constraints is not None and not constraints.empty:
-        snapped = snap(constraints, prim.t[kfs.index], kfs.in_stance, repr(recording.name))
+        snapped = snap(constraints, prim.t[kfs.index], kfs.in_stance, repr(recording.name), stance_id=kfs.stance_id)
         est.snapped_ = snapped
         if est.constrained_bias_prior_scale is not None:
             f = est.constrained_bias_prior_scale / est.bias_prior_scale

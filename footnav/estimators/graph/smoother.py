@@ -60,8 +60,7 @@ _POSITIVE = ("stance_dt", "swing_dt", "accel_noise", "gyro_noise", "integration_
              "still_sigma_rot", "still_sigma_pos", "bias_prior_scale", "bias_rw_scale", "mag_sigma", "max_iterations")
 #: settings that are >= 0 (0: off; still_gyro=0 finds no still samples, the ablation's no-motion step off)
 _NON_NEGATIVE = ("zupt_lever", "zupt_huber", "constraint_huber", "still_gyro", "still_accel")
-_OPTIONAL_POSITIVE = ("constrained_bias_prior_scale",)
-#: s: the shortest smoothing window (a few strides) and at most this share of it overlapping
+#: s: the shortest smoothing window (a few strides); its overlap stays under half of it
 MIN_WINDOW_S = 10.0
 
 
@@ -227,9 +226,8 @@ class GraphSmoother(Estimator):
                 raise ConfigError(f"graph: {key} must be one of {allowed}, got {getattr(self, key)!r}")
         if self.sensor != "auto" and self.sensor not in SENSOR_MODELS:
             raise ConfigError(f"graph: unknown sensor model {self.sensor!r}; known: auto, {', '.join(SENSOR_MODELS)}")
-        for name in ("window_s", "window_above_s"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"graph: {name} must be > 0 s, got {getattr(self, name)!r}")
+        if not self.window_above_s > 0:
+            raise ConfigError(f"graph: window_above_s must be > 0 s, got {self.window_above_s!r}")
         if not self.window_s >= MIN_WINDOW_S:
             raise ConfigError(f"graph: window_s must be at least {MIN_WINDOW_S:g} s (a few strides), got {self.window_s!r}")
         if not 0 <= self.window_overlap_s < 0.5 * self.window_s:
@@ -243,9 +241,9 @@ class GraphSmoother(Estimator):
         for key in _NON_NEGATIVE:
             if not getattr(self, key) >= 0:
                 raise ConfigError(f"graph: {key} must be >= 0 (0: off), got {getattr(self, key)!r}")
-        for key in _OPTIONAL_POSITIVE:
-            if getattr(self, key) is not None and not getattr(self, key) > 0:
-                raise ConfigError(f"graph: {key} must be > 0 or null, got {getattr(self, key)!r}")
+        scale = self.constrained_bias_prior_scale
+        if scale is not None and not scale > 0:
+            raise ConfigError(f"graph: constrained_bias_prior_scale must be > 0 or null, got {scale!r}")
 
     def build(self, recording: Recording, constraints: Constraints | None = None) -> GraphProblem:
         """The walk's :class:`~footnav.estimators.graph.problem.GraphProblem`: the
