@@ -57,6 +57,7 @@ import numpy as np
 from footnav.data.model import ImuStream, Recording, Trajectory, intervals
 from footnav.detectors.base import ZeroVelocityDetector
 from footnav.detectors.inertial import PYSHOE_ACCEL_SIGMA, PYSHOE_GRAVITY, PYSHOE_GYRO_SIGMA, SHOE
+from footnav.data.validation.timing import JOIN_GAP_S
 from footnav.detectors.stance_pipeline import as_stance_pipeline, still_samples, supported_stances
 from footnav.errors import ConfigError, DataError, EstimationError
 from footnav.factors.magnetometer import MagneticGate, check_heading_settings, piece_samples
@@ -74,10 +75,6 @@ INTEGRATIONS = ("auto", "quadratic", "trapezoid", "hold", "increment")
 INTEGRATION_ORDERS = {"hold": 0, "trapezoid": 1, "quadratic": 2, "increment": 3}
 POSITION_UPDATES = ("exact", "pyshoe")
 
-#: s; a timestamp gap longer than this is joined, not integrated across: no
-#: foot-mounted IMU dead-reckons a second of unseen motion usefully, and a longer
-#: step would turn the residual acceleration into an invented displacement
-JOIN_GAP_S = 1.0
 #: half-width of the no-motion test's mean (``zaru_samples="still"``), s: the graph
 #: smoother's ±½ stance keyframe spacing
 STILL_HALF_WINDOW_S = 0.025

@@ -668,16 +668,18 @@ def test_one_file_given_twice_is_refused(tmp_path, walk, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["src.h5"]
 
 
-def test_the_graph_names_a_gap_it_cannot_bridge(tmp_path, walk, capsys):
-    """Before: a 1-hour gap ended in 'diverged ... check the detector threshold and the sensor units'."""
+def test_the_graph_bridges_an_hour_long_gap(tmp_path, walk, capsys):
+    """Before: a 1-hour gap ended in 'diverged ... check the detector threshold and the
+    sensor units', and later in a refusal; the graph now joins the gap's two ends, as the EKF does."""
     import dataclasses
 
     s = walk.primary
     t = np.where(np.arange(s.n_samples) >= 3000, s.t + 3600.0, s.t)
     gap = dataclasses.replace(walk, streams=(dataclasses.replace(s, t=t),), truth=None)
     src = native.write_recording(gap, tmp_path / "gap.h5")
-    assert main(["run", str(src), "--estimator", "graph", "--out", str(tmp_path / "g.csv")]) == 2
-    warning, error = capsys.readouterr().err.splitlines()  # run's gap warning, then the graph's refusal
-    assert warning.startswith(f"footnav: warning: {src}: 1 timestamp gap(s)")
-    assert f"{src}, sample 3000: graph: a 3.6e+03 s gap after t = 29.990 s" in error and "cannot bridge" in error
-    assert not (tmp_path / "g.csv").exists()
+    assert main(["run", str(src), "--estimator", "graph", "--out", str(tmp_path / "g.csv")]) == 0
+    out, err = capsys.readouterr()
+    assert f"footnav: warning: {src}: 1 timestamp gap(s)" in err
+    assert "graph: 1 timestamp gap(s) longer than 0.25 s (longest 3600" in out and "joins each gap's two ends" in out
+    xy = np.loadtxt(tmp_path / "g.csv", delimiter=",", skiprows=1, usecols=(1, 2))
+    assert np.isfinite(xy).all() and np.abs(xy).max() < 2 * np.abs(walk.truth.position).max() + 5.0

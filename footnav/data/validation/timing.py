@@ -129,6 +129,10 @@ GAP_PERIODS = 1.75
 #: (with a note) and ``footnav run`` warns; 0.25 s, a quarter stride, leaves the
 #: ordinary dropped samples of the datasets (tens of ms) integrated as before
 LONG_GAP_S = 0.25
+#: s; a gap longer than this is joined, not integrated across: no foot-mounted IMU
+#: dead-reckons a second of unseen motion usefully, and a longer step would turn the
+#: residual acceleration into an invented displacement (the EKF and the graph)
+JOIN_GAP_S = 1.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -157,6 +161,20 @@ def find_gaps(t: np.ndarray, nominal_rate_hz: float | None = None, min_dt: float
     period = 1.0 / nominal_rate_hz if nominal_rate_hz else med
     idx = np.flatnonzero((dt > GAP_PERIODS * max(period, med)) & (dt > min_dt))
     return [Gap(int(i + 1), float(t[i + 1]), float(dt[i])) for i in idx]
+
+
+def bridged_time(t: np.ndarray, gaps, step: float | None = None) -> np.ndarray:
+    """``t`` with the interval of every gap in ``gaps`` (:class:`Gap`) shortened to
+    ``step`` s (None: the median sample period): the integration clock, on which the
+    samples after a gap follow those before it after ``step``."""
+    t = np.asarray(t, float)
+    if not gaps:
+        return t
+    dt = np.diff(t)
+    step = float(np.median(dt)) if step is None else float(step)
+    for g in gaps:
+        dt[g.sample - 1] = step
+    return t[0] + np.concatenate([[0.0], np.cumsum(dt)])
 
 
 def recording_gaps(rec: Recording, min_dt: float = 0.0) -> list[Gap]:

@@ -6,7 +6,9 @@ variables of the factor graph. They are placed
 * at the first and last sample of every stance (so a stance is bracketed),
 * every ``stance_dt`` seconds inside a stance (each gets a zero-velocity factor),
 * every ``swing_dt`` seconds (evenly spread) inside each swing,
-* at the first and last sample of the recording.
+* at the first and last sample of the recording,
+* at the samples given as ``extra`` (the two ends of a bridged timestamp gap, so
+  the gap is an interval of its own).
 
 Between two consecutive keyframes the IMU samples are preintegrated into one factor.
 """
@@ -59,8 +61,10 @@ def select_keyframes(
     stance_dt: float = 0.05,
     swing_dt: float = 0.15,
     min_stance_samples: int = 3,
+    extra=(),
 ) -> Keyframes:
-    """Keyframes for samples at times ``t`` with stance flags ``stance``.
+    """Keyframes for samples at times ``t`` with stance flags ``stance``, and at
+    the sample indices ``extra``.
 
     Stances shorter than ``min_stance_samples`` are ignored (treated as swing).
     """
@@ -80,6 +84,7 @@ def select_keyframes(
         pts.append(_even_points(prev_end, s, sw_step))
         prev_end = last
     pts.append(_even_points(prev_end, n - 1, sw_step))
+    pts.append(np.asarray(extra, dtype=np.int64).reshape(-1))
     index = np.unique(np.concatenate(pts))
     # stance id per keyframe
     stance_id = np.full(index.shape[0], -1, dtype=np.int64)

@@ -15,6 +15,7 @@ import gtsam
 import numpy as np
 
 from footnav.data.model import Trajectory, intervals
+from footnav.data.validation.timing import JOIN_GAP_S, LONG_GAP_S
 from footnav.detectors.stance_pipeline import supported_stances
 from footnav.errors import EstimationError
 from footnav.estimators.graph.array import ignored_note
@@ -174,6 +175,15 @@ def smoother_notes(est) -> list[str]:
         out.append(f"stance rejection dropped {n_rej} ZUPT keyframe(s)"
                    + (f"; {n_gone} flagged stance(s) lost every ZUPT and are not reported as stances "
                       "(steps, footprints)" if n_gone else ""))
+    gaps = getattr(est, "gaps_", [])
+    if gaps:
+        joined = [g for g in gaps if g.dt > JOIN_GAP_S]
+        out.append(f"{len(gaps)} timestamp gap(s) longer than {LONG_GAP_S:g} s (longest {max(g.dt for g in gaps):.6g} s) "
+                   f"bridged; {est.moving_gaps_} outside a stance with loosened IMU factors "
+                   f"(gap_accel_sigma={est.gap_accel_sigma:g} m/s², gap_rate_sigma={est.gap_rate_sigma:g} rad/s)")
+        if joined:
+            out.append(f"{len(joined)} gap(s) longer than {JOIN_GAP_S:g} s: the motion in them is unknown, the "
+                       f"trajectory joins each gap's two ends instead of integrating across it")
     if getattr(est, "loosened_intervals_", 0):
         out.append(f"gyro trust limit: {est.loosened_intervals_} IMU factor(s) hold samples beyond "
                    f"{est.gyro_limit_:g} rad/s; their rotation about those axes was loosened "

@@ -13,7 +13,7 @@ import numpy as np
 from footnav.arrays.resample import on_primary_time_base
 from footnav.data.constraints import Constraints
 from footnav.data.model import Recording
-from footnav.data.validation.timing import find_gaps
+from footnav.data.validation.timing import JOIN_GAP_S, LONG_GAP_S, bridged_time, find_gaps
 from footnav.errors import DataError, EstimationError
 from footnav.estimators.graph import array, builder
 from footnav.estimators.graph.constraints import snap
@@ -36,18 +36,17 @@ class Prepared:
     t_abs: np.ndarray  # the recording's own stamps
     masks: list  # per stream, (N, 3) gyro samples beyond the trust limit, or None
     calibration: object = None  # an array's relative calibration, applied to streams
-
-
-#: s: the longest timestamp gap the smoother integrates across (its preintegration
-#: holds the last sample; the shared recordings' longest is about a tenth of this)
-MAX_GAP_S = 1.0
+    moving_gaps: np.ndarray | None = None  # (N,) bool: the interval ending at the sample is a gap outside stance
+    gaps: list = dataclasses.field(default_factory=list)  # the bridged gaps (validation.Gap)
 
 
 def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepared:
     """Everything before the factors for the smoother ``est`` (its settings; sets
     its ``timing_``, ``ignored_streams_``, ``array_fusion_``, ``snapped_``,
-    ``stance_pipeline_``, ``gyro_limit_``, ``keyframes_``): stance pipeline, time
-    base, keyframes, gravity, noise, the constraints snapped to stance keyframes."""
+    ``stance_pipeline_``, ``gyro_limit_``, ``keyframes_``, ``gaps_`` (the bridged
+    gaps), ``moving_gaps_`` (how many outside stance)): stance pipeline, time base
+    and its integration clock over bridged gaps, keyframes, gravity, noise, the
+    constraints snapped to stance keyframes."""
     est.timing_ = timing = {}
     t0 = time.perf_counter()
     recording, est.ignored_streams_ = array.colocated(est.stance.desaturate(recording))
@@ -58,12 +57,10 @@ def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepa
     prim = streams[0]
     if prim.n_samples < 10:
         raise DataError(f"stream {prim.name!r} has only {prim.n_samples} samples", path=recording.source.path or None)
-    gaps = find_gaps(prim.t, min_dt=MAX_GAP_S)
-    if gaps:
-        g = max(gaps, key=lambda gap: gap.dt)
-        raise DataError(f"graph: a {g.dt:.3g} s gap after t = {prim.t[g.sample - 1] - prim.t[0]:.3f} s; the smoother "
-                        f"integrates the IMU across gaps and cannot bridge one over {MAX_GAP_S:g} s (ekf and pns bridge "
-                        "them; or split the recording there)", path=recording.source.path or None, sample=g.sample)
+    # gaps over LONG_GAP_S are bridged: those over JOIN_GAP_S last JOIN_GAP_S on
+    # the integration clock ``t``, and outside stance the IMU factor across one is loosened
+    gaps = find_gaps(prim.t, min_dt=LONG_GAP_S)
+    t = bridged_time(prim.t, [g for g in gaps if g.dt > JOIN_GAP_S], JOIN_GAP_S) - prim.t[0]
     pipe = est.stance.prepare(recording, est.sensor).run(prim)
     stance = pipe.stance_
     if not stance.any():
@@ -73,11 +70,14 @@ def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepa
         )
     timing["detection"] = time.perf_counter() - t0
     if est.accel_rotation == "midpoint":
-        streams = [dataclasses.replace(s, accel=builder.midpoint_accel(s.t, s.gyro, s.accel)) for s in streams]
+        streams = [dataclasses.replace(s, accel=builder.midpoint_accel(t, s.gyro, s.accel)) for s in streams]
         prim = streams[0]
-    t = prim.t - prim.t[0]
     g = est.gravity if est.gravity else float(np.median(np.linalg.norm(prim.accel[stance], axis=1)))
-    kfs = select_keyframes(t, stance, est.stance_dt, est.swing_dt)
+    moving = np.zeros(len(t), bool)
+    for gap in gaps:  # a gap between two stance samples: the foot stood
+        moving[gap.sample] = not (stance[gap.sample - 1] and stance[gap.sample])
+    ends = np.flatnonzero(moving)
+    kfs = select_keyframes(t, stance, est.stance_dt, est.swing_dt, extra=np.r_[ends - 1, ends])
     if not kfs.in_stance.any():
         raise EstimationError(f"graph: every detected stance in {recording.name!r} is shorter than 3 samples")
     masks, calibration = [pipe.trust_mask_], None
@@ -102,7 +102,8 @@ def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepa
     elif calibration is not None:
         noise = spread_floored_noise(noise, calibration)
     est.stance_pipeline_, est.gyro_limit_, est.keyframes_ = pipe, pipe.trust_limit_, kfs
-    return Prepared(streams, t, stance, kfs, g, noise, snapped, prim.t, masks, calibration)
+    est.gaps_, est.moving_gaps_ = gaps, int(moving.sum())
+    return Prepared(streams, t, stance, kfs, g, noise, snapped, prim.t, masks, calibration, moving, gaps)
 
 
 __all__ = ["Prepared", "prepare"]

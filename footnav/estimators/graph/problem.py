@@ -130,7 +130,7 @@ def bias_index(kfs: Keyframes, bias_chain: str) -> np.ndarray:
 
 def _loosened_interval(axis_scale, i, *, noise, gravity, body_P_sensor, combined, backend, t, stream, idx):
     """Interval ``i``'s measurement preintegrated again from its own samples with the
-    gyro density multiplied per axis by ``axis_scale``."""
+    gyro density multiplied per axis by ``axis_scale`` (and ``noise`` as given)."""
     p = builder.preintegration_params(noise, gravity, body_P_sensor, combined, gyro_axis_scale=axis_scale)
     a, b = int(idx[i]), int(idx[i + 1]) + 1  # this interval's samples only
     return builder.preintegrate(p, backend, t[a:b], stream.gyro[a:b], stream.accel[a:b], [0, b - a - 1],
@@ -151,7 +151,8 @@ class ConstraintFactors:
 
 def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuNoise, timing: dict,
                   trust_masks=None, trust_scale: float = 50.0, snapped: Snapped | None = None,
-                  border=None, calibration: ArrayCalibration | None = None, initial=None) -> GraphProblem:
+                  border=None, calibration: ArrayCalibration | None = None, initial=None,
+                  moving_gaps=None) -> GraphProblem:
     """The factor graph of one walk. ``cfg`` carries the model settings (a
     :class:`~footnav.estimators.graph.GraphSmoother`); ``trust_masks``: per stream
     an (N, 3) bool mask of gyro samples beyond the trust limit (or None), whose
@@ -169,7 +170,11 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
     onto the previous window's solved state there, and priors from that state
     replace the gauge and the first bias prior. ``initial``: keyframe body states
     ``(R_nb (K, 3, 3), p_b (K, 3) m, v_b (K, 3) m/s)`` to start from in place of
-    the dead-reckoned path (a solved walk, e.g. the lap-by-lap windows')."""
+    the dead-reckoned path (a solved walk, e.g. the lap-by-lap windows').
+    ``moving_gaps``: (N,) bool, the interval ending at the sample is a timestamp gap
+    outside stance, bounded by keyframes: the sample before it is made neutral
+    (:func:`_neutral_gap_samples`) and its IMU factors get the densities of
+    ``cfg.gap_accel_sigma`` and ``cfg.gap_rate_sigma`` (:func:`_bridge_gaps`)."""
     t0 = time.perf_counter()
     R_bs = [quat_to_matrix(s.mounting) for s in streams]
     idx = kfs.index
@@ -181,11 +186,21 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
     prim = streams[0]
     units = unit_models(streams, stance, g, noise, cfg.per_unit_noise, cfg.bias_init,
                         array_noise=getattr(cfg, "array_noise", "stance"), calibration=calibration)
+    gap_k = _gap_starts(moving_gaps, idx)
+    if len(gap_k):  # attitudes do not depend on a swing sample's specific force
+        streams = _neutral_gap_samples(streams, units, R_bs, idx[gap_k])
+    prim = streams[0]
     prim_c = dataclasses.replace(prim, gyro=prim.gyro - units[0].bias[3:], accel=prim.accel - units[0].bias[:3])
     if initial is None:
         R_nb, p_b, v_b = initial_states(prim_c, t, stance, g, R_bs[0], cfg.initial_yaw, idx)
     else:
         R_nb, p_b, v_b = (np.array(a, float) for a in initial)
+    if len(gap_k):
+        streams = _neutral_gap_samples(streams, units, R_bs, idx[gap_k], R_nb[gap_k], g)
+        prim = streams[0]
+        if initial is None:
+            prim_c = dataclasses.replace(prim, gyro=prim.gyro - units[0].bias[3:], accel=prim.accel - units[0].bias[:3])
+            R_nb, p_b, v_b = initial_states(prim_c, t, stance, g, R_bs[0], cfg.initial_yaw, idx)
     headings = None
     if cfg.use_magnetometer:
         piece = piece_samples(cfg.mag_piece_s, float(np.median(np.diff(t))))
@@ -205,6 +220,9 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
     masks = list(trust_masks) if trust_masks is not None else [None] * len(streams)
     pims, loosened = _preintegrate_all(streams, t, idx, g, units, R_bs, combined, cfg.backend,
                                        masks, trust_scale)
+    if len(gap_k):
+        _bridge_gaps(pims, gap_k, cfg.gap_accel_sigma, cfg.gap_rate_sigma, streams=streams, t=t, idx=idx,
+                     gravity=g, units=units, R_bs=R_bs, combined=combined, backend=cfg.backend)
     timing["preintegration"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -261,6 +279,54 @@ def _preintegrate_all(streams, t, idx, g, units, R_bs, combined, backend, masks,
                                       combined=combined, backend=backend, t=t, stream=s, idx=idx)
             loosened += loosen_flagged(pims[-1], masks[si], idx, scale, loose)
     return pims, loosened
+
+
+def _gap_starts(moving_gaps, idx) -> np.ndarray:
+    """Keyframe positions ``k`` whose interval ``[idx[k], idx[k+1])`` ends at a gap
+    flagged in ``moving_gaps`` (its two ends are keyframes, so it is that gap alone)."""
+    if moving_gaps is None:
+        return np.zeros(0, np.int64)
+    return np.flatnonzero(np.asarray(moving_gaps, bool)[np.asarray(idx, np.int64)[1:]])
+
+
+def _neutral_gap_samples(streams, units, R_bs, sample, R_nb=None, gravity: float = 0.0) -> list:
+    """``streams`` with each stream's samples ``sample`` (the last before a gap
+    outside stance) made neutral: no rotation, and with ``R_nb`` (body attitudes
+    there) the specific force that cancels gravity, each unit's bias added, so the
+    foot keeps its attitude and velocity across the gap. Holding the swing's last
+    sample instead invents a turn of its rate × Δt, several radians over a second,
+    which the solver can meet by flipping the heading of the rest of the walk."""
+    out = []
+    for si, s in enumerate(streams):
+        gyro, accel = s.gyro.copy(), s.accel.copy()
+        gyro[sample] = units[si].bias[3:]
+        if R_nb is not None:
+            f_b = np.einsum("kji,j->ki", R_nb, np.array([0.0, 0.0, -gravity]))  # R_nbᵀ (−g_n)
+            accel[sample] = f_b @ R_bs[si] + units[si].bias[:3]  # R_bsᵀ f_b, row-wise
+        out.append(dataclasses.replace(s, gyro=gyro, accel=accel))
+    return out
+
+
+def _bridge_gaps(pims, starts, accel_sigma, rate_sigma, *, streams, t, idx, gravity, units, R_bs, combined,
+                 backend) -> None:
+    """Replace, in place, each stream's measurement over the keyframe intervals
+    ``starts`` (each one gap outside stance, its sample made neutral by
+    :func:`_neutral_gap_samples`) by one with densities that let the foot do what
+    it can unseen: velocity variance raised by ``(accel_sigma Δt)²`` and attitude
+    variance by ``(rate_sigma Δt)²`` (m/s², rad/s; Δt the interval on the
+    integration clock), the EKF's inflation over a gap outside stance. A white
+    density ``d`` over one sample of ``Δt`` adds ``d² Δt``, so the density becomes
+    ``√(d₀² + σ² Δt)``."""
+    idx = np.asarray(idx, np.int64)
+    for si, s in enumerate(streams):
+        bps = None if np.allclose(s.mounting, [1, 0, 0, 0]) else gtsam.Pose3(gtsam.Rot3(R_bs[si]), np.zeros(3))
+        base = units[si].noise
+        for k in map(int, starts):
+            dt = float(t[idx[k + 1]] - t[idx[k]])
+            nz = dataclasses.replace(base, accel_density=float(np.hypot(base.accel_density, accel_sigma * np.sqrt(dt))),
+                                     gyro_density=float(np.hypot(base.gyro_density, rate_sigma * np.sqrt(dt))))
+            pims[si][k] = _loosened_interval(np.ones(3), k, noise=nz, gravity=gravity, body_P_sensor=bps,
+                                             combined=combined, backend=backend, t=t, stream=s, idx=idx)
 
 
 def _add_imu_and_bias_factors(graph, backend, combined, si, pims, unit, kfs, bias_of, t, bias_prior: bool = True) -> None:

@@ -59,7 +59,8 @@ _CHOICES = {"window": ("auto", "off", "laps", "fixed"), "window_lookahead": ("la
 _POSITIVE = ("stance_dt", "swing_dt", "accel_noise", "gyro_noise", "integration_sigma", "zupt_sigma",
              "still_sigma_rot", "still_sigma_pos", "bias_prior_scale", "bias_rw_scale", "mag_sigma", "max_iterations")
 #: settings that are >= 0 (0: off; still_gyro=0 finds no still samples, the ablation's no-motion step off)
-_NON_NEGATIVE = ("zupt_lever", "zupt_huber", "constraint_huber", "still_gyro", "still_accel")
+_NON_NEGATIVE = ("zupt_lever", "zupt_huber", "constraint_huber", "still_gyro", "still_accel", "gap_accel_sigma",
+                 "gap_rate_sigma")
 #: s: the shortest smoothing window (a few strides); its overlap stays under half of it
 MIN_WINDOW_S = 10.0
 
@@ -106,6 +107,14 @@ class GraphSmoother(Estimator):
         stance keyframe nearest the piece's middle) instead of one per stance; None
         (default) one per stance. The EKF's ``mag_piece_s`` is the same setting.
     gravity: m/s², None → median specific-force norm over stance samples.
+    gap_accel_sigma, gap_rate_sigma: m/s² and rad/s, what a foot can do unseen over a
+        timestamp gap longer than ``LONG_GAP_S`` (0.25 s, the project's bridging rule,
+        :mod:`footnav.data.validation.timing`) outside stance: the IMU factor across
+        it (its two ends are keyframes) gets the velocity variance ``(gap_accel_sigma
+        Δt)²`` and the attitude variance ``(gap_rate_sigma Δt)²`` added, the EKF's
+        same-named settings and defaults, so both bridge a gap alike. A gap over
+        ``JOIN_GAP_S`` (1 s) lasts 1 s on the integration clock: its two ends are
+        joined, not integrated across. Shorter gaps are integrated as they are.
     bias_chain: ``"stance"`` (one bias per gait cycle, a chain between cycles; several
         times faster to solve) or ``"keyframe"`` (CombinedImuFactor between keyframes).
     per_unit_noise: scale each array member's densities by its own error
@@ -154,7 +163,8 @@ class GraphSmoother(Estimator):
     Constraints (:mod:`footnav.data.constraints`) are passed to :meth:`estimate`; with
     anchors the output is in their map frame (:mod:`~footnav.estimators.graph.constraints`).
 
-    Results (after :meth:`estimate`): ``timing_`` (s per stage), ``keyframes_``, ``problem_``
+    Results (after :meth:`estimate`): ``timing_`` (s per stage), ``keyframes_``, ``gaps_``
+    (the bridged timestamp gaps), ``moving_gaps_`` (how many outside stance), ``problem_``
     (:class:`~footnav.estimators.graph.problem.GraphProblem`), ``stance_pipeline_`` (as run),
     ``iterations_``, ``final_error_`` (½ Σ whitened residual²), ``rejected_zupts_``
     (keyframe positions whose ZUPT was dropped), ``stances_rejected_`` (flagged
@@ -198,6 +208,8 @@ class GraphSmoother(Estimator):
     mag_gate: MagneticGate = field(default_factory=MagneticGate)
     mag_piece_s: float | None = None
     gravity: float | None = None
+    gap_accel_sigma: float = 10.0
+    gap_rate_sigma: float = 2.0
     bias_chain: str = "stance"
     per_unit_noise: bool = True
     array_mode: str = "fused"
@@ -251,7 +263,8 @@ class GraphSmoother(Estimator):
         (with ``constraints`` tied to stance keyframes)."""
         p = prepare(self, recording, constraints)
         problem = build_problem(self, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, self.timing_, p.masks,
-                                self.stance.trust_scale, snapped=p.snapped, calibration=p.calibration)
+                                self.stance.trust_scale, snapped=p.snapped, calibration=p.calibration,
+                                moving_gaps=p.moving_gaps)
         self.problem_ = problem
         self.loosened_intervals_, self.heading_factors_ = problem.loosened_intervals, problem.heading_factors
         return problem

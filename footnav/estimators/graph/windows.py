@@ -347,7 +347,8 @@ def window_cuts(est, p: Prepared, constraints: Constraints | None, window: str |
         why = (f"the walk is {duration / 60:.0f} min, over window_above_s={est.window_above_s:g} s" if window == "auto"
                else "window='fixed'")
         ahead = est.window_lookahead == "all"
-        return ([float(p.t_abs[0]) + step * i for i in range(1, n)],
+        # the cuts are spread on the integration clock (bridged gaps last at most JOIN_GAP_S)
+        return ([float(np.interp(step * i, p.t, p.t_abs)) for i in range(1, n)],
                 f"{why}: smoothed in {n} windows of {step:.0f} s" + (", each looking one window ahead" if ahead else ""),
                 ahead)
     return None, "", False
@@ -378,7 +379,7 @@ def estimate_windowed(est, recording: Recording, p: Prepared, cuts, reason: str,
             masks = [None if m is None else m[s0:e] for m in p.masks]
             return build_problem(est, streams, t_sub, p.stance[s0:e], sub, p.g, p.noise, {}, masks,
                                  est.stance.trust_scale, snapped=snapped, border=border,
-                                 calibration=p.calibration)
+                                 calibration=p.calibration, moving_gaps=p.moving_gaps[s0:e])
 
         problem = rebuild(wc)
         map_frame = map_frame or problem.map_frame

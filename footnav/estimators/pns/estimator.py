@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from footnav.data.model import Recording, Trajectory, intervals
-from footnav.data.validation.timing import LONG_GAP_S, find_gaps
+from footnav.data.validation.timing import LONG_GAP_S, bridged_time, find_gaps
 from footnav.detectors.angular_rate import AngularRateDetector, angular_rate_metric, hysteresis
 from footnav.detectors.base import ZeroVelocityDetector
 from footnav.errors import ConfigError, DataError, EstimationError
@@ -32,17 +32,6 @@ CF_METRICS = ("xy", "xyz", "detector")
 #: timestamp gaps longer than this (s) are bridged, not integrated across: the motion
 #: in a gap is unknown, and integrating a 1e6 s gap moves the foot by ~1e6 m
 BRIDGE_GAP_S = LONG_GAP_S
-
-
-def bridged_time(t: np.ndarray, gaps) -> np.ndarray:
-    """``t`` with every gap in ``gaps`` (:class:`~footnav.data.validation.Gap`)
-    shortened to the median sample period: the integration clock, on which the
-    samples after a gap follow those before it as if none were lost."""
-    dt = np.diff(t)
-    med = float(np.median(dt))
-    for g in gaps:
-        dt[g.sample - 1] = med
-    return t[0] + np.concatenate([[0.0], np.cumsum(dt)])
 
 
 @dataclass

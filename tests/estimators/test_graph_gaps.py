@@ -1,0 +1,120 @@
+"""The graph smoother across timestamp gaps: a gap where the foot stood changes
+nothing, a gap in swing is one neutral, loosened interval between two keyframes
+(the EKF's inflation), and a gap of any length ends on the walk's scale."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import gtsam
+import numpy as np
+import pytest
+
+from footnav.data.model import intervals
+from footnav.data.simulate.gaps import drop_samples
+from footnav.detectors.labels import LabelDetector
+from footnav.detectors.stance_pipeline import StancePipeline
+from footnav.estimators.graph import GraphSmoother
+from footnav.estimators.graph.problem import _neutral_gap_samples
+from footnav.estimators.graph.unit_noise import UnitModel
+from footnav.rotations import euler_to_quat, quat_to_matrix
+from tests.estimators.graph_synthetic import array_recording
+
+
+@pytest.fixture(scope="module")
+def walk():
+    rec, _ = array_recording([euler_to_quat(0.0, 0.0, 0.0)], [[0.002, -0.001, 0.001]], [[0.02, 0.01, -0.02]],
+                             seed=3, n_steps=12)
+    return rec
+
+
+def _smoother(**kw):
+    return GraphSmoother(stance=StancePipeline(detector=LabelDetector(label="truth")), gravity=9.80665,
+                         backend="standard", **kw)
+
+
+def _stances(rec):
+    return intervals(rec.truth.zero_velocity["truth"])
+
+
+def _swing_middle(rec, k):
+    iv = _stances(rec)
+    return int((iv[k - 1][1] + iv[k][0]) // 2)
+
+
+def _yaw(q):
+    R = quat_to_matrix(q)
+    return np.arctan2(R[..., 1, 0], R[..., 0, 0])
+
+
+def test_an_hour_long_gap_where_the_foot_stood_changes_nothing(walk):
+    a, b = _stances(walk)[len(_stances(walk)) // 2]
+    m = int((a + b) // 2)
+    cut = drop_samples(walk, m, m + 1, 3600.0)
+    whole = _smoother().estimate(walk)
+    est = _smoother()
+    traj = est.estimate(cut)
+    keep = np.r_[0:m, m + 1:walk.primary.n_samples]
+    assert np.abs(traj.position - whole.position[keep]).max() < 0.01  # m
+    assert len(est.gaps_) == 1 and est.moving_gaps_ == 0
+    notes = " ".join(est.notes())
+    assert "1 timestamp gap(s) longer than 0.25 s" in notes and "0 outside a stance" in notes
+    assert "joins each gap's two ends" in notes
+
+
+def test_a_swing_gap_is_one_neutral_interval_loosened_as_the_ekf_inflates(walk):
+    """A 1e6 s clock jump mid-swing: the gap's two ends are keyframes, the factor
+    between them keeps the attitude and velocity (no rotation, gravity cancelled)
+    with the variances (gap_rate_sigma Δt)² and (gap_accel_sigma Δt)² added over the
+    1 s join, and the heading of the rest of the walk does not jump."""
+    m = _swing_middle(walk, len(_stances(walk)) // 2)
+    cut = drop_samples(walk, m, m + 1, 1e6)
+    est = _smoother(compute_covariance=False)
+    traj = est.estimate(cut)
+    assert est.moving_gaps_ == 1
+    kfs = est.keyframes_
+    k = int(np.flatnonzero(kfs.index == m - 1)[0])
+    assert kfs.index[k + 1] == m  # the gap is an interval of its own
+    problem = est.problem_
+    factor = next(f for f in (problem.graph.at(i) for i in range(problem.graph.size()))
+                  if isinstance(f, gtsam.ImuFactor) and list(f.keys())[0] == gtsam.symbol("x", k))
+    pim = factor.preintegratedMeasurements()
+    assert pim.deltaTij() == pytest.approx(1.0)  # joined: one JOIN_GAP_S step
+    cov = pim.preintMeasCov()  # [rotation, position, velocity]
+    assert np.sqrt(np.diag(cov)[:3]) == pytest.approx(np.full(3, est.gap_rate_sigma * 1.0), rel=0.01)
+    assert np.sqrt(np.diag(cov)[6:]) == pytest.approx(np.full(3, est.gap_accel_sigma * 1.0), rel=0.01)
+    # neutral: the raw sample is the gyro bias, so the bias-corrected turn is zero
+    assert gtsam.Rot3.Logmap(pim.deltaRij()) == pytest.approx(problem.units[0].bias[3:] * 1.0, abs=1e-9)
+    true = walk.truth.position[np.r_[0:m, m + 1:walk.primary.n_samples]]
+    true = true - true[0]
+    err = np.linalg.norm(traj.position - true, axis=1)
+    speed = np.linalg.norm(np.diff(walk.truth.position, axis=0), axis=1) / np.diff(walk.primary.t)
+    # before the gap as without it; after it, off by at most what the 1 s join moves the foot at its speed
+    assert np.sqrt(np.mean(err[: m - 1] ** 2)) < 0.05 and err.max() < 1.1 * speed.max() * 1.0
+    yaw = np.unwrap(_yaw(traj.attitude))
+    true_yaw = np.unwrap(_yaw(walk.truth.extras["attitude"])) if "attitude" in walk.truth.extras else None
+    jump = yaw[m] - yaw[m - 1]
+    if true_yaw is not None:
+        jump -= true_yaw[m + 1] - true_yaw[m - 1]
+    assert abs(jump) < 0.2  # rad
+
+
+def test_the_neutral_sample_cancels_gravity_and_the_bias():
+    rng = np.random.default_rng(0)
+    R_nb = quat_to_matrix(euler_to_quat(0.3, -0.2, 1.1))[None]
+    R_bs = quat_to_matrix(euler_to_quat(0.0, 0.1, -0.4))
+    bias = rng.normal(0, 0.05, 6)
+
+    @dataclasses.dataclass
+    class S:
+        gyro: np.ndarray
+        accel: np.ndarray
+
+    s = S(rng.normal(0, 3, (5, 3)), rng.normal(0, 20, (5, 3)))
+    unit = UnitModel.__new__(UnitModel)
+    object.__setattr__(unit, "bias", bias)
+    (out,) = _neutral_gap_samples([s], [unit], [R_bs], np.array([2]), R_nb, 9.81)
+    assert out.gyro[2] == pytest.approx(bias[3:])
+    f_n = R_nb[0] @ R_bs @ (out.accel[2] - bias[:3])
+    assert f_n + np.array([0.0, 0.0, 9.81]) == pytest.approx(np.zeros(3), abs=1e-12)  # a_n = f_n + g_n = 0
+    assert np.array_equal(out.gyro[[0, 1, 3, 4]], s.gyro[[0, 1, 3, 4]])
