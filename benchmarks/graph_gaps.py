@@ -6,9 +6,9 @@ Run: /work/bin/heavy python benchmarks/graph_gaps.py [--trials 14] [--workers 2]
 Every third pyshoe-vicon trial (by name). Each walk is run whole, then with one
 gap cut into it (:func:`footnav.data.simulate.gaps.drop_samples`), one gap per run:
 
-- swing, 0.3 s lost: 60 samples from the middle of a swing of the VICON stance
-  labels at least 0.5 s long, nearest a third and two thirds of the walk (both
-  estimators bridge it: over the EKF's ``gap_limit`` and the graph's 0.25 s);
+- swing, 0.1 s and 0.3 s lost: 20 or 60 samples from the middle of a swing of
+  the VICON stance labels at least 0.5 s long, nearest a third and two thirds of
+  the walk (both estimators bridge them: over their ``gap_limit``);
 - swing, 1e6 s: one sample lost there and the clock jumped by 1e6 s (both join
   the two ends with a 1 s step);
 - stance, 3600 s: one sample lost in the middle of the longest stance and the
@@ -50,7 +50,8 @@ def gap_cases(rec):
         if len(swings):
             a, b = swings[np.argmin(np.abs(swings.mean(axis=1) - frac * n))]
             m = (a + b) // 2
-            cases += [(f"swing at {frac:.2f}, 0.3 s lost", m - 30, m + 30, 0.0),
+            cases += [(f"swing at {frac:.2f}, 0.1 s lost", m - 10, m + 10, 0.0),
+                      (f"swing at {frac:.2f}, 0.3 s lost", m - 30, m + 30, 0.0),
                       (f"swing at {frac:.2f}, 1e6 s", m, m + 1, 1e6)]
     inner = iv[1:-1] if len(iv) > 2 else iv
     a, b = inner[np.argmax(inner[:, 1] - inner[:, 0])]
@@ -99,7 +100,8 @@ def main() -> None:
         lines.append(f"| {trial} | {case} | {e:.3f} | {g:.3f} |")
     lines += ["", "## Summary", "",
               "| gap | cases | EKF-RTS median m | graph median m | graph lower on |", "|---|---|---|---|---|"]
-    kinds = [("none", lambda c: c == "none"), ("swing, 0.3 s lost", lambda c: c.endswith("0.3 s lost")),
+    kinds = [("none", lambda c: c == "none"), ("swing, 0.1 s lost", lambda c: c.endswith("0.1 s lost")),
+             ("swing, 0.3 s lost", lambda c: c.endswith("0.3 s lost")),
              ("swing, 1e6 s", lambda c: c.endswith("1e6 s")), ("stance, 3600 s", lambda c: c.startswith("stance"))]
     for kind, test in kinds:
         sel = [(e, g) for _, c, e, g in rows if test(c)]

@@ -680,6 +680,6 @@ def test_the_graph_bridges_an_hour_long_gap(tmp_path, walk, capsys):
     assert main(["run", str(src), "--estimator", "graph", "--out", str(tmp_path / "g.csv")]) == 0
     out, err = capsys.readouterr()
     assert f"footnav: warning: {src}: 1 timestamp gap(s)" in err
-    assert "graph: 1 timestamp gap(s) longer than 0.25 s (longest 3600" in out and "joins each gap's two ends" in out
+    assert "graph: 1 timestamp gap(s) longer than 0.05 s (longest 3600" in out and "joins each gap's two ends" in out
     xy = np.loadtxt(tmp_path / "g.csv", delimiter=",", skiprows=1, usecols=(1, 2))
     assert np.isfinite(xy).all() and np.abs(xy).max() < 2 * np.abs(walk.truth.position).max() + 5.0

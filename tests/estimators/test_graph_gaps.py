@@ -58,7 +58,7 @@ def test_an_hour_long_gap_where_the_foot_stood_changes_nothing(walk):
     assert np.abs(traj.position - whole.position[keep]).max() < 0.01  # m
     assert len(est.gaps_) == 1 and est.moving_gaps_ == 0
     notes = " ".join(est.notes())
-    assert "1 timestamp gap(s) longer than 0.25 s" in notes and "0 outside a stance" in notes
+    assert "1 timestamp gap(s) longer than 0.05 s" in notes and "0 outside a stance" in notes
     assert "joins each gap's two ends" in notes
 
 
@@ -118,3 +118,21 @@ def test_the_neutral_sample_cancels_gravity_and_the_bias():
     f_n = R_nb[0] @ R_bs @ (out.accel[2] - bias[:3])
     assert f_n + np.array([0.0, 0.0, 9.81]) == pytest.approx(np.zeros(3), abs=1e-12)  # a_n = f_n + g_n = 0
     assert np.array_equal(out.gyro[[0, 1, 3, 4]], s.gyro[[0, 1, 3, 4]])
+
+
+def test_the_gap_settings_are_the_ekfs_and_none_integrates_every_interval(walk):
+    from footnav.errors import ConfigError
+    from footnav.estimators.ekf import ZuptEKF
+
+    for key in ("gap_limit", "gap_accel_sigma", "gap_rate_sigma"):
+        assert getattr(GraphSmoother(), key) == getattr(ZuptEKF(), key)
+    with pytest.raises(ConfigError, match="gap_limit must be a positive"):
+        GraphSmoother(gap_limit=0.0)
+    m = _swing_middle(walk, 4)
+    cut = drop_samples(walk, m - 5, m + 5, 0.0)  # 10 samples at 200 Hz: a 55 ms interval mid-swing
+    est = _smoother(compute_covariance=False)
+    est.estimate(cut)
+    assert est.moving_gaps_ == 1 and m - 6 in est.keyframes_.index and m - 5 in est.keyframes_.index
+    off = _smoother(compute_covariance=False, gap_limit=None)
+    off.estimate(cut)
+    assert off.gaps_ == [] and not any("gap" in n for n in off.notes())

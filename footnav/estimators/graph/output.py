@@ -15,7 +15,7 @@ import gtsam
 import numpy as np
 
 from footnav.data.model import Trajectory, intervals
-from footnav.data.validation.timing import JOIN_GAP_S, LONG_GAP_S
+from footnav.data.validation.timing import JOIN_GAP_S
 from footnav.detectors.stance_pipeline import supported_stances
 from footnav.errors import EstimationError
 from footnav.estimators.graph.array import ignored_note
@@ -178,7 +178,7 @@ def smoother_notes(est) -> list[str]:
     gaps = getattr(est, "gaps_", [])
     if gaps:
         joined = [g for g in gaps if g.dt > JOIN_GAP_S]
-        out.append(f"{len(gaps)} timestamp gap(s) longer than {LONG_GAP_S:g} s (longest {max(g.dt for g in gaps):.6g} s) "
+        out.append(f"{len(gaps)} timestamp gap(s) longer than {est.gap_limit:g} s (longest {max(g.dt for g in gaps):.6g} s) "
                    f"bridged; {est.moving_gaps_} outside a stance with loosened IMU factors "
                    f"(gap_accel_sigma={est.gap_accel_sigma:g} m/s², gap_rate_sigma={est.gap_rate_sigma:g} rad/s)")
         if joined:

@@ -13,7 +13,7 @@ import numpy as np
 from footnav.arrays.resample import on_primary_time_base
 from footnav.data.constraints import Constraints
 from footnav.data.model import Recording
-from footnav.data.validation.timing import JOIN_GAP_S, LONG_GAP_S, bridged_time, find_gaps
+from footnav.data.validation.timing import JOIN_GAP_S, bridged_time, find_gaps
 from footnav.errors import DataError, EstimationError
 from footnav.estimators.graph import array, builder
 from footnav.estimators.graph.constraints import snap
@@ -57,9 +57,9 @@ def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepa
     prim = streams[0]
     if prim.n_samples < 10:
         raise DataError(f"stream {prim.name!r} has only {prim.n_samples} samples", path=recording.source.path or None)
-    # gaps over LONG_GAP_S are bridged: those over JOIN_GAP_S last JOIN_GAP_S on
+    # gaps over gap_limit are bridged: those over JOIN_GAP_S last JOIN_GAP_S on
     # the integration clock ``t``, and outside stance the IMU factor across one is loosened
-    gaps = find_gaps(prim.t, min_dt=LONG_GAP_S)
+    gaps = [] if est.gap_limit is None else find_gaps(prim.t, min_dt=est.gap_limit)
     t = bridged_time(prim.t, [g for g in gaps if g.dt > JOIN_GAP_S], JOIN_GAP_S) - prim.t[0]
     pipe = est.stance.prepare(recording, est.sensor).run(prim)
     stance = pipe.stance_

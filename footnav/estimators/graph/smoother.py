@@ -107,14 +107,16 @@ class GraphSmoother(Estimator):
         stance keyframe nearest the piece's middle) instead of one per stance; None
         (default) one per stance. The EKF's ``mag_piece_s`` is the same setting.
     gravity: m/s², None → median specific-force norm over stance samples.
-    gap_accel_sigma, gap_rate_sigma: m/s² and rad/s, what a foot can do unseen over a
-        timestamp gap longer than ``LONG_GAP_S`` (0.25 s, the project's bridging rule,
-        :mod:`footnav.data.validation.timing`) outside stance: the IMU factor across
-        it (its two ends are keyframes) gets the velocity variance ``(gap_accel_sigma
-        Δt)²`` and the attitude variance ``(gap_rate_sigma Δt)²`` added, the EKF's
-        same-named settings and defaults, so both bridge a gap alike. A gap over
+    gap_limit, gap_accel_sigma, gap_rate_sigma: s, m/s² and rad/s, the EKF's
+        same-named settings and defaults, so both bridge a gap alike. A timestamp gap
+        (:func:`~footnav.data.validation.timing.find_gaps`) longer than ``gap_limit``
+        outside stance is an interval of its own between two keyframes: its sample is
+        made neutral (the foot keeps its attitude and velocity) and the variances
+        ``(gap_accel_sigma Δt)²`` (velocity) and ``(gap_rate_sigma Δt)²`` (attitude),
+        what a foot can do unseen, are added to its IMU factor. A gap over
         ``JOIN_GAP_S`` (1 s) lasts 1 s on the integration clock: its two ends are
-        joined, not integrated across. Shorter gaps are integrated as they are.
+        joined, not integrated across. None turns this off (every interval is
+        integrated as it is).
     bias_chain: ``"stance"`` (one bias per gait cycle, a chain between cycles; several
         times faster to solve) or ``"keyframe"`` (CombinedImuFactor between keyframes).
     per_unit_noise: scale each array member's densities by its own error
@@ -208,6 +210,7 @@ class GraphSmoother(Estimator):
     mag_gate: MagneticGate = field(default_factory=MagneticGate)
     mag_piece_s: float | None = None
     gravity: float | None = None
+    gap_limit: float | None = 0.05
     gap_accel_sigma: float = 10.0
     gap_rate_sigma: float = 2.0
     bias_chain: str = "stance"
@@ -253,6 +256,8 @@ class GraphSmoother(Estimator):
         for key in _NON_NEGATIVE:
             if not getattr(self, key) >= 0:
                 raise ConfigError(f"graph: {key} must be >= 0 (0: off), got {getattr(self, key)!r}")
+        if self.gap_limit is not None and not self.gap_limit > 0:
+            raise ConfigError(f"graph: gap_limit must be a positive number of seconds or null, got {self.gap_limit!r}")
         scale = self.constrained_bias_prior_scale
         if scale is not None and not scale > 0:
             raise ConfigError(f"graph: constrained_bias_prior_scale must be > 0 or null, got {scale!r}")
