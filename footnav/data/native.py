@@ -254,6 +254,9 @@ def _read_recording(f, path: Path) -> Recording:
             if key not in g:
                 raise DataError(f"stream {name!r} lacks dataset {key!r}", path=path)
         rate = _attr_float(g.attrs, "nominal_rate_hz", np.nan, path, where)
+        if np.isinf(rate) or rate <= 0:  # NaN is how a stream without a nominal rate is stored
+            raise DataError(f"attribute 'nominal_rate_hz' of {where} must be a positive rate in Hz or NaN "
+                            f"(none), got {rate!r}", path=path)
         streams.append(
             ImuStream(
                 name=name,
@@ -265,7 +268,7 @@ def _read_recording(f, path: Path) -> Recording:
                 placement=_text(g.attrs.get("placement", "unknown")),
                 mounting=_attr_vector(g.attrs, "mounting", [1.0, 0, 0, 0], 4, path, where),
                 lever_arm=_attr_vector(g.attrs, "lever_arm", [0.0, 0, 0], 3, path, where),
-                nominal_rate_hz=None if not np.isfinite(rate) or rate <= 0 else rate,
+                nominal_rate_hz=None if np.isnan(rate) else rate,
                 sampling=_text(g.attrs.get("sampling", "point")),
             )
         )

@@ -432,6 +432,18 @@ def test_corrupt_hdf5_is_one_data_error_naming_the_file(tmp_path, walk, capsys):
         native.read_trajectory(tmp_path / "flipped.h5")
 
 
+@pytest.mark.parametrize("rate", [0.0, -200.0, np.inf])
+def test_a_stored_rate_that_is_no_rate_is_refused(tmp_path, walk, capsys, rate):
+    """Before: a zero or negative nominal_rate_hz silently read as 'no nominal rate'."""
+    import h5py
+
+    src = native.write_recording(walk, tmp_path / "rate.h5")
+    with h5py.File(src, "a") as f:
+        f["streams/imu0"].attrs["nominal_rate_hz"] = rate
+    assert _err(capsys, ["info", str(src)]) == (f"footnav: error: {src}: attribute 'nominal_rate_hz' of stream "
+                                                f"'imu0' must be a positive rate in Hz or NaN (none), got {rate!r}")
+
+
 # --- simulate / convert arguments ---------------------------------------------------------
 @pytest.mark.parametrize("args,expect", [
     (["--scenario", "static", "--duration", "-5"], "--duration must be between 1 s and 86400 s (one day), got -5.0"),
