@@ -15,7 +15,7 @@ from footnav.data.simulate.gaps import drop_samples
 from footnav.detectors.labels import LabelDetector
 from footnav.detectors.stance_pipeline import StancePipeline
 from footnav.estimators.graph import GraphSmoother
-from footnav.estimators.graph.problem import _neutral_gap_samples
+from footnav.estimators.graph.problem import GAP_JOINED, GAP_MOVING, MAX_GAP_TURN, _gap_samples, _unknown_gaps
 from footnav.estimators.graph.unit_noise import UnitModel
 from footnav.rotations import euler_to_quat, quat_to_matrix
 from tests.estimators.graph_synthetic import array_recording
@@ -99,9 +99,11 @@ def test_a_swing_gap_is_one_neutral_interval_loosened_as_the_ekf_inflates(walk):
     assert abs(jump) < 0.2  # rad
 
 
-def test_the_neutral_sample_cancels_gravity_and_the_bias():
+def test_a_joined_gap_gets_the_neutral_sample_and_a_real_one_the_mean_of_its_ends():
+    """Joined (its length unknown): no rotation, gravity and the bias cancelled, so
+    the foot keeps attitude and velocity; on the real clock: the trapezoid mean."""
     rng = np.random.default_rng(0)
-    R_nb = quat_to_matrix(euler_to_quat(0.3, -0.2, 1.1))[None]
+    R_nb = quat_to_matrix(euler_to_quat(0.3, -0.2, 1.1))[None].repeat(2, axis=0)
     R_bs = quat_to_matrix(euler_to_quat(0.0, 0.1, -0.4))
     bias = rng.normal(0, 0.05, 6)
 
@@ -110,14 +112,26 @@ def test_the_neutral_sample_cancels_gravity_and_the_bias():
         gyro: np.ndarray
         accel: np.ndarray
 
-    s = S(rng.normal(0, 3, (5, 3)), rng.normal(0, 20, (5, 3)))
+    s = S(rng.normal(0, 3, (6, 3)), rng.normal(0, 20, (6, 3)))
     unit = UnitModel.__new__(UnitModel)
     object.__setattr__(unit, "bias", bias)
-    (out,) = _neutral_gap_samples([s], [unit], [R_bs], np.array([2]), R_nb, 9.81)
-    assert out.gyro[2] == pytest.approx(bias[3:])
-    f_n = R_nb[0] @ R_bs @ (out.accel[2] - bias[:3])
+    (out,) = _gap_samples([s], [unit], [R_bs], np.array([1, 3]), np.array([False, True]), R_nb, 9.81)
+    assert out.gyro[3] == pytest.approx(bias[3:])
+    f_n = R_nb[1] @ R_bs @ (out.accel[3] - bias[:3])
     assert f_n + np.array([0.0, 0.0, 9.81]) == pytest.approx(np.zeros(3), abs=1e-12)  # a_n = f_n + g_n = 0
-    assert np.array_equal(out.gyro[[0, 1, 3, 4]], s.gyro[[0, 1, 3, 4]])
+    assert out.gyro[1] == pytest.approx(0.5 * (s.gyro[1] + s.gyro[2]))
+    assert out.accel[1] == pytest.approx(0.5 * (s.accel[1] + s.accel[2]))
+    assert np.array_equal(out.gyro[[0, 2, 4, 5]], s.gyro[[0, 2, 4, 5]])
+
+
+def test_a_gap_is_unknown_when_joined_or_when_its_ends_would_turn_the_foot_past_a_quarter_turn():
+    t = np.array([0.0, 0.01, 0.31, 0.32, 0.62, 0.63, 1.63])
+    gyro = np.zeros((7, 3))
+    gyro[1:3, 1] = 0.9 * MAX_GAP_TURN / 0.3  # mean rate x 0.3 s: 0.9 of the bound
+    gyro[3:5, 1] = 1.1 * MAX_GAP_TURN / 0.3
+    bias = np.array([0.0, 0.01, 0.0])
+    unknown = _unknown_gaps(gyro + bias, t, np.array([1, 3, 5]), np.array([GAP_MOVING, GAP_MOVING, GAP_JOINED]), bias)
+    assert unknown.tolist() == [False, True, True]
 
 
 def test_the_gap_settings_are_the_ekfs_and_none_integrates_every_interval(walk):

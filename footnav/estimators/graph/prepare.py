@@ -18,7 +18,7 @@ from footnav.errors import DataError, EstimationError
 from footnav.estimators.graph import array, builder
 from footnav.estimators.graph.constraints import snap
 from footnav.estimators.graph.keyframes import select_keyframes
-from footnav.estimators.graph.problem import imu_noise, resolve_sensor_model
+from footnav.estimators.graph.problem import GAP_JOINED, GAP_MOVING, imu_noise, resolve_sensor_model
 from footnav.estimators.graph.unit_noise import calibrate_units, spread_floored_noise
 
 
@@ -36,7 +36,9 @@ class Prepared:
     t_abs: np.ndarray  # the recording's own stamps
     masks: list  # per stream, (N, 3) gyro samples beyond the trust limit, or None
     calibration: object = None  # an array's relative calibration, applied to streams
-    moving_gaps: np.ndarray | None = None  # (N,) bool: the interval ending at the sample is a gap outside stance
+    #: (N,) int8, the interval ending at the sample: 0 no gap or one where the foot stood,
+    #: GAP_MOVING a gap outside stance, GAP_JOINED one over JOIN_GAP_S (problem.py)
+    moving_gaps: np.ndarray | None = None
     gaps: list = dataclasses.field(default_factory=list)  # the bridged gaps (validation.Gap)
 
 
@@ -73,9 +75,10 @@ def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepa
         streams = [dataclasses.replace(s, accel=builder.midpoint_accel(t, s.gyro, s.accel)) for s in streams]
         prim = streams[0]
     g = est.gravity if est.gravity else float(np.median(np.linalg.norm(prim.accel[stance], axis=1)))
-    moving = np.zeros(len(t), bool)
+    moving = np.zeros(len(t), np.int8)
     for gap in gaps:  # a gap between two stance samples: the foot stood
-        moving[gap.sample] = not (stance[gap.sample - 1] and stance[gap.sample])
+        if not (stance[gap.sample - 1] and stance[gap.sample]):
+            moving[gap.sample] = GAP_JOINED if gap.dt > JOIN_GAP_S else GAP_MOVING
     ends = np.flatnonzero(moving)
     kfs = select_keyframes(t, stance, est.stance_dt, est.swing_dt, extra=np.r_[ends - 1, ends])
     if not kfs.in_stance.any():
@@ -102,7 +105,7 @@ def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepa
     elif calibration is not None:
         noise = spread_floored_noise(noise, calibration)
     est.stance_pipeline_, est.gyro_limit_, est.keyframes_ = pipe, pipe.trust_limit_, kfs
-    est.gaps_, est.moving_gaps_ = gaps, int(moving.sum())
+    est.gaps_, est.moving_gaps_ = gaps, len(ends)
     return Prepared(streams, t, stance, kfs, g, noise, snapped, prim.t, masks, calibration, moving, gaps)
 
 

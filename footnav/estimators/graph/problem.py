@@ -44,6 +44,9 @@ from footnav.sensors import SENSOR_MODELS, ImuNoiseModel, sensor_model
 
 #: smallest bias change allowed between gait cycles (accel m/s², gyro rad/s), 1 σ
 BIAS_STEP_FLOOR = (1e-4, 1e-5)
+#: kinds of timestamp gap outside stance (``moving_gaps``): one integrated over its
+#: own interval, and one over ``JOIN_GAP_S`` whose two ends are joined by a 1 s step
+GAP_MOVING, GAP_JOINED = 1, 2
 
 
 @dataclass
@@ -171,10 +174,11 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
     replace the gauge and the first bias prior. ``initial``: keyframe body states
     ``(R_nb (K, 3, 3), p_b (K, 3) m, v_b (K, 3) m/s)`` to start from in place of
     the dead-reckoned path (a solved walk, e.g. the lap-by-lap windows').
-    ``moving_gaps``: (N,) bool, the interval ending at the sample is a timestamp gap
-    outside stance, bounded by keyframes: the sample before it is made neutral
-    (:func:`_neutral_gap_samples`) and its IMU factors get the densities of
-    ``cfg.gap_accel_sigma`` and ``cfg.gap_rate_sigma`` (:func:`_bridge_gaps`)."""
+    ``moving_gaps``: (N,) int8, the interval ending at the sample is a timestamp
+    gap outside stance (:data:`GAP_MOVING`, :data:`GAP_JOINED`), bounded by
+    keyframes: the sample before it is replaced (:func:`_gap_samples`) and its IMU
+    factors get the densities of ``cfg.gap_accel_sigma`` and ``cfg.gap_rate_sigma``
+    (:func:`_bridge_gaps`)."""
     t0 = time.perf_counter()
     R_bs = [quat_to_matrix(s.mounting) for s in streams]
     idx = kfs.index
@@ -187,16 +191,18 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
     units = unit_models(streams, stance, g, noise, cfg.per_unit_noise, cfg.bias_init,
                         array_noise=getattr(cfg, "array_noise", "stance"), calibration=calibration)
     gap_k = _gap_starts(moving_gaps, idx)
-    if len(gap_k):  # attitudes do not depend on a swing sample's specific force
-        streams = _neutral_gap_samples(streams, units, R_bs, idx[gap_k])
-    prim = streams[0]
+    if len(gap_k):
+        unknown = _unknown_gaps(prim.gyro, t, idx[gap_k], np.asarray(moving_gaps)[idx[gap_k + 1]], units[0].bias[3:])
+        raw = streams  # attitudes do not depend on a swing sample's specific force: R_nb first
+        streams = _gap_samples(raw, units, R_bs, idx[gap_k], unknown)
+        prim = streams[0]
     prim_c = dataclasses.replace(prim, gyro=prim.gyro - units[0].bias[3:], accel=prim.accel - units[0].bias[:3])
     if initial is None:
         R_nb, p_b, v_b = initial_states(prim_c, t, stance, g, R_bs[0], cfg.initial_yaw, idx)
     else:
         R_nb, p_b, v_b = (np.array(a, float) for a in initial)
     if len(gap_k):
-        streams = _neutral_gap_samples(streams, units, R_bs, idx[gap_k], R_nb[gap_k], g)
+        streams = _gap_samples(raw, units, R_bs, idx[gap_k], unknown, R_nb[gap_k], g)
         prim = streams[0]
         if initial is None:
             prim_c = dataclasses.replace(prim, gyro=prim.gyro - units[0].bias[3:], accel=prim.accel - units[0].bias[:3])
@@ -286,23 +292,54 @@ def _gap_starts(moving_gaps, idx) -> np.ndarray:
     flagged in ``moving_gaps`` (its two ends are keyframes, so it is that gap alone)."""
     if moving_gaps is None:
         return np.zeros(0, np.int64)
-    return np.flatnonzero(np.asarray(moving_gaps, bool)[np.asarray(idx, np.int64)[1:]])
+    return np.flatnonzero(np.asarray(moving_gaps)[np.asarray(idx, np.int64)[1:]] > 0)
 
 
-def _neutral_gap_samples(streams, units, R_bs, sample, R_nb=None, gravity: float = 0.0) -> list:
+#: rad; a gap whose bounding samples' mean rate would turn the foot further than
+#: this is treated as unknown: the ends of a gap that covers most of a swing do not
+#: tell its rotation, which goes out and back (a foot pitches through about ±1 rad)
+MAX_GAP_TURN = 0.5 * np.pi
+
+
+def _unknown_gaps(gyro, t, sample, kind, gyro_bias) -> np.ndarray:
+    """(G,) bool: the gaps after ``sample`` (kinds ``kind``, :data:`GAP_MOVING` or
+    :data:`GAP_JOINED`) whose motion is unknown: joined ones (their length is not
+    known), and those over which the mean of the two bounding samples' rates
+    (bias removed) turns the foot by more than :data:`MAX_GAP_TURN`."""
+    sample = np.asarray(sample, np.int64)
+    rate = 0.5 * (gyro[sample] + gyro[sample + 1]) - gyro_bias
+    turn = np.linalg.norm(rate, axis=1) * (t[sample + 1] - t[sample])
+    return (np.asarray(kind) == GAP_JOINED) | (turn > MAX_GAP_TURN)
+
+
+def _gap_samples(streams, units, R_bs, sample, unknown, R_nb=None, gravity: float = 0.0) -> list:
     """``streams`` with each stream's samples ``sample`` (the last before a gap
-    outside stance) made neutral: no rotation, and with ``R_nb`` (body attitudes
-    there) the specific force that cancels gravity, each unit's bias added, so the
-    foot keeps its attitude and velocity across the gap. Holding the swing's last
-    sample instead invents a turn of its rate × Δt, several radians over a second,
-    which the solver can meet by flipping the heading of the rest of the walk."""
+    outside stance) replaced by what the foot most likely did over the gap:
+
+    - a gap whose motion the samples bounding it tell (``unknown`` False): their
+      mean, held over it (the trapezoid rule, the EKF's integration of a gap);
+    - an unknown one (:func:`_unknown_gaps`): neutral, no rotation and, with
+      ``R_nb`` (body attitudes there), the specific force that cancels gravity,
+      each unit's bias added, so the foot keeps its attitude and velocity. Over a
+      second of unseen walking the foot's mean rate is near zero; holding a swing's
+      rate instead invents a turn of several radians, which the solver can meet by
+      flipping the heading of the rest of the walk.
+
+    On gapped pyshoe-vicon trials the mean beat the neutral sample on the gaps of
+    a tenth to a third of a second and the neutral one was the better over joined
+    gaps (``benchmarks/graph_gaps.py`` has the cases)."""
+    sample = np.asarray(sample, np.int64)
+    unknown = np.asarray(unknown, bool)
     out = []
     for si, s in enumerate(streams):
         gyro, accel = s.gyro.copy(), s.accel.copy()
-        gyro[sample] = units[si].bias[3:]
-        if R_nb is not None:
-            f_b = np.einsum("kji,j->ki", R_nb, np.array([0.0, 0.0, -gravity]))  # R_nbᵀ (−g_n)
-            accel[sample] = f_b @ R_bs[si] + units[si].bias[:3]  # R_bsᵀ f_b, row-wise
+        told, blind = sample[~unknown], sample[unknown]
+        gyro[told] = 0.5 * (s.gyro[told] + s.gyro[told + 1])
+        accel[told] = 0.5 * (s.accel[told] + s.accel[told + 1])
+        gyro[blind] = units[si].bias[3:]
+        if R_nb is not None and len(blind):
+            f_b = np.einsum("kji,j->ki", R_nb[unknown], np.array([0.0, 0.0, -gravity]))  # R_nbᵀ (−g_n)
+            accel[blind] = f_b @ R_bs[si] + units[si].bias[:3]  # R_bsᵀ f_b, row-wise
         out.append(dataclasses.replace(s, gyro=gyro, accel=accel))
     return out
 
@@ -310,8 +347,8 @@ def _neutral_gap_samples(streams, units, R_bs, sample, R_nb=None, gravity: float
 def _bridge_gaps(pims, starts, accel_sigma, rate_sigma, *, streams, t, idx, gravity, units, R_bs, combined,
                  backend) -> None:
     """Replace, in place, each stream's measurement over the keyframe intervals
-    ``starts`` (each one gap outside stance, its sample made neutral by
-    :func:`_neutral_gap_samples`) by one with densities that let the foot do what
+    ``starts`` (each one gap outside stance, its sample replaced by
+    :func:`_gap_samples`) by one with densities that let the foot do what
     it can unseen: velocity variance raised by ``(accel_sigma Δt)²`` and attitude
     variance by ``(rate_sigma Δt)²`` (m/s², rad/s; Δt the interval on the
     integration clock), the EKF's inflation over a gap outside stance. A white
