@@ -14,8 +14,12 @@ gap cut into it (:func:`footnav.data.simulate.gaps.drop_samples`), one gap per r
 - stance, 3600 s: one sample lost in the middle of the longest stance and the
   clock jumped by an hour (the foot stood: nothing should change).
 
-Both estimators at their defaults; the error is the horizontal ATE against VICON
-(yaw + translation alignment). The defaults were not chosen on gapped walks.
+Both estimators at their defaults, which bridge a gap by the same rules
+(:mod:`footnav.preprocessing.gaps`, ``gap_limit``, ``gap_accel_sigma``,
+``gap_rate_sigma``); the error is the horizontal ATE against VICON (yaw +
+translation alignment). The defaults were not chosen on gapped walks; the rule of
+the gap sample (the mean of the gap's ends where they tell the motion, neutral
+where not) was chosen on these cases, so its figures here are **in-sample**.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import numpy as np
 from footnav.data import load_recording
 from footnav.data.datasets import dataset_dir
 from footnav.data.model import intervals
+from footnav.data.simulate import simulate
 from footnav.data.simulate.gaps import drop_samples
 from footnav.estimators import make_estimator
 from footnav.eval.metrics import evaluate
@@ -77,6 +82,31 @@ def trial_rows(path: Path) -> list[tuple]:
     return rows
 
 
+def simulated_rows() -> list[tuple]:
+    """The simulator's error-free track lap at its irregular ~62 Hz: a gap that
+    covers most of a swing (30 samples, about 0.5 s), or a 1e6 s clock jump there,
+    at four places; the error is the horizontal RMSE against the true path."""
+    rec = simulate("track", ideal=True, rate_hz=100.0, seed=1)
+    iv = intervals(rec.truth.zero_velocity["truth"])
+
+    def rmse(name, r):
+        try:
+            d = make_estimator(name).estimate(r).position[:, :2] - r.truth.position[:, :2]
+        except Exception as exc:  # a failure is a result here, reported as such
+            print(f"simulated {name}: {exc}")
+            return float("nan")
+        d -= d[0]
+        return float(np.sqrt(np.mean(np.sum(d**2, axis=1))))
+
+    rows = [("none", *[rmse(e, rec) for e in ESTIMATORS])]
+    for frac in (0.2, 0.4, 0.6, 0.8):
+        k = int(frac * len(iv))
+        m = int((iv[k - 1][1] + iv[k][0]) // 2)
+        rows.append((f"swing at {frac:.1f}, 30 samples lost", *[rmse(e, drop_samples(rec, m - 15, m + 15)) for e in ESTIMATORS]))
+        rows.append((f"swing at {frac:.1f}, 1e6 s", *[rmse(e, drop_samples(rec, m, m + 1, 1e6)) for e in ESTIMATORS]))
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="docs/results/graph-gaps.md")
@@ -93,8 +123,12 @@ def main() -> None:
     lines = ["# Timestamp gaps in real walks: the EKF-RTS and the graph", "",
              f"Written by `benchmarks/graph_gaps.py` at commit {commit()}, {when}. Data: pyshoe-vicon "
              f"({len(paths)} trials, every third by name: {root}). Both estimators at their defaults; horizontal "
-             "ATE (m) against VICON. The gaps are cut into the recordings (the script's docstring says where); "
-             "the defaults were not chosen on them.", "",
+             "ATE (m) against VICON. The gaps are cut into the recordings (the script's docstring says where). "
+             "Both estimators bridge a gap by the same rules (`footnav.preprocessing.gaps`): the mean of its two "
+             "ends where they tell the motion, attitude and velocity kept where not (joined gaps, or ends whose "
+             "mean rate turns the foot past a quarter turn), the variance of what a foot can do unseen added "
+             "outside stance. Those rules were chosen on these cases (**in-sample**); the numeric defaults "
+             "(`gap_limit`, `gap_accel_sigma`, `gap_rate_sigma`, the EKF's) were not.", "",
              "| trial | gap | EKF-RTS ATE m | graph ATE m |", "|---|---|---|---|"]
     for trial, case, e, g in rows:
         lines.append(f"| {trial} | {case} | {e:.3f} | {g:.3f} |")
@@ -110,6 +144,14 @@ def main() -> None:
         e, g = np.array(sel).T
         lines.append(f"| {kind} | {len(sel)} | {np.nanmedian(e):.3f} | {np.nanmedian(g):.3f} | "
                      f"{int(np.sum(g < e))} of {len(sel)} |")
+    sim = simulated_rows()
+    lines += ["", "## Simulated: gaps that cover most of a swing", "",
+              "The simulator's error-free track lap (`simulate('track', ideal=True, seed=1)`, its default irregular "
+              "~62 Hz stamps), horizontal RMSE (m) against the true path, first sample aligned. Here the graph is the "
+              "worse of the two: without a gap it is already above the EKF-RTS on this walk, and the attitude "
+              "freedom a gap's factor gives it turns the heading of the rest of the walk.", "",
+              "| gap | EKF-RTS RMSE m | graph RMSE m |", "|---|---|---|"]
+    lines += [f"| {case} | {e:.2f} | {g:.2f} |" for case, e, g in sim]
     lines.append("")
     write(Path(args.out), "\n".join(lines))
 

@@ -13,7 +13,9 @@ Math (NED, flat Earth; details of the mechanisation in
   stream of interval means (``ImuStream.sampling == "interval"``), holds each
   over its own interval with coning and sculling terms (see
   :mod:`footnav.estimators.strapdown`); an interval longer than ``gap_limit`` is a
-  gap, bridged outside stance with velocity / attitude variance added;
+  gap, integrated with the mean of its ends or, where the motion in it is unknown,
+  with attitude and velocity kept (:mod:`footnav.preprocessing.gaps`, the graph's
+  rules), and outside stance with velocity / attitude variance added;
 * prediction ``x_k = Φ_k x_{k-1} + w``, ``Φ = I + Δt A`` with ``A_{p,v} = I``,
   ``A_{v,θ} = -[f_n×]``, ``A_{v,b_a} = -R̂``, ``A_{θ,b_g} = -R̂``;
   ``Q = Δt·diag(n_a² I, n_ω² I, r_a² I, r_ω² I)`` (white-noise densities ``n`` in
@@ -64,6 +66,7 @@ from footnav.factors.magnetometer import MagneticGate, check_heading_settings, p
 from footnav.estimators.base import Estimator
 from footnav.estimators.ekf_anchors import ANCHOR_DRIFT, ANCHOR_GATE
 from footnav.estimators.ekf_headings import INITIAL_YAW_SIGMA, stance_heading_inputs
+from footnav.preprocessing.gaps import unknown_gaps
 from footnav.preprocessing.saturation import GyroDesaturation, as_desaturation, desaturate_recording
 from footnav.rotations import level_attitude, quat_to_matrix
 from footnav.sensors import DEG, G0, check_gravity, sensor_model as lookup_sensor_model
@@ -215,8 +218,12 @@ class ZuptEKF(Estimator):
         over their own intervals plus two-sample coning and sculling terms);
         :mod:`footnav.estimators.strapdown`. ``integration_`` after a run: the
         rule used.
-    gap_limit: s; an interval longer than this is a gap: it is bridged by the same
-        integration and reported in :meth:`notes`; unless both its ends are in
+    gap_limit: s; an interval longer than this is a gap: it is bridged and reported
+        in :meth:`notes`, by the graph's rules (:mod:`footnav.preprocessing.gaps`):
+        integrated with the mean of its two ends (trapezoid, under any
+        ``integration``), or, where that is unknown (a joined gap, or ends whose mean
+        rate would turn the foot past a quarter turn), with the attitude and velocity
+        kept; unless both its ends are in
         stance (the foot stood), the velocity variance is raised by
         ``(gap_accel_sigma Δt)²`` and the attitude variance by ``(gap_rate_sigma
         Δt)²`` (m/s², rad/s: what a foot can do unseen). None turns this off.
@@ -488,6 +495,7 @@ class ZuptEKF(Estimator):
         gaps = np.zeros(n, bool)
         moving_gaps = np.zeros(n, bool)
         gap_dt = dt.copy()  # the true intervals, for the notes
+        bridge = np.zeros(n, np.int8)
         if self.gap_limit is not None:
             gaps[1:] = dt[1:] > self.gap_limit
             moving_gaps[1:] = gaps[1:] & ~(zv[1:] & zv[:-1])  # a gap between two stance samples: the foot stood
@@ -497,6 +505,12 @@ class ZuptEKF(Estimator):
             dt = np.where(gaps & (dt > JOIN_GAP_S), JOIN_GAP_S, dt)
             qv_add[moving_gaps] = (self.gap_accel_sigma * dt[moving_gaps]) ** 2
             qa_add[moving_gaps] = (self.gap_rate_sigma * dt[moving_gaps]) ** 2
+            # what the foot did over each gap (footnav.preprocessing.gaps, as the graph):
+            # the mean of its two ends, or, where that is unknown, attitude and velocity kept
+            k = np.flatnonzero(gaps)
+            bridge[k] = 1
+            t_int = np.concatenate([[0.0], np.cumsum(dt[1:])])
+            bridge[k[unknown_gaps(stream.gyro, t_int, k - 1, gap_dt[k] > JOIN_GAP_S)]] = 2
 
         f0 = stream.accel[: self.init_samples].mean(axis=0)
         q0 = level_attitude(f0, 0.0)
@@ -551,7 +565,7 @@ class ZuptEKF(Estimator):
             "q0": q0, "P0": P0, "noise": noise, "heading_ref": heading_ref, "dip_ref": dip_ref,
             "dip_tol": dip_tol, "mag_var": mag_var,
             "n_active": 15 if biases else 9, "period": period,
-            "gscale": gscale, "qv_add": qv_add, "qa_add": qa_add, "gaps": gaps, "gap_dt": gap_dt, "moving_gaps": moving_gaps, "beyond": beyond,
+            "gscale": gscale, "qv_add": qv_add, "qa_add": qa_add, "gaps": gaps, "gap_dt": gap_dt, "moving_gaps": moving_gaps, "bridge": bridge, "beyond": beyond,
             "gyro_limit": limit, "pipe": pipe, "gate": self._gate(pipe), "integration": integration,
         }
 
@@ -752,6 +766,7 @@ class ZuptEKF(Estimator):
             np.ascontiguousarray(anc_cum, float), anc_status, anc_nis,
             np.ascontiguousarray(rp.at, np.int64), np.ascontiguousarray(rp.rows, np.int64),
             np.ascontiguousarray(rp.var, float), ekf_anchors.CLONE_TIE_SIGMA_M**2, rev_status, rev_nis, act,
+            inp["bridge"],
         )
         if self.backend == "numba":
             from footnav.estimators.ekf_kernel import run_filter

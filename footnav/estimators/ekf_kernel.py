@@ -15,8 +15,8 @@ from numba import njit
 
 from footnav.estimators.rts import apply_correction, link_step, smooth_segment
 from footnav.rotations.kernels import quat_to_matrix
-from footnav.estimators.strapdown import (strapdown_step, strapdown_step_increment, strapdown_step_quadratic,
-                                         strapdown_step_trapezoid)
+from footnav.estimators.strapdown import (strapdown_step, strapdown_step_increment, strapdown_step_neutral,
+                                         strapdown_step_quadratic, strapdown_step_trapezoid)
 
 
 @njit(cache=True)
@@ -336,7 +336,7 @@ def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sche
                 zaru_var, heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, order, gscale,
                 qv_add, qa_add, gate, gate_allow, keep_after, rejected_run, since, status, replay,
                 anc_idx, anc_pos, anc_var, anc_gate, anc_cum, anc_status, anc_nis,
-                cols, rev_at, rev_rows, rev_var, c_nom, tie_var, rev_status, rev_nis):
+                cols, rev_at, rev_rows, rev_var, c_nom, tie_var, rev_status, rev_nis, bridge):
     """Predict sample ``k`` from ``k-1`` and apply its updates; writes the nominal
     state at ``k``. ``status[k]``: 0 no ZUPT, 1 applied, 2 rejected by the gate
     (with ``replay`` the stored decision is repeated); the gate may reject at most
@@ -362,9 +362,18 @@ def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sche
     ``rev_var[r]`` m²; the tie has
     variance ``tie_var``; a revisit's gate slack runs over the path since the last
     applied constraint, at most the loop's length; ``rev_status`` / ``rev_nis``
-    as for the anchors."""
+    as for the anchors.
+
+    ``bridge[k]``: 0 the interval is integrated by ``order``; 1 it is a gap whose
+    bounding samples tell the motion (trapezoid, their mean); 2 a gap whose motion
+    is unknown (attitude and velocity kept, :mod:`footnav.preprocessing.gaps`)."""
     quad = order == 2 and k >= 2 and 0.125 * dt[k - 1] <= dt[k] <= 8.0 * dt[k - 1]
-    if quad:
+    if bridge[k] == 2:
+        p, v, q, R, f_n = strapdown_step_neutral(pos[k - 1], vel[k - 1], quat[k - 1], dt[k], g)
+    elif bridge[k] == 1:
+        p, v, q, R, f_n = strapdown_step_trapezoid(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k - 1], gyro[k],
+                                                   accel[k - 1], accel[k], bg[k - 1], ba[k - 1], dt[k], g)
+    elif quad:
         p, v, q, R, f_n = strapdown_step_quadratic(pos[k - 1], vel[k - 1], quat[k - 1], vel[k - 2], quat[k - 2],
                                                    gyro[k - 2], gyro[k - 1], gyro[k], accel[k - 2], accel[k - 1],
                                                    accel[k], bg[k - 1], ba[k - 1], dt[k - 1], dt[k], g)
@@ -490,7 +499,7 @@ def segment_ends(zv, cut_stance, max_seg):
 def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, zaru, zaru_var,
                heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg, pyshoe_position,
                order, gscale, qv_add, qa_add, gate, gate_allow, keep_after, anc_idx, anc_pos, anc_var, anc_gate,
-               anc_cum, anc_status, anc_nis, rev_at, rev_rows, rev_var, tie_var, rev_status, rev_nis, act):
+               anc_cum, anc_status, anc_nis, rev_at, rev_rows, rev_var, tie_var, rev_status, rev_nis, act, bridge):
     """Forward filter over all samples (``zaru`` (N,) bool: the samples whose ZUPT
     also carries the zero-angular-rate rows, ``zaru_var`` (N,) their variance); with
     ``smooth``, a full-walk RTS pass
@@ -542,7 +551,7 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
             heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, order, gscale, qv_add, qa_add,
             gate, gate_allow, keep_after, rejected_run, since, status, False,
             anc_idx, anc_pos, anc_var, anc_gate, anc_cum, anc_status, anc_nis,
-            cols, rev_at, rev_rows, rev_var, c_nom, tie_var, rev_status, rev_nis)
+            cols, rev_at, rev_rows, rev_var, c_nom, tie_var, rev_status, rev_nis, bridge)
         pos_cov[k] = P[0:3, 0:3]
         for i in range(6):
             bias_var[k, i] = P[9 + i, 9 + i]
@@ -582,7 +591,7 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
                 zaru_var, heading_ref, dip_ref, dip_tol, mag_var, n_active, pyshoe_position, order, gscale,
                 qv_add, qa_add, gate, gate_allow, keep_after, 0, 0.0, status, True,
                 anc_idx, anc_pos, anc_var, anc_gate, anc_cum, anc_status, anc_nis,
-                cols, rev_at, rev_rows, rev_var, c_nom, tie_var, rev_status, rev_nis)
+                cols, rev_at, rev_rows, rev_var, c_nom, tie_var, rev_status, rev_nis, bridge)
             j = k - first
             Pf_buf[j] = P
             Pp_buf[j] = P_pred

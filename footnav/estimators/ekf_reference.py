@@ -25,6 +25,11 @@ from footnav.estimators.rts import smooth_segment_reference
 from footnav.rotations import quat_from_rotvec, quat_multiply, quat_normalize, quat_to_matrix, skew
 
 
+def strapdown_step_neutral(p, v, q, dt, g):
+    """The step over a gap whose motion is unknown: attitude and velocity kept."""
+    return p + v * dt, v.copy(), q.copy(), quat_to_matrix(q), np.array([0.0, 0.0, -g])
+
+
 def strapdown_step(p, v, q, gyro_k, accel_k, bg, ba, dt, g, pyshoe_position=False):
     """One step of :mod:`footnav.estimators.strapdown`'s mechanisation (sample held)."""
     q_new = quat_normalize(quat_multiply(q, quat_from_rotvec((gyro_k - bg) * dt)))
@@ -157,7 +162,7 @@ def _passes_gate(anc_gate, nis, cum_k) -> bool:
 def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, zaru, zaru_var,
                heading_ref, dip_ref, dip_tol, mag_var, n_active, smooth, cut_stance, max_seg, pyshoe_position,
                order, gscale, qv_add, qa_add, gate, gate_allow, keep_after, anc_idx, anc_pos, anc_var, anc_gate,
-               anc_cum, anc_status, anc_nis, rev_at, rev_rows, rev_var, tie_var, rev_status, rev_nis, act):
+               anc_cum, anc_status, anc_nis, rev_at, rev_rows, rev_var, tie_var, rev_status, rev_nis, act, bridge):
     """Same signature and outputs as the numba kernel; the smoother here is one
     RTS pass over the whole walk at once (every ``F, P, P⁻`` held in lists), the
     independent check of the kernel's segment-by-segment re-filtering. With
@@ -196,7 +201,12 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
     bias_var[0] = np.diag(kf.P)[9:15]
     rejected, since = 0, 0.0
     for k in range(1, n):
-        if order == 2 and k >= 2 and 0.125 * dt[k - 1] <= dt[k] <= 8.0 * dt[k - 1]:
+        if bridge[k] == 2:
+            p, v, q, R, f_n = strapdown_step_neutral(pos[k - 1], vel[k - 1], quat[k - 1], dt[k], g)
+        elif bridge[k] == 1:
+            p, v, q, R, f_n = strapdown_step_trapezoid(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k - 1], gyro[k],
+                                                       accel[k - 1], accel[k], bg[k - 1], ba[k - 1], dt[k], g)
+        elif order == 2 and k >= 2 and 0.125 * dt[k - 1] <= dt[k] <= 8.0 * dt[k - 1]:
             p, v, q, R, f_n = strapdown_step_quadratic(pos[k - 1], vel[k - 1], quat[k - 1], vel[k - 2], quat[k - 2],
                                                        gyro[k - 2:k + 1], accel[k - 2:k + 1], bg[k - 1], ba[k - 1],
                                                        dt[k - 1], dt[k], g)

@@ -77,7 +77,8 @@ def linear_model(est, recording) -> LinearModel:
             k, pos, vel, quat, ba, bg, P, inp["gyro"], inp["accel"], inp["dt"], inp["zv"], inp["mag"],
             inp["mag_sched"], inp["noise"], float(est.gravity), float(est.zupt_sigma) ** 2, inp["zaru"], inp["zaru_var"], 0.0, 0.0,
             1.0, 1.0, na, est.position_update == "pyshoe", INTEGRATION_ORDERS[inp["integration"]], inp["gscale"],
-            inp["qv_add"], inp["qa_add"], inp["gate"], allow, keep, run, since, status, False, *no_anchor, *no_revisit)
+            inp["qv_add"], inp["qa_add"], inp["gate"], allow, keep, run, since, status, False, *no_anchor, *no_revisit,
+            inp["bridge"])
         phi[k] = Phi[:na, :na]
         q[k] = (Pp - Phi @ prev @ Phi.T)[:na, :na]
         dx[k] = d[:na]

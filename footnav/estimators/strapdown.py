@@ -63,6 +63,16 @@ from footnav.rotations.kernels import quat_from_rotvec, quat_multiply, quat_norm
 
 
 @njit(cache=True)
+def strapdown_step_neutral(p, v, q, dt, g):
+    """A step over a gap whose motion is unknown (:mod:`footnav.preprocessing.gaps`):
+    the foot keeps its attitude and velocity, ``p + v Δt``. Returns ``(p, v, q, R,
+    f_n)`` like the other steps, ``f_n`` the specific force that cancels gravity."""
+    f_n = np.zeros(3)
+    f_n[2] = -g
+    return p + v * dt, v.copy(), q.copy(), quat_to_matrix(q), f_n
+
+
+@njit(cache=True)
 def strapdown_step(p, v, q, gyro_k, accel_k, bg, ba, dt, g, pyshoe_position=False):
     """One mechanisation step (module docstring). Returns ``(p, v, q, R, f_n)``:
     the new state, the rotation used and the navigation-frame specific force."""

@@ -13,7 +13,7 @@ from footnav.data.simulate import Gait, simulate
 from footnav.data.simulate.gaps import gaps_in_stance
 from footnav.data.simulate.sensors import SampleTiming
 from footnav.detectors import make_detector
-from footnav.detectors.labels import GivenStance
+from footnav.detectors.labels import GivenStance, LabelDetector
 from footnav.estimators.ekf import ZuptEKF, ZuptEKFRTS, used_stances
 from footnav.estimators.ekf_kernel import shape_noise, transition
 from footnav.estimators.ekf_reference import transition as ref_transition
@@ -271,3 +271,35 @@ def test_a_very_long_gap_is_joined_not_integrated(cls):
     assert np.abs(traj.position).max() < 500.0
     notes = " ".join(est.notes())
     assert "joins each gap's two ends" in notes and "1000000" in notes
+
+
+def test_the_filter_bridges_a_gap_as_the_graph_does():
+    """The gap rules of footnav.preprocessing.gaps, shared with the graph: a gap
+    whose two ends tell the motion is integrated with their mean (trapezoid, under
+    any integration rule); a joined one, or one whose ends' mean rate would turn the
+    foot past a quarter turn, keeps the attitude and velocity (the neutral step)."""
+    from footnav.data.simulate.gaps import drop_samples
+    from footnav.preprocessing.gaps import MAX_GAP_TURN
+
+    rec = _walk(None)
+    zv = rec.truth.zero_velocity["truth"]
+    iv = intervals(zv)
+    s = rec.primary
+    swings = [(int(b), int(c)) for (_, b), (c, _) in zip(iv[:-1], iv[1:])]
+    (a1, b1), (a2, b2) = swings[3], swings[6]
+    short = (a1 + b1) // 2  # 0.1 s lost: its ends tell the motion unless they turn the foot far
+    joined = (a2 + b2) // 2
+    rec = drop_samples(drop_samples(rec, joined, joined + 1, 1e6), short, short + 10, 0.0)
+    est = ZuptEKFRTS(integration="hold", detector=LabelDetector(label="truth"))
+    inp = est._inputs(rec)
+    k_short, k_joined = short, joined - 10  # the samples after each gap, in the cut recording
+    turn = np.linalg.norm(0.5 * (s.gyro[short - 1] + s.gyro[short + 10])) * inp["dt"][k_short]
+    assert inp["bridge"][k_short] == (2 if turn > MAX_GAP_TURN else 1)
+    assert inp["bridge"][k_joined] == 2 and inp["dt"][k_joined] == pytest.approx(1.0)
+    assert np.count_nonzero(inp["bridge"]) == 2
+    traj = ZuptEKF(integration="hold", detector=LabelDetector(label="truth")).estimate(rec)
+    # the neutral step, mid-swing (no update there): attitude and velocity kept
+    assert not inp["zv"][k_joined]
+    assert np.array_equal(traj.attitude[k_joined], traj.attitude[k_joined - 1])
+    assert np.array_equal(traj.velocity[k_joined], traj.velocity[k_joined - 1])
+    assert np.isfinite(traj.position).all() and np.abs(traj.position).max() < 500.0

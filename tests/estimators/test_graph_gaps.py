@@ -15,7 +15,8 @@ from footnav.data.simulate.gaps import drop_samples
 from footnav.detectors.labels import LabelDetector
 from footnav.detectors.stance_pipeline import StancePipeline
 from footnav.estimators.graph import GraphSmoother
-from footnav.estimators.graph.problem import GAP_JOINED, GAP_MOVING, MAX_GAP_TURN, _gap_samples, _unknown_gaps
+from footnav.estimators.graph.problem import _gap_samples
+from footnav.preprocessing.gaps import MAX_GAP_TURN, unknown_gaps
 from footnav.estimators.graph.unit_noise import UnitModel
 from footnav.rotations import euler_to_quat, quat_to_matrix
 from tests.estimators.graph_synthetic import array_recording
@@ -130,7 +131,7 @@ def test_a_gap_is_unknown_when_joined_or_when_its_ends_would_turn_the_foot_past_
     gyro[1:3, 1] = 0.9 * MAX_GAP_TURN / 0.3  # mean rate x 0.3 s: 0.9 of the bound
     gyro[3:5, 1] = 1.1 * MAX_GAP_TURN / 0.3
     bias = np.array([0.0, 0.01, 0.0])
-    unknown = _unknown_gaps(gyro + bias, t, np.array([1, 3, 5]), np.array([GAP_MOVING, GAP_MOVING, GAP_JOINED]), bias)
+    unknown = unknown_gaps(gyro + bias, t, np.array([1, 3, 5]), np.array([False, False, True]), bias)
     assert unknown.tolist() == [False, True, True]
 
 

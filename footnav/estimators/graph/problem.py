@@ -38,6 +38,7 @@ from footnav.estimators.graph.keyframes import Keyframes
 from footnav.estimators.graph.stance import StanceModel, stance_model
 from footnav.estimators.graph.unit_noise import ArrayCalibration, UnitModel, at_primary_point, calibrate_units, unit_models
 from footnav.factors.magnetometer import piece_samples
+from footnav.preprocessing.gaps import unknown_gaps
 from footnav.factors.yaw import yaw_free_pose_prior_noise
 from footnav.rotations import quat_to_matrix
 from footnav.sensors import SENSOR_MODELS, ImuNoiseModel, sensor_model
@@ -192,7 +193,8 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
                         array_noise=getattr(cfg, "array_noise", "stance"), calibration=calibration)
     gap_k = _gap_starts(moving_gaps, idx)
     if len(gap_k):
-        unknown = _unknown_gaps(prim.gyro, t, idx[gap_k], np.asarray(moving_gaps)[idx[gap_k + 1]], units[0].bias[3:])
+        unknown = unknown_gaps(prim.gyro, t, idx[gap_k], np.asarray(moving_gaps)[idx[gap_k + 1]] == GAP_JOINED,
+                               units[0].bias[3:])
         raw = streams  # attitudes do not depend on a swing sample's specific force: R_nb first
         streams = _gap_samples(raw, units, R_bs, idx[gap_k], unknown)
         prim = streams[0]
@@ -295,31 +297,15 @@ def _gap_starts(moving_gaps, idx) -> np.ndarray:
     return np.flatnonzero(np.asarray(moving_gaps)[np.asarray(idx, np.int64)[1:]] > 0)
 
 
-#: rad; a gap whose bounding samples' mean rate would turn the foot further than
-#: this is treated as unknown: the ends of a gap that covers most of a swing do not
-#: tell its rotation, which goes out and back (a foot pitches through about ±1 rad)
-MAX_GAP_TURN = 0.5 * np.pi
-
-
-def _unknown_gaps(gyro, t, sample, kind, gyro_bias) -> np.ndarray:
-    """(G,) bool: the gaps after ``sample`` (kinds ``kind``, :data:`GAP_MOVING` or
-    :data:`GAP_JOINED`) whose motion is unknown: joined ones (their length is not
-    known), and those over which the mean of the two bounding samples' rates
-    (bias removed) turns the foot by more than :data:`MAX_GAP_TURN`."""
-    sample = np.asarray(sample, np.int64)
-    rate = 0.5 * (gyro[sample] + gyro[sample + 1]) - gyro_bias
-    turn = np.linalg.norm(rate, axis=1) * (t[sample + 1] - t[sample])
-    return (np.asarray(kind) == GAP_JOINED) | (turn > MAX_GAP_TURN)
-
-
 def _gap_samples(streams, units, R_bs, sample, unknown, R_nb=None, gravity: float = 0.0) -> list:
     """``streams`` with each stream's samples ``sample`` (the last before a gap
     outside stance) replaced by what the foot most likely did over the gap:
 
     - a gap whose motion the samples bounding it tell (``unknown`` False): their
       mean, held over it (the trapezoid rule, the EKF's integration of a gap);
-    - an unknown one (:func:`_unknown_gaps`): neutral, no rotation and, with
-      ``R_nb`` (body attitudes there), the specific force that cancels gravity,
+    - an unknown one (:func:`~footnav.preprocessing.gaps.unknown_gaps`): neutral,
+      no rotation and, with ``R_nb`` (body attitudes there), the specific force
+      that cancels gravity,
       each unit's bias added, so the foot keeps its attitude and velocity. Over a
       second of unseen walking the foot's mean rate is near zero; holding a swing's
       rate instead invents a turn of several radians, which the solver can meet by
