@@ -21,15 +21,13 @@ import numpy as np
 MAX_GAP_TURN = 0.5 * np.pi
 
 
-def unknown_gaps(gyro: np.ndarray, t: np.ndarray, sample, joined, gyro_bias=None) -> np.ndarray:
+def unknown_gaps(gyro: np.ndarray, t: np.ndarray, sample, joined) -> np.ndarray:
     """(G,) bool: which of the gaps after samples ``sample`` (``t`` the integration
-    clock, s; ``gyro`` rad/s, ``gyro_bias`` (3,) removed first if given) have an
+    clock, s; ``gyro`` rad/s, raw: a bias is far below the rates this tests) have an
     unknown motion: the ``joined`` ones and those whose bounding samples' mean rate
     turns the foot by more than :data:`MAX_GAP_TURN` over the gap."""
     sample = np.asarray(sample, np.int64)
     rate = 0.5 * (gyro[sample] + gyro[sample + 1])
-    if gyro_bias is not None:
-        rate = rate - gyro_bias
     turn = np.linalg.norm(rate, axis=1) * (t[sample + 1] - t[sample])
     return np.asarray(joined, bool) | (turn > MAX_GAP_TURN)
 

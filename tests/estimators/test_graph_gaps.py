@@ -48,6 +48,16 @@ def _yaw(q):
     return np.arctan2(R[..., 1, 0], R[..., 0, 0])
 
 
+def _gap_factor(est, m):
+    """The IMU factor over the gap before sample ``m`` (an interval of its own)."""
+    kfs = est.keyframes_
+    k = int(np.flatnonzero(kfs.index == m - 1)[0])
+    assert kfs.index[k + 1] == m
+    graph = est.problem_.graph
+    return next(f for f in (graph.at(i) for i in range(graph.size()))
+                if isinstance(f, gtsam.ImuFactor) and list(f.keys())[0] == gtsam.symbol("x", k))
+
+
 def test_an_hour_long_gap_where_the_foot_stood_changes_nothing(walk):
     a, b = _stances(walk)[len(_stances(walk)) // 2]
     m = int((a + b) // 2)
@@ -58,6 +68,11 @@ def test_an_hour_long_gap_where_the_foot_stood_changes_nothing(walk):
     keep = np.r_[0:m, m + 1:walk.primary.n_samples]
     assert np.abs(traj.position - whole.position[keep]).max() < 0.01  # m
     assert len(est.gaps_) == 1 and est.moving_gaps_ == 0
+    # the same rules as outside stance, but not loosened: the foot stood
+    pim = _gap_factor(est, m).preintegratedMeasurements()
+    assert pim.deltaTij() == pytest.approx(1.0)
+    assert gtsam.Rot3.Logmap(pim.deltaRij()) == pytest.approx(est.problem_.units[0].bias[3:], abs=1e-9)
+    assert np.sqrt(np.diag(pim.preintMeasCov())[:3]).max() < 0.01 * est.gap_rate_sigma
     notes = " ".join(est.notes())
     assert "1 timestamp gap(s) longer than 0.05 s" in notes and "0 outside a stance" in notes
     assert "joins each gap's two ends" in notes
@@ -73,13 +88,8 @@ def test_a_swing_gap_is_one_neutral_interval_loosened_as_the_ekf_inflates(walk):
     est = _smoother(compute_covariance=False)
     traj = est.estimate(cut)
     assert est.moving_gaps_ == 1
-    kfs = est.keyframes_
-    k = int(np.flatnonzero(kfs.index == m - 1)[0])
-    assert kfs.index[k + 1] == m  # the gap is an interval of its own
     problem = est.problem_
-    factor = next(f for f in (problem.graph.at(i) for i in range(problem.graph.size()))
-                  if isinstance(f, gtsam.ImuFactor) and list(f.keys())[0] == gtsam.symbol("x", k))
-    pim = factor.preintegratedMeasurements()
+    pim = _gap_factor(est, m).preintegratedMeasurements()
     assert pim.deltaTij() == pytest.approx(1.0)  # joined: one JOIN_GAP_S step
     cov = pim.preintMeasCov()  # [rotation, position, velocity]
     assert np.sqrt(np.diag(cov)[:3]) == pytest.approx(np.full(3, est.gap_rate_sigma * 1.0), rel=0.01)
@@ -130,8 +140,7 @@ def test_a_gap_is_unknown_when_joined_or_when_its_ends_would_turn_the_foot_past_
     gyro = np.zeros((7, 3))
     gyro[1:3, 1] = 0.9 * MAX_GAP_TURN / 0.3  # mean rate x 0.3 s: 0.9 of the bound
     gyro[3:5, 1] = 1.1 * MAX_GAP_TURN / 0.3
-    bias = np.array([0.0, 0.01, 0.0])
-    unknown = unknown_gaps(gyro + bias, t, np.array([1, 3, 5]), np.array([False, False, True]), bias)
+    unknown = unknown_gaps(gyro, t, np.array([1, 3, 5]), np.array([False, False, True]))
     assert unknown.tolist() == [False, True, True]
 
 

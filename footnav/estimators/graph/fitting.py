@@ -80,7 +80,7 @@ def estimate_batch(est, recording, p: Prepared, start: Trajectory | None = None)
     initial = None if start is None else keyframe_states(start, p.kfs.index)
     problem = build_problem(est, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, est.timing_, p.masks,
                             est.stance.trust_scale, snapped=p.snapped, calibration=p.calibration, initial=initial,
-                            moving_gaps=p.moving_gaps)
+                            gap_codes=p.gap_codes)
     est.loosened_intervals_ = problem.loosened_intervals
     est.heading_factors_ = problem.heading_factors
     est.problem_ = problem
@@ -90,7 +90,7 @@ def estimate_batch(est, recording, p: Prepared, start: Trajectory | None = None)
     def rebuild(snapped):
         return build_problem(est, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, {}, p.masks,
                              est.stance.trust_scale, snapped=snapped, calibration=p.calibration, initial=initial,
-                             moving_gaps=p.moving_gaps)
+                             gap_codes=p.gap_codes)
 
     result, marginals, problem = solve_problem(est, problem, recording.name, rebuild=rebuild)
     est.problem_ = problem

@@ -18,7 +18,8 @@ from footnav.errors import DataError, EstimationError
 from footnav.estimators.graph import array, builder
 from footnav.estimators.graph.constraints import snap
 from footnav.estimators.graph.keyframes import select_keyframes
-from footnav.estimators.graph.problem import GAP_JOINED, GAP_MOVING, imu_noise, resolve_sensor_model
+from footnav.estimators.graph.problem import GAP, GAP_MOVING, GAP_UNKNOWN, imu_noise, resolve_sensor_model
+from footnav.preprocessing.gaps import unknown_gaps
 from footnav.estimators.graph.unit_noise import calibrate_units, spread_floored_noise
 
 
@@ -36,9 +37,9 @@ class Prepared:
     t_abs: np.ndarray  # the recording's own stamps
     masks: list  # per stream, (N, 3) gyro samples beyond the trust limit, or None
     calibration: object = None  # an array's relative calibration, applied to streams
-    #: (N,) int8, the interval ending at the sample: 0 no gap or one where the foot stood,
-    #: GAP_MOVING a gap outside stance, GAP_JOINED one over JOIN_GAP_S (problem.py)
-    moving_gaps: np.ndarray | None = None
+    #: (N,) int8, the interval ending at the sample: 0 no gap, else GAP with the flags
+    #: GAP_UNKNOWN (its motion unknown) and GAP_MOVING (outside stance), problem.py
+    gap_codes: np.ndarray | None = None
     gaps: list = dataclasses.field(default_factory=list)  # the bridged gaps (validation.Gap)
 
 
@@ -59,8 +60,9 @@ def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepa
     prim = streams[0]
     if prim.n_samples < 10:
         raise DataError(f"stream {prim.name!r} has only {prim.n_samples} samples", path=recording.source.path or None)
-    # gaps over gap_limit are bridged: those over JOIN_GAP_S last JOIN_GAP_S on
-    # the integration clock ``t``, and outside stance the IMU factor across one is loosened
+    # gaps over gap_limit are bridged: those over JOIN_GAP_S last JOIN_GAP_S on the
+    # integration clock ``t``; each is an interval of its own, its sample replaced, and
+    # outside stance the IMU factor across it is loosened
     gaps = [] if est.gap_limit is None else find_gaps(prim.t, min_dt=est.gap_limit)
     t = bridged_time(prim.t, [g for g in gaps if g.dt > JOIN_GAP_S], JOIN_GAP_S) - prim.t[0]
     pipe = est.stance.prepare(recording, est.sensor).run(prim)
@@ -75,11 +77,13 @@ def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepa
         streams = [dataclasses.replace(s, accel=builder.midpoint_accel(t, s.gyro, s.accel)) for s in streams]
         prim = streams[0]
     g = est.gravity if est.gravity else float(np.median(np.linalg.norm(prim.accel[stance], axis=1)))
-    moving = np.zeros(len(t), np.int8)
-    for gap in gaps:  # a gap between two stance samples: the foot stood
-        if not (stance[gap.sample - 1] and stance[gap.sample]):
-            moving[gap.sample] = GAP_JOINED if gap.dt > JOIN_GAP_S else GAP_MOVING
-    ends = np.flatnonzero(moving)
+    codes = np.zeros(len(t), np.int8)
+    if gaps:  # footnav.preprocessing.gaps: the rules the EKF bridges gaps by
+        after = np.array([gap.sample for gap in gaps], np.int64)
+        unknown = unknown_gaps(prim.gyro, t, after - 1, [gap.dt > JOIN_GAP_S for gap in gaps])
+        outside = ~(stance[after - 1] & stance[after])  # a gap between two stance samples: the foot stood
+        codes[after] = GAP | np.where(unknown, GAP_UNKNOWN, 0) | np.where(outside, GAP_MOVING, 0)
+    ends = np.flatnonzero(codes)
     kfs = select_keyframes(t, stance, est.stance_dt, est.swing_dt, extra=np.r_[ends - 1, ends])
     if not kfs.in_stance.any():
         raise EstimationError(f"graph: every detected stance in {recording.name!r} is shorter than 3 samples")
@@ -105,8 +109,8 @@ def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepa
     elif calibration is not None:
         noise = spread_floored_noise(noise, calibration)
     est.stance_pipeline_, est.gyro_limit_, est.keyframes_ = pipe, pipe.trust_limit_, kfs
-    est.gaps_, est.moving_gaps_ = gaps, len(ends)
-    return Prepared(streams, t, stance, kfs, g, noise, snapped, prim.t, masks, calibration, moving, gaps)
+    est.gaps_, est.moving_gaps_ = gaps, int(np.count_nonzero(codes & GAP_MOVING))
+    return Prepared(streams, t, stance, kfs, g, noise, snapped, prim.t, masks, calibration, codes, gaps)
 
 
 __all__ = ["Prepared", "prepare"]

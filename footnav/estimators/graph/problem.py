@@ -38,16 +38,15 @@ from footnav.estimators.graph.keyframes import Keyframes
 from footnav.estimators.graph.stance import StanceModel, stance_model
 from footnav.estimators.graph.unit_noise import ArrayCalibration, UnitModel, at_primary_point, calibrate_units, unit_models
 from footnav.factors.magnetometer import piece_samples
-from footnav.preprocessing.gaps import unknown_gaps
 from footnav.factors.yaw import yaw_free_pose_prior_noise
 from footnav.rotations import quat_to_matrix
 from footnav.sensors import SENSOR_MODELS, ImuNoiseModel, sensor_model
 
 #: smallest bias change allowed between gait cycles (accel m/s², gyro rad/s), 1 σ
 BIAS_STEP_FLOOR = (1e-4, 1e-5)
-#: kinds of timestamp gap outside stance (``moving_gaps``): one integrated over its
-#: own interval, and one over ``JOIN_GAP_S`` whose two ends are joined by a 1 s step
-GAP_MOVING, GAP_JOINED = 1, 2
+#: flags of a timestamp gap in ``gap_codes``: a gap (over ``gap_limit``), its motion
+#: unknown (:func:`~footnav.preprocessing.gaps.unknown_gaps`), outside stance
+GAP, GAP_UNKNOWN, GAP_MOVING = 1, 2, 4
 
 
 @dataclass
@@ -156,7 +155,7 @@ class ConstraintFactors:
 def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuNoise, timing: dict,
                   trust_masks=None, trust_scale: float = 50.0, snapped: Snapped | None = None,
                   border=None, calibration: ArrayCalibration | None = None, initial=None,
-                  moving_gaps=None) -> GraphProblem:
+                  gap_codes=None) -> GraphProblem:
     """The factor graph of one walk. ``cfg`` carries the model settings (a
     :class:`~footnav.estimators.graph.GraphSmoother`); ``trust_masks``: per stream
     an (N, 3) bool mask of gyro samples beyond the trust limit (or None), whose
@@ -175,11 +174,11 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
     replace the gauge and the first bias prior. ``initial``: keyframe body states
     ``(R_nb (K, 3, 3), p_b (K, 3) m, v_b (K, 3) m/s)`` to start from in place of
     the dead-reckoned path (a solved walk, e.g. the lap-by-lap windows').
-    ``moving_gaps``: (N,) int8, the interval ending at the sample is a timestamp
-    gap outside stance (:data:`GAP_MOVING`, :data:`GAP_JOINED`), bounded by
-    keyframes: the sample before it is replaced (:func:`_gap_samples`) and its IMU
-    factors get the densities of ``cfg.gap_accel_sigma`` and ``cfg.gap_rate_sigma``
-    (:func:`_bridge_gaps`)."""
+    ``gap_codes``: (N,) int8, the interval ending at the sample is a timestamp gap
+    (:data:`GAP`, with :data:`GAP_UNKNOWN` and :data:`GAP_MOVING`), bounded by
+    keyframes: the sample before it is replaced (:func:`_gap_samples`) and, outside
+    stance, its IMU factors get the densities of ``cfg.gap_accel_sigma`` and
+    ``cfg.gap_rate_sigma`` (:func:`_bridge_gaps`)."""
     t0 = time.perf_counter()
     R_bs = [quat_to_matrix(s.mounting) for s in streams]
     idx = kfs.index
@@ -191,10 +190,10 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
     prim = streams[0]
     units = unit_models(streams, stance, g, noise, cfg.per_unit_noise, cfg.bias_init,
                         array_noise=getattr(cfg, "array_noise", "stance"), calibration=calibration)
-    gap_k = _gap_starts(moving_gaps, idx)
+    gap_k = _gap_starts(gap_codes, idx)
     if len(gap_k):
-        unknown = unknown_gaps(prim.gyro, t, idx[gap_k], np.asarray(moving_gaps)[idx[gap_k + 1]] == GAP_JOINED,
-                               units[0].bias[3:])
+        code = np.asarray(gap_codes)[idx[gap_k + 1]]
+        unknown = (code & GAP_UNKNOWN) > 0
         raw = streams  # attitudes do not depend on a swing sample's specific force: R_nb first
         streams = _gap_samples(raw, units, R_bs, idx[gap_k], unknown)
         prim = streams[0]
@@ -228,8 +227,8 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
     masks = list(trust_masks) if trust_masks is not None else [None] * len(streams)
     pims, loosened = _preintegrate_all(streams, t, idx, g, units, R_bs, combined, cfg.backend,
                                        masks, trust_scale)
-    if len(gap_k):
-        _bridge_gaps(pims, gap_k, cfg.gap_accel_sigma, cfg.gap_rate_sigma, streams=streams, t=t, idx=idx,
+    if len(gap_k) and np.any(code & GAP_MOVING):
+        _bridge_gaps(pims, gap_k[(code & GAP_MOVING) > 0], cfg.gap_accel_sigma, cfg.gap_rate_sigma, streams=streams, t=t, idx=idx,
                      gravity=g, units=units, R_bs=R_bs, combined=combined, backend=cfg.backend)
     timing["preintegration"] = time.perf_counter() - t0
 
@@ -289,17 +288,17 @@ def _preintegrate_all(streams, t, idx, g, units, R_bs, combined, backend, masks,
     return pims, loosened
 
 
-def _gap_starts(moving_gaps, idx) -> np.ndarray:
+def _gap_starts(gap_codes, idx) -> np.ndarray:
     """Keyframe positions ``k`` whose interval ``[idx[k], idx[k+1])`` ends at a gap
-    flagged in ``moving_gaps`` (its two ends are keyframes, so it is that gap alone)."""
-    if moving_gaps is None:
+    in ``gap_codes`` (its two ends are keyframes, so it is that gap alone)."""
+    if gap_codes is None:
         return np.zeros(0, np.int64)
-    return np.flatnonzero(np.asarray(moving_gaps)[np.asarray(idx, np.int64)[1:]] > 0)
+    return np.flatnonzero(np.asarray(gap_codes)[np.asarray(idx, np.int64)[1:]] > 0)
 
 
 def _gap_samples(streams, units, R_bs, sample, unknown, R_nb=None, gravity: float = 0.0) -> list:
-    """``streams`` with each stream's samples ``sample`` (the last before a gap
-    outside stance) replaced by what the foot most likely did over the gap:
+    """``streams`` with each stream's samples ``sample`` (the last before a gap)
+    replaced by what the foot most likely did over the gap:
 
     - a gap whose motion the samples bounding it tell (``unknown`` False): their
       mean, held over it (the trapezoid rule, the EKF's integration of a gap);

@@ -269,7 +269,7 @@ class GraphSmoother(Estimator):
         p = prepare(self, recording, constraints)
         problem = build_problem(self, p.streams, p.t, p.stance, p.kfs, p.g, p.noise, self.timing_, p.masks,
                                 self.stance.trust_scale, snapped=p.snapped, calibration=p.calibration,
-                                moving_gaps=p.moving_gaps)
+                                gap_codes=p.gap_codes)
         self.problem_ = problem
         self.loosened_intervals_, self.heading_factors_ = problem.loosened_intervals, problem.heading_factors
         return problem

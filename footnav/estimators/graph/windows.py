@@ -379,7 +379,7 @@ def estimate_windowed(est, recording: Recording, p: Prepared, cuts, reason: str,
             masks = [None if m is None else m[s0:e] for m in p.masks]
             return build_problem(est, streams, t_sub, p.stance[s0:e], sub, p.g, p.noise, {}, masks,
                                  est.stance.trust_scale, snapped=snapped, border=border,
-                                 calibration=p.calibration, moving_gaps=p.moving_gaps[s0:e])
+                                 calibration=p.calibration, gap_codes=p.gap_codes[s0:e])
 
         problem = rebuild(wc)
         map_frame = map_frame or problem.map_frame
