@@ -225,8 +225,9 @@ class ZuptEKF(Estimator):
         rate would turn the foot past a quarter turn), with the attitude and velocity
         kept; unless both its ends are in
         stance (the foot stood), the velocity variance is raised by
-        ``(gap_accel_sigma Δt)²`` and the attitude variance by ``(gap_rate_sigma
-        Δt)²`` (m/s², rad/s: what a foot can do unseen). None turns this off.
+        ``(gap_accel_sigma Δt)²`` and the tilt variance by ``(gap_rate_sigma
+        Δt)²`` (m/s², rad/s: what a foot can do unseen; not heading, which nothing
+        after the gap observes). None turns this off.
         Default 0.05 s, above the 40 ms intervals of the 25 Hz drops of
         irregular loggers, so those are integrated as they are. A gap longer
         than ``JOIN_GAP_S`` is not integrated across (the motion in it is

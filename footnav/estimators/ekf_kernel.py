@@ -226,8 +226,9 @@ def predict_cov(P, Phi, Qd, cols):
 def shape_noise(Q, R, dt, noise, gscale, qv_add, qa_add):
     """Per-sample changes to ``Q`` in place: the gyro density on body axis ``i``
     scaled by ``√gscale[i]`` (``Q_θ = n_ω² Δt R diag(gscale) Rᵀ``, the trust-limit
-    inflation), and ``qv_add`` / ``qa_add`` added to the velocity / attitude
-    variances (a bridged gap)."""
+    inflation), and ``qv_add`` added to the velocity variances and ``qa_add`` to the
+    tilt variances (a bridged gap: nothing observes a heading loosened there, which
+    a smoother would spend on misfit elsewhere; :mod:`footnav.preprocessing.gaps`)."""
     if gscale[0] != 1.0 or gscale[1] != 1.0 or gscale[2] != 1.0:
         for i in range(3):
             for j in range(3):
@@ -237,6 +238,7 @@ def shape_noise(Q, R, dt, noise, gscale, qv_add, qa_add):
                 Q[6 + i, 6 + j] = noise[1] * dt * acc
     for i in range(3):
         Q[3 + i, 3 + i] += qv_add
+    for i in range(2):
         Q[6 + i, 6 + i] += qa_add
 
 

@@ -99,7 +99,7 @@ def strapdown_step_increment(p, v, q, gyro_1, gyro_0, accel_1, accel_0, bg, ba, 
 def transition(R, f_n, dt, noise, gscale=np.ones(3), qv_add=0.0, qa_add=0.0):
     """``Φ = I + Δt A`` and ``Q`` of the error state (δp, δv, δθ, δb_a, δb_g); the
     attitude block of ``Q`` is ``n_ω² Δt R diag(gscale) Rᵀ`` (trust-limit
-    inflation on body axes) and ``qv_add`` / ``qa_add`` widen velocity / attitude."""
+    inflation on body axes), ``qv_add`` widens velocity and ``qa_add`` tilt (not heading)."""
     F = np.eye(15)
     F[0:3, 3:6] += dt * np.eye(3)
     F[3:6, 6:9] = -dt * skew(f_n)
@@ -109,7 +109,7 @@ def transition(R, f_n, dt, noise, gscale=np.ones(3), qv_add=0.0, qa_add=0.0):
     Q = np.pad(Q, ((3, 0), (3, 0)))
     Q[6:9, 6:9] = noise[1] * dt * (R * np.asarray(gscale)) @ R.T
     Q[3:6, 3:6] += qv_add * np.eye(3)
-    Q[6:9, 6:9] += qa_add * np.eye(3)
+    Q[6:9, 6:9] += qa_add * np.diag([1.0, 1.0, 0.0])
     return F, Q
 
 

@@ -204,13 +204,14 @@ def test_trust_limit_inflates_the_rotation_noise_of_that_body_axis():
     gscale = np.array([1.0, 2500.0, 1.0])
     _, Q = transition(R, np.array([0.0, 0.0, -9.8]), 0.005, noise)
     shape_noise(Q, R, 0.005, noise, gscale, 0.01, 0.02)
-    expect = noise[1] * 0.005 * R @ np.diag(gscale) @ R.T + 0.02 * np.eye(3)
+    tilt = np.diag([0.02, 0.02, 0.0])  # a gap's attitude term widens tilt, not heading
+    expect = noise[1] * 0.005 * R @ np.diag(gscale) @ R.T + tilt
     np.testing.assert_allclose(Q[6:9, 6:9], expect, rtol=1e-12)
     np.testing.assert_allclose(Q[3:6, 3:6], (noise[0] * 0.005 + 0.01) * np.eye(3), rtol=1e-12)
     _, Qr = ref_transition(R, np.array([0.0, 0.0, -9.8]), 0.005, noise, gscale, 0.01, 0.02)
     np.testing.assert_allclose(Q, Qr, rtol=1e-12, atol=1e-18)
     # body-frame check: the inflated direction is the body y axis
-    Qb = R.T @ (Q[6:9, 6:9] - 0.02 * np.eye(3)) @ R
+    Qb = R.T @ (Q[6:9, 6:9] - tilt) @ R
     assert Qb[1, 1] == pytest.approx(2500 * Qb[0, 0])
 
 

@@ -78,11 +78,12 @@ def test_an_hour_long_gap_where_the_foot_stood_changes_nothing(walk):
     assert "joins each gap's two ends" in notes
 
 
-def test_a_swing_gap_is_one_neutral_interval_loosened_as_the_ekf_inflates(walk):
+def test_a_swing_gap_is_one_neutral_interval_loosened_in_tilt_as_the_ekf_inflates(walk):
     """A 1e6 s clock jump mid-swing: the gap's two ends are keyframes, the factor
     between them keeps the attitude and velocity (no rotation, gravity cancelled)
-    with the variances (gap_rate_sigma Δt)² and (gap_accel_sigma Δt)² added over the
-    1 s join, and the heading of the rest of the walk does not jump."""
+    with the variances (gap_rate_sigma Δt)² on tilt and (gap_accel_sigma Δt)² on
+    velocity added over the 1 s join, and the heading of the rest of the walk does
+    not jump."""
     m = _swing_middle(walk, len(_stances(walk)) // 2)
     cut = drop_samples(walk, m, m + 1, 1e6)
     est = _smoother(compute_covariance=False)
@@ -92,7 +93,12 @@ def test_a_swing_gap_is_one_neutral_interval_loosened_as_the_ekf_inflates(walk):
     pim = _gap_factor(est, m).preintegratedMeasurements()
     assert pim.deltaTij() == pytest.approx(1.0)  # joined: one JOIN_GAP_S step
     cov = pim.preintMeasCov()  # [rotation, position, velocity]
-    assert np.sqrt(np.diag(cov)[:3]) == pytest.approx(np.full(3, est.gap_rate_sigma * 1.0), rel=0.01)
+    # tilt loosened by gap_rate_sigma x 1 s about the level axes, heading (about the vertical) not
+    w, vecs = np.linalg.eigh(cov[:3, :3])
+    assert np.sqrt(w[1:]) == pytest.approx(np.full(2, est.gap_rate_sigma * 1.0), rel=0.01)
+    assert np.sqrt(w[0]) < 0.01 * est.gap_rate_sigma
+    down_b = quat_to_matrix(traj.attitude[m - 1]).T @ np.array([0.0, 0.0, 1.0])  # body frame (no mounting)
+    assert abs(vecs[:, 0] @ down_b) > np.cos(0.1)
     assert np.sqrt(np.diag(cov)[6:]) == pytest.approx(np.full(3, est.gap_accel_sigma * 1.0), rel=0.01)
     # neutral: the raw sample is the gyro bias, so the bias-corrected turn is zero
     assert gtsam.Rot3.Logmap(pim.deltaRij()) == pytest.approx(problem.units[0].bias[3:] * 1.0, abs=1e-9)

@@ -229,7 +229,7 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
                                        masks, trust_scale)
     if len(gap_k) and np.any(code & GAP_MOVING):
         _bridge_gaps(pims, gap_k[(code & GAP_MOVING) > 0], cfg.gap_accel_sigma, cfg.gap_rate_sigma, streams=streams, t=t, idx=idx,
-                     gravity=g, units=units, R_bs=R_bs, combined=combined, backend=cfg.backend)
+                     gravity=g, units=units, R_bs=R_bs, combined=combined, backend=cfg.backend, R_nb=R_nb)
     timing["preintegration"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -329,16 +329,19 @@ def _gap_samples(streams, units, R_bs, sample, unknown, R_nb=None, gravity: floa
     return out
 
 
-def _bridge_gaps(pims, starts, accel_sigma, rate_sigma, *, streams, t, idx, gravity, units, R_bs, combined,
+def _bridge_gaps(pims, starts, accel_sigma, rate_sigma, *, streams, t, idx, gravity, units, R_bs, R_nb, combined,
                  backend) -> None:
     """Replace, in place, each stream's measurement over the keyframe intervals
     ``starts`` (each one gap outside stance, its sample replaced by
     :func:`_gap_samples`) by one with densities that let the foot do what
-    it can unseen: velocity variance raised by ``(accel_sigma Δt)²`` and attitude
+    it can unseen: velocity variance raised by ``(accel_sigma Δt)²`` and tilt
     variance by ``(rate_sigma Δt)²`` (m/s², rad/s; Δt the interval on the
-    integration clock), the EKF's inflation over a gap outside stance. A white
-    density ``d`` over one sample of ``Δt`` adds ``d² Δt``, so the density becomes
-    ``√(d₀² + σ² Δt)``."""
+    integration clock; ``R_nb`` the body attitudes at the intervals' starts, whose
+    vertical sets the tilt axes), the EKF's inflation over a gap outside stance. A
+    white density ``d`` over one sample of ``Δt`` adds ``d² Δt``, so the density
+    becomes ``√(d₀² + σ² Δt)``. Heading keeps the sensor's density: nothing after
+    the gap observes it, and freedom there is spent on misfit elsewhere (a turn of
+    the rest of the walk); gravity at the next stance observes tilt."""
     idx = np.asarray(idx, np.int64)
     for si, s in enumerate(streams):
         bps = None if np.allclose(s.mounting, [1, 0, 0, 0]) else gtsam.Pose3(gtsam.Rot3(R_bs[si]), np.zeros(3))
@@ -347,8 +350,13 @@ def _bridge_gaps(pims, starts, accel_sigma, rate_sigma, *, streams, t, idx, grav
             dt = float(t[idx[k + 1]] - t[idx[k]])
             nz = dataclasses.replace(base, accel_density=float(np.hypot(base.accel_density, accel_sigma * np.sqrt(dt))),
                                      gyro_density=float(np.hypot(base.gyro_density, rate_sigma * np.sqrt(dt))))
-            pims[si][k] = _loosened_interval(np.ones(3), k, noise=nz, gravity=gravity, body_P_sensor=bps,
-                                             combined=combined, backend=backend, t=t, stream=s, idx=idx)
+            p = builder.preintegration_params(nz, gravity, bps, combined)
+            R = R_nb[k] @ R_bs[si]  # nav <- sensor at the gap: tilt about the level axes, heading about down
+            tilt = nz.gyro_density**2
+            p.setGyroscopeCovariance(R.T @ np.diag([tilt, tilt, base.gyro_density**2]) @ R)
+            a, b = int(idx[k]), int(idx[k + 1]) + 1
+            pims[si][k] = builder.preintegrate(p, backend, t[a:b], s.gyro[a:b], s.accel[a:b], [0, b - a - 1],
+                                               combined=combined)[0]
 
 
 def _add_imu_and_bias_factors(graph, backend, combined, si, pims, unit, kfs, bias_of, t, bias_prior: bool = True) -> None:

@@ -110,13 +110,14 @@ class GraphSmoother(Estimator):
     gap_limit, gap_accel_sigma, gap_rate_sigma: s, m/s² and rad/s, the EKF's
         same-named settings and defaults, so both bridge a gap alike. A timestamp gap
         (:func:`~footnav.data.validation.timing.find_gaps`) longer than ``gap_limit``
-        outside stance is an interval of its own between two keyframes: its sample is
-        made neutral (the foot keeps its attitude and velocity) and the variances
-        ``(gap_accel_sigma Δt)²`` (velocity) and ``(gap_rate_sigma Δt)²`` (attitude),
-        what a foot can do unseen, are added to its IMU factor. A gap over
-        ``JOIN_GAP_S`` (1 s) lasts 1 s on the integration clock: its two ends are
-        joined, not integrated across. None turns this off (every interval is
-        integrated as it is).
+        is an interval of its own between two keyframes, its sample replaced (the
+        mean of its ends, or neutral where the motion is unknown,
+        :mod:`footnav.preprocessing.gaps`); outside stance its IMU factor gets the
+        variances ``(gap_accel_sigma Δt)²`` (velocity) and ``(gap_rate_sigma Δt)²``
+        (tilt; not heading, which nothing observes after the gap), what a foot can
+        do unseen. A gap over ``JOIN_GAP_S`` (1 s) lasts 1 s on the integration
+        clock: its two ends are joined, not integrated across. None turns this off
+        (every interval is integrated as it is).
     bias_chain: ``"stance"`` (one bias per gait cycle, a chain between cycles; several
         times faster to solve) or ``"keyframe"`` (CombinedImuFactor between keyframes).
     per_unit_noise: scale each array member's densities by its own error
