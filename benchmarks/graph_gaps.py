@@ -148,8 +148,8 @@ def main() -> None:
     lines += ["", "## Simulated: gaps that cover most of a swing", "",
               "The simulator's error-free track lap (`simulate('track', ideal=True, seed=1)`, its default irregular "
               "~62 Hz stamps), horizontal RMSE (m) against the true path, first sample aligned. Here the graph is the "
-              "worse of the two: without a gap it is already above the EKF-RTS on this walk, and the attitude "
-              "freedom a gap's factor gives it turns the heading of the rest of the walk.", "",
+              "worse of the two on most cases; without a gap it is already above the EKF-RTS on this walk "
+              "(its first-order preintegration at ~62 Hz; at 200 Hz the two are close).", "",
               "| gap | EKF-RTS RMSE m | graph RMSE m |", "|---|---|---|"]
     lines += [f"| {case} | {e:.2f} | {g:.2f} |" for case, e, g in sim]
     lines.append("")
