@@ -115,9 +115,12 @@ def test_resample_uniform_and_truth_indices():
     r = resample_uniform(s, 50.0)
     np.testing.assert_allclose(np.diff(r.t), 0.02)
     assert r.n_samples == int((s.t[-1] - s.t[0]) * 50) + 1
-    # linear data are reproduced exactly by linear interpolation
+    # linear data pass the anti-aliasing filter and the interpolation (the filter's
+    # edge transient aside: its first and last few samples)
     lin = dataclasses.replace(s, accel=np.column_stack([s.t, 2 * s.t, -9.81 + 0 * s.t]))
-    np.testing.assert_allclose(resample_uniform(lin, 50.0).accel[:, 1], 2 * r.t, atol=1e-12)
+    ramp = resample_uniform(lin, 50.0).accel[:, 1]
+    np.testing.assert_allclose(ramp[10:-10], 2 * r.t[10:-10], atol=1e-9)
+    np.testing.assert_allclose(ramp, 2 * r.t, atol=1e-4)
     rec = Recording((s,), truth=GroundTruth(footprint_indices=[100, 500], footprints=[[0, 0], [1, 0]],
                                           zero_velocity={"x": s.t < 3.0}))
     rr = resample_recording(rec, 50.0)
@@ -129,6 +132,21 @@ def test_resample_uniform_and_truth_indices():
     gap = dataclasses.replace(s, t=np.where(np.arange(s.n_samples) >= 600, s.t + 5.0, s.t))
     with pytest.raises(DataError, match=r"has a 5.\d+ s gap after t = 5.9\d+ s; resampling would invent the motion"):
         resample_uniform(gap, 50.0)
+
+
+def test_resampling_to_a_lower_rate_filters_what_would_alias():
+    """Before: point samples at the lower rate folded a 40 Hz tone into 10 Hz at full
+    amplitude. A 2 Hz tone (a stride's band) passes; 40 Hz, above the new 25 Hz
+    Nyquist frequency, is cut; a higher rate is not filtered."""
+    t = np.arange(2000) / 200.0
+    tone = lambda f: np.column_stack([np.sin(2 * np.pi * f * t)] * 3)
+    s = ImuStream("imu0", t, tone(2.0) + tone(40.0), tone(2.0), nominal_rate_hz=200.0)
+    r = resample_uniform(s, 50.0)
+    inner = slice(50, -50)
+    np.testing.assert_allclose(r.accel[inner, 0], np.sin(2 * np.pi * 2.0 * r.t[inner]), atol=0.01)
+    assert np.abs(r.gyro[inner, 0] - np.sin(2 * np.pi * 2.0 * r.t[inner])).max() < 0.01  # 40 Hz gone
+    up = resample_uniform(s, 400.0)  # upsampling: interpolation only
+    np.testing.assert_allclose(up.gyro[::2], s.gyro, atol=1e-12)
 
 
 def test_gyro_accel_agreement_detects_a_mirrored_gyro():

@@ -298,22 +298,61 @@ def check_resample_rate(stream: ImuStream, rate_hz, path=None) -> None:
                         "which bridge them)", path=path, sample=i + 1)
 
 
+#: anti-aliasing before a lower rate: the low-pass cutoff as a fraction of the new
+#: Nyquist frequency (a common choice, leaving the filter's roll-off below it) and
+#: the Butterworth order, run forwards and backwards (zero phase, so no delay)
+ANTI_ALIAS_FRACTION = 0.8
+ANTI_ALIAS_ORDER = 4
+
+
+def anti_alias(stream: ImuStream, rate_hz: float) -> ImuStream:
+    """``stream`` low-passed for resampling at ``rate_hz`` below its own rate: on a
+    uniform grid at its median period (linear interpolation of the stamps' small
+    irregularities), a zero-phase Butterworth at :data:`ANTI_ALIAS_FRACTION` of the
+    new Nyquist frequency, back onto its stamps. Point samples taken at the lower
+    rate would fold a heel strike's energy (tens of Hz) into the band the
+    estimators integrate (``benchmarks/bench_resample.py`` measures what that
+    costs). Streams at or below ``rate_hz`` are returned as they are."""
+    from scipy import signal
+
+    fs = 1.0 / float(np.median(np.diff(stream.t)))
+    cutoff = ANTI_ALIAS_FRACTION * 0.5 * float(rate_hz)
+    if cutoff >= 0.5 * fs * ANTI_ALIAS_FRACTION or stream.n_samples < 4:
+        return stream
+    n = int(round((stream.t[-1] - stream.t[0]) * fs)) + 1
+    grid = np.linspace(stream.t[0], stream.t[-1], n)  # both ends kept, spacing near the median period
+    fs = (n - 1) / (stream.t[-1] - stream.t[0])
+    sos = signal.butter(ANTI_ALIAS_ORDER, cutoff, fs=fs, output="sos")
+    pad = min(3 * (2 * len(sos) + 1), len(grid) - 1)
+
+    def low(x):
+        if x is None:
+            return None
+        on_grid = np.column_stack([np.interp(grid, stream.t, x[:, k]) for k in range(x.shape[1])])
+        filtered = signal.sosfiltfilt(sos, on_grid, axis=0, padlen=pad)
+        return np.column_stack([np.interp(stream.t, grid, filtered[:, k]) for k in range(x.shape[1])])
+
+    return dataclasses.replace(stream, gyro=low(stream.gyro), accel=low(stream.accel), mag=low(stream.mag))
+
+
 def resample_uniform(stream: ImuStream, rate_hz: float) -> ImuStream:
-    """The stream linearly interpolated onto a uniform grid at ``rate_hz`` from its
-    first timestamp (gaps are bridged by interpolation; check the warnings first)."""
+    """The stream on a uniform grid at ``rate_hz`` from its first timestamp: low-passed
+    first when the rate is lower than its own (:func:`anti_alias`), then linearly
+    interpolated (no gap over :data:`LONG_GAP_S` is interpolated across:
+    :func:`check_resample_rate`)."""
     check_resample_rate(stream, rate_hz)
     t0, t1 = float(stream.t[0]), float(stream.t[-1])
     n = int(np.floor((t1 - t0) * rate_hz + 1e-9)) + 1
     t = t0 + np.arange(n) / rate_hz
+    src = anti_alias(stream, rate_hz)
 
     def interp(x):
-        return None if x is None else np.column_stack([np.interp(t, stream.t, x[:, k]) for k in range(x.shape[1])])
+        return None if x is None else np.column_stack([np.interp(t, src.t, x[:, k]) for k in range(x.shape[1])])
 
     return dataclasses.replace(
-        stream, t=t, gyro=interp(stream.gyro), accel=interp(stream.accel), mag=interp(stream.mag),
+        stream, t=t, gyro=interp(src.gyro), accel=interp(src.accel), mag=interp(src.mag),
         nominal_rate_hz=float(rate_hz),
     )
-
 
 
 def resample_recording(rec: Recording, rate_hz: float) -> Recording:
