@@ -116,11 +116,13 @@ def test_resample_uniform_and_truth_indices():
     np.testing.assert_allclose(np.diff(r.t), 0.02)
     assert r.n_samples == int((s.t[-1] - s.t[0]) * 50) + 1
     # linear data pass the anti-aliasing filter and the interpolation (the filter's
-    # edge transient aside: its first and last few samples)
-    lin = dataclasses.replace(s, accel=np.column_stack([s.t, 2 * s.t, -9.81 + 0 * s.t]))
-    ramp = resample_uniform(lin, 50.0).accel[:, 1]
-    np.testing.assert_allclose(ramp[10:-10], 2 * r.t[10:-10], atol=1e-9)
-    np.testing.assert_allclose(ramp, 2 * r.t, atol=1e-4)
+    # edge transient aside: its first and last few samples; on uniform stamps, since
+    # the filter takes the samples as uniform)
+    u = _walk(1000)
+    lin = dataclasses.replace(u, accel=np.column_stack([u.t, 2 * u.t, -9.81 + 0 * u.t]))
+    ru = resample_uniform(lin, 50.0)
+    np.testing.assert_allclose(ru.accel[10:-10, 1], 2 * ru.t[10:-10], atol=1e-9)
+    np.testing.assert_allclose(ru.accel[:, 1], 2 * ru.t, atol=1e-4)
     rec = Recording((s,), truth=GroundTruth(footprint_indices=[100, 500], footprints=[[0, 0], [1, 0]],
                                           zero_velocity={"x": s.t < 3.0}))
     rr = resample_recording(rec, 50.0)

@@ -306,31 +306,25 @@ ANTI_ALIAS_ORDER = 4
 
 
 def anti_alias(stream: ImuStream, rate_hz: float) -> ImuStream:
-    """``stream`` low-passed for resampling at ``rate_hz`` below its own rate: on a
-    uniform grid at its median period (linear interpolation of the stamps' small
-    irregularities), a zero-phase Butterworth at :data:`ANTI_ALIAS_FRACTION` of the
-    new Nyquist frequency, back onto its stamps. Point samples taken at the lower
-    rate would fold a heel strike's energy (tens of Hz) into the band the
-    estimators integrate (``benchmarks/bench_resample.py`` measures what that
+    """``stream`` low-passed for resampling at ``rate_hz`` below its own rate: a
+    zero-phase Butterworth at :data:`ANTI_ALIAS_FRACTION` of the new Nyquist
+    frequency, run over the samples as a uniform sequence at their median period
+    (a logger's stamp jitter is mostly its clock's, not the sampling's: moving the
+    samples onto their stamps first distorts every impact). Point samples taken at
+    the lower rate would fold a heel strike's energy (tens of Hz) into the band
+    the estimators integrate (``benchmarks/bench_resample.py`` measures what that
     costs). Streams at or below ``rate_hz`` are returned as they are."""
     from scipy import signal
 
     fs = 1.0 / float(np.median(np.diff(stream.t)))
     cutoff = ANTI_ALIAS_FRACTION * 0.5 * float(rate_hz)
-    if cutoff >= 0.5 * fs * ANTI_ALIAS_FRACTION or stream.n_samples < 4:
+    if rate_hz >= fs or stream.n_samples < 4:
         return stream
-    n = int(round((stream.t[-1] - stream.t[0]) * fs)) + 1
-    grid = np.linspace(stream.t[0], stream.t[-1], n)  # both ends kept, spacing near the median period
-    fs = (n - 1) / (stream.t[-1] - stream.t[0])
     sos = signal.butter(ANTI_ALIAS_ORDER, cutoff, fs=fs, output="sos")
-    pad = min(3 * (2 * len(sos) + 1), len(grid) - 1)
+    pad = min(3 * (2 * len(sos) + 1), stream.n_samples - 1)
 
     def low(x):
-        if x is None:
-            return None
-        on_grid = np.column_stack([np.interp(grid, stream.t, x[:, k]) for k in range(x.shape[1])])
-        filtered = signal.sosfiltfilt(sos, on_grid, axis=0, padlen=pad)
-        return np.column_stack([np.interp(stream.t, grid, filtered[:, k]) for k in range(x.shape[1])])
+        return None if x is None else signal.sosfiltfilt(sos, x, axis=0, padlen=pad)
 
     return dataclasses.replace(stream, gyro=low(stream.gyro), accel=low(stream.accel), mag=low(stream.mag))
 
