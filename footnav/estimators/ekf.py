@@ -644,7 +644,7 @@ class ZuptEKF(Estimator):
         n_gaps, longest = getattr(self, "gaps_", (0, 0.0))
         if n_gaps:
             out.append(f"{n_gaps} timestamp gap(s) longer than {self.gap_limit:g} s (longest {longest:.3f} s) "
-                       f"bridged; {self.moving_gaps_} outside a stance with inflated velocity/attitude covariance")
+                       f"bridged; {self.moving_gaps_} outside a stance with inflated velocity and tilt covariance")
         if getattr(self, "joined_gaps_", 0):
             out.append(f"{self.joined_gaps_} gap(s) longer than {JOIN_GAP_S:g} s: the motion in them is unknown, "
                        "the trajectory joins each gap's two ends instead of integrating across it")

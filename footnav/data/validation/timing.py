@@ -290,12 +290,12 @@ def check_resample_rate(stream: ImuStream, rate_hz, path=None) -> None:
     if n > MAX_RESAMPLED_SAMPLES:
         raise DataError(f"resampling {stream.duration_s:.3g} s at {rate:g} Hz gives {n:.3g} samples "
                         f"(more than {MAX_RESAMPLED_SAMPLES:.0e}); choose a lower rate", path=path)
-    dt = np.diff(stream.t)
-    if len(dt) and dt.max() > LONG_GAP_S:
-        i = int(np.argmax(dt))
-        raise DataError(f"stream {stream.name!r} has a {dt[i]:.3g} s gap after t = {stream.t[i]:.3f} s; resampling "
-                        f"would invent the motion across it (gaps over {LONG_GAP_S:g} s are left to the estimators, "
-                        "which bridge them)", path=path, sample=i + 1)
+    gaps = find_gaps(stream.t, stream.nominal_rate_hz, min_dt=LONG_GAP_S)
+    if gaps:
+        g = max(gaps, key=lambda gap: gap.dt)
+        raise DataError(f"stream {stream.name!r} has a {g.dt:.3g} s gap after t = {stream.t[g.sample - 1]:.3f} s; "
+                        f"resampling would invent the motion across it (gaps over {LONG_GAP_S:g} s are left to the "
+                        "estimators, which bridge them)", path=path, sample=g.sample)
 
 
 #: anti-aliasing before a lower rate: the low-pass cutoff as a fraction of the new
