@@ -24,21 +24,12 @@ from footnav.data import load_recording
 from footnav.data.datasets import dataset_dir
 from footnav.data.validation import resample_recording
 from footnav.data.validation import timing as vt
-from footnav.estimators import make_estimator
-from footnav.eval.metrics import evaluate
 
+from _scores import ate
 from _stamp import commit, write
 
 RATES = (100.0, 50.0)
 ESTIMATORS = ("ekf", "graph")
-
-
-def ate(name, rec):
-    try:
-        return float(evaluate(make_estimator(name).estimate(rec), rec)["ate_m"])
-    except Exception as exc:  # a failure is a result here, reported as such
-        print(f"{rec.name} {name}: {exc}")
-        return float("nan")
 
 
 def interpolated_only(rec, rate):

@@ -37,8 +37,8 @@ from footnav.data.model import intervals
 from footnav.data.simulate import simulate
 from footnav.data.simulate.gaps import drop_samples
 from footnav.estimators import make_estimator
-from footnav.eval.metrics import evaluate
 
+from _scores import ate
 from _stamp import commit, write
 
 ESTIMATORS = ("ekf-rts", "graph")
@@ -62,14 +62,6 @@ def gap_cases(rec):
     a, b = inner[np.argmax(inner[:, 1] - inner[:, 0])]
     cases.append(("stance, 3600 s", (a + b) // 2, (a + b) // 2 + 1, 3600.0))
     return cases
-
-
-def ate(name, rec):
-    try:
-        return float(evaluate(make_estimator(name).estimate(rec), rec)["ate_m"])
-    except Exception as exc:  # a failure is a result here, reported as such
-        print(f"{rec.name} {name}: {exc}")
-        return float("nan")
 
 
 def trial_rows(path: Path) -> list[tuple]:
