@@ -178,12 +178,13 @@ def smoother_notes(est) -> list[str]:
     gaps = getattr(est, "gaps_", [])
     if gaps:
         joined = [g for g in gaps if g.dt > JOIN_GAP_S]
-        out.append(f"{len(gaps)} timestamp gap(s) longer than {est.gap_limit:g} s (longest {max(g.dt for g in gaps):.6g} s) "
-                   f"bridged; {est.moving_gaps_} outside a stance with loosened IMU factors "
+        longest = max(g.dt for g in gaps)
+        out.append(f"{len(gaps)} timestamp gap(s) longer than {est.gap_limit:g} s (longest {longest:.6g} s) bridged; "
+                   f"{est.moving_gaps_} outside a stance with IMU factors loosened in velocity and tilt "
                    f"(gap_accel_sigma={est.gap_accel_sigma:g} m/s², gap_rate_sigma={est.gap_rate_sigma:g} rad/s)")
         if joined:
             out.append(f"{len(joined)} gap(s) longer than {JOIN_GAP_S:g} s: the motion in them is unknown, the "
-                       f"trajectory joins each gap's two ends instead of integrating across it")
+                       "trajectory joins each gap's two ends instead of integrating across it")
     if getattr(est, "loosened_intervals_", 0):
         out.append(f"gyro trust limit: {est.loosened_intervals_} IMU factor(s) hold samples beyond "
                    f"{est.gyro_limit_:g} rad/s; their rotation about those axes was loosened "

@@ -19,8 +19,8 @@ from footnav.estimators.graph import array, builder
 from footnav.estimators.graph.constraints import snap
 from footnav.estimators.graph.keyframes import select_keyframes
 from footnav.estimators.graph.problem import GAP, GAP_MOVING, GAP_UNKNOWN, imu_noise, resolve_sensor_model
-from footnav.preprocessing.gaps import unknown_gaps
 from footnav.estimators.graph.unit_noise import calibrate_units, spread_floored_noise
+from footnav.preprocessing.gaps import unknown_gaps
 
 
 @dataclass
@@ -40,7 +40,6 @@ class Prepared:
     #: (N,) int8, the interval ending at the sample: 0 no gap, else GAP with the flags
     #: GAP_UNKNOWN (its motion unknown) and GAP_MOVING (outside stance), problem.py
     gap_codes: np.ndarray | None = None
-    gaps: list = dataclasses.field(default_factory=list)  # the bridged gaps (validation.Gap)
 
 
 def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepared:
@@ -110,7 +109,7 @@ def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepa
         noise = spread_floored_noise(noise, calibration)
     est.stance_pipeline_, est.gyro_limit_, est.keyframes_ = pipe, pipe.trust_limit_, kfs
     est.gaps_, est.moving_gaps_ = gaps, int(np.count_nonzero(codes & GAP_MOVING))
-    return Prepared(streams, t, stance, kfs, g, noise, snapped, prim.t, masks, calibration, codes, gaps)
+    return Prepared(streams, t, stance, kfs, g, noise, snapped, prim.t, masks, calibration, codes)
 
 
 __all__ = ["Prepared", "prepare"]

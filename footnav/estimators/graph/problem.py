@@ -133,7 +133,7 @@ def bias_index(kfs: Keyframes, bias_chain: str) -> np.ndarray:
 
 def _loosened_interval(axis_scale, i, *, noise, gravity, body_P_sensor, combined, backend, t, stream, idx):
     """Interval ``i``'s measurement preintegrated again from its own samples with the
-    gyro density multiplied per axis by ``axis_scale`` (and ``noise`` as given)."""
+    gyro density multiplied per axis by ``axis_scale``."""
     p = builder.preintegration_params(noise, gravity, body_P_sensor, combined, gyro_axis_scale=axis_scale)
     a, b = int(idx[i]), int(idx[i + 1]) + 1  # this interval's samples only
     return builder.preintegrate(p, backend, t[a:b], stream.gyro[a:b], stream.accel[a:b], [0, b - a - 1],
@@ -228,8 +228,9 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
     pims, loosened = _preintegrate_all(streams, t, idx, g, units, R_bs, combined, cfg.backend,
                                        masks, trust_scale)
     if len(gap_k) and np.any(code & GAP_MOVING):
-        _bridge_gaps(pims, gap_k[(code & GAP_MOVING) > 0], cfg.gap_accel_sigma, cfg.gap_rate_sigma, streams=streams, t=t, idx=idx,
-                     gravity=g, units=units, R_bs=R_bs, combined=combined, backend=cfg.backend, R_nb=R_nb)
+        _bridge_gaps(pims, gap_k[(code & GAP_MOVING) > 0], cfg.gap_accel_sigma, cfg.gap_rate_sigma, streams=streams,
+                     t=t, idx=idx, gravity=g, units=units, R_bs=R_bs, R_nb=R_nb, combined=combined,
+                     backend=cfg.backend)
     timing["preintegration"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -304,11 +305,10 @@ def _gap_samples(streams, units, R_bs, sample, unknown, R_nb=None, gravity: floa
       mean, held over it (the trapezoid rule, the EKF's integration of a gap);
     - an unknown one (:func:`~footnav.preprocessing.gaps.unknown_gaps`): neutral,
       no rotation and, with ``R_nb`` (body attitudes there), the specific force
-      that cancels gravity,
-      each unit's bias added, so the foot keeps its attitude and velocity. Over a
-      second of unseen walking the foot's mean rate is near zero; holding a swing's
-      rate instead invents a turn of several radians, which the solver can meet by
-      flipping the heading of the rest of the walk.
+      that cancels gravity, each unit's bias added, so the foot keeps its attitude
+      and velocity. Over a second of unseen walking the foot's mean rate is near
+      zero; holding a swing's rate instead invents a turn of several radians, which
+      the solver can meet by flipping the heading of the rest of the walk.
 
     On gapped pyshoe-vicon trials the mean beat the neutral sample on the gaps of
     a tenth to a third of a second and the neutral one was the better over joined
