@@ -107,12 +107,13 @@ KNOBS = {
     # sample at 200 Hz): how freely the smoother bends rotation against stride length
     "gyro_noise": [("x1", {}, None)] + [(f"x{v:g}", {"gyro_noise": v * GYRO_NOISE}, None) for v in (0.5, 2, 4)],
     "accel_noise": [("x1", {}, None)] + [(f"x{v:g}", {"accel_noise": v * ACCEL_NOISE}, None) for v in (0.5, 2)],
+    "accel_noise_rate_hz": [("every rate", {}, None), ("200 Hz, x(200/rate)^1.5", {"accel_noise_rate_hz": 200.0}, None)],
 }
 #: the current default's label per knob
 DEFAULT = {"stance.trust_limit": KNOBS["stance.trust_limit"][-1][0], "still_gyro": "0.1",
            "stance.detector.margin": "2.2", "stance.detector.threshold": "1e+08", "stance.rejection.sigma": "4",
            "zupt_lever": "0 m", "accel_rotation": "start", "stance_dt": "0.05 s", "swing_dt": "0.15 s",
-           "gyro_noise": "x1", "accel_noise": "x1"}
+           "gyro_noise": "x1", "accel_noise": "x1", "accel_noise_rate_hz": "every rate"}
 
 
 def recordings() -> dict[str, list[Path]]:

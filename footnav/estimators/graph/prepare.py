@@ -93,7 +93,7 @@ def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepa
         if est.array_calibration:
             streams, calibration = calibrate_units(streams)
         masks = array.units_trust_masks(streams, pipe.trust_mask)
-    noise = imu_noise(est, resolve_sensor_model(est.sensor, recording))
+    noise = imu_noise(est, resolve_sensor_model(est.sensor, recording), 1.0 / float(np.median(np.diff(t))))
     snapped = None
     if constraints is not None and not constraints.empty:
         snapped = snap(constraints, prim.t[kfs.index], kfs.in_stance, repr(recording.name), stance_id=kfs.stance_id)

@@ -107,13 +107,21 @@ def resolve_sensor_model(name: str, recording) -> ImuNoiseModel:
     return sensor_model(name)
 
 
-def imu_noise(cfg, model: ImuNoiseModel) -> ImuNoise:
+def imu_noise(cfg, model: ImuNoiseModel, rate_hz: float | None = None) -> ImuNoise:
     """The factors' noise from the smoother's settings ``cfg`` and the sensor
     model: white-noise densities never below the sensor's own, bias priors and
-    random walks scaled from the sensor's."""
+    random walks scaled from the sensor's. With ``cfg.accel_noise_rate_hz`` and the
+    stream's ``rate_hz``, the accelerometer's model-error density is
+    ``accel_noise × (accel_noise_rate_hz / rate_hz)^1.5``: holding a point sample
+    over its interval misses about ``½ j Δt²`` of velocity per step (``j`` the
+    jerk), a white density of ``½ j Δt^1.5``."""
+    accel = cfg.accel_noise
+    ref = getattr(cfg, "accel_noise_rate_hz", None)
+    if ref is not None and rate_hz:
+        accel = accel * (float(ref) / float(rate_hz)) ** 1.5
     return ImuNoise(
         gyro_density=max(cfg.gyro_noise, model.gyro_arw),
-        accel_density=max(cfg.accel_noise, model.accel_vrw),
+        accel_density=max(accel, model.accel_vrw),
         gyro_bias_rw=model.gyro_bias_rw * cfg.bias_rw_scale,
         accel_bias_rw=model.accel_bias_rw * cfg.bias_rw_scale,
         gyro_bias_sigma=model.gyro_bias_sigma * cfg.bias_prior_scale,

@@ -88,6 +88,9 @@ class GraphSmoother(Estimator):
     stance_dt, swing_dt: keyframe spacing in stance / swing, s.
     accel_noise, gyro_noise: model-error white-noise densities, m/s²/√Hz and rad/s/√Hz
         (never below the sensor model's own).
+    accel_noise_rate_hz: Hz or None (default: ``accel_noise`` at every rate); the
+        rate at which ``accel_noise`` holds, scaled as ``(accel_noise_rate_hz /
+        rate)^1.5`` at the stream's median rate (:func:`~footnav.estimators.graph.problem.imu_noise`).
     integration_sigma: √ of the preintegration's integration covariance.
     bias_prior_scale, bias_rw_scale: multiply the sensor model's turn-on sigmas / random walks.
     zupt_sigma, zupt_lever, zupt_huber: stance velocity model, m/s, m and a Huber k
@@ -193,6 +196,7 @@ class GraphSmoother(Estimator):
     stance_dt: float = 0.05
     swing_dt: float = 0.15
     accel_noise: float = 0.035
+    accel_noise_rate_hz: float | None = None
     gyro_noise: float = 0.5 * np.pi / 180 / np.sqrt(200.0)
     integration_sigma: float = 1e-3
     bias_prior_scale: float = 0.1
@@ -257,6 +261,8 @@ class GraphSmoother(Estimator):
         for key in _NON_NEGATIVE:
             if not getattr(self, key) >= 0:
                 raise ConfigError(f"graph: {key} must be >= 0 (0: off), got {getattr(self, key)!r}")
+        if self.accel_noise_rate_hz is not None and not self.accel_noise_rate_hz > 0:
+            raise ConfigError(f"graph: accel_noise_rate_hz must be > 0 Hz or null, got {self.accel_noise_rate_hz!r}")
         if self.gap_limit is not None and not self.gap_limit > 0:
             raise ConfigError(f"graph: gap_limit must be a positive number of seconds or null, got {self.gap_limit!r}")
         scale = self.constrained_bias_prior_scale
