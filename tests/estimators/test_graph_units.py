@@ -234,3 +234,17 @@ def test_array_bias_prior_is_floored_at_the_members_spread():
     loose = dataclasses.replace(noise, gyro_bias_sigma=1.0, accel_bias_sigma=10.0)
     assert spread_floored_noise(loose, cal) == loose
     assert spread_floored_noise(noise, None) == noise
+
+
+def test_accel_noise_scales_with_the_rate_only_when_asked():
+    """(ref / rate)^1.5: a held point sample's discretisation error; off by default."""
+    from footnav.errors import ConfigError
+
+    model = resolve_sensor_model("3dm-gx3-25", None)
+    fixed = imu_noise(GraphSmoother(), model, 100.0)
+    scaled = imu_noise(GraphSmoother(accel_noise_rate_hz=200.0), model, 100.0)
+    assert fixed.accel_density == pytest.approx(max(GraphSmoother().accel_noise, model.accel_vrw))
+    assert scaled.accel_density == pytest.approx(GraphSmoother().accel_noise * 2.0**1.5)
+    assert scaled.gyro_density == fixed.gyro_density
+    with pytest.raises(ConfigError, match="accel_noise_rate_hz"):
+        GraphSmoother(accel_noise_rate_hz=0.0)

@@ -90,7 +90,11 @@ class GraphSmoother(Estimator):
         (never below the sensor model's own).
     accel_noise_rate_hz: Hz or None (default: ``accel_noise`` at every rate); the
         rate at which ``accel_noise`` holds, scaled as ``(accel_noise_rate_hz /
-        rate)^1.5`` at the stream's median rate (:func:`~footnav.estimators.graph.problem.imu_noise`).
+        rate)^1.5`` at the stream's median rate (the discretisation error of a held
+        point sample, :func:`~footnav.estimators.graph.problem.imu_noise`). Not the
+        default: the shared datasets, at 200-400 Hz, do not decide it in the
+        leave-one-dataset-out check (docs/results/graph-defaults-accel-noise-rate.md);
+        it is meant for streams well below 200 Hz.
     integration_sigma: √ of the preintegration's integration covariance.
     bias_prior_scale, bias_rw_scale: multiply the sensor model's turn-on sigmas / random walks.
     zupt_sigma, zupt_lever, zupt_huber: stance velocity model, m/s, m and a Huber k
