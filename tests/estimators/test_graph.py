@@ -118,6 +118,8 @@ def test_bad_settings_are_config_errors():
     ({"zupt_lever": -0.05}, "zupt_lever must be >= 0"),
     ({"mag_sigma": -1.0}, "mag_sigma must be > 0"),
     ({"max_iterations": 0}, "max_iterations must be > 0"),
+    # before: "covariance ... is indeterminate ... no stance in part of the walk"
+    ({"zupt_sigma": 1e-300}, "zupt_sigma must be at least 1e-09: a tighter sigma overflows"),
 ])
 def test_settings_their_model_cannot_take_are_refused(kw, needle):
     with pytest.raises(ConfigError, match=needle):

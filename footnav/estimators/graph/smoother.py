@@ -58,6 +58,9 @@ _CHOICES = {"window": ("auto", "off", "laps", "fixed"), "window_lookahead": ("la
             "array_mode": ("fused", "units")}
 _POSITIVE = ("stance_dt", "swing_dt", "accel_noise", "gyro_noise", "integration_sigma", "zupt_sigma",
              "still_sigma_rot", "still_sigma_pos", "bias_prior_scale", "bias_rw_scale", "mag_sigma", "max_iterations")
+#: the sigmas of factors (m/s, m, rad): below this floor a factor's information
+#: (1/σ²) leaves double precision's useful range and the marginals fail
+_SIGMAS, MIN_SIGMA = ("integration_sigma", "zupt_sigma", "still_sigma_rot", "still_sigma_pos", "mag_sigma"), 1e-9
 #: settings that are >= 0 (0: off; still_gyro=0 finds no still samples, the ablation's no-motion step off)
 _NON_NEGATIVE = ("zupt_lever", "zupt_huber", "constraint_huber", "still_gyro", "still_accel", "gap_accel_sigma",
                  "gap_rate_sigma")
@@ -262,6 +265,10 @@ class GraphSmoother(Estimator):
         for key in _POSITIVE:
             if not getattr(self, key) > 0:
                 raise ConfigError(f"graph: {key} must be > 0, got {getattr(self, key)!r}")
+        for key in _SIGMAS:
+            if getattr(self, key) < MIN_SIGMA:
+                raise ConfigError(f"graph: {key} must be at least {MIN_SIGMA:g}: a tighter sigma overflows its "
+                                  f"factor's information, got {getattr(self, key)!r}")
         for key in _NON_NEGATIVE:
             if not getattr(self, key) >= 0:
                 raise ConfigError(f"graph: {key} must be >= 0 (0: off), got {getattr(self, key)!r}")
