@@ -121,6 +121,10 @@ class StaticCharacterization(Algorithm):
         if irregular:
             warnings.append(f"{irregular} of {dt.size} sample intervals differ from 1/fs by more than 50 %; "
                             "PSD and Allan deviation assume even sampling")
+        constant = [ch for j, ch in enumerate(CHANNELS) if np.ptp(x[:, j]) == 0.0]
+        if constant:
+            raise DataError(f"stream {s.name!r}: channel(s) {', '.join(constant)} hold one value over the whole "
+                            "record (a dead or stuck axis); there is no noise to characterise", path=where or None)
         taus, adev = allan_deviation(x, fs)
         terms = [fit_noise_terms(taus, adev[:, j], n_samples=s.n_samples, fs=fs, method=self.fit_method)
                  for j in range(6)]

@@ -125,6 +125,18 @@ def test_short_or_bad_input():
         StaticCharacterization(datasheet="no-such-imu")
 
 
+def test_a_constant_channel_is_named_not_blamed_on_the_record_length():
+    """Before: 'too few usable cluster times to fit noise terms (record longer data)'."""
+    rng = np.random.default_rng(3)
+    t = np.arange(20000) / 100.0
+    gyro = rng.normal(0, 1e-3, (20000, 3))
+    gyro[:, 1] = 0.0
+    accel = rng.normal(0, 1e-2, (20000, 3)) + [0, 0, -9.81]
+    rec = Recording((ImuStream("imu0", t, gyro, accel),))
+    with pytest.raises(DataError, match=r"channel\(s\) gyro_y hold one value over the whole record"):
+        StaticCharacterization().run(rec)
+
+
 def test_cross_check_with_the_simulator_static_scenario():
     """The simulator (footnav.data.simulate) builds bias instability differently (a
     sum of Gauss-Markov processes, not FFT-shaped 1/f noise): characterising its
