@@ -166,3 +166,22 @@ def test_the_gap_settings_are_the_ekfs_and_none_integrates_every_interval(walk):
     off = _smoother(compute_covariance=False, gap_limit=None)
     off.estimate(cut)
     assert off.gaps_ == [] and not any("gap" in n for n in off.notes())
+
+
+def test_fixed_windows_are_spread_on_the_integration_clock_across_a_joined_gap():
+    """A 1e6 s clock jump mid-walk: the windows split the walk as its integration
+    clock runs (the gap lasts 1 s there), not its stamps, so they stay even."""
+    from footnav.data.simulate import simulate
+
+    rec = simulate("track", seed=0, rate_hz=100.0, sensor="3dm-gx5-25", timing=None)
+    iv = _stances(rec)
+    m = int((iv[len(iv) // 2 - 1][1] + iv[len(iv) // 2][0]) // 2)
+    cut = drop_samples(rec, m, m + 1, 1e6)
+    est = GraphSmoother(window="fixed", window_s=60.0, window_overlap_s=10.0, progress=False, compute_covariance=False)
+    traj = est.estimate(cut)
+    kfs = est.keyframes_
+    keeps = [w.keep for w in est.windows_.windows] + [kfs.n]
+    spans = np.diff(kfs.index[np.minimum(keeps, kfs.n - 1)])
+    assert len(est.windows_.windows) == round((rec.primary.t[-1] - rec.primary.t[0]) / 60.0)
+    assert spans.max() < 1.5 * spans.min()
+    assert np.isfinite(traj.position).all()
