@@ -510,8 +510,7 @@ class ZuptEKF(Estimator):
             # the mean of its two ends, or, where that is unknown, attitude and velocity kept
             k = np.flatnonzero(gaps)
             bridge[k] = 1
-            t_int = np.concatenate([[0.0], np.cumsum(dt[1:])])
-            bridge[k[unknown_gaps(stream.gyro, t_int, k - 1, gap_dt[k] > JOIN_GAP_S)]] = 2
+            bridge[k[unknown_gaps(stream.gyro, k - 1, dt[k], gap_dt[k] > JOIN_GAP_S)]] = 2
 
         f0 = stream.accel[: self.init_samples].mean(axis=0)
         q0 = level_attitude(f0, 0.0)

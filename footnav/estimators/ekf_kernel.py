@@ -369,17 +369,14 @@ def filter_step(k, pos, vel, quat, ba, bg, P, gyro, accel, dt, zv, mag, mag_sche
     ``bridge[k]``: 0 the interval is integrated by ``order``; 1 it is a gap whose
     bounding samples tell the motion (trapezoid, their mean); 2 a gap whose motion
     is unknown (attitude and velocity kept, :mod:`footnav.preprocessing.gaps`)."""
-    quad = order == 2 and k >= 2 and 0.125 * dt[k - 1] <= dt[k] <= 8.0 * dt[k - 1]
+    quad = bridge[k] == 0 and order == 2 and k >= 2 and 0.125 * dt[k - 1] <= dt[k] <= 8.0 * dt[k - 1]
     if bridge[k] == 2:
         p, v, q, R, f_n = strapdown_step_neutral(pos[k - 1], vel[k - 1], quat[k - 1], dt[k], g)
-    elif bridge[k] == 1:
-        p, v, q, R, f_n = strapdown_step_trapezoid(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k - 1], gyro[k],
-                                                   accel[k - 1], accel[k], bg[k - 1], ba[k - 1], dt[k], g)
     elif quad:
         p, v, q, R, f_n = strapdown_step_quadratic(pos[k - 1], vel[k - 1], quat[k - 1], vel[k - 2], quat[k - 2],
                                                    gyro[k - 2], gyro[k - 1], gyro[k], accel[k - 2], accel[k - 1],
                                                    accel[k], bg[k - 1], ba[k - 1], dt[k - 1], dt[k], g)
-    elif order == 1:
+    elif order == 1 or bridge[k] == 1:
         p, v, q, R, f_n = strapdown_step_trapezoid(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k - 1], gyro[k],
                                                    accel[k - 1], accel[k], bg[k - 1], ba[k - 1], dt[k], g)
     elif order == 3:  # interval means (ImuStream.sampling == "interval")

@@ -203,14 +203,11 @@ def run_filter(gyro, accel, dt, zv, mag, mag_sched, q0, P0, noise, g, zupt_var, 
     for k in range(1, n):
         if bridge[k] == 2:
             p, v, q, R, f_n = strapdown_step_neutral(pos[k - 1], vel[k - 1], quat[k - 1], dt[k], g)
-        elif bridge[k] == 1:
-            p, v, q, R, f_n = strapdown_step_trapezoid(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k - 1], gyro[k],
-                                                       accel[k - 1], accel[k], bg[k - 1], ba[k - 1], dt[k], g)
-        elif order == 2 and k >= 2 and 0.125 * dt[k - 1] <= dt[k] <= 8.0 * dt[k - 1]:
+        elif bridge[k] == 0 and order == 2 and k >= 2 and 0.125 * dt[k - 1] <= dt[k] <= 8.0 * dt[k - 1]:
             p, v, q, R, f_n = strapdown_step_quadratic(pos[k - 1], vel[k - 1], quat[k - 1], vel[k - 2], quat[k - 2],
                                                        gyro[k - 2:k + 1], accel[k - 2:k + 1], bg[k - 1], ba[k - 1],
                                                        dt[k - 1], dt[k], g)
-        elif order == 1:
+        elif order == 1 or bridge[k] == 1:
             p, v, q, R, f_n = strapdown_step_trapezoid(pos[k - 1], vel[k - 1], quat[k - 1], gyro[k - 1], gyro[k],
                                                        accel[k - 1], accel[k], bg[k - 1], ba[k - 1], dt[k], g)
         elif order == 3:

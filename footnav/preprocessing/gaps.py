@@ -21,14 +21,15 @@ import numpy as np
 MAX_GAP_TURN = 0.5 * np.pi
 
 
-def unknown_gaps(gyro: np.ndarray, t: np.ndarray, sample, joined) -> np.ndarray:
-    """(G,) bool: which of the gaps after samples ``sample`` (``t`` the integration
-    clock, s; ``gyro`` rad/s, raw: a bias is far below the rates this tests) have an
-    unknown motion: the ``joined`` ones and those whose bounding samples' mean rate
-    turns the foot by more than :data:`MAX_GAP_TURN` over the gap."""
+def unknown_gaps(gyro: np.ndarray, sample, dt, joined) -> np.ndarray:
+    """(G,) bool: which of the gaps after samples ``sample`` (``dt`` (G,) their
+    intervals on the integration clock, s; ``gyro`` rad/s, raw: a bias is far below
+    the rates this tests) have an unknown motion: the ``joined`` ones and those
+    whose bounding samples' mean rate turns the foot by more than
+    :data:`MAX_GAP_TURN` over the gap."""
     sample = np.asarray(sample, np.int64)
     rate = 0.5 * (gyro[sample] + gyro[sample + 1])
-    turn = np.linalg.norm(rate, axis=1) * (t[sample + 1] - t[sample])
+    turn = np.linalg.norm(rate, axis=1) * np.asarray(dt, float)
     return np.asarray(joined, bool) | (turn > MAX_GAP_TURN)
 
 

@@ -146,7 +146,8 @@ def test_a_gap_is_unknown_when_joined_or_when_its_ends_would_turn_the_foot_past_
     gyro = np.zeros((7, 3))
     gyro[1:3, 1] = 0.9 * MAX_GAP_TURN / 0.3  # mean rate x 0.3 s: 0.9 of the bound
     gyro[3:5, 1] = 1.1 * MAX_GAP_TURN / 0.3
-    unknown = unknown_gaps(gyro, t, np.array([1, 3, 5]), np.array([False, False, True]))
+    sample = np.array([1, 3, 5])
+    unknown = unknown_gaps(gyro, sample, t[sample + 1] - t[sample], np.array([False, False, True]))
     assert unknown.tolist() == [False, True, True]
 
 

@@ -317,10 +317,9 @@ def anti_alias(stream: ImuStream, rate_hz: float) -> ImuStream:
     from scipy import signal
 
     fs = 1.0 / float(np.median(np.diff(stream.t)))
-    cutoff = ANTI_ALIAS_FRACTION * 0.5 * float(rate_hz)
     if rate_hz >= fs or stream.n_samples < 4:
         return stream
-    sos = signal.butter(ANTI_ALIAS_ORDER, cutoff, fs=fs, output="sos")
+    sos = signal.butter(ANTI_ALIAS_ORDER, ANTI_ALIAS_FRACTION * 0.5 * float(rate_hz), fs=fs, output="sos")
     pad = min(3 * (2 * len(sos) + 1), stream.n_samples - 1)
 
     def low(x):

@@ -79,7 +79,7 @@ def prepare(est, recording: Recording, constraints: Constraints | None) -> Prepa
     codes = np.zeros(len(t), np.int8)
     if gaps:  # footnav.preprocessing.gaps: the rules the EKF bridges gaps by
         after = np.array([gap.sample for gap in gaps], np.int64)
-        unknown = unknown_gaps(prim.gyro, t, after - 1, [gap.dt > JOIN_GAP_S for gap in gaps])
+        unknown = unknown_gaps(prim.gyro, after - 1, t[after] - t[after - 1], [gap.dt > JOIN_GAP_S for gap in gaps])
         outside = ~(stance[after - 1] & stance[after])  # a gap between two stance samples: the foot stood
         codes[after] = GAP | np.where(unknown, GAP_UNKNOWN, 0) | np.where(outside, GAP_MOVING, 0)
     ends = np.flatnonzero(codes)

@@ -235,10 +235,10 @@ def build_problem(cfg, streams, t, stance, kfs: Keyframes, g: float, noise: ImuN
     masks = list(trust_masks) if trust_masks is not None else [None] * len(streams)
     pims, loosened = _preintegrate_all(streams, t, idx, g, units, R_bs, combined, cfg.backend,
                                        masks, trust_scale)
-    if len(gap_k) and np.any(code & GAP_MOVING):
-        _bridge_gaps(pims, gap_k[(code & GAP_MOVING) > 0], cfg.gap_accel_sigma, cfg.gap_rate_sigma, streams=streams,
-                     t=t, idx=idx, gravity=g, units=units, R_bs=R_bs, R_nb=R_nb, combined=combined,
-                     backend=cfg.backend)
+    moving_k = gap_k[(code & GAP_MOVING) > 0] if len(gap_k) else gap_k
+    if len(moving_k):
+        _bridge_gaps(pims, moving_k, cfg.gap_accel_sigma, cfg.gap_rate_sigma, streams=streams, t=t, idx=idx,
+                     gravity=g, units=units, R_bs=R_bs, R_nb=R_nb, combined=combined, backend=cfg.backend)
     timing["preintegration"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -356,11 +356,10 @@ def _bridge_gaps(pims, starts, accel_sigma, rate_sigma, *, streams, t, idx, grav
         base = units[si].noise
         for k in map(int, starts):
             dt = float(t[idx[k + 1]] - t[idx[k]])
-            nz = dataclasses.replace(base, accel_density=float(np.hypot(base.accel_density, accel_sigma * np.sqrt(dt))),
-                                     gyro_density=float(np.hypot(base.gyro_density, rate_sigma * np.sqrt(dt))))
+            nz = dataclasses.replace(base, accel_density=float(np.hypot(base.accel_density, accel_sigma * np.sqrt(dt))))
             p = builder.preintegration_params(nz, gravity, bps, combined)
             R = R_nb[k] @ R_bs[si]  # nav <- sensor at the gap: tilt about the level axes, heading about down
-            tilt = nz.gyro_density**2
+            tilt = base.gyro_density**2 + rate_sigma**2 * dt
             p.setGyroscopeCovariance(R.T @ np.diag([tilt, tilt, base.gyro_density**2]) @ R)
             a, b = int(idx[k]), int(idx[k + 1]) + 1
             pims[si][k] = builder.preintegrate(p, backend, t[a:b], s.gyro[a:b], s.accel[a:b], [0, b - a - 1],

@@ -192,7 +192,7 @@ class PNS(Estimator):
             )
         t_out = np.ascontiguousarray(s.t, dtype=float)
         self.gaps_ = find_gaps(t_out, s.nominal_rate_hz, min_dt=BRIDGE_GAP_S)
-        t = bridged_time(t_out, self.gaps_) if self.gaps_ else t_out
+        t = bridged_time(t_out, self.gaps_)
         gyro = np.ascontiguousarray(s.gyro, dtype=float)
         accel = np.ascontiguousarray(s.accel, dtype=float)
         use_mag = bool(self.use_magnetometer and s.mag is not None)
